@@ -1,0 +1,34 @@
+# Two entry points that do all the set-up on a fresh machine (Python 3.11 + make):
+#   make demo   - build the virtual environment, run the main example headless
+#   make test   - build the virtual environment, run the whole test suite
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+STAMP   = $(VENV)/.installed
+
+.PHONY: demo test paper bench lint clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[test,viz,plots]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/python examples/panda_admittance.py $(ARGS)
+
+paper: $(STAMP)
+	$(BIN)/python examples/paper_2dof.py $(ARGS)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest $(ARGS)
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/step_time.py $(ARGS)
+
+lint: $(STAMP)
+	$(BIN)/python -m pip install --quiet ruff
+	$(BIN)/ruff check src tests examples benchmarks
+
+clean:
+	rm -rf $(VENV) out

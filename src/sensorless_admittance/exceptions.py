@@ -1,0 +1,127 @@
+"""Exceptions and warnings raised by the library.
+
+Every error the library raises derives from :class:`SensorlessAdmittanceError`
+and carries the offending values as attributes, so callers can catch one base
+class or inspect what went wrong.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+
+class SensorlessAdmittanceError(Exception):
+    """Base class of every error raised by :mod:`sensorless_admittance`."""
+
+
+class ModelLoadError(SensorlessAdmittanceError):
+    """A robot description could not be found or parsed.
+
+    Attributes:
+        path: The file or robot name that failed to load.
+    """
+
+    def __init__(self, message: str, path: str):
+        super().__init__(message)
+        self.path = path
+
+
+class FrameNotFoundError(SensorlessAdmittanceError, KeyError):
+    """A frame or joint name is not in the model.
+
+    Attributes:
+        name: The requested name.
+        valid: The names that would have been accepted.
+    """
+
+    def __init__(self, kind: str, name: str, valid: Sequence[str]):
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(f'{kind} "{name}" not in model; {kind}s are: {self.valid}')
+
+    def __str__(self) -> str:  # KeyError would repr() the message
+        return str(self.args[0])
+
+
+class InvalidAxisError(SensorlessAdmittanceError, ValueError):
+    """A task-axis name is unknown or repeated.
+
+    Attributes:
+        axes: The axes that were requested.
+        valid: The axis names that exist.
+    """
+
+    def __init__(self, message: str, axes: Sequence[str], valid: Sequence[str]):
+        super().__init__(message)
+        self.axes = tuple(axes)
+        self.valid = tuple(valid)
+
+
+class UnsupportedJointError(SensorlessAdmittanceError):
+    """The model has a joint whose configuration is not a plain coordinate.
+
+    Attributes:
+        joints: Names of the offending joints.
+    """
+
+    def __init__(self, message: str, joints: Sequence[str]):
+        super().__init__(message)
+        self.joints = list(joints)
+
+
+class ShapeError(SensorlessAdmittanceError, ValueError):
+    """An array argument has the wrong shape.
+
+    Attributes:
+        name: Argument name.
+        expected: Expected shape.
+        got: Shape received.
+    """
+
+    def __init__(self, name: str, expected: tuple[int, ...], got: tuple[int, ...]):
+        self.name = name
+        self.expected = expected
+        self.got = got
+        super().__init__(f"{name} must have shape {expected}, got {got}")
+
+
+class NonFiniteError(SensorlessAdmittanceError, ValueError):
+    """An array argument contains NaN or infinity.
+
+    Attributes:
+        name: Argument name.
+    """
+
+    def __init__(self, name: str):
+        self.name = name
+        super().__init__(f"{name} contains NaN or infinite values")
+
+
+class ParameterError(SensorlessAdmittanceError, ValueError):
+    """A gain, period or other parameter is out of its valid range.
+
+    Attributes:
+        name: Parameter name.
+        value: The rejected value.
+    """
+
+    def __init__(self, name: str, value: object, requirement: str):
+        self.name = name
+        self.value = value
+        super().__init__(f"{name} must be {requirement}, got {value!r}")
+
+
+class OptionalDependencyError(SensorlessAdmittanceError, ImportError):
+    """An optional dependency (viewer, plotting) is not installed."""
+
+    def __init__(self, package: str, extra: str):
+        self.package = package
+        self.extra = extra
+        super().__init__(
+            f"{package} is required for this feature; install it with "
+            f'pip install "sensorless-admittance[{extra}]"'
+        )
+
+
+class SensorlessAdmittanceWarning(UserWarning):
+    """Non-fatal issues noticed by the library (e.g. near-singular Jacobian)."""

@@ -1,0 +1,117 @@
+"""Locate the robot descriptions shipped by the ``example-robot-data`` package.
+
+``example-robot-data`` (6.x) on PyPI installs URDF, SRDF and mesh files under
+``<site-packages>/cmeel.prefix/share/example-robot-data/robots`` and no Python
+loader. This module finds those files through the package's installed-file
+metadata, so no loader package (which would pin an older data release) is
+needed and nothing is downloaded.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from .exceptions import ModelLoadError
+
+DISTRIBUTION = "example-robot-data"
+"""Name of the PyPI distribution holding the robot files."""
+
+ENV_VAR = "EXAMPLE_ROBOT_DATA_DIR"
+"""Environment variable that may point at a ``robots`` folder to use instead."""
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """Where one example-robot-data robot lives and how the library uses it.
+
+    Attributes:
+        urdf: Path of the URDF, relative to the ``robots`` folder.
+        locked_joints: Joints locked by default (e.g. gripper fingers).
+        ee_frame: A sensible end-effector frame.
+    """
+
+    urdf: str
+    locked_joints: tuple[str, ...] = ()
+    ee_frame: str | None = None
+
+
+KNOWN_ROBOTS: dict[str, RobotDescription] = {
+    "panda": RobotDescription(
+        "panda_description/urdf/panda.urdf",
+        ("panda_finger_joint1", "panda_finger_joint2"),
+        "panda_hand_tcp",
+    ),
+    "ur5": RobotDescription("ur_description/urdf/ur5_robot.urdf", (), "tool0"),
+    "double_pendulum": RobotDescription(
+        "double_pendulum_description/urdf/double_pendulum.urdf", (), None
+    ),
+}
+"""Robots with curated defaults; others resolve as ``<name>_description/urdf/<name>.urdf``."""
+
+
+def robots_dir() -> Path:
+    """Return the ``robots`` folder of the installed example-robot-data files.
+
+    Raises:
+        ModelLoadError: The package is not installed or holds no robots folder.
+    """
+    override = os.environ.get(ENV_VAR)
+    if override:
+        path = Path(override)
+        if not path.is_dir():
+            raise ModelLoadError(f"{ENV_VAR}={override} is not a folder", override)
+        return path
+    try:
+        dist = importlib.metadata.distribution(DISTRIBUTION)
+    except importlib.metadata.PackageNotFoundError:
+        raise ModelLoadError(
+            f"the {DISTRIBUTION} package is not installed; pip install {DISTRIBUTION}",
+            DISTRIBUTION,
+        ) from None
+    for file in dist.files or ():
+        parts = file.parts
+        if "example-robot-data" in parts and "robots" in parts:
+            idx = parts.index("robots")
+            if idx > 0 and parts[idx - 1] == "example-robot-data":
+                path = Path(str(dist.locate_file(Path(*parts[: idx + 1]))))
+                if path.is_dir():
+                    return path
+    raise ModelLoadError(f"no robots folder found in the installed {DISTRIBUTION}", DISTRIBUTION)
+
+
+def package_dir() -> Path:
+    """Folder that resolves ``package://example-robot-data/...`` mesh URIs."""
+    return robots_dir().parent.parent
+
+
+def available_robots() -> list[str]:
+    """Names accepted by :func:`urdf_path`, sorted."""
+    root = robots_dir()
+    names = {name for name, desc in KNOWN_ROBOTS.items() if (root / desc.urdf).is_file()}
+    for folder in root.glob("*_description"):
+        name = folder.name[: -len("_description")]
+        if (folder / "urdf" / f"{name}.urdf").is_file():
+            names.add(name)
+    return sorted(names)
+
+
+def describe(name: str) -> RobotDescription:
+    """Return the description of robot ``name``.
+
+    Raises:
+        ModelLoadError: No URDF for that name; the message lists valid names.
+    """
+    desc = KNOWN_ROBOTS.get(name, RobotDescription(f"{name}_description/urdf/{name}.urdf"))
+    if not (robots_dir() / desc.urdf).is_file():
+        raise ModelLoadError(
+            f'robot "{name}" not found in {DISTRIBUTION}; robots are: {available_robots()}', name
+        )
+    return desc
+
+
+def urdf_path(name: str) -> Path:
+    """Absolute path of the URDF of robot ``name``."""
+    return robots_dir() / describe(name).urdf

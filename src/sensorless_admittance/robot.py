@@ -433,6 +433,19 @@ class RobotModel:
         J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
         return J6.T @ wrench
 
+    def forward_dynamics_unchecked(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, wrench: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`forward_dynamics` without input checks (the simulator's hot path)."""
+        J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
+        return pin.aba(self._model, self._data, q, v, tau + J6.T @ wrench).copy()
+
+    def copy(self) -> RobotModel:
+        """An independent model with the same frame, axes and damping (own ``pin.Data``)."""
+        return RobotModel(
+            self._model, self._ee_frame, self._axes, pinv_damping=self._damping, source=self._source
+        )
+
     def forward_dynamics(
         self, q: object, v: object, tau: object, wrench: object | None = None
     ) -> np.ndarray:

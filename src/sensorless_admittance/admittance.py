@@ -1,0 +1,108 @@
+"""The outer admittance loop: the estimated wrench moves the commanded pose."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._discrete import zoh
+from ._validation import as_gain_matrix, as_vector, positive_real
+
+
+class AdmittanceFilter:
+    """Desired mass-spring-damper between the reference and the commanded pose.
+
+    Passive convention (PAPER_NOTES.md, a deliberate deviation from the sign
+    printed in the paper's eq. 13):
+
+    .. math::
+
+        M_d (\\ddot x_c - \\ddot x_d) + C_d (\\dot x_c - \\dot x_d)
+        + K_d (x_c - x_d) = \\hat F_c
+
+    so that at rest ``x_c − x_d = K_d⁻¹ F̂_c``: the end effector yields along
+    the applied force. The filter integrates the displacement ``e = x_c − x_d``
+    (per task axis; for rotational axes the rotation vector of ``R_c R_dᵀ``).
+
+    Discretisation: exact zero-order hold, with the newest wrench estimate
+    held over the period that just ended (no one-period delay); stable for
+    every period since the filter itself is stable.
+
+    Args:
+        mass: Desired mass ``M_d``: scalar, per-axis vector or m x m matrix [kg, kg·m²].
+        damping: Desired damping ``C_d`` [N·s/m, N·m·s/rad].
+        stiffness: Desired stiffness ``K_d`` [N/m, N·m/rad] (positive definite).
+        dim: Number of task axes m.
+    """
+
+    def __init__(self, mass: object, damping: object, stiffness: object, dim: int):
+        self._m = int(dim)
+        self._mass = as_gain_matrix(mass, dim, "mass")
+        self._damping = as_gain_matrix(damping, dim, "damping", positive=False)
+        self._stiffness = as_gain_matrix(stiffness, dim, "stiffness")
+        minv = np.linalg.inv(self._mass)
+        self._mass_inv = minv
+        lin = np.zeros((2 * dim, 2 * dim))
+        lin[:dim, dim:] = np.eye(dim)
+        lin[dim:, :dim] = -minv @ self._stiffness
+        lin[dim:, dim:] = -minv @ self._damping
+        inp = np.zeros((2 * dim, dim))
+        inp[dim:] = minv
+        self._lin, self._inp = lin, inp
+        self._dt: float | None = None
+        self._s = np.zeros(2 * dim)
+        self._acc = np.zeros(dim)
+
+    @property
+    def mass(self) -> np.ndarray:
+        """``M_d`` (m x m)."""
+        return self._mass.copy()
+
+    @property
+    def damping(self) -> np.ndarray:
+        """``C_d`` (m x m)."""
+        return self._damping.copy()
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """``K_d`` (m x m)."""
+        return self._stiffness.copy()
+
+    @property
+    def displacement(self) -> np.ndarray:
+        """``e = x_c − x_d`` [m, rad]."""
+        return self._s[: self._m].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """``ė`` [m/s, rad/s]."""
+        return self._s[self._m :].copy()
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        """``ë`` at the last step [m/s², rad/s²]."""
+        return self._acc.copy()
+
+    def static_displacement(self, wrench: object) -> np.ndarray:
+        """Rest displacement ``K_d⁻¹ F`` for a constant wrench [m, rad]."""
+        return np.linalg.solve(self._stiffness, as_vector(wrench, self._m, "wrench"))
+
+    def reset(self) -> None:
+        """Zero displacement and velocity: the commanded pose equals the reference."""
+        self._s[:] = 0.0
+        self._acc[:] = 0.0
+
+    def step(self, wrench: np.ndarray, dt: float) -> np.ndarray:
+        """Advance one period under the wrench estimate; return ``e``.
+
+        Args:
+            wrench: ``F̂_c`` in task-axis order (m,) [N, N·m]; not copied, not checked.
+            dt: Period [s].
+        """
+        if dt != self._dt:
+            self._dt = positive_real(dt, "dt")
+            self._phi, self._gamma = zoh(self._lin, self._inp, self._dt)
+        s = self._phi @ self._s + self._gamma @ wrench
+        self._s = s
+        m = self._m
+        self._acc = self._mass_inv @ (wrench - self._damping @ s[m:] - self._stiffness @ s[:m])
+        return s[:m]

@@ -1,0 +1,218 @@
+"""Force-sensorless admittance controller: observer + outer admittance + inner backstepping."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ._validation import as_vector, positive_real, readonly
+from .admittance import AdmittanceFilter
+from .backstepping import BacksteppingLoop
+from .exceptions import ShapeError, SensorlessAdmittanceError
+from .observers.base import Observer, ObserverEstimate
+from .robot import RobotModel
+
+
+@dataclass(frozen=True, slots=True)
+class TaskTarget:
+    """A task-space pose with velocity and acceleration.
+
+    Attributes:
+        position: Position in the world frame (3,) [m].
+        rotation: Orientation, world from frame (3 x 3).
+        velocity: Task velocity in axis order (m,) [m/s, rad/s], world axes.
+        acceleration: Task acceleration in axis order (m,) [m/s², rad/s²].
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+class AdmittanceController:
+    """The paper's controller for any robot model and task-axis selection.
+
+    Each :meth:`step` takes the measured joint positions and
+
+    1. updates the observer with them and the torque applied over the last
+       period, giving ``x̂2``, ``d̂`` and the wrench estimate ``F̂``;
+    2. advances the admittance filter (:class:`AdmittanceFilter`), giving the
+       commanded pose ``x_c = x_d + e`` (rotations: ``R_c = exp(e_r) R_d``);
+    3. computes the joint torque of the backstepping loop
+       (:class:`BacksteppingLoop`) at the observer's robot state.
+
+    Args:
+        robot: The robot model (defines the task axes).
+        observer: Any :class:`~sensorless_admittance.observers.Observer` on ``robot``.
+        mass: Desired mass ``M_d`` per task axis (scalar, vector or matrix).
+        damping: Desired damping ``C_d``.
+        stiffness: Desired stiffness ``K_d``.
+        k1: Inner-loop position gain [1/s].
+        k2: Inner-loop velocity gain [1/s].
+        dt: Control period [s].
+        null_stiffness: Null-space posture stiffness [1/s²] (redundant arms).
+        null_damping: Null-space posture damping [1/s].
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        observer: Observer,
+        *,
+        mass: object,
+        damping: object,
+        stiffness: object,
+        k1: object,
+        k2: object,
+        dt: float,
+        null_stiffness: object = 25.0,
+        null_damping: object = 10.0,
+    ):
+        if not isinstance(observer, Observer):
+            raise TypeError(f"observer must be an Observer, got {type(observer).__name__}")
+        if observer.robot is not robot:
+            raise SensorlessAdmittanceError("observer was built on a different RobotModel")
+        self._robot = robot
+        self._observer = observer
+        self._dt = positive_real(dt, "dt")
+        m = robot.task_dim
+        self._m = m
+        self._admittance = AdmittanceFilter(mass, damping, stiffness, m)
+        self._inner = BacksteppingLoop(robot, k1, k2, null_stiffness, null_damping)
+        rows = robot.task_rows
+        self._lin_sel = [i for i, r in enumerate(rows) if r < 3]
+        self._lin_rows = [int(r) for r in rows if r < 3]
+        self._rot_sel = [i for i, r in enumerate(rows) if r >= 3]
+        self._rot_rows = [int(r) - 3 for r in rows if r >= 3]
+        self._ref: TaskTarget | None = None
+        self._cmd: TaskTarget | None = None
+        self._tau: np.ndarray | None = None
+
+    # ---------------------------------------------------------------- access
+    @property
+    def robot(self) -> RobotModel:
+        """The robot model."""
+        return self._robot
+
+    @property
+    def observer(self) -> Observer:
+        """The observer."""
+        return self._observer
+
+    @property
+    def admittance(self) -> AdmittanceFilter:
+        """The outer admittance filter."""
+        return self._admittance
+
+    @property
+    def inner_loop(self) -> BacksteppingLoop:
+        """The inner backstepping loop."""
+        return self._inner
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return self._dt
+
+    @property
+    def estimate(self) -> ObserverEstimate:
+        """Latest observer estimate (``.velocity``, ``.wrench`` in axis order, ...)."""
+        return self._observer.estimate
+
+    @property
+    def reference(self) -> TaskTarget:
+        """The reference ``x_d`` used by the last step."""
+        self._require_reset()
+        return self._ref
+
+    @property
+    def commanded(self) -> TaskTarget:
+        """The commanded ``x_c`` produced by the last step."""
+        self._require_reset()
+        return self._cmd
+
+    @property
+    def tau(self) -> np.ndarray:
+        """The torque returned by the last step (to be applied over the next period)."""
+        self._require_reset()
+        return self._tau
+
+    def _require_reset(self) -> None:
+        if self._tau is None:
+            raise SensorlessAdmittanceError("controller not reset: call reset(q0) first")
+
+    # -------------------------------------------------------------- commands
+    def reset(self, q0: object, v0: object | None = None) -> np.ndarray:
+        """Start at ``q0``: hold the current pose; return the first torque.
+
+        The reference becomes the current end-effector pose with zero velocity,
+        the posture of the null-space term becomes ``q0``.
+        """
+        est = self._observer.reset(q0, v0)
+        st = self._observer.state
+        zeros = readonly(np.zeros(self._m))
+        self._ref = TaskTarget(readonly(st.position.copy()), readonly(st.rotation.copy()), zeros, zeros)
+        self._inner.set_posture(st.q)
+        self._admittance.reset()
+        self._cmd = self._ref
+        z1 = self._robot.task_error(st.position, st.rotation, self._ref.position, self._ref.rotation)
+        self._tau = readonly(self._inner.torque(st, est.disturbance, z1, zeros, zeros))
+        return self._tau
+
+    def set_reference(
+        self,
+        position: object | None = None,
+        rotation: object | None = None,
+        velocity: object | None = None,
+        acceleration: object | None = None,
+    ) -> None:
+        """Set the reference ``x_d`` (any part left ``None`` keeps its value,
+        except velocity and acceleration, which default to zero).
+
+        Args:
+            position: World position (3,) [m].
+            rotation: Orientation as a 3 x 3 rotation matrix, or a ``pin.SE3``
+                given as ``position`` sets both.
+            velocity: Task velocity in axis order (m,).
+            acceleration: Task acceleration in axis order (m,).
+        """
+        self._require_reset()
+        if isinstance(position, pin.SE3):
+            position, rotation = position.translation, position.rotation
+        pos = self._ref.position if position is None else as_vector(position, 3, "position")
+        if rotation is None:
+            rot = self._ref.rotation
+        else:
+            rot = np.array(rotation, dtype=float)
+            if rot.shape != (3, 3):
+                raise ShapeError("rotation", (3, 3), rot.shape)
+            if not pin.isUnitary(rot, 1e-6) or np.linalg.det(rot) < 0:
+                raise SensorlessAdmittanceError("rotation is not a rotation matrix")
+        vel = np.zeros(self._m) if velocity is None else as_vector(velocity, self._m, "velocity")
+        acc = np.zeros(self._m) if acceleration is None else as_vector(acceleration, self._m, "acceleration")
+        self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(vel), readonly(acc))
+
+    def step(self, q: object) -> np.ndarray:
+        """One control period: measured ``q`` in, joint torque out [N·m]."""
+        self._require_reset()
+        est = self._observer.update(q, self._tau, self._dt)
+        st = self._observer.state
+        e = self._admittance.step(est.wrench, self._dt)
+        ref = self._ref
+        pos_c = ref.position.copy()
+        pos_c[self._lin_rows] += e[self._lin_sel]
+        if self._rot_sel:
+            e_rot = np.zeros(3)
+            e_rot[self._rot_rows] = e[self._rot_sel]
+            rot_c = pin.exp3(e_rot) @ ref.rotation
+        else:
+            rot_c = ref.rotation
+        vel_c = ref.velocity + self._admittance._s[self._m :]
+        acc_c = ref.acceleration + self._admittance._acc
+        self._cmd = TaskTarget(pos_c, rot_c, vel_c, acc_c)
+        z1 = self._robot.task_error(st.position, st.rotation, pos_c, rot_c)
+        self._tau = readonly(self._inner.torque(st, est.disturbance, z1, vel_c, acc_c))
+        return self._tau

@@ -1,0 +1,157 @@
+"""Environments: the wrench the world applies to the end effector.
+
+Every environment maps the end-effector motion to a 6D wrench
+``[f (N), m (N·m)]`` at the end-effector frame origin, in world axes (the
+convention of :mod:`sensorless_admittance.robot`). Environments add up:
+``SpringDamperPlane(...) + ScriptedPush(...)``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+
+import numpy as np
+
+from ._validation import as_vector, positive_real
+from .exceptions import ParameterError, ShapeError
+
+
+def _as_wrench(value: object, name: str) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.shape == (3,):
+        arr = np.concatenate((arr, np.zeros(3)))
+    return as_vector(arr, 6, name)
+
+
+class Environment(ABC):
+    """Something that pushes on the end effector."""
+
+    @abstractmethod
+    def wrench(
+        self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
+    ) -> np.ndarray:
+        """Wrench on the end effector (6,) [N, N·m].
+
+        Args:
+            t: Time [s].
+            position: End-effector position (3,) [m].
+            rotation: End-effector orientation (3 x 3).
+            twist: World-aligned end-effector twist ``[v, ω]`` (6,) [m/s, rad/s].
+        """
+
+    def __add__(self, other: Environment) -> Environment:
+        if not isinstance(other, Environment):
+            return NotImplemented
+        return CompositeEnvironment([self, other])
+
+
+class NoContact(Environment):
+    """Free space: no wrench."""
+
+    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+        return np.zeros(6)
+
+
+class CompositeEnvironment(Environment):
+    """The sum of several environments."""
+
+    def __init__(self, parts: Sequence[Environment]):
+        flat: list[Environment] = []
+        for p in parts:
+            flat.extend(p.parts if isinstance(p, CompositeEnvironment) else [p])
+        self.parts = tuple(flat)
+
+    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+        total = np.zeros(6)
+        for p in self.parts:
+            total += p.wrench(t, position, rotation, twist)
+        return total
+
+
+class StepForce(Environment):
+    """A constant wrench switched on at ``time`` (the paper's contact force).
+
+    Args:
+        wrench: Force (3,) [N] or wrench (6,) [N, N·m] in world axes.
+        time: Switch-on time [s].
+        duration: How long it lasts [s]; ``None`` for ever.
+    """
+
+    def __init__(self, wrench: object, time: float = 0.0, duration: float | None = None):
+        self.value = _as_wrench(wrench, "wrench")
+        self.time = positive_real(time, "time", allow_zero=True)
+        self.duration = None if duration is None else positive_real(duration, "duration")
+
+    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+        on = t >= self.time and (self.duration is None or t < self.time + self.duration)
+        return self.value.copy() if on else np.zeros(6)
+
+
+class ScriptedPush(Environment):
+    """A force profile over time, linear between knots, zero outside them.
+
+    Args:
+        times: Increasing knot times [s].
+        wrenches: One force (3,) or wrench (6,) per knot.
+    """
+
+    def __init__(self, times: Sequence[float], wrenches: Sequence[object]):
+        self.times = np.array(times, dtype=float)
+        if self.times.ndim != 1 or self.times.size < 2:
+            raise ParameterError("times", times, "at least two knot times")
+        if np.any(np.diff(self.times) <= 0) or not np.all(np.isfinite(self.times)):
+            raise ParameterError("times", times, "finite and strictly increasing")
+        if len(wrenches) != self.times.size:
+            raise ShapeError("wrenches", (self.times.size, 6), (len(wrenches),))
+        self.values = np.array([_as_wrench(w, "wrenches") for w in wrenches])
+
+    @classmethod
+    def trapezoid(cls, force: object, start: float, rise: float, hold: float, fall: float) -> ScriptedPush:
+        """A push that ramps up over ``rise``, holds, and ramps down over ``fall`` [s]."""
+        f = _as_wrench(force, "force")
+        t = [start, start + rise, start + rise + hold, start + rise + hold + fall]
+        return cls(t, [np.zeros(6), f, f, np.zeros(6)])
+
+    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+        if t < self.times[0] or t > self.times[-1]:
+            return np.zeros(6)
+        return np.array([np.interp(t, self.times, self.values[:, i]) for i in range(6)])
+
+
+class SpringDamperPlane(Environment):
+    """A unilateral spring-damper wall or table the end effector can touch and leave.
+
+    The plane passes through ``point`` with unit ``normal`` pointing into free
+    space. With penetration ``δ = (point − p)·n > 0`` the wall pushes along
+    the normal with ``f_n = max(0, k δ − c ṗ·n)``; it never pulls. No friction.
+
+    Args:
+        point: A point of the plane (3,) [m].
+        normal: Normal into free space (3,), normalised here.
+        stiffness: Contact stiffness k [N/m].
+        damping: Contact damping c [N·s/m].
+    """
+
+    def __init__(self, point: object, normal: object, stiffness: float, damping: float = 0.0):
+        self.point = as_vector(point, 3, "point")
+        n = as_vector(normal, 3, "normal")
+        norm = float(np.linalg.norm(n))
+        if norm < 1e-12:
+            raise ParameterError("normal", normal, "a non-zero vector")
+        self.normal = n / norm
+        self.stiffness = positive_real(stiffness, "stiffness")
+        self.damping = positive_real(damping, "damping", allow_zero=True)
+
+    def penetration(self, position: np.ndarray) -> float:
+        """``δ = (point − p)·n`` [m]; positive inside the wall."""
+        return float((self.point - position) @ self.normal)
+
+    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+        depth = self.penetration(position)
+        out = np.zeros(6)
+        if depth > 0.0:
+            fn = self.stiffness * depth - self.damping * float(twist[:3] @ self.normal)
+            if fn > 0.0:
+                out[:3] = fn * self.normal
+        return out

@@ -1,0 +1,26 @@
+"""Observers of joint velocity and external force from joint positions only.
+
+Plant, in the paper's state form with ``x1 = q`` and ``x2 = q̇``:
+
+    ẋ1 = x2,    ẋ2 = g(x1) u + f(x1, x2) + d,
+    g = M⁻¹,  f = −M⁻¹ (C(q, q̇) q̇ + G(q)),  d = M⁻¹ Jᵀ F_c
+
+Each observer returns ``x̂2``, ``d̂``, ``τ̂_ext = M d̂`` and the task wrench
+``F̂ = (Jᵀ)⁺ τ̂_ext`` (damped pseudo-inverse, paper eq. 12).
+"""
+
+from .base import LinearObserver, Observer, ObserverEstimate
+from .eso import ExtendedStateObserver
+from .esmo import ExtendedSlidingModeObserver
+from .momentum import MomentumObserver
+from .nonlinear import NonlinearObserver
+
+__all__ = [
+    "ExtendedSlidingModeObserver",
+    "ExtendedStateObserver",
+    "LinearObserver",
+    "MomentumObserver",
+    "NonlinearObserver",
+    "Observer",
+    "ObserverEstimate",
+]

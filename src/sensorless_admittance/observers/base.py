@@ -1,0 +1,215 @@
+"""The interface shared by every observer, and the estimate it returns."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import as_vector, positive_real, readonly
+from ..exceptions import SensorlessAdmittanceError
+from ..robot import RobotModel, RobotState
+
+
+@dataclass(frozen=True, slots=True)
+class ObserverEstimate:
+    """What an observer knows after one update.
+
+    Attributes:
+        velocity: Joint velocity estimate ``x̂2`` (n,) [rad/s].
+        disturbance: Acceleration disturbance ``d̂ ≈ M⁻¹ Jᵀ F_c`` (n,) [rad/s²].
+        torque: External joint torque ``τ̂_ext = M d̂`` (n,) [N·m].
+        wrench: Task wrench ``F̂ = (Jᵀ)⁺ τ̂_ext`` for the selected axes, world
+            axes at the end effector, ordered as ``robot.axes`` (m,) [N, N·m].
+    """
+
+    velocity: np.ndarray
+    disturbance: np.ndarray
+    torque: np.ndarray
+    wrench: np.ndarray
+
+    def wrench_error(self, wrench_true: np.ndarray) -> float:
+        """Euclidean norm of ``F̂ − F_true`` [N, N·m mixed]."""
+        return float(np.linalg.norm(self.wrench - np.asarray(wrench_true, dtype=float)))
+
+    def velocity_error(self, velocity_true: np.ndarray) -> float:
+        """Euclidean norm of ``x̂2 − q̇`` [rad/s]."""
+        return float(np.linalg.norm(self.velocity - np.asarray(velocity_true, dtype=float)))
+
+
+class Observer(ABC):
+    """Estimates joint velocity and external force from joint positions only.
+
+    Use: ``reset(q0)`` once, then ``update(q, tau, dt)`` every control period
+    with the measured joint positions and the torque applied over the period
+    that just ended. No observer reads a velocity measurement.
+
+    All observers share the model term ``a = M⁻¹(q) (u − C(q, x̂2) x̂2 − G(q))``
+    (``g(x1) u + f(x1, x̂2)`` in the paper's notation). It is evaluated once per
+    period at the start of the period, from the :class:`RobotState` the
+    observer computed at the end of the previous update, and held over the
+    period. After each update the observer computes the robot state at the new
+    ``(q, x̂2)``; the controller reuses it (:attr:`state`), so a control step
+    runs the rigid-body algorithms once.
+
+    Args:
+        robot: The robot model.
+    """
+
+    def __init__(self, robot: RobotModel):
+        if not isinstance(robot, RobotModel):
+            raise TypeError(f"robot must be a RobotModel, got {type(robot).__name__}")
+        self._robot = robot
+        self._n = robot.nv
+        self._state: RobotState | None = None
+        self._estimate: ObserverEstimate | None = None
+        self._dt: float | None = None
+
+    @property
+    def robot(self) -> RobotModel:
+        """The robot model the observer uses."""
+        return self._robot
+
+    @property
+    def state(self) -> RobotState:
+        """Robot state at the last measured ``q`` and the velocity estimate."""
+        if self._state is None:
+            raise SensorlessAdmittanceError("observer not reset: call reset(q0) first")
+        return self._state
+
+    @property
+    def estimate(self) -> ObserverEstimate:
+        """The latest estimate."""
+        if self._estimate is None:
+            raise SensorlessAdmittanceError("observer not reset: call reset(q0) first")
+        return self._estimate
+
+    def reset(self, q0: object, v0: object | None = None) -> ObserverEstimate:
+        """Start from a measured configuration, velocity ``v0`` (default 0), no disturbance."""
+        q0 = self._robot.check_q(q0, "q0")
+        v0 = np.zeros(self._n) if v0 is None else self._robot.check_v(v0, "v0")
+        self._reset(q0, v0)
+        self._finish(self._robot._compute(q0, v0), np.zeros(self._n))
+        return self._estimate
+
+    def update(self, q: object, tau: object, dt: float) -> ObserverEstimate:
+        """Advance one period with the new measurement ``q`` and applied ``tau``.
+
+        Args:
+            q: Measured joint positions at the end of the period [rad].
+            tau: Joint torque applied over the period [N·m].
+            dt: Period length [s].
+        """
+        if self._state is None:
+            raise SensorlessAdmittanceError("observer not reset: call reset(q0) first")
+        q = self._robot.check_q(q)
+        tau = as_vector(tau, self._n, "tau")
+        if dt != self._dt:
+            self._dt = positive_real(dt, "dt")
+            self._set_period(self._dt)
+        self._update(q, tau)
+        return self._estimate
+
+    # -------------------------------------------------------- for subclasses
+    def _model_accel(self, tau: np.ndarray) -> np.ndarray:
+        """``a = M⁻¹ (τ − C x̂2 − G)`` at the previous state."""
+        st = self._state
+        return st.Minv @ (tau - st.nle)
+
+    def _finish(self, state: RobotState, disturbance: np.ndarray) -> None:
+        """Store the new state and build the estimate from ``d̂``."""
+        torque = state.M @ disturbance
+        self._finish_torque(state, disturbance, torque)
+
+    def _finish_torque(self, state: RobotState, disturbance: np.ndarray, torque: np.ndarray) -> None:
+        self._state = state
+        self._estimate = ObserverEstimate(
+            readonly(state.v),
+            readonly(disturbance),
+            readonly(torque),
+            readonly(state.J_pinv.T @ torque),
+        )
+
+    @abstractmethod
+    def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
+        """Initialise the internal state."""
+
+    @abstractmethod
+    def _set_period(self, dt: float) -> None:
+        """Prepare the discretisation for period ``dt``."""
+
+    @abstractmethod
+    def _update(self, q: np.ndarray, tau: np.ndarray) -> None:
+        """Advance; must end with :meth:`_finish` or :meth:`_finish_torque`."""
+
+
+class LinearObserver(Observer):
+    """An observer whose correction is linear in ``x1 − x̂1``, identical per joint.
+
+    Per joint, internal state ``y`` (order k) follows
+
+        ẏ = L y + b_x x1(t) + b_a a,       [x̂2, d̂] = H [y; x1]
+
+    It is discretised exactly with the measured ``x1`` interpolated linearly
+    between samples (first-order hold) and ``a`` held (zero-order hold), so it
+    is stable for every ``ω·dt`` (the eigenvalues of L are all ``−ω``) and its
+    accuracy does not depend on Euler-type truncation.
+
+    Args:
+        robot: The robot model.
+        omega: Observer bandwidth ω [rad/s].
+    """
+
+    def __init__(self, robot: RobotModel, omega: float):
+        super().__init__(robot)
+        self._omega = positive_real(omega, "omega")
+        lin, b_x, b_a, h_out = self._continuous(self._omega)
+        self._lin, self._bx, self._ba, self._h = lin, b_x, b_a, h_out
+        self._k = lin.shape[0]
+        self._buf = np.zeros((self._k + 3, self._n))  # [y; x_prev; x_new; a]
+        self._gain: np.ndarray | None = None
+
+    @property
+    def omega(self) -> float:
+        """Observer bandwidth ω [rad/s]."""
+        return self._omega
+
+    @staticmethod
+    @abstractmethod
+    def _continuous(omega: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return ``L (k x k), b_x (k), b_a (k), H (2 x (k+1))``."""
+
+    @abstractmethod
+    def _initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """Internal state (k x n) that reproduces ``x̂2 = v0`` and ``d̂ = 0`` at ``q0``."""
+
+    def _reset(self, q0, v0):
+        self._buf[:] = 0.0
+        self._buf[: self._k] = self._initial_state(q0, v0)
+        self._buf[self._k] = q0
+        self._buf[self._k + 1] = q0
+
+    def _set_period(self, dt):
+        from .._discrete import foh_zoh
+
+        phi, g_prev, g_next, g_a = foh_zoh(self._lin, self._bx, self._ba, dt)
+        gain = np.zeros((self._k, self._k + 3))
+        gain[:, : self._k] = phi
+        gain[:, self._k] = g_prev
+        gain[:, self._k + 1] = g_next
+        gain[:, self._k + 2] = g_a
+        self._gain = gain
+        out = np.zeros((2, self._k + 3))
+        out[:, : self._k] = self._h[:, : self._k]
+        out[:, self._k + 1] = self._h[:, self._k]
+        self._out = out
+
+    def _update(self, q, tau):
+        buf, k = self._buf, self._k
+        buf[k + 1] = q
+        buf[k + 2] = self._model_accel(tau)
+        buf[:k] = self._gain @ buf
+        out = self._out @ buf
+        buf[k] = q
+        self._finish(self._robot._compute(q, out[0]), out[1])

@@ -42,7 +42,7 @@ from .observers import (
     ObserverEstimate,
 )
 from .robot import AXIS_NAMES, RobotModel, RobotState
-from .simulator import SimulationLog, Simulator
+from .simulator import Plant, SimulationLog, Simulator
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -68,6 +68,7 @@ __all__ = [
     "ObserverEstimate",
     "OptionalDependencyError",
     "ParameterError",
+    "Plant",
     "RobotModel",
     "RobotState",
     "ScriptedPush",

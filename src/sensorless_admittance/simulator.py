@@ -106,12 +106,53 @@ class SimulationLog:
         return cls(**kwargs, axes=axes, info=info)
 
 
+class Plant:
+    """Rigid-body plant with an environment, integrated with classical RK4.
+
+    Args:
+        robot: Robot model of the plant (its own ``pin.Data`` is used).
+        environment: What pushes on the end effector.
+    """
+
+    def __init__(self, robot: RobotModel, environment: Environment | None = None):
+        self.robot = robot
+        self.environment = environment if environment is not None else NoContact()
+
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``q̈`` under ``tau`` and the environment wrench at time ``t``."""
+        pos, rot, twist = self.robot.ee_motion(q, v)
+        w = self.environment.wrench(t, pos, rot, twist)
+        return self.robot.forward_dynamics_unchecked(q, v, tau, w)
+
+    def wrench(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Environment wrench (6,) at the current state [N, N·m]."""
+        pos, rot, twist = self.robot.ee_motion(q, v)
+        return self.environment.wrench(t, pos, rot, twist)
+
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One RK4 step of length ``h`` with ``tau`` held; returns ``(q, v)`` at ``t + h``."""
+        acc = self.acceleration
+        a1 = acc(t, q, v, tau)
+        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+        a2 = acc(t + 0.5 * h, q2, v2, tau)
+        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+        a3 = acc(t + 0.5 * h, q3, v3, tau)
+        q4, v4 = q + h * v3, v + h * a3
+        a4 = acc(t + h, q4, v4, tau)
+        return (
+            q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4),
+            v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4),
+        )
+
+
 ReferenceFn = Callable[[float], dict]
 """``reference(t)`` returns keyword arguments of ``AdmittanceController.set_reference``."""
 
 
 class Simulator:
-    """Closes the loop between a controller and a simulated robot.
+    """Closes the loop between a controller and a simulated robot (:class:`Plant`).
 
     Args:
         controller: The controller; its robot model is also the plant model
@@ -136,11 +177,11 @@ class Simulator:
         plant: RobotModel | None = None,
     ):
         self.controller = controller
-        self.environment = environment if environment is not None else NoContact()
         robot = controller.robot
-        self.plant = plant if plant is not None else robot.copy()
-        if self.plant.nv != robot.nv:
-            raise ParameterError("plant", self.plant, f"a model with nv={robot.nv}")
+        plant_robot = plant if plant is not None else robot.copy()
+        if plant_robot.nv != robot.nv:
+            raise ParameterError("plant", plant_robot, f"a model with nv={robot.nv}")
+        self.plant = Plant(plant_robot, environment)
         dt = controller.dt
         plant_dt = dt / 10 if plant_dt is None else positive_real(plant_dt, "plant_dt")
         ratio = dt / plant_dt
@@ -160,23 +201,6 @@ class Simulator:
         if self.encoder_resolution > 0:
             out = np.round(out / self.encoder_resolution) * self.encoder_resolution
         return out
-
-    def _accel(self, t, q, v, tau):
-        pos, rot, twist = self.plant.ee_motion(q, v)
-        w = self.environment.wrench(t, pos, rot, twist)
-        return self.plant.forward_dynamics_unchecked(q, v, tau, w), w
-
-    def _rk4(self, t, q, v, tau, h):
-        a1, _ = self._accel(t, q, v, tau)
-        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-        a2, _ = self._accel(t + 0.5 * h, q2, v2, tau)
-        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-        a3, _ = self._accel(t + 0.5 * h, q3, v3, tau)
-        q4, v4 = q + h * v3, v + h * a3
-        a4, _ = self._accel(t + h, q4, v4, tau)
-        q_new = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
-        v_new = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-        return q_new, v_new
 
     def run(
         self,
@@ -238,14 +262,14 @@ class Simulator:
                 t0 = time.perf_counter()
                 tau = ctrl.step(q_meas)
                 elapsed = time.perf_counter() - t0
-            pos, rot, twist = self.plant.ee_motion(q, v)
+            pos, rot, twist = self.plant.robot.ee_motion(q, v)
             est, cmd, ref = ctrl.estimate, ctrl.commanded, ctrl.reference
             log["t"][k] = t
             log["q"][k] = q
             log["q_measured"][k] = q_meas
             log["v"][k] = v
             log["v_est"][k] = est.velocity
-            log["wrench"][k] = self.environment.wrench(t, pos, rot, twist)
+            log["wrench"][k] = self.plant.environment.wrench(t, pos, rot, twist)
             log["wrench_est"][k] = est.wrench
             log["tau"][k] = tau
             log["position"][k] = pos
@@ -261,7 +285,7 @@ class Simulator:
             if k == n_steps - 1:
                 break
             for j in range(self.substeps):
-                q, v = self._rk4(t + j * self.plant_dt, q, v, tau, self.plant_dt)
+                q, v = self.plant.step(t + j * self.plant_dt, q, v, tau, self.plant_dt)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
                 raise FloatingPointError(f"simulation diverged at t = {t:.4f} s")
         if progress is not None:

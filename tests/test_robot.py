@@ -1,0 +1,142 @@
+"""RobotModel: loading, task axes, consistency with finite differences, clear errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import sensorless_admittance as sa
+import sensorless_admittance.presets
+from sensorless_admittance import robot_data
+
+from sensorless_admittance.presets import planar_urdf
+
+PLANAR_URDF = planar_urdf()
+
+FD_TOL = 1e-6
+
+
+def test_panda_loads_with_fingers_locked(panda):
+    assert panda.nv == 7 and panda.nq == 7
+    assert panda.ee_frame == "panda_hand_tcp"
+    assert panda.task_dim == 6
+    assert robot_data.urdf_path("panda").is_file()
+    assert "panda" in robot_data.available_robots()
+
+
+def test_axis_selection_picks_rows(panda):
+    sub = sa.RobotModel.from_example_robot_data("panda", axes=("z", "x", "rz"))
+    q = pin.randomConfiguration(panda.model)
+    np.testing.assert_allclose(sub.jacobian(q), panda.frame_jacobian(q)[[2, 0, 5]], atol=1e-14)
+    sub2 = sa.RobotModel.from_example_robot_data("panda", axes="x,y,z")
+    assert sub2.axes == ("x", "y", "z")
+
+
+def test_jacobian_and_jdot_match_finite_differences(panda):
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for _ in range(10):
+        q = pin.randomConfiguration(panda.model)
+        v = rng.normal(size=7)
+        st = panda.compute(q, v)
+        q_plus = pin.integrate(panda.model, q, v * h)
+        p_plus = panda.ee_pose(q_plus)
+        lin = (p_plus.translation - st.position) / h
+        ang = pin.log3(p_plus.rotation @ st.rotation.T) / h
+        np.testing.assert_allclose(st.J @ v, np.concatenate((lin, ang)), rtol=0, atol=FD_TOL * 10)
+        st_plus = panda.compute(q_plus, v)
+        jdot_v = (st_plus.J @ v - st.J @ v) / h
+        np.testing.assert_allclose(st.Jdot_v, jdot_v, rtol=0, atol=1e-4)
+
+
+def test_state_matches_individual_calls(panda):
+    q = pin.randomConfiguration(panda.model)
+    v = np.linspace(-1, 1, 7)
+    st = panda.compute(q, v)
+    np.testing.assert_allclose(st.M, panda.mass_matrix(q), atol=1e-12)
+    np.testing.assert_allclose(st.Minv @ st.M, np.eye(7), atol=1e-9)
+    np.testing.assert_allclose(st.nle, panda.nonlinear_effects(q, v), atol=1e-12)
+    np.testing.assert_allclose(st.nle, panda.coriolis_matrix(q, v) @ v + panda.gravity(q), atol=1e-10)
+    lam2 = panda.pinv_damping**2
+    expected = st.J.T @ np.linalg.inv(st.J @ st.J.T + lam2 * np.eye(6))
+    np.testing.assert_allclose(st.J_pinv, expected, rtol=1e-9, atol=1e-9)
+    # at the ready pose J is well conditioned: J J+ = I up to the damping bias
+    st0 = panda.compute(sa.presets.PANDA_Q0, np.zeros(7))
+    sigma_min = np.linalg.svd(st0.J, compute_uv=False).min()
+    np.testing.assert_allclose(st0.J @ st0.J_pinv, np.eye(6), atol=2 * lam2 / sigma_min**2)
+
+
+def test_callers_model_is_copied(planar):
+    model = pin.buildModelFromUrdf(str(PLANAR_URDF))
+    robot = sa.RobotModel(model, "ee", ("x", "z"))
+    assert robot.model is not model
+    model.gravity.linear[:] = 0.0
+    assert robot.model.gravity.linear[2] == pytest.approx(-9.81)
+
+
+def test_missing_urdf():
+    with pytest.raises(sa.ModelLoadError, match="not found"):
+        sa.RobotModel.from_urdf("/no/such/robot.urdf", "ee")
+
+
+def test_unparsable_urdf(tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot>")
+    with pytest.raises(sa.ModelLoadError):
+        sa.RobotModel.from_urdf(bad, "a")
+
+
+def test_unknown_frame_lists_valid_ones():
+    with pytest.raises(sa.FrameNotFoundError, match='frame "tool0" not in model') as info:
+        sa.RobotModel.from_urdf(PLANAR_URDF, "tool0")
+    assert "ee" in info.value.valid
+    assert "ee" in str(info.value)
+
+
+def test_unknown_locked_joint():
+    with pytest.raises(sa.FrameNotFoundError, match="joint"):
+        sa.RobotModel.from_urdf(PLANAR_URDF, "ee", locked_joints=["elbow"])
+
+
+def test_locked_joint_reduces_model():
+    r = sa.RobotModel.from_urdf(PLANAR_URDF, "ee", axes=("x",), locked_joints=["joint2"])
+    assert r.nv == 1 and r.joint_names == ["joint1"]
+
+
+def test_unknown_robot_name():
+    with pytest.raises(sa.ModelLoadError, match="robots are"):
+        sa.RobotModel.from_example_robot_data("no_such_robot", "ee")
+
+
+@pytest.mark.parametrize("axes", [("x", "w"), ("x", "x"), ()])
+def test_bad_axes(axes):
+    with pytest.raises(sa.InvalidAxisError):
+        sa.RobotModel.from_urdf(PLANAR_URDF, "ee", axes=axes)
+
+
+def test_wrong_length_and_non_finite(planar):
+    with pytest.raises(sa.ShapeError, match=r"\(2,\)"):
+        planar.compute(np.zeros(3), np.zeros(2))
+    with pytest.raises(sa.ShapeError):
+        planar.compute(np.zeros(2), np.zeros(1))
+    with pytest.raises(sa.NonFiniteError):
+        planar.compute(np.array([0.0, np.inf]), np.zeros(2))
+    with pytest.raises(sa.ShapeError):
+        planar.forward_dynamics(np.zeros(2), np.zeros(2), np.zeros(2), wrench=np.zeros(5))
+
+
+def test_continuous_joint_refused(tmp_path):
+    text = PLANAR_URDF.read_text().replace(
+        '<joint name="joint2" type="revolute">', '<joint name="joint2" type="continuous">'
+    )
+    path = tmp_path / "cont.urdf"
+    path.write_text(text)
+    with pytest.raises(sa.UnsupportedJointError, match="joint2") as info:
+        sa.RobotModel.from_urdf(path, "ee")
+    assert info.value.joints == ["joint2"]
+
+
+def test_ints_accepted(planar):
+    st = planar.compute([0, 0], [0, 0])
+    np.testing.assert_allclose(st.position, [0.6, 0.0, 0.0], atol=1e-12)

@@ -189,7 +189,7 @@ class AdmittanceController:
             rot = np.array(rotation, dtype=float)
             if rot.shape != (3, 3):
                 raise ShapeError("rotation", (3, 3), rot.shape)
-            if not pin.isUnitary(rot, 1e-6) or np.linalg.det(rot) < 0:
+            if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
                 raise SensorlessAdmittanceError("rotation is not a rotation matrix")
         vel = np.zeros(self._m) if velocity is None else as_vector(velocity, self._m, "velocity")
         acc = np.zeros(self._m) if acceleration is None else as_vector(acceleration, self._m, "acceleration")

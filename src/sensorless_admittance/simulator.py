@@ -92,7 +92,7 @@ class SimulationLog:
         arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("axes", "info")}
         arrays["axes"] = np.array(self.axes)
         arrays["info_keys"] = np.array(list(self.info.keys()), dtype=str)
-        arrays["info_values"] = np.array([repr(v) for v in self.info.values()], dtype=str)
+        arrays["info_values"] = np.array([str(v) for v in self.info.values()], dtype=str)
         np.savez_compressed(path, **arrays)
         return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
 

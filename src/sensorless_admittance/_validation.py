@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -11,6 +12,12 @@ from .exceptions import NonFiniteError, ParameterError, ShapeError
 
 def as_vector(x: object, size: int, name: str) -> np.ndarray:
     """Return ``x`` as a new float vector of length ``size`` or raise."""
+    if type(x) is np.ndarray and x.shape == (size,) and x.dtype == np.float64:
+        # fast path of the control loop; NaN and inf propagate through the sum
+        arr = x.copy()
+        if not math.isfinite(arr.sum()):
+            raise NonFiniteError(name)
+        return arr
     arr = np.array(x, dtype=float)  # copies: the library never aliases inputs
     if arr.shape != (size,):
         if arr.ndim == 0 and size == 1:

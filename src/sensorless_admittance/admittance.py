@@ -98,11 +98,19 @@ class AdmittanceFilter:
             wrench: ``F̂_c`` in task-axis order (m,) [N, N·m]; not copied, not checked.
             dt: Period [s].
         """
+        m = self._m
         if dt != self._dt:
             self._dt = positive_real(dt, "dt")
-            self._phi, self._gamma = zoh(self._lin, self._inp, self._dt)
-        s = self._phi @ self._s + self._gamma @ wrench
-        self._s = s
-        m = self._m
-        self._acc = self._mass_inv @ (wrench - self._damping @ s[m:] - self._stiffness @ s[:m])
-        return s[:m]
+            phi, gamma = zoh(self._lin, self._inp, self._dt)
+            # one matrix maps [e, ė, F] to [e⁺, ė⁺, ë⁺] with ë⁺ = M⁻¹(F − C ė⁺ − K e⁺)
+            acc_of_state = self._lin[m:]  # [−M⁻¹K, −M⁻¹C]
+            step = np.zeros((3 * m, 3 * m))
+            step[: 2 * m, : 2 * m] = phi
+            step[: 2 * m, 2 * m :] = gamma
+            step[2 * m :, : 2 * m] = acc_of_state @ phi
+            step[2 * m :, 2 * m :] = acc_of_state @ gamma + self._mass_inv
+            self._step_matrix = step
+        out = self._step_matrix @ np.concatenate((self._s, wrench))
+        self._s = out[: 2 * m]
+        self._acc = out[2 * m :]
+        return out[:m]

@@ -48,6 +48,9 @@ class BacksteppingLoop:
         self._kn = np.diag(as_gain_matrix(null_stiffness, n, "null_stiffness", positive=False)).copy()
         self._dn = np.diag(as_gain_matrix(null_damping, n, "null_damping", positive=False)).copy()
         self._redundant = m < n
+        self._diagonal = not (np.any(self._k1 - np.diag(np.diag(self._k1))) or np.any(self._k2 - np.diag(np.diag(self._k2))))
+        self._k_sum = np.diag(self._k1) + np.diag(self._k2)
+        self._k_prod = np.diag(self._k1) * np.diag(self._k2)
         self._posture = robot.neutral()
 
     @property
@@ -76,8 +79,11 @@ class BacksteppingLoop:
         z1: np.ndarray,
         xc_dot: np.ndarray,
         xc_ddot: np.ndarray,
-    ) -> np.ndarray:
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Joint torque of eq. (14) at ``state`` (computed at ``q`` and ``x̂2``).
+
+        Returns ``(u, a)`` where ``a = M⁻¹(u − C x̂2 − G)`` is the commanded
+        joint acceleration (the observer's model term for the next period).
 
         Args:
             state: Robot state at the measured ``q`` and the velocity estimate.
@@ -86,11 +92,18 @@ class BacksteppingLoop:
             xc_dot: Commanded task velocity ``ẋ_c``.
             xc_ddot: Commanded task acceleration ``ẍ_c``.
         """
-        xdot = state.J @ state.v
-        alpha_dot = xc_ddot - self._k1 @ (xdot - xc_dot)
-        z2 = xdot - xc_dot + self._k1 @ z1
-        qdd = state.J_pinv @ (alpha_dot - state.Jdot_v - self._k2 @ z2) - disturbance
+        J = state.J
+        dx = J @ state.v - xc_dot  # ẑ2 = dx + k1 z1
+        if self._diagonal:
+            # α̇1 − J̇x̂2 − k2 ẑ2 = ẍc − (k1 + k2) dx − k2 k1 z1 − J̇x̂2
+            rhs = xc_ddot - self._k_sum * dx - self._k_prod * z1 - state.Jdot_v
+        else:
+            k1z1 = self._k1 @ z1
+            rhs = xc_ddot - self._k1 @ dx - self._k2 @ (dx + k1z1) - state.Jdot_v
         if self._redundant:
+            # J⁺ rhs + (I − J⁺J) q̈0 = J⁺ (rhs − J q̈0) + q̈0: one pseudo-inverse product
             qdd0 = -self._kn * (state.q - self._posture) - self._dn * state.v
-            qdd += qdd0 - state.J_pinv @ (state.J @ qdd0)
-        return state.nle + state.M @ qdd
+            qdd = state.J_pinv @ (rhs - J @ qdd0) + qdd0 - disturbance
+        else:
+            qdd = state.J_pinv @ rhs - disturbance
+        return state.nle + state.M @ qdd, qdd

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -15,8 +15,7 @@ from .observers.base import Observer, ObserverEstimate
 from .robot import RobotModel
 
 
-@dataclass(frozen=True, slots=True)
-class TaskTarget:
+class TaskTarget(NamedTuple):
     """A task-space pose with velocity and acceleration.
 
     Attributes:
@@ -82,14 +81,13 @@ class AdmittanceController:
         self._m = m
         self._admittance = AdmittanceFilter(mass, damping, stiffness, m)
         self._inner = BacksteppingLoop(robot, k1, k2, null_stiffness, null_damping)
-        rows = robot.task_rows
-        self._lin_sel = [i for i, r in enumerate(rows) if r < 3]
-        self._lin_rows = [int(r) for r in rows if r < 3]
-        self._rot_sel = [i for i, r in enumerate(rows) if r >= 3]
-        self._rot_rows = [int(r) - 3 for r in rows if r >= 3]
+        self._rows = robot.task_rows
+        self._all_rows = tuple(self._rows) == tuple(range(6))
+        self._rot_sel = robot.has_rotation
         self._ref: TaskTarget | None = None
         self._cmd: TaskTarget | None = None
         self._tau: np.ndarray | None = None
+        self._accel: np.ndarray | None = None  # M⁻¹(tau − nle) of the last step
 
     # ---------------------------------------------------------------- access
     @property
@@ -159,7 +157,8 @@ class AdmittanceController:
         self._admittance.reset()
         self._cmd = self._ref
         z1 = self._robot.task_error(st.position, st.rotation, self._ref.position, self._ref.rotation)
-        self._tau = readonly(self._inner.torque(st, est.disturbance, z1, zeros, zeros))
+        tau, self._accel = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
+        self._tau = readonly(tau)
         return self._tau
 
     def set_reference(
@@ -197,22 +196,25 @@ class AdmittanceController:
 
     def step(self, q: object) -> np.ndarray:
         """One control period: measured ``q`` in, joint torque out [N·m]."""
-        self._require_reset()
-        est = self._observer.update(q, self._tau, self._dt)
-        st = self._observer.state
-        e = self._admittance.step(est.wrench, self._dt)
-        ref = self._ref
-        pos_c = ref.position.copy()
-        pos_c[self._lin_rows] += e[self._lin_sel]
-        if self._rot_sel:
-            e_rot = np.zeros(3)
-            e_rot[self._rot_rows] = e[self._rot_sel]
-            rot_c = pin.exp3(e_rot) @ ref.rotation
+        if self._tau is None:
+            self._require_reset()
+        obs, adm, ref = self._observer, self._admittance, self._ref
+        est = obs._advance(self._robot.check_q(q), self._tau, self._dt, self._accel)
+        st = obs.state
+        e = adm.step(est.wrench, self._dt)
+        if self._all_rows:
+            pos_c = ref.position + e[:3]
+            rot_c = pin.exp3(e[3:]) @ ref.rotation
         else:
-            rot_c = ref.rotation
-        vel_c = ref.velocity + self._admittance._s[self._m :]
-        acc_c = ref.acceleration + self._admittance._acc
+            e6 = np.zeros(6)
+            e6[self._rows] = e
+            pos_c = ref.position + e6[:3]
+            rot_c = pin.exp3(e6[3:]) @ ref.rotation if self._rot_sel else ref.rotation
+        vel_c = ref.velocity + adm._s[self._m :]
+        acc_c = ref.acceleration + adm._acc
         self._cmd = TaskTarget(pos_c, rot_c, vel_c, acc_c)
         z1 = self._robot.task_error(st.position, st.rotation, pos_c, rot_c)
-        self._tau = readonly(self._inner.torque(st, est.disturbance, z1, vel_c, acc_c))
-        return self._tau
+        tau, self._accel = self._inner.torque(st, est.disturbance, z1, vel_c, acc_c)
+        tau.flags.writeable = False
+        self._tau = tau
+        return tau

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
+import eigenpy
 import numpy as np
 import pinocchio as pin
 
@@ -38,6 +39,7 @@ AXIS_NAMES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
 ALL_AXES = AXIS_NAMES
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_ZEROS3 = np.zeros(3)
 
 
 class RobotState(NamedTuple):
@@ -47,7 +49,9 @@ class RobotState(NamedTuple):
         q: Joint positions [rad or m].
         v: Joint velocities used for the velocity-dependent terms [rad/s].
         M: Joint-space inertia matrix ``M(q)`` (n x n) [kg·m²].
-        Minv: Its inverse (n x n).
+        Minv: Its inverse (n x n); ``None`` in the states the observers
+            compute for the controller, which never needs it (use
+            :meth:`RobotModel.inverse_mass_matrix`).
         nle: Non-linear effects ``C(q, v) v + G(q)`` (n,) [N·m].
         J: Task Jacobian, selected rows (m x n).
         J_pinv: Damped pseudo-inverse ``Jᵀ (J Jᵀ + λ² I)⁻¹`` (n x m).
@@ -59,7 +63,7 @@ class RobotState(NamedTuple):
     q: np.ndarray
     v: np.ndarray
     M: np.ndarray
-    Minv: np.ndarray
+    Minv: np.ndarray | None
     nle: np.ndarray
     J: np.ndarray
     J_pinv: np.ndarray
@@ -120,8 +124,8 @@ class RobotModel:
         self._rows = np.array([AXIS_NAMES.index(a) for a in self._axes], dtype=int)
         self._all_rows = len(self._axes) == 6 and tuple(self._rows) == tuple(range(6))
         self._has_rotation = any(a.startswith("r") for a in self._axes)
-        self._damping = positive_real(pinv_damping, "pinv_damping", allow_zero=True)
-        self._eye_m = np.eye(len(self._axes))
+        self._damping = positive_real(pinv_damping, "pinv_damping")
+        self._lam2_eye = self._damping**2 * np.eye(len(self._axes))
         self._source = dict(source or {})
 
     # ------------------------------------------------------------------ loading
@@ -356,14 +360,17 @@ class RobotModel:
         ``J̇ v`` as the classical acceleration of the frame); a sparse Cholesky
         of M gives its inverse.
         """
-        return self._compute(self.check_q(q), self.check_v(v))
+        return self._compute(self.check_q(q), self.check_v(v), minv=True)
 
-    def _compute(self, q: np.ndarray, v: np.ndarray) -> RobotState:
-        """:meth:`compute` without input checks (the hot path)."""
+    def _compute(self, q: np.ndarray, v: np.ndarray, minv: bool = False) -> RobotState:
+        """:meth:`compute` without input checks (the hot path); ``Minv`` only on request."""
         model, data, fid = self._model, self._data, self._fid
         pin.computeAllTerms(model, data, q, v)
-        pin.cholesky.decompose(model, data)
-        Minv = pin.cholesky.computeMinv(model, data).copy()
+        if minv:
+            pin.cholesky.decompose(model, data)
+            Minv = pin.cholesky.computeMinv(model, data).copy()
+        else:
+            Minv = None
         oMf = pin.updateFramePlacement(model, data, fid)
         J6 = pin.getFrameJacobian(model, data, fid, _LWA)
         a6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
@@ -371,9 +378,8 @@ class RobotModel:
             J, Jdot_v = J6, a6
         else:
             J, Jdot_v = J6[self._rows], a6[self._rows]
-        gram = J @ J.T
-        gram.flat[:: gram.shape[0] + 1] += self._damping**2
-        J_pinv = np.linalg.solve(gram, J).T
+        gram = J @ J.T + self._lam2_eye
+        J_pinv = eigenpy.LLT(gram).solve(J).T  # SPD solve, less overhead than numpy's
         return RobotState(
             q, v, data.M.copy(), Minv, data.nle.copy(), J, J_pinv, Jdot_v,
             oMf.translation.copy(), oMf.rotation.copy(),
@@ -383,6 +389,14 @@ class RobotModel:
         """Joint-space inertia matrix ``M(q)`` [kg·m²]."""
         M = pin.crba(self._model, self._data, self.check_q(q))
         return np.triu(M) + np.triu(M, 1).T
+
+    def inverse_mass_matrix(self, q: object) -> np.ndarray:
+        """``M(q)⁻¹`` [1/(kg·m²)]."""
+        return self._minv(self.check_q(q))
+
+    def _minv(self, q: np.ndarray) -> np.ndarray:
+        Minv = pin.computeMinverse(self._model, self._data, q)
+        return np.triu(Minv) + np.triu(Minv, 1).T
 
     def coriolis_matrix(self, q: object, v: object) -> np.ndarray:
         """Coriolis matrix ``C(q, v)`` with ``Ṁ − 2C`` skew-symmetric [N·m·s]."""
@@ -478,8 +492,8 @@ class RobotModel:
         if self._has_rotation:
             err6 = np.concatenate((position - position_ref, pin.log3(rotation @ rotation_ref.T)))
         else:
-            err6 = np.concatenate((position - position_ref, np.zeros(3)))
-        return err6[self._rows]
+            err6 = np.concatenate((position - position_ref, _ZEROS3))
+        return err6 if self._all_rows else err6[self._rows]
 
     def difference(self, q0: object, q1: object) -> np.ndarray:
         """Tangent vector from ``q0`` to ``q1`` (``q1 − q0`` for plain joints)."""

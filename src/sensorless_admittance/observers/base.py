@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -12,9 +12,8 @@ from ..exceptions import SensorlessAdmittanceError
 from ..robot import RobotModel, RobotState
 
 
-@dataclass(frozen=True, slots=True)
-class ObserverEstimate:
-    """What an observer knows after one update.
+class ObserverEstimate(NamedTuple):
+    """What an observer knows after one update (immutable; arrays read-only).
 
     Attributes:
         velocity: Joint velocity estimate ``x̂2`` (n,) [rad/s].
@@ -65,6 +64,7 @@ class Observer(ABC):
         self._state: RobotState | None = None
         self._estimate: ObserverEstimate | None = None
         self._dt: float | None = None
+        self._accel_hint: np.ndarray | None = None
 
     @property
     def robot(self) -> RobotModel:
@@ -103,19 +103,31 @@ class Observer(ABC):
         """
         if self._state is None:
             raise SensorlessAdmittanceError("observer not reset: call reset(q0) first")
-        q = self._robot.check_q(q)
-        tau = as_vector(tau, self._n, "tau")
+        return self._advance(self._robot.check_q(q), as_vector(tau, self._n, "tau"), dt, None)
+
+    def _advance(
+        self, q: np.ndarray, tau: np.ndarray, dt: float, accel: np.ndarray | None = None
+    ) -> ObserverEstimate:
+        """:meth:`update` for inputs already checked.
+
+        ``accel``, when given, is ``M⁻¹(tau − C x̂2 − G)`` at the previous state,
+        known exactly to the controller that computed ``tau`` from that state.
+        """
         if dt != self._dt:
             self._dt = positive_real(dt, "dt")
             self._set_period(self._dt)
+        self._accel_hint = accel
         self._update(q, tau)
         return self._estimate
 
     # -------------------------------------------------------- for subclasses
     def _model_accel(self, tau: np.ndarray) -> np.ndarray:
         """``a = M⁻¹ (τ − C x̂2 − G)`` at the previous state."""
+        if self._accel_hint is not None:
+            return self._accel_hint
         st = self._state
-        return st.Minv @ (tau - st.nle)
+        Minv = st.Minv if st.Minv is not None else self._robot._minv(st.q)
+        return Minv @ (tau - st.nle)
 
     def _finish(self, state: RobotState, disturbance: np.ndarray) -> None:
         """Store the new state and build the estimate from ``d̂``."""
@@ -124,12 +136,13 @@ class Observer(ABC):
 
     def _finish_torque(self, state: RobotState, disturbance: np.ndarray, torque: np.ndarray) -> None:
         self._state = state
-        self._estimate = ObserverEstimate(
-            readonly(state.v),
-            readonly(disturbance),
-            readonly(torque),
-            readonly(state.J_pinv.T @ torque),
-        )
+        est = np.concatenate((torque, state.J_pinv.T @ torque))
+        est.flags.writeable = False
+        n = self._n
+        if disturbance.flags.writeable:
+            disturbance = readonly(disturbance)
+        v = state.v if not state.v.flags.writeable else readonly(state.v)
+        self._estimate = ObserverEstimate(v, disturbance, est[:n], est[n:])
 
     @abstractmethod
     def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
@@ -211,5 +224,6 @@ class LinearObserver(Observer):
         buf[k + 2] = self._model_accel(tau)
         buf[:k] = self._gain @ buf
         out = self._out @ buf
+        out.flags.writeable = False  # its rows, x̂2 and d̂, become read-only views
         buf[k] = q
         self._finish(self._robot._compute(q, out[0]), out[1])

@@ -80,7 +80,7 @@ class MomentumObserver(Observer):
         h = self._h
         self._v = self._filt * self._v + (1.0 - self._filt) * (q - self._q_prev) / h
         self._q_prev = q
-        st = self._robot._compute(q, self._v.copy())
+        st = self._robot._compute(q, self._v.copy(), minv=True)
         p, beta = self._momentum_terms(st)
         rate = (p - self._p_prev) / h - tau - self._beta_prev
         self._r = self._lag * self._r + (1.0 - self._lag) * rate

@@ -1,0 +1,208 @@
+"""Time one control step (observer + admittance + inner loop) of the library.
+
+For the 2-DOF arm and the Panda (3 and 6 task axes) it records a closed-loop
+run once, then replays the measured joint positions through
+
+- the library's ``AdmittanceController.step`` (proposed observer), and
+- a straightforward reference implementation of the same step, written the
+  way a user would first write it with Pinocchio and numpy (kept below),
+
+interleaving the two so that both see the same machine load, and prints the
+median time per step of each and their ratio. Machines here are shared and
+noisy: compare the ratio, not the absolute numbers across runs.
+
+    python benchmarks/step_time.py [--repeats 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pinocchio as pin
+
+from sensorless_admittance import RobotModel, presets
+
+LWA = pin.LOCAL_WORLD_ALIGNED
+
+
+class ReferenceStep:
+    """The same control law, written plainly: one Pinocchio call per quantity,
+    numpy.linalg for every inverse, forward-Euler discretisation."""
+
+    def __init__(self, robot: RobotModel, omega, mass, damping, stiffness, k1, k2, dt, kn=25.0, dn=10.0):
+        self.model = pin.Model(robot.model)
+        self.data = self.model.createData()
+        self.fid = robot.ee_frame_id
+        self.rows = robot.task_rows
+        self.w, self.dt = omega, dt
+        m = len(self.rows)
+        self.Md, self.Cd, self.Kd = (np.diag(np.broadcast_to(x, m)).astype(float) for x in (mass, damping, stiffness))
+        self.k1, self.k2, self.kn, self.dn = k1, k2, kn, dn
+
+    def reset(self, q0):
+        n = self.model.nv
+        self.v1, self.v2 = q0.copy(), np.zeros(n)
+        self.posture = q0.copy()
+        self.e, self.ed = np.zeros(len(self.rows)), np.zeros(len(self.rows))
+        pin.framesForwardKinematics(self.model, self.data, q0)
+        self.p_d = self.data.oMf[self.fid].translation.copy()
+        self.R_d = self.data.oMf[self.fid].rotation.copy()
+        self.u = pin.computeGeneralizedGravity(self.model, self.data, q0).copy()
+        self.xhat2 = np.zeros(n)
+
+    def step(self, q):
+        model, data, w, dt = self.model, self.data, self.w, self.dt
+        # observer, eq. (5), forward Euler
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        nle = pin.nonLinearEffects(model, data, q, self.xhat2)
+        err = q - self.v1
+        a = np.linalg.solve(M, self.u - nle)
+        v1_dot = self.v2 + 2 * w * err
+        self.v1 = self.v1 + dt * v1_dot
+        self.v2 = self.v2 + dt * (a + w * w * err)
+        err = q - self.v1
+        xhat2 = self.v2 + 2 * w * err
+        dhat = w * w * err
+        self.xhat2 = xhat2
+        # kinematics
+        J = pin.computeFrameJacobian(model, data, q, self.fid, LWA)[self.rows]
+        pin.forwardKinematics(model, data, q, xhat2, np.zeros(model.nv))
+        pin.updateFramePlacements(model, data)
+        jdot_v = pin.getFrameClassicalAcceleration(model, data, self.fid, LWA).vector[self.rows]
+        oMf = data.oMf[self.fid]
+        # force estimate, eq. (12)
+        F = np.linalg.pinv(J.T) @ (M @ dhat)
+        # admittance, passive convention, forward Euler
+        acc = np.linalg.solve(self.Md, F - self.Cd @ self.ed - self.Kd @ self.e)
+        self.ed = self.ed + dt * acc
+        self.e = self.e + dt * self.ed
+        e6 = np.zeros(6)
+        e6[self.rows] = self.e
+        p_c = self.p_d + e6[:3]
+        R_c = pin.exp3(e6[3:]) @ self.R_d
+        # inner loop, eq. (14)
+        z1 = np.concatenate([oMf.translation - p_c, pin.log3(oMf.rotation @ R_c.T)])[self.rows]
+        xc_dot, xc_ddot = self.ed, acc
+        alpha1 = xc_dot - self.k1 * z1
+        z2 = J @ xhat2 - alpha1
+        alpha1_dot = xc_ddot - self.k1 * (J @ xhat2 - xc_dot)
+        J_pinv = np.linalg.pinv(J)
+        qdd = J_pinv @ (alpha1_dot - jdot_v - self.k2 * z2)
+        qdd0 = -self.kn * (q - self.posture) - self.dn * xhat2
+        qdd = qdd + (np.eye(model.nv) - J_pinv @ J) @ qdd0
+        nle_hat = pin.nonLinearEffects(model, data, q, xhat2)
+        self.u = -M @ dhat + nle_hat + M @ qdd
+        return self.u
+
+
+def cases():
+    """(label, library controller, reference step, recorded positions)."""
+    out = []
+    sc = presets.paper_2dof("proposed")
+    qs = sc.run(0.6).q_measured
+    g = presets.PAPER_GAINS
+    ref = ReferenceStep(sc.robot, presets.PAPER_OMEGA, g["mass"], g["damping"], g["stiffness"], g["k1"], g["k2"], 1e-3)
+    out.append(("2-DOF, 2 axes", presets.paper_2dof("proposed").controller, ref, qs))
+    for axes in (("x", "y", "z"), ("x", "y", "z", "rx", "ry", "rz")):
+        robot = presets.panda_robot(axes)
+        ctrl = presets.panda_controller(robot)
+        sc = presets.panda_push()
+        qs = sc.run(0.6).q_measured
+        rows = robot.task_rows
+        ref = ReferenceStep(
+            robot, presets.PANDA_OMEGA, presets.PANDA_MASS[rows], presets.PANDA_DAMPING[rows],
+            presets.PANDA_STIFFNESS[rows], presets.PANDA_K, presets.PANDA_K, 1e-3,
+        )  # fmt: skip
+        out.append((f"Panda, {len(axes)} axes", ctrl, ref, qs))
+    return out
+
+
+def time_replay(obj, qs) -> float:
+    """Median time of one step over a replay of ``qs`` [s]."""
+    obj.reset(qs[0])
+    times = np.empty(len(qs) - 1)
+    step = obj.step
+    clock = time.perf_counter
+    for i, q in enumerate(qs[1:]):
+        t0 = clock()
+        step(q)
+        times[i] = clock() - t0
+    return float(np.median(times))
+
+
+def pinocchio_floor(robot: RobotModel, q) -> float:
+    """Median time of the Pinocchio calls alone in one library step [s]."""
+    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
+    v = np.zeros(robot.nv)
+    times = []
+    for _ in range(2000):
+        t0 = time.perf_counter()
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacement(model, data, fid)
+        pin.getFrameJacobian(model, data, fid, LWA)
+        pin.getFrameClassicalAcceleration(model, data, fid, LWA)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def breakdown(ctrl, qs, n: int = 3000) -> dict[str, float]:
+    """Median time of each part of one library step at a recorded state [s]."""
+    ctrl.reset(qs[0])
+    for q in qs[1:50]:
+        ctrl.step(q)
+    q = qs[50]
+    obs, adm, robot = ctrl.observer, ctrl.admittance, ctrl.robot
+    st, est, cmd = obs.state, ctrl.estimate, ctrl.commanded
+    parts = {
+        "check q": lambda: robot.check_q(q),
+        "pinocchio calls": None,
+        "robot state (all)": lambda: robot._compute(q, st.v),
+        "observer update (all)": lambda: obs._advance(q, ctrl.tau, ctrl.dt, ctrl._accel),
+        "admittance": lambda: adm.step(est.wrench, ctrl.dt),
+        "commanded pose": lambda: (cmd.position + est.wrench[:3], pin.exp3(est.wrench[3:] * 0) @ cmd.rotation),
+        "task error": lambda: robot.task_error(st.position, st.rotation, cmd.position, cmd.rotation),
+        "inner loop": lambda: ctrl.inner_loop.torque(st, est.disturbance, est.wrench, cmd.velocity, cmd.acceleration),
+    }
+    out = {}
+    for name, fn in parts.items():
+        if fn is None:
+            out[name] = pinocchio_floor(robot, q)
+            continue
+        times = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        out[name] = float(np.median(times))
+    return out
+
+
+def main(argv=None) -> int:
+    """Run the benchmark and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=7, help="interleaved replays per implementation")
+    parser.add_argument("--no-breakdown", action="store_true", help="skip the per-part timing")
+    args = parser.parse_args(argv)
+    all_cases = cases()
+    print(f"{'case':<16} {'library [us]':>13} {'reference [us]':>15} {'ratio':>7} {'pinocchio calls [us]':>21}")
+    for label, ctrl, ref, qs in all_cases:
+        lib_t, ref_t = [], []
+        for _ in range(args.repeats):
+            lib_t.append(time_replay(ctrl, qs))
+            ref_t.append(time_replay(ref, qs))
+        lib, refm = np.median(lib_t), np.median(ref_t)
+        floor = pinocchio_floor(ctrl.robot, qs[0])
+        print(f"{label:<16} {lib * 1e6:13.1f} {refm * 1e6:15.1f} {refm / lib:6.2f}x {floor * 1e6:21.1f}")
+    if not args.no_breakdown:
+        label, ctrl, _, qs = all_cases[-1]
+        print(f"\nwhere the time goes, {label} (each part timed alone, median) [us]:")
+        for name, sec in breakdown(ctrl, qs).items():
+            print(f"  {name:<24} {sec * 1e6:6.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

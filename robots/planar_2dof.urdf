@@ -26,7 +26,7 @@
     </inertial>
     <visual>
       <origin xyz="0.15 0 0" rpy="0 1.5707963 0"/>
-      <geometry><cylinder radius="0.015" length="0.3"/></geometry>
+      <geometry><cylinder radius="0.025" length="0.3"/></geometry>
     </visual>
   </link>
 
@@ -46,7 +46,7 @@
     </inertial>
     <visual>
       <origin xyz="0.15 0 0" rpy="0 1.5707963 0"/>
-      <geometry><cylinder radius="0.015" length="0.3"/></geometry>
+      <geometry><cylinder radius="0.025" length="0.3"/></geometry>
     </visual>
   </link>
 

@@ -120,21 +120,51 @@ def panda_robot(axes=("x", "y", "z", "rx", "ry", "rz")) -> RobotModel:
     return RobotModel.from_example_robot_data("panda", "panda_hand_tcp", axes=axes)
 
 
-def panda_controller(
-    robot: RobotModel, observer: str = "proposed", dt: float = 1e-3, omega: float = PANDA_OMEGA
+def default_controller(
+    robot: RobotModel,
+    observer: str = "proposed",
+    dt: float = 1e-3,
+    omega: float = PANDA_OMEGA,
+    *,
+    k: float = PANDA_K,
+    stiffness: float = PANDA_STIFFNESS[0],
+    rot_stiffness: float = PANDA_STIFFNESS[3],
+    mass: float = PANDA_MASS[0],
+    rot_mass: float = PANDA_MASS[3],
 ) -> AdmittanceController:
-    """A Panda admittance controller with the library's tuned Panda gains (6 axes)."""
+    """An admittance controller for any robot with critically damped task axes.
+
+    Args:
+        robot: Robot model (its axes select the gains).
+        observer: Observer name (see :func:`make_observer`).
+        dt: Control period [s].
+        omega: Observer bandwidth [rad/s].
+        k: Inner-loop gains ``k1 = k2`` [1/s].
+        stiffness: Translational ``K_d`` [N/m].
+        rot_stiffness: Rotational ``K_d`` [N·m/rad].
+        mass: Translational ``M_d`` [kg].
+        rot_mass: Rotational ``M_d`` [kg·m²].
+    """
     rows = robot.task_rows
+    K = np.where(rows < 3, stiffness, rot_stiffness).astype(float)
+    M = np.where(rows < 3, mass, rot_mass).astype(float)
     return AdmittanceController(
         robot,
         make_observer(observer, robot, omega),
-        mass=PANDA_MASS[rows],
-        damping=PANDA_DAMPING[rows],
-        stiffness=PANDA_STIFFNESS[rows],
-        k1=PANDA_K,
-        k2=PANDA_K,
+        mass=M,
+        damping=2.0 * np.sqrt(K * M),
+        stiffness=K,
+        k1=k,
+        k2=k,
         dt=dt,
     )
+
+
+def panda_controller(
+    robot: RobotModel, observer: str = "proposed", dt: float = 1e-3, omega: float = PANDA_OMEGA
+) -> AdmittanceController:
+    """A Panda admittance controller with the library's tuned Panda gains."""
+    return default_controller(robot, observer, dt, omega)
 
 
 def panda_push(

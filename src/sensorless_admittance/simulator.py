@@ -210,6 +210,7 @@ class Simulator:
         *,
         reference: ReferenceFn | None = None,
         progress: Callable[[float], None] | None = None,
+        callback: Callable[[float, np.ndarray, np.ndarray, AdmittanceController], None] | None = None,
     ) -> SimulationLog:
         """Simulate ``duration`` seconds from ``(q0, v0)``.
 
@@ -225,6 +226,9 @@ class Simulator:
                 before every step; default: hold the initial pose.
             progress: Optional callback with the fraction done, called about
                 100 times.
+            callback: Optional ``callback(t, q, wrench, controller)`` after every
+                control step, with the true joint positions and environment
+                wrench (e.g. to update a live viewer).
         """
         ctrl, robot = self.controller, self.controller.robot
         duration = positive_real(duration, "duration")
@@ -280,6 +284,8 @@ class Simulator:
             log["reference_rotation"][k] = ref.rotation
             log["displacement"][k] = ctrl.admittance.displacement
             log["step_time"][k] = elapsed
+            if callback is not None:
+                callback(t, q, log["wrench"][k], ctrl)
             if progress is not None and k % every == 0:
                 progress(k / n_steps)
             if k == n_steps - 1:

@@ -1,0 +1,153 @@
+"""Command line: run the contact demo on the Panda or on any URDF.
+
+    sensorless-admittance panda [options]
+    sensorless-admittance simulate --urdf PATH --ee-frame NAME [--axes x,z] [options]
+
+Both write ``replay.html``, PNG plots and ``log.npz`` into ``--out`` and
+print a summary table; ``--live`` also plays the run in a meshcat viewer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import demo, presets
+from .exceptions import OptionalDependencyError, SensorlessAdmittanceError
+from .robot import RobotModel
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.replace(" ", "").split(",") if x]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _common(p: argparse.ArgumentParser, out: str) -> None:
+    p.add_argument("--observer", choices=presets.OBSERVERS, default="proposed",
+                   help="force/velocity observer (default: proposed, the paper's eq. 5)")  # fmt: skip
+    p.add_argument("--duration", type=float, default=6.0, help="simulated time [s] (default 6)")
+    p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 0.001)")
+    p.add_argument("--omega", type=float, default=presets.PANDA_OMEGA,
+                   help=f"observer bandwidth [rad/s] (default {presets.PANDA_OMEGA:g})")  # fmt: skip
+    p.add_argument("--out", type=Path, default=Path(out), help=f"output folder (default {out})")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--no-replay", action="store_true", help="do not write replay.html (no meshcat needed)")
+    p.add_argument("--live", action="store_true",
+                   help="also play the run in a live meshcat viewer in real time (prints its URL)")  # fmt: skip
+    p.add_argument("--encoder-noise", type=float, default=0.0,
+                   help="standard deviation of the joint-position noise [rad] (default 0)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise (default 0)")
+    p.add_argument("--push", type=float, default=10.0, help="peak side push [N] (default 10)")
+    p.add_argument("--table-stiffness", type=float, default=5000.0, help="table stiffness [N/m] (default 5000)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``sensorless-admittance`` command."""
+    parser = argparse.ArgumentParser(
+        prog="sensorless-admittance",
+        description="Force-sensorless admittance control: run the contact demo "
+        "(free motion, table contact, side push, release) and write a meshcat replay, plots and a log.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("panda", help="the Franka Panda from example-robot-data, six axes at panda_hand_tcp",
+                       description="The Franka Panda demo (fingers locked, six axes at panda_hand_tcp).")  # fmt: skip
+    _common(p, "out/panda")
+    s = sub.add_parser("simulate", help="any fixed-base URDF",
+                       description="Run the contact demo on your own URDF.")  # fmt: skip
+    s.add_argument("--urdf", type=Path, required=True, help="robot description file")
+    s.add_argument("--ee-frame", required=True, help="end-effector frame (a link or frame name)")
+    s.add_argument("--axes", default="x,y,z,rx,ry,rz",
+                   help="task axes, comma-separated from x,y,z,rx,ry,rz (default all six)")  # fmt: skip
+    s.add_argument("--locked-joints", default="", help="comma-separated joints to lock at zero (e.g. grippers)")
+    s.add_argument("--package-dir", action="append", default=[], type=Path,
+                   help="folder resolving package:// mesh URIs (repeatable)")  # fmt: skip
+    s.add_argument("--q0", type=_floats, default=None,
+                   help="start configuration, comma-separated [rad] (default: the neutral configuration)")  # fmt: skip
+    s.add_argument("--stiffness", type=float, default=float(presets.PANDA_STIFFNESS[0]),
+                   help="translational K_d [N/m] (default 1000)")  # fmt: skip
+    s.add_argument("--rot-stiffness", type=float, default=float(presets.PANDA_STIFFNESS[3]),
+                   help="rotational K_d [N m/rad] (default 100)")  # fmt: skip
+    s.add_argument("--k", type=float, default=presets.PANDA_K, help="inner-loop gains k1 = k2 [1/s] (default 300)")
+    _common(s, "out/simulate")
+    return parser
+
+
+def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
+    if args.command == "panda":
+        robot = presets.panda_robot()
+        ctrl = presets.panda_controller(robot, args.observer, args.dt, args.omega)
+        return robot, ctrl, presets.PANDA_Q0.copy(), "Franka Panda"
+    locked = [j for j in args.locked_joints.split(",") if j]
+    robot = RobotModel.from_urdf(args.urdf, args.ee_frame, args.axes, locked, package_dirs=args.package_dir)
+    q0 = robot.neutral() if args.q0 is None else robot.check_q(args.q0, "--q0")
+    sigma = np.linalg.svd(robot.compute(q0, np.zeros(robot.nv)).J, compute_uv=False).min()
+    if sigma < 1e-3:
+        raise SensorlessAdmittanceError(
+            f"the task Jacobian is singular at the start configuration (smallest singular value "
+            f"{sigma:.1e}); pass a non-singular --q0 (for robots/planar_2dof.urdf: --q0 0.95,-1.27)"
+        )
+    ctrl = presets.default_controller(
+        robot, args.observer, args.dt, args.omega, k=args.k,
+        stiffness=args.stiffness, rot_stiffness=args.rot_stiffness,
+    )  # fmt: skip
+    return robot, ctrl, q0, Path(args.urdf).name
+
+
+def run(args) -> int:
+    """Run the demo for parsed arguments."""
+    robot, ctrl, q0, name = _setup(args)
+    scenario = demo.contact_demo(
+        ctrl, q0, duration=args.duration, push_force=args.push, table_stiffness=args.table_stiffness,
+        encoder_noise=args.encoder_noise, seed=args.seed,
+    )  # fmt: skip
+    print(f"{name}: {robot.nv} joints, axes {','.join(robot.axes)} at {robot.ee_frame}, "
+          f"observer {args.observer} (omega {args.omega:g} rad/s), {args.duration:g} s")  # fmt: skip
+    viewer = None
+    callback = None
+    if args.live:
+        from .viewer import Viewer
+
+        viewer = Viewer(robot)
+        viewer.draw_environment(scenario.simulator.plant.environment)
+        print(f"live viewer: {viewer.url}  (playing in real time)")
+        callback = demo.live_callback(viewer, scenario)
+    try:
+        log = scenario.run(callback=callback, progress=None if args.live else demo.ProgressBar())
+        summary = demo.summarize(scenario, log)
+        print()
+        print(summary.table())
+        written = demo.write_outputs(
+            scenario, log, args.out, plots=not args.no_plots, replay=not args.no_replay,
+            title=f"{name}: sensorless admittance", label=f"{args.observer} observer",
+        )  # fmt: skip
+        print("\nwrote:")
+        for p in written:
+            print(f"  {p}")
+        if viewer is not None and sys.stdin.isatty():
+            input("\npress Enter to close the live viewer ")
+    finally:
+        if viewer is not None:
+            viewer.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``sensorless-admittance`` command."""
+    args = build_parser().parse_args(argv)
+    try:
+        return run(args)
+    except OptionalDependencyError as exc:
+        print(f"error: {exc}\n(or pass --no-replay to skip the meshcat replay)", file=sys.stderr)
+        return 2
+    except SensorlessAdmittanceError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

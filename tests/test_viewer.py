@@ -1,0 +1,108 @@
+"""Viewer: the exported replay renders the robot in a real browser; the live server starts and stops."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import urllib.request
+
+import numpy as np
+import pytest
+
+import sensorless_admittance as sa
+from sensorless_admittance import demo, presets
+
+pytest.importorskip("meshcat", reason="meshcat is an optional dependency (pip install sensorless-admittance[viz])")
+from sensorless_admittance.viewer import Viewer  # noqa: E402 - after the importorskip
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+needs_chromium = pytest.mark.skipif(
+    CHROMIUM is None and not os.environ.get("REQUIRE_CHROMIUM"),
+    reason="Debian's chromium is not installed (apt-get install chromium); .ci/run installs it",
+)
+PIXEL_DIFF = 40  # an RGB channel must differ by more than this to count as changed
+MIN_ROBOT_FRACTION = 0.005  # the arm changes about 1.1 % of the pixels at this camera; require half
+
+
+def screenshot(page, png, tmp_path, size=(640, 480)):
+    if CHROMIUM is None:
+        pytest.fail("REQUIRE_CHROMIUM is set but chromium is not installed")
+    cmd = [
+        CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
+        "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / ('profile-' + png.stem)}",
+        f"--window-size={size[0]},{size[1]}", "--timeout=6000", f"--screenshot={png}", page.as_uri(),
+    ]  # fmt: skip
+    subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+    from PIL import Image
+
+    return np.asarray(Image.open(png).convert("RGB"), dtype=int)
+
+
+@pytest.fixture(scope="module")
+def planar_run():
+    robot = sa.RobotModel.from_urdf(presets.planar_urdf(), "ee", axes=("x", "z"))
+    ctrl = presets.default_controller(robot)
+    scenario = demo.contact_demo(ctrl, presets.planar_ik(0.46, 0.15), duration=0.4)
+    return robot, scenario, scenario.run()
+
+
+@needs_chromium
+def test_replay_page_draws_the_robot(planar_run, tmp_path):
+    robot, scenario, log = planar_run
+    with Viewer(robot) as viewer:
+        page = viewer.export_replay(log, tmp_path / "replay.html", environment=scenario.simulator.plant.environment)
+        viewer.visualizer["robot"].set_property("visible", False)  # the same scene without the arm
+        empty = tmp_path / "empty.html"
+        empty.write_text(viewer.visualizer.static_html(), encoding="utf-8")
+    text = page.read_text(encoding="utf-8")
+    assert "sa-legend" in text and "<script" in text
+    assert "http://" not in text.split("<script", 1)[0]  # nothing fetched before the inline viewer
+    shot = screenshot(page, tmp_path / "replay.png", tmp_path)
+    bare = screenshot(empty, tmp_path / "empty.png", tmp_path)
+    assert shot.shape == bare.shape
+    assert shot.std() > 5  # not a blank page
+    changed = (np.abs(shot - bare) > PIXEL_DIFF).any(axis=2)
+    changed[-160:, :260] = False  # ignore the legend box, bottom left
+    assert changed.mean() > MIN_ROBOT_FRACTION, f"robot covers only {changed.mean():.4f} of the image"
+    rows, cols = np.nonzero(changed)
+    h, w = changed.shape
+    assert h * 0.1 < rows.mean() < h * 0.9 and w * 0.1 < cols.mean() < w * 0.9  # in view, not at an edge
+
+
+def test_live_viewer_starts_serves_and_stops(planar_run):
+    robot, scenario, log = planar_run
+    viewer = Viewer(robot)
+    proc = viewer.visualizer.window.server_proc
+    try:
+        assert viewer.url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(viewer.url, timeout=10) as resp:
+            assert resp.status == 200
+            assert b"<html" in resp.read().lower()
+        for k in range(0, len(log.t), 40):
+            viewer.display(
+                log.q[k], force_true=log.wrench[k, :3], force_est=np.zeros(3),
+                reference=log.reference_position[k], commanded=log.commanded_position[k],
+            )  # fmt: skip
+        assert proc.poll() is None
+    finally:
+        viewer.close()
+    assert proc.poll() is not None  # the server process is gone
+    with pytest.raises(OSError):
+        urllib.request.urlopen(viewer.url, timeout=2)
+
+
+def test_missing_meshcat_gives_install_hint(planar, monkeypatch):
+    monkeypatch.setitem(sys.modules, "meshcat", None)  # import meshcat now raises ImportError
+    with pytest.raises(sa.OptionalDependencyError, match=r"pip install \"sensorless-admittance\[viz\]\""):
+        Viewer(planar)
+
+
+def test_environment_drawing_and_display_validate(planar_run):
+    robot, scenario, _ = planar_run
+    with Viewer(robot) as viewer:
+        viewer.draw_environment(scenario.simulator.plant.environment)
+        with pytest.raises(sa.ShapeError):
+            viewer.display(np.zeros(5))

@@ -28,20 +28,27 @@ LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 class ReferenceStep:
-    """The same control law, written plainly: one Pinocchio call per quantity,
-    numpy.linalg for every inverse, forward-Euler discretisation."""
+    """The same control step, written plainly.
 
-    def __init__(self, robot: RobotModel, omega, mass, damping, stiffness, k1, k2, dt, kn=25.0, dn=10.0):
+    One Pinocchio call per quantity, numpy.linalg for every inverse,
+    forward-Euler discretisation.
+    """
+
+    def __init__(
+        self, robot: RobotModel, omega, mass, damping, stiffness, k1, k2, dt, kn=25.0, dn=10.0
+    ):
         self.model = pin.Model(robot.model)
         self.data = self.model.createData()
         self.fid = robot.ee_frame_id
         self.rows = robot.task_rows
         self.w, self.dt = omega, dt
         m = len(self.rows)
-        self.Md, self.Cd, self.Kd = (np.diag(np.broadcast_to(x, m)).astype(float) for x in (mass, damping, stiffness))
+        self.Md, self.Cd, self.Kd = (
+            np.diag(np.broadcast_to(x, m)).astype(float) for x in (mass, damping, stiffness)
+        )
         self.k1, self.k2, self.kn, self.dn = k1, k2, kn, dn
 
-    def reset(self, q0):
+    def reset(self, q0):  # noqa: D102 - same interface as the controller
         n = self.model.nv
         self.v1, self.v2 = q0.copy(), np.zeros(n)
         self.posture = q0.copy()
@@ -52,7 +59,7 @@ class ReferenceStep:
         self.u = pin.computeGeneralizedGravity(self.model, self.data, q0).copy()
         self.xhat2 = np.zeros(n)
 
-    def step(self, q):
+    def step(self, q):  # noqa: D102 - same interface as the controller
         model, data, w, dt = self.model, self.data, self.w, self.dt
         # observer, eq. (5), forward Euler
         M = pin.crba(model, data, q)
@@ -104,7 +111,16 @@ def cases():
     sc = presets.paper_2dof("proposed")
     qs = sc.run(0.6).q_measured
     g = presets.PAPER_GAINS
-    ref = ReferenceStep(sc.robot, presets.PAPER_OMEGA, g["mass"], g["damping"], g["stiffness"], g["k1"], g["k2"], 1e-3)
+    ref = ReferenceStep(
+        sc.robot,
+        presets.PAPER_OMEGA,
+        g["mass"],
+        g["damping"],
+        g["stiffness"],
+        g["k1"],
+        g["k2"],
+        1e-3,
+    )
     out.append(("2-DOF, 2 axes", presets.paper_2dof("proposed").controller, ref, qs))
     for axes in (("x", "y", "z"), ("x", "y", "z", "rx", "ry", "rz")):
         robot = presets.panda_robot(axes)
@@ -113,9 +129,15 @@ def cases():
         qs = sc.run(0.6).q_measured
         rows = robot.task_rows
         ref = ReferenceStep(
-            robot, presets.PANDA_OMEGA, presets.PANDA_MASS[rows], presets.PANDA_DAMPING[rows],
-            presets.PANDA_STIFFNESS[rows], presets.PANDA_K, presets.PANDA_K, 1e-3,
-        )  # fmt: skip
+            robot,
+            presets.PANDA_OMEGA,
+            presets.PANDA_MASS[rows],
+            presets.PANDA_DAMPING[rows],
+            presets.PANDA_STIFFNESS[rows],
+            presets.PANDA_K,
+            presets.PANDA_K,
+            1e-3,
+        )
         out.append((f"Panda, {len(axes)} axes", ctrl, ref, qs))
     return out
 
@@ -162,9 +184,16 @@ def breakdown(ctrl, qs, n: int = 3000) -> dict[str, float]:
         "robot state (all)": lambda: robot._compute(q, st.v),
         "observer update (all)": lambda: obs._advance(q, ctrl.tau, ctrl.dt, ctrl._accel),
         "admittance": lambda: adm.step(est.wrench, ctrl.dt),
-        "commanded pose": lambda: (cmd.position + est.wrench[:3], pin.exp3(est.wrench[3:] * 0) @ cmd.rotation),
-        "task error": lambda: robot.task_error(st.position, st.rotation, cmd.position, cmd.rotation),
-        "inner loop": lambda: ctrl.inner_loop.torque(st, est.disturbance, est.wrench, cmd.velocity, cmd.acceleration),
+        "commanded pose": lambda: (
+            cmd.position + est.wrench[:3],
+            pin.exp3(est.wrench[3:] * 0) @ cmd.rotation,
+        ),
+        "task error": lambda: robot.task_error(
+            st.position, st.rotation, cmd.position, cmd.rotation
+        ),
+        "inner loop": lambda: ctrl.inner_loop.torque(
+            st, est.disturbance, est.wrench, cmd.velocity, cmd.acceleration
+        ),
     }
     out = {}
     for name, fn in parts.items():
@@ -182,12 +211,17 @@ def breakdown(ctrl, qs, n: int = 3000) -> dict[str, float]:
 
 def main(argv=None) -> int:
     """Run the benchmark and print the table."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=7, help="interleaved replays per implementation")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=7, help="interleaved replays per implementation"
+    )
     parser.add_argument("--no-breakdown", action="store_true", help="skip the per-part timing")
     args = parser.parse_args(argv)
     all_cases = cases()
-    print(f"{'case':<16} {'library [us]':>13} {'reference [us]':>15} {'ratio':>7} {'pinocchio calls [us]':>21}")
+    head = f"{'case':<16} {'library [us]':>13} {'reference [us]':>15} {'ratio':>7}"
+    print(f"{head} {'pinocchio calls [us]':>21}")
     for label, ctrl, ref, qs in all_cases:
         lib_t, ref_t = [], []
         for _ in range(args.repeats):
@@ -195,7 +229,8 @@ def main(argv=None) -> int:
             ref_t.append(time_replay(ref, qs))
         lib, refm = np.median(lib_t), np.median(ref_t)
         floor = pinocchio_floor(ctrl.robot, qs[0])
-        print(f"{label:<16} {lib * 1e6:13.1f} {refm * 1e6:15.1f} {refm / lib:6.2f}x {floor * 1e6:21.1f}")
+        row = f"{label:<16} {lib * 1e6:13.1f} {refm * 1e6:15.1f} {refm / lib:6.2f}x"
+        print(f"{row} {floor * 1e6:21.1f}")
     if not args.no_breakdown:
         label, ctrl, _, qs = all_cases[-1]
         print(f"\nwhere the time goes, {label} (each part timed alone, median) [us]:")

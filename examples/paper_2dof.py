@@ -28,19 +28,27 @@ def run(duration: float, dt: float) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--out", type=Path, default=Path("out/paper_2dof"), help="output folder")
-    parser.add_argument("--duration", type=float, default=presets.PAPER_DURATION, help="simulated time [s]")
+    parser.add_argument(
+        "--duration", type=float, default=presets.PAPER_DURATION, help="simulated time [s]"
+    )
     parser.add_argument("--dt", type=float, default=1e-3, help="control period [s]")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     args = parser.parse_args(argv)
 
     logs = run(args.duration, args.dt)
     stiffness = presets.PAPER_GAINS["stiffness"] * __import__("numpy").eye(2)
-    rows = [(label, step_metrics(log, presets.PAPER_T_STEP, stiffness)) for label, log in logs.items()]
-    print(f"Paper 2-DOF study: step force {presets.PAPER_FORCE[0]:g} N in x and "
-          f"{presets.PAPER_FORCE[2]:g} N in z at t = {presets.PAPER_T_STEP} s, "
-          f"omega = {presets.PAPER_OMEGA:g} rad/s, dt = {args.dt * 1e3:g} ms")  # fmt: skip
+    rows = [
+        (label, step_metrics(log, presets.PAPER_T_STEP, stiffness)) for label, log in logs.items()
+    ]
+    print(
+        f"Paper 2-DOF study: step force {presets.PAPER_FORCE[0]:g} N in x and "
+        f"{presets.PAPER_FORCE[2]:g} N in z at t = {presets.PAPER_T_STEP} s, "
+        f"omega = {presets.PAPER_OMEGA:g} rad/s, dt = {args.dt * 1e3:g} ms"
+    )
     print(format_table(rows))
     args.out.mkdir(parents=True, exist_ok=True)
     written = []

@@ -27,7 +27,11 @@ def test_step_response_matches_analytic_solution():
     for i in range(1, 200):
         e = filt.step(np.array([f]), dt)[0]
         t = i * dt
-        exact = f / k * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t)))
+        exact = (
+            f
+            / k
+            * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t)))
+        )
         assert abs(e - exact) < 1e-12  # exact ZOH discretisation
 
 

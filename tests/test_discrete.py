@@ -12,7 +12,9 @@ def test_expm_matches_closed_forms():
     rot = expm(np.array([[0.0, -w], [w, 0.0]]))
     np.testing.assert_allclose(rot, [[np.cos(w), -np.sin(w)], [np.sin(w), np.cos(w)]], atol=1e-13)
     jordan = expm(np.array([[-2.0, 1.0], [0.0, -2.0]]) * 0.7)
-    np.testing.assert_allclose(jordan, np.exp(-1.4) * np.array([[1.0, 0.7], [0.0, 1.0]]), atol=1e-14)
+    np.testing.assert_allclose(
+        jordan, np.exp(-1.4) * np.array([[1.0, 0.7], [0.0, 1.0]]), atol=1e-14
+    )
     big = expm(np.diag([-500.0, 20.0]))
     np.testing.assert_allclose(np.diag(big), [np.exp(-500.0), np.exp(20.0)], rtol=1e-12)
 

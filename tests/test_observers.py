@@ -64,7 +64,9 @@ def test_force_and_velocity_converge_over_omega_dt(planar, name, omega_dt):
     assert f_err < FORCE_TOL * scale, f"{name} at omega*dt={omega_dt}: force error {f_err:.4f} N"
     if name != "momentum":  # its velocity is a filtered finite difference, lagging by design
         v_err = np.abs(v_est[tail] - v_true[tail]).max()
-        assert v_err < VEL_TOL * np.abs(v_true[tail]).max(), f"{name} at omega*dt={omega_dt}: velocity error {v_err:.2e}"
+        assert v_err < VEL_TOL * np.abs(v_true[tail]).max(), (
+            f"{name} at omega*dt={omega_dt}: velocity error {v_err:.2e}"
+        )
     assert np.all(np.isfinite(f_est))
 
 
@@ -77,9 +79,9 @@ def test_proposed_errors_shrink_with_omega(planar):
         tail = t > 1.2
         v_errs.append(np.abs(v_est[tail] - v_true[tail]).max())
         f_errs.append(np.linalg.norm(f_est[tail] - f_true[tail], axis=1).max())
-    for a, b in zip(v_errs, v_errs[1:]):
+    for a, b in zip(v_errs[:-1], v_errs[1:], strict=True):
         assert b < a / 2.0**1.5, v_errs
-    for a, b in zip(f_errs, f_errs[1:]):
+    for a, b in zip(f_errs[:-1], f_errs[1:], strict=True):
         assert b < a / 2.0**0.5, f_errs
 
 
@@ -139,4 +141,6 @@ def test_esmo_norm_mode_converges(planar):
     obs = sa.ExtendedSlidingModeObserver(planar, 100.0, mode="norm")
     t, f_est, f_true, _, _ = drive(planar, obs, 1e-3)
     tail = t > t[-1] - 0.3
-    assert np.linalg.norm(f_est[tail] - f_true[tail], axis=1).max() < FORCE_TOL * np.linalg.norm(FORCE)
+    assert np.linalg.norm(f_est[tail] - f_true[tail], axis=1).max() < FORCE_TOL * np.linalg.norm(
+        FORCE
+    )

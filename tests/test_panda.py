@@ -35,7 +35,9 @@ def test_displacement_is_force_over_stiffness(run):
     _, log = run
     tail = log.t > log.t[-1] - 0.1
     expected = PUSH / presets.PANDA_STIFFNESS[0]
-    np.testing.assert_allclose(log.position[tail, 0] - log.reference_position[tail, 0], expected, rtol=0.02)
+    np.testing.assert_allclose(
+        log.position[tail, 0] - log.reference_position[tail, 0], expected, rtol=0.02
+    )
     assert np.abs(log.position[tail, 1:] - log.reference_position[tail, 1:]).max() < 0.02 * expected
 
 

@@ -31,9 +31,7 @@ def closed_form(q, dq):
     pos = np.array([L1 * c1 + L2 * c12, L1 * s1 + L2 * s12])  # (x, z)
     jac = np.array([[-L1 * s1 - L2 * s12, -L2 * s12], [L1 * c1 + L2 * c12, L2 * c12]])
     w1, w12 = dq[0], dq[0] + dq[1]
-    jdot_dq = np.array(
-        [-L1 * c1 * w1**2 - L2 * c12 * w12**2, -L1 * s1 * w1**2 - L2 * s12 * w12**2]
-    )
+    jdot_dq = np.array([-L1 * c1 * w1**2 - L2 * c12 * w12**2, -L1 * s1 * w1**2 - L2 * s12 * w12**2])
     mdot = np.array(
         [
             [-2 * M2 * L1 * C2 * s2 * dq[1], -M2 * L1 * C2 * s2 * dq[1]],

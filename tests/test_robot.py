@@ -9,7 +9,6 @@ import pytest
 import sensorless_admittance as sa
 import sensorless_admittance.presets
 from sensorless_admittance import robot_data
-
 from sensorless_admittance.presets import planar_urdf
 
 PLANAR_URDF = planar_urdf()
@@ -57,7 +56,9 @@ def test_state_matches_individual_calls(panda):
     np.testing.assert_allclose(st.M, panda.mass_matrix(q), atol=1e-12)
     np.testing.assert_allclose(st.Minv @ st.M, np.eye(7), atol=1e-9)
     np.testing.assert_allclose(st.nle, panda.nonlinear_effects(q, v), atol=1e-12)
-    np.testing.assert_allclose(st.nle, panda.coriolis_matrix(q, v) @ v + panda.gravity(q), atol=1e-10)
+    np.testing.assert_allclose(
+        st.nle, panda.coriolis_matrix(q, v) @ v + panda.gravity(q), atol=1e-10
+    )
     lam2 = panda.pinv_damping**2
     expected = st.J.T @ np.linalg.inv(st.J @ st.J.T + lam2 * np.eye(6))
     np.testing.assert_allclose(st.J_pinv, expected, rtol=1e-9, atol=1e-9)

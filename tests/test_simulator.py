@@ -25,7 +25,9 @@ def test_wall_contact_settles_at_admittance_equilibrium(planar):
     gains = dict(presets.PAPER_GAINS, damping=200.0)
     ctrl = sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3, **gains)
     sim = sa.Simulator(ctrl, wall)
-    log = sim.run(1.0, q0, reference=lambda t: {"position": [0.46 + 0.01 * min(t / 0.3, 1.0), 0, 0.15]})
+    log = sim.run(
+        1.0, q0, reference=lambda t: {"position": [0.46 + 0.01 * min(t / 0.3, 1.0), 0, 0.15]}
+    )
     # p_d = 0.47, wall at 0.465: x_rest = (k_w 0.465 + k_d 0.47) / (k_w + k_d)
     x_rest = (k_wall * 0.465 + k_d * 0.47) / (k_wall + k_d)
     assert log.position[-1, 0] == pytest.approx(x_rest, abs=1e-6)  # [m]
@@ -38,7 +40,9 @@ def test_encoder_noise_is_seeded_and_quantised(planar):
     q0 = presets.planar_ik(0.46, 0.15)
     logs = []
     for _ in range(2):
-        sim = sa.Simulator(planar_controller(planar), encoder_noise=1e-5, encoder_resolution=1e-5, seed=4)
+        sim = sa.Simulator(
+            planar_controller(planar), encoder_noise=1e-5, encoder_resolution=1e-5, seed=4
+        )
         logs.append(sim.run(0.05, q0))
     np.testing.assert_array_equal(logs[0].q_measured, logs[1].q_measured)
     steps = logs[0].q_measured / 1e-5
@@ -47,7 +51,9 @@ def test_encoder_noise_is_seeded_and_quantised(planar):
 
 
 def test_log_round_trip(planar, tmp_path):
-    log = sa.Simulator(planar_controller(planar), sa.StepForce([5, 0, 0], 0.01)).run(0.03, presets.planar_ik(0.4, 0.1))
+    log = sa.Simulator(planar_controller(planar), sa.StepForce([5, 0, 0], 0.01)).run(
+        0.03, presets.planar_ik(0.4, 0.1)
+    )
     path = log.save(tmp_path / "run.npz")
     back = sa.SimulationLog.load(path)
     assert back.axes == ("x", "z")
@@ -77,7 +83,9 @@ def test_controller_errors(planar, panda):
     with pytest.raises(sa.SensorlessAdmittanceError, match="reset"):
         planar_controller(planar).step([0.0, 0.0])
     with pytest.raises(sa.SensorlessAdmittanceError, match="different RobotModel"):
-        sa.AdmittanceController(planar, sa.NonlinearObserver(planar.copy(), 100.0), dt=1e-3, **presets.PAPER_GAINS)
+        sa.AdmittanceController(
+            planar, sa.NonlinearObserver(planar.copy(), 100.0), dt=1e-3, **presets.PAPER_GAINS
+        )
     ctrl = planar_controller(planar)
     ctrl.reset(presets.planar_ik(0.46, 0.15))
     with pytest.raises(sa.ShapeError):

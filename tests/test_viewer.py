@@ -1,4 +1,4 @@
-"""Viewer: the exported replay renders the robot in a real browser; the live server starts and stops."""
+"""Viewer: the replay page renders the robot in a real browser; the live server starts and stops."""
 
 from __future__ import annotations
 
@@ -14,7 +14,9 @@ import pytest
 import sensorless_admittance as sa
 from sensorless_admittance import demo, presets
 
-pytest.importorskip("meshcat", reason="meshcat is an optional dependency (pip install sensorless-admittance[viz])")
+pytest.importorskip(
+    "meshcat", reason="meshcat is an optional dependency (pip install sensorless-admittance[viz])"
+)
 from sensorless_admittance.viewer import Viewer  # noqa: E402 - after the importorskip
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -30,11 +32,22 @@ def screenshot(page, png, tmp_path, size=(640, 480)):
     if CHROMIUM is None:
         pytest.fail("REQUIRE_CHROMIUM is set but chromium is not installed")
     cmd = [
-        CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
-        "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / ('profile-' + png.stem)}",
-        f"--window-size={size[0]},{size[1]}", "--timeout=6000", f"--screenshot={png}", page.as_uri(),
-    ]  # fmt: skip
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--use-gl=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={tmp_path / ('profile-' + png.stem)}",
+        f"--window-size={size[0]},{size[1]}",
+        "--timeout=6000",
+        f"--screenshot={png}",
+        page.as_uri(),
+    ]
     subprocess.run(cmd, check=True, capture_output=True, timeout=120)
     from PIL import Image
 
@@ -53,7 +66,9 @@ def planar_run():
 def test_replay_page_draws_the_robot(planar_run, tmp_path):
     robot, scenario, log = planar_run
     with Viewer(robot) as viewer:
-        page = viewer.export_replay(log, tmp_path / "replay.html", environment=scenario.simulator.plant.environment)
+        page = viewer.export_replay(
+            log, tmp_path / "replay.html", environment=scenario.simulator.plant.environment
+        )
         viewer.visualizer["robot"].set_property("visible", False)  # the same scene without the arm
         empty = tmp_path / "empty.html"
         empty.write_text(viewer.visualizer.static_html(), encoding="utf-8")
@@ -66,10 +81,14 @@ def test_replay_page_draws_the_robot(planar_run, tmp_path):
     assert shot.std() > 5  # not a blank page
     changed = (np.abs(shot - bare) > PIXEL_DIFF).any(axis=2)
     changed[-160:, :260] = False  # ignore the legend box, bottom left
-    assert changed.mean() > MIN_ROBOT_FRACTION, f"robot covers only {changed.mean():.4f} of the image"
+    assert changed.mean() > MIN_ROBOT_FRACTION, (
+        f"robot covers only {changed.mean():.4f} of the image"
+    )
     rows, cols = np.nonzero(changed)
     h, w = changed.shape
-    assert h * 0.1 < rows.mean() < h * 0.9 and w * 0.1 < cols.mean() < w * 0.9  # in view, not at an edge
+    assert (
+        h * 0.1 < rows.mean() < h * 0.9 and w * 0.1 < cols.mean() < w * 0.9
+    )  # in view, not at an edge
 
 
 def test_live_viewer_starts_serves_and_stops(planar_run):
@@ -83,9 +102,12 @@ def test_live_viewer_starts_serves_and_stops(planar_run):
             assert b"<html" in resp.read().lower()
         for k in range(0, len(log.t), 40):
             viewer.display(
-                log.q[k], force_true=log.wrench[k, :3], force_est=np.zeros(3),
-                reference=log.reference_position[k], commanded=log.commanded_position[k],
-            )  # fmt: skip
+                log.q[k],
+                force_true=log.wrench[k, :3],
+                force_est=np.zeros(3),
+                reference=log.reference_position[k],
+                commanded=log.commanded_position[k],
+            )
         assert proc.poll() is None
     finally:
         viewer.close()
@@ -96,7 +118,9 @@ def test_live_viewer_starts_serves_and_stops(planar_run):
 
 def test_missing_meshcat_gives_install_hint(planar, monkeypatch):
     monkeypatch.setitem(sys.modules, "meshcat", None)  # import meshcat now raises ImportError
-    with pytest.raises(sa.OptionalDependencyError, match=r"pip install \"sensorless-admittance\[viz\]\""):
+    with pytest.raises(
+        sa.OptionalDependencyError, match=r"pip install \"sensorless-admittance\[viz\]\""
+    ):
         Viewer(planar)
 
 

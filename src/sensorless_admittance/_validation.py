@@ -68,7 +68,9 @@ def positive_real(x: object, name: str, *, allow_zero: bool = False) -> float:
     val = float(x)
     ok = np.isfinite(val) and (val >= 0.0 if allow_zero else val > 0.0)
     if not ok:
-        raise ParameterError(name, x, "non-negative and finite" if allow_zero else "positive and finite")
+        raise ParameterError(
+            name, x, "non-negative and finite" if allow_zero else "positive and finite"
+        )
     return val
 
 

@@ -9,15 +9,15 @@ from ._validation import as_gain_matrix, as_vector, positive_real
 
 
 class AdmittanceFilter:
-    """Desired mass-spring-damper between the reference and the commanded pose.
+    r"""Desired mass-spring-damper between the reference and the commanded pose.
 
     Passive convention (PAPER_NOTES.md, a deliberate deviation from the sign
     printed in the paper's eq. 13):
 
     .. math::
 
-        M_d (\\ddot x_c - \\ddot x_d) + C_d (\\dot x_c - \\dot x_d)
-        + K_d (x_c - x_d) = \\hat F_c
+        M_d (\ddot x_c - \ddot x_d) + C_d (\dot x_c - \dot x_d)
+        + K_d (x_c - x_d) = \hat F_c
 
     so that at rest ``x_c − x_d = K_d⁻¹ F̂_c``: the end effector yields along
     the applied force. The filter integrates the displacement ``e = x_c − x_d``

@@ -9,16 +9,16 @@ from .robot import RobotModel, RobotState
 
 
 class BacksteppingLoop:
-    """Makes the end effector follow the commanded trajectory (paper eq. 14).
+    r"""Makes the end effector follow the commanded trajectory (paper eq. 14).
 
     With ``z1 = x − x_c``, ``α1 = ẋ_c − k1 z1``, ``ẑ2 = J x̂2 − α1`` and
     ``α̇1 = ẍ_c − k1 (J x̂2 − ẋ_c)``:
 
     .. math::
 
-        u = -M\\hat d + C(q, \\hat x_2)\\hat x_2 + G(q)
-            + M\\big[J^{+}(\\dot\\alpha_1 - \\dot J \\hat x_2 - k_2 \\hat z_2)
-            + (I - J^{+}J)\\,\\ddot q_0\\big]
+        u = -M\hat d + C(q, \hat x_2)\hat x_2 + G(q)
+            + M\big[J^{+}(\dot\alpha_1 - \dot J \hat x_2 - k_2 \hat z_2)
+            + (I - J^{+}J)\,\ddot q_0\big]
 
     where ``J⁺`` is the damped pseudo-inverse of the robot model and
     ``q̈0 = −K_n (q − q_posture) − D_n x̂2`` is a joint-space posture term acting
@@ -45,10 +45,15 @@ class BacksteppingLoop:
         m, n = robot.task_dim, robot.nv
         self._k1 = as_gain_matrix(k1, m, "k1")
         self._k2 = as_gain_matrix(k2, m, "k2")
-        self._kn = np.diag(as_gain_matrix(null_stiffness, n, "null_stiffness", positive=False)).copy()
+        self._kn = np.diag(
+            as_gain_matrix(null_stiffness, n, "null_stiffness", positive=False)
+        ).copy()
         self._dn = np.diag(as_gain_matrix(null_damping, n, "null_damping", positive=False)).copy()
         self._redundant = m < n
-        self._diagonal = not (np.any(self._k1 - np.diag(np.diag(self._k1))) or np.any(self._k2 - np.diag(np.diag(self._k2))))
+        self._diagonal = not (
+            np.any(self._k1 - np.diag(np.diag(self._k1)))
+            or np.any(self._k2 - np.diag(np.diag(self._k2)))
+        )
         self._k_sum = np.diag(self._k1) + np.diag(self._k2)
         self._k_prod = np.diag(self._k1) * np.diag(self._k2)
         self._posture = robot.neutral()

@@ -24,26 +24,47 @@ def _floats(text: str) -> list[float]:
     try:
         return [float(x) for x in text.replace(" ", "").split(",") if x]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated numbers, got {text!r}"
+        ) from None
 
 
 def _common(p: argparse.ArgumentParser, out: str) -> None:
-    p.add_argument("--observer", choices=presets.OBSERVERS, default="proposed",
-                   help="force/velocity observer (default: proposed, the paper's eq. 5)")  # fmt: skip
+    p.add_argument(
+        "--observer",
+        choices=presets.OBSERVERS,
+        default="proposed",
+        help="force/velocity observer (default: proposed, the paper's eq. 5)",
+    )
     p.add_argument("--duration", type=float, default=6.0, help="simulated time [s] (default 6)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 0.001)")
-    p.add_argument("--omega", type=float, default=presets.PANDA_OMEGA,
-                   help=f"observer bandwidth [rad/s] (default {presets.PANDA_OMEGA:g})")  # fmt: skip
+    p.add_argument(
+        "--omega",
+        type=float,
+        default=presets.PANDA_OMEGA,
+        help=f"observer bandwidth [rad/s] (default {presets.PANDA_OMEGA:g})",
+    )
     p.add_argument("--out", type=Path, default=Path(out), help=f"output folder (default {out})")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
-    p.add_argument("--no-replay", action="store_true", help="do not write replay.html (no meshcat needed)")
-    p.add_argument("--live", action="store_true",
-                   help="also play the run in a live meshcat viewer in real time (prints its URL)")  # fmt: skip
-    p.add_argument("--encoder-noise", type=float, default=0.0,
-                   help="standard deviation of the joint-position noise [rad] (default 0)")  # fmt: skip
+    p.add_argument(
+        "--no-replay", action="store_true", help="do not write replay.html (no meshcat needed)"
+    )
+    p.add_argument(
+        "--live",
+        action="store_true",
+        help="also play the run in a live meshcat viewer in real time (prints its URL)",
+    )
+    p.add_argument(
+        "--encoder-noise",
+        type=float,
+        default=0.0,
+        help="standard deviation of the joint-position noise [rad] (default 0)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise (default 0)")
     p.add_argument("--push", type=float, default=10.0, help="peak side push [N] (default 10)")
-    p.add_argument("--table-stiffness", type=float, default=5000.0, help="table stiffness [N/m] (default 5000)")
+    p.add_argument(
+        "--table-stiffness", type=float, default=5000.0, help="table stiffness [N/m] (default 5000)"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,28 +72,60 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sensorless-admittance",
         description="Force-sensorless admittance control: run the contact demo "
-        "(free motion, table contact, side push, release) and write a meshcat replay, plots and a log.",
+        "(free motion, table contact, side push, release) and write a meshcat replay, "
+        "plots and a log.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("panda", help="the Franka Panda from example-robot-data, six axes at panda_hand_tcp",
-                       description="The Franka Panda demo (fingers locked, six axes at panda_hand_tcp).")  # fmt: skip
+    p = sub.add_parser(
+        "panda",
+        help="the Franka Panda from example-robot-data, six axes at panda_hand_tcp",
+        description="The Franka Panda demo (fingers locked, six axes at panda_hand_tcp).",
+    )
     _common(p, "out/panda")
-    s = sub.add_parser("simulate", help="any fixed-base URDF",
-                       description="Run the contact demo on your own URDF.")  # fmt: skip
+    s = sub.add_parser(
+        "simulate", help="any fixed-base URDF", description="Run the contact demo on your own URDF."
+    )
     s.add_argument("--urdf", type=Path, required=True, help="robot description file")
     s.add_argument("--ee-frame", required=True, help="end-effector frame (a link or frame name)")
-    s.add_argument("--axes", default="x,y,z,rx,ry,rz",
-                   help="task axes, comma-separated from x,y,z,rx,ry,rz (default all six)")  # fmt: skip
-    s.add_argument("--locked-joints", default="", help="comma-separated joints to lock at zero (e.g. grippers)")
-    s.add_argument("--package-dir", action="append", default=[], type=Path,
-                   help="folder resolving package:// mesh URIs (repeatable)")  # fmt: skip
-    s.add_argument("--q0", type=_floats, default=None,
-                   help="start configuration, comma-separated [rad] (default: the neutral configuration)")  # fmt: skip
-    s.add_argument("--stiffness", type=float, default=float(presets.PANDA_STIFFNESS[0]),
-                   help="translational K_d [N/m] (default 1000)")  # fmt: skip
-    s.add_argument("--rot-stiffness", type=float, default=float(presets.PANDA_STIFFNESS[3]),
-                   help="rotational K_d [N m/rad] (default 100)")  # fmt: skip
-    s.add_argument("--k", type=float, default=presets.PANDA_K, help="inner-loop gains k1 = k2 [1/s] (default 300)")
+    s.add_argument(
+        "--axes",
+        default="x,y,z,rx,ry,rz",
+        help="task axes, comma-separated from x,y,z,rx,ry,rz (default all six)",
+    )
+    s.add_argument(
+        "--locked-joints", default="", help="comma-separated joints to lock at zero (e.g. grippers)"
+    )
+    s.add_argument(
+        "--package-dir",
+        action="append",
+        default=[],
+        type=Path,
+        help="folder resolving package:// mesh URIs (repeatable)",
+    )
+    s.add_argument(
+        "--q0",
+        type=_floats,
+        default=None,
+        help="start configuration, comma-separated [rad] (default: the neutral configuration)",
+    )
+    s.add_argument(
+        "--stiffness",
+        type=float,
+        default=float(presets.PANDA_STIFFNESS[0]),
+        help="translational K_d [N/m] (default 1000)",
+    )
+    s.add_argument(
+        "--rot-stiffness",
+        type=float,
+        default=float(presets.PANDA_STIFFNESS[3]),
+        help="rotational K_d [N m/rad] (default 100)",
+    )
+    s.add_argument(
+        "--k",
+        type=float,
+        default=presets.PANDA_K,
+        help="inner-loop gains k1 = k2 [1/s] (default 300)",
+    )
     _common(s, "out/simulate")
     return parser
 
@@ -83,7 +136,9 @@ def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
         ctrl = presets.panda_controller(robot, args.observer, args.dt, args.omega)
         return robot, ctrl, presets.PANDA_Q0.copy(), "Franka Panda"
     locked = [j for j in args.locked_joints.split(",") if j]
-    robot = RobotModel.from_urdf(args.urdf, args.ee_frame, args.axes, locked, package_dirs=args.package_dir)
+    robot = RobotModel.from_urdf(
+        args.urdf, args.ee_frame, args.axes, locked, package_dirs=args.package_dir
+    )
     q0 = robot.neutral() if args.q0 is None else robot.check_q(args.q0, "--q0")
     sigma = np.linalg.svd(robot.compute(q0, np.zeros(robot.nv)).J, compute_uv=False).min()
     if sigma < 1e-3:
@@ -92,9 +147,14 @@ def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
             f"{sigma:.1e}); pass a non-singular --q0 (for robots/planar_2dof.urdf: --q0 0.95,-1.27)"
         )
     ctrl = presets.default_controller(
-        robot, args.observer, args.dt, args.omega, k=args.k,
-        stiffness=args.stiffness, rot_stiffness=args.rot_stiffness,
-    )  # fmt: skip
+        robot,
+        args.observer,
+        args.dt,
+        args.omega,
+        k=args.k,
+        stiffness=args.stiffness,
+        rot_stiffness=args.rot_stiffness,
+    )
     return robot, ctrl, q0, Path(args.urdf).name
 
 
@@ -102,11 +162,18 @@ def run(args) -> int:
     """Run the demo for parsed arguments."""
     robot, ctrl, q0, name = _setup(args)
     scenario = demo.contact_demo(
-        ctrl, q0, duration=args.duration, push_force=args.push, table_stiffness=args.table_stiffness,
-        encoder_noise=args.encoder_noise, seed=args.seed,
-    )  # fmt: skip
-    print(f"{name}: {robot.nv} joints, axes {','.join(robot.axes)} at {robot.ee_frame}, "
-          f"observer {args.observer} (omega {args.omega:g} rad/s), {args.duration:g} s")  # fmt: skip
+        ctrl,
+        q0,
+        duration=args.duration,
+        push_force=args.push,
+        table_stiffness=args.table_stiffness,
+        encoder_noise=args.encoder_noise,
+        seed=args.seed,
+    )
+    print(
+        f"{name}: {robot.nv} joints, axes {','.join(robot.axes)} at {robot.ee_frame}, "
+        f"observer {args.observer} (omega {args.omega:g} rad/s), {args.duration:g} s"
+    )
     viewer = None
     callback = None
     if args.live:
@@ -122,9 +189,14 @@ def run(args) -> int:
         print()
         print(summary.table())
         written = demo.write_outputs(
-            scenario, log, args.out, plots=not args.no_plots, replay=not args.no_replay,
-            title=f"{name}: sensorless admittance", label=f"{args.observer} observer",
-        )  # fmt: skip
+            scenario,
+            log,
+            args.out,
+            plots=not args.no_plots,
+            replay=not args.no_replay,
+            title=f"{name}: sensorless admittance",
+            label=f"{args.observer} observer",
+        )
         print("\nwrote:")
         for p in written:
             print(f"  {p}")

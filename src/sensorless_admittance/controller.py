@@ -10,7 +10,7 @@ import pinocchio as pin
 from ._validation import as_vector, positive_real, readonly
 from .admittance import AdmittanceFilter
 from .backstepping import BacksteppingLoop
-from .exceptions import ShapeError, SensorlessAdmittanceError
+from .exceptions import SensorlessAdmittanceError, ShapeError
 from .observers.base import Observer, ObserverEstimate
 from .robot import RobotModel
 
@@ -152,11 +152,15 @@ class AdmittanceController:
         est = self._observer.reset(q0, v0)
         st = self._observer.state
         zeros = readonly(np.zeros(self._m))
-        self._ref = TaskTarget(readonly(st.position.copy()), readonly(st.rotation.copy()), zeros, zeros)
+        self._ref = TaskTarget(
+            readonly(st.position.copy()), readonly(st.rotation.copy()), zeros, zeros
+        )
         self._inner.set_posture(st.q)
         self._admittance.reset()
         self._cmd = self._ref
-        z1 = self._robot.task_error(st.position, st.rotation, self._ref.position, self._ref.rotation)
+        z1 = self._robot.task_error(
+            st.position, st.rotation, self._ref.position, self._ref.rotation
+        )
         tau, self._accel = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
         self._tau = readonly(tau)
         return self._tau
@@ -168,8 +172,10 @@ class AdmittanceController:
         velocity: object | None = None,
         acceleration: object | None = None,
     ) -> None:
-        """Set the reference ``x_d`` (any part left ``None`` keeps its value,
-        except velocity and acceleration, which default to zero).
+        """Set the reference ``x_d``.
+
+        A pose part left ``None`` keeps its value; velocity and acceleration
+        left ``None`` become zero.
 
         Args:
             position: World position (3,) [m].
@@ -191,7 +197,11 @@ class AdmittanceController:
             if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
                 raise SensorlessAdmittanceError("rotation is not a rotation matrix")
         vel = np.zeros(self._m) if velocity is None else as_vector(velocity, self._m, "velocity")
-        acc = np.zeros(self._m) if acceleration is None else as_vector(acceleration, self._m, "acceleration")
+        acc = (
+            np.zeros(self._m)
+            if acceleration is None
+            else as_vector(acceleration, self._m, "acceleration")
+        )
         self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(vel), readonly(acc))
 
     def step(self, q: object) -> np.ndarray:

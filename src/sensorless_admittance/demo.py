@@ -52,7 +52,11 @@ PHASES = {
 def _min_jerk(s: float) -> tuple[float, float, float]:
     """Position, velocity and acceleration of the 0→1 minimum-jerk profile at ``s``."""
     s = min(max(s, 0.0), 1.0)
-    return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3
+    return (
+        10 * s**3 - 15 * s**4 + 6 * s**5,
+        30 * s**2 - 60 * s**3 + 30 * s**4,
+        60 * s - 180 * s**2 + 120 * s**3,
+    )
 
 
 @dataclass
@@ -123,7 +127,9 @@ class ContactDemo:
         v6[:3], a6[:3] = vel, acc
         return {"position": pos, "velocity": v6[rows], "acceleration": a6[rows]}
 
-    def run(self, callback: Callable | None = None, progress: Callable | None = None) -> SimulationLog:
+    def run(
+        self, callback: Callable | None = None, progress: Callable | None = None
+    ) -> SimulationLog:
         """Run the demo."""
         return self.simulator.run(
             self.duration, self.q0, reference=self.reference, callback=callback, progress=progress
@@ -157,7 +163,9 @@ def contact_demo(
     robot = controller.robot
     lin = [a for a in robot.axes if a in ("x", "y", "z")]
     if not lin:
-        raise ParameterError("axes", robot.axes, "including at least one linear axis for the contact demo")
+        raise ParameterError(
+            "axes", robot.axes, "including at least one linear axis for the contact demo"
+        )
     normal_name = "z" if "z" in lin else lin[0]
     side_names = [a for a in ("y", "x", "z") if a in lin and a != normal_name]
     unit = {a: np.eye(3)[i] for i, a in enumerate(("x", "y", "z"))}
@@ -189,9 +197,15 @@ def contact_demo(
     sim = Simulator(controller, env, **sim_kwargs)
     axes = list(robot.axes)
     return ContactDemo(
-        sim, np.array(q0, float), float(duration), path, table, push,
-        axes.index(normal_name), axes.index(side_names[0]) if side_names else None,
-    )  # fmt: skip
+        sim,
+        np.array(q0, float),
+        float(duration),
+        path,
+        table,
+        push,
+        axes.index(normal_name),
+        axes.index(side_names[0]) if side_names else None,
+    )
 
 
 @dataclass(frozen=True)
@@ -226,8 +240,12 @@ class DemoSummary:
 
     def table(self) -> str:
         """Plain-text table."""
+
         def rel(a, b):
             return f"{100 * (a - b) / b:+.2f} %" if abs(b) > 0 else "n/a"
+
+        e_n, x_n = self.displacement, self.expected_displacement
+        e_p, x_p = self.push_displacement, self.expected_push_displacement
 
         rows = [
             ("force-estimate error, free motion (RMS)", f"{self.force_error_free:.3f} N"),
@@ -235,13 +253,19 @@ class DemoSummary:
             ("force-estimate error, during the push (RMS)", f"{self.force_error_push:.3f} N"),
             ("contact force at rest (true)", f"{self.contact_force:.3f} N"),
             ("displacement p_c - p_d along the normal", f"{self.displacement * 1e3:.3f} mm"),
-            ("  F/K expected", f"{self.expected_displacement * 1e3:.3f} mm ({rel(self.displacement, self.expected_displacement)})"),
+            (
+                "  F/K expected",
+                f"{x_n * 1e3:.3f} mm ({rel(e_n, x_n)})",
+            ),
             ("displacement along the push (plateau)", f"{self.push_displacement * 1e3:.3f} mm"),
-            ("  F/K expected", f"{self.expected_push_displacement * 1e3:.3f} mm ({rel(self.push_displacement, self.expected_push_displacement)})"),
+            (
+                "  F/K expected",
+                f"{x_p * 1e3:.3f} mm ({rel(e_p, x_p)})",
+            ),
             ("orientation error (max)", f"{self.orientation_error * 1e3:.3f} mrad"),
             ("peak |torque|", f"{self.peak_torque:.2f} N·m"),
             ("compute time per control step (median)", f"{self.step_time * 1e6:.1f} us"),
-        ]  # fmt: skip
+        ]
         width = max(len(r[0]) for r in rows)
         return "\n".join(f"{a:<{width}}  {b}" for a, b in rows)
 
@@ -380,9 +404,12 @@ def write_outputs(
         with Viewer(demo.controller.robot) as viewer:
             written.append(
                 viewer.export_replay(
-                    log, out / "replay.html", environment=demo.simulator.plant.environment,
-                    title=title, notes=[f"observer: {label}"],
-                )  # fmt: skip
+                    log,
+                    out / "replay.html",
+                    environment=demo.simulator.plant.environment,
+                    title=title,
+                    notes=[f"observer: {label}"],
+                )
             )
     return written
 
@@ -402,8 +429,11 @@ def live_callback(viewer, demo: ContactDemo, fps: float = 30.0, speed: float = 1
         f_est[rows] = controller.estimate.wrench
         limiter.wait_until(t)
         viewer.display(
-            q, force_true=wrench[:3], force_est=f_est[:3],
-            reference=controller.reference.position, commanded=controller.commanded.position,
-        )  # fmt: skip
+            q,
+            force_true=wrench[:3],
+            force_est=f_est[:3],
+            reference=controller.reference.position,
+            commanded=controller.commanded.position,
+        )
 
     return callback

@@ -107,7 +107,9 @@ class ScriptedPush(Environment):
         self.values = np.array([_as_wrench(w, "wrenches") for w in wrenches])
 
     @classmethod
-    def trapezoid(cls, force: object, start: float, rise: float, hold: float, fall: float) -> ScriptedPush:
+    def trapezoid(
+        cls, force: object, start: float, rise: float, hold: float, fall: float
+    ) -> ScriptedPush:
         """A push that ramps up over ``rise``, holds, and ramps down over ``fall`` [s]."""
         f = _as_wrench(force, "force")
         t = [start, start + rise, start + rise + hold, start + rise + hold + fall]

@@ -1,4 +1,7 @@
-"""Matplotlib figures of simulation logs (optional: ``pip install "sensorless-admittance[plots]"``)."""
+"""Matplotlib figures of simulation logs.
+
+Optional: ``pip install "sensorless-admittance[plots]"``.
+"""
 
 from __future__ import annotations
 
@@ -63,8 +66,14 @@ def plot_positions(logs: Mapping[str, SimulationLog], path: str | Path) -> Path:
         ax.plot(first.t, first.reference_position[:, i], "k:", label="reference p_d")
         for label, log in logs.items():
             line = ax.plot(log.t, log.position[:, i], lw=1.2, label=f"p ({label})")[0]
-            ax.plot(log.t, log.commanded_position[:, i], "--", color=line.get_color(), lw=0.9,
-                    label=f"p_c ({label})")  # fmt: skip
+            ax.plot(
+                log.t,
+                log.commanded_position[:, i],
+                "--",
+                color=line.get_color(),
+                lw=0.9,
+                label=f"p_c ({label})",
+            )
         ax.set_ylabel(f"{a} [m]")
         ax.grid(alpha=0.3)
     axs[0, 0].legend(loc="best", fontsize=7, ncol=2)

@@ -1,4 +1,8 @@
-"""Ready-made set-ups: the paper's 2-DOF study and a Panda, shared by examples, tests and benchmarks."""
+"""Ready-made set-ups: the paper's 2-DOF study and a Panda.
+
+Shared by the examples, the tests and the benchmarks, so that all of them run
+the same scenario with the same gains.
+"""
 
 from __future__ import annotations
 
@@ -91,7 +95,9 @@ class Scenario:
 
     def run(self, duration: float | None = None, **kwargs):
         """Run the simulation; returns a :class:`~sensorless_admittance.SimulationLog`."""
-        return self.simulator.run(self.duration if duration is None else duration, self.q0, **kwargs)
+        return self.simulator.run(
+            self.duration if duration is None else duration, self.q0, **kwargs
+        )
 
 
 def planar_ik(x: float, z: float, l1: float = 0.3, l2: float = 0.3) -> np.ndarray:
@@ -168,9 +174,13 @@ def panda_controller(
 
 
 def panda_push(
-    observer: str = "proposed", force=(10.0, 0.0, 0.0), t_step: float = 0.2,
-    environment: Environment | None = None, dt: float = 1e-3, **sim_kwargs,
-) -> Scenario:  # fmt: skip
+    observer: str = "proposed",
+    force=(10.0, 0.0, 0.0),
+    t_step: float = 0.2,
+    environment: Environment | None = None,
+    dt: float = 1e-3,
+    **sim_kwargs,
+) -> Scenario:
     """The Panda holding its pose while a step force pushes the hand."""
     robot = panda_robot()
     ctrl = panda_controller(robot, observer, dt)

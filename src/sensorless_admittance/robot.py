@@ -1,10 +1,10 @@
-"""Robot model: the rigid-body quantities the observers and controller need.
+r"""Robot model: the rigid-body quantities the observers and controller need.
 
 Everything comes from Pinocchio:
 
 .. math::
 
-    M(q)\\,\\ddot q + C(q, \\dot q)\\,\\dot q + G(q) = u + J(q)^T F_c
+    M(q)\,\ddot q + C(q, \dot q)\,\dot q + G(q) = u + J(q)^T F_c
 
 with the task Jacobian :math:`J` made of the selected rows of the end-effector
 frame Jacobian expressed in the *world-aligned frame at the end effector*
@@ -201,7 +201,9 @@ class RobotModel:
         desc = robot_data.describe(name)
         if ee_frame is None:
             if desc.ee_frame is None:
-                raise ModelLoadError(f'no default end-effector frame for "{name}"; pass ee_frame', name)
+                raise ModelLoadError(
+                    f'no default end-effector frame for "{name}"; pass ee_frame', name
+                )
             ee_frame = desc.ee_frame
         if locked_joints is None:
             locked_joints = desc.locked_joints
@@ -381,9 +383,17 @@ class RobotModel:
         gram = J @ J.T + self._lam2_eye
         J_pinv = eigenpy.LLT(gram).solve(J).T  # SPD solve, less overhead than numpy's
         return RobotState(
-            q, v, data.M.copy(), Minv, data.nle.copy(), J, J_pinv, Jdot_v,
-            oMf.translation.copy(), oMf.rotation.copy(),
-        )  # fmt: skip
+            q,
+            v,
+            data.M.copy(),
+            Minv,
+            data.nle.copy(),
+            J,
+            J_pinv,
+            Jdot_v,
+            oMf.translation.copy(),
+            oMf.rotation.copy(),
+        )
 
     def mass_matrix(self, q: object) -> np.ndarray:
         """Joint-space inertia matrix ``M(q)`` [kg·m²]."""
@@ -400,7 +410,9 @@ class RobotModel:
 
     def coriolis_matrix(self, q: object, v: object) -> np.ndarray:
         """Coriolis matrix ``C(q, v)`` with ``Ṁ − 2C`` skew-symmetric [N·m·s]."""
-        return pin.computeCoriolisMatrix(self._model, self._data, self.check_q(q), self.check_v(v)).copy()
+        return pin.computeCoriolisMatrix(
+            self._model, self._data, self.check_q(q), self.check_v(v)
+        ).copy()
 
     def gravity(self, q: object) -> np.ndarray:
         """Generalized gravity ``G(q)`` [N·m]."""
@@ -408,11 +420,15 @@ class RobotModel:
 
     def nonlinear_effects(self, q: object, v: object) -> np.ndarray:
         """``C(q, v) v + G(q)`` [N·m]."""
-        return pin.nonLinearEffects(self._model, self._data, self.check_q(q), self.check_v(v)).copy()
+        return pin.nonLinearEffects(
+            self._model, self._data, self.check_q(q), self.check_v(v)
+        ).copy()
 
     def frame_jacobian(self, q: object) -> np.ndarray:
         """Full 6 x n world-aligned end-effector Jacobian."""
-        return pin.computeFrameJacobian(self._model, self._data, self.check_q(q), self._fid, _LWA).copy()
+        return pin.computeFrameJacobian(
+            self._model, self._data, self.check_q(q), self._fid, _LWA
+        ).copy()
 
     def jacobian(self, q: object) -> np.ndarray:
         """Task Jacobian (selected rows of :meth:`frame_jacobian`)."""
@@ -463,9 +479,9 @@ class RobotModel:
     def forward_dynamics(
         self, q: object, v: object, tau: object, wrench: object | None = None
     ) -> np.ndarray:
-        """Joint acceleration under torque ``tau`` and an end-effector wrench.
+        r"""Joint acceleration under torque ``tau`` and an end-effector wrench.
 
-        .. math:: \\ddot q = M^{-1}\\,(\\tau + J_6^T w - C \\dot q - G)
+        .. math:: \ddot q = M^{-1}\,(\tau + J_6^T w - C \dot q - G)
 
         Args:
             q: Joint positions.
@@ -481,7 +497,11 @@ class RobotModel:
         return pin.aba(self._model, self._data, q, v, tau).copy()
 
     def task_error(
-        self, position: np.ndarray, rotation: np.ndarray, position_ref: np.ndarray, rotation_ref: np.ndarray
+        self,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        position_ref: np.ndarray,
+        rotation_ref: np.ndarray,
     ) -> np.ndarray:
         """Task-space error of a pose w.r.t. a reference pose, selected axes.
 

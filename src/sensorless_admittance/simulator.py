@@ -1,8 +1,8 @@
-"""Closed-loop simulation: Pinocchio forward dynamics, environment, controller.
+r"""Closed-loop simulation: Pinocchio forward dynamics, environment, controller.
 
 The plant integrates
 
-.. math:: M(q)\\ddot q + C(q,\\dot q)\\dot q + G(q) = u + J_6(q)^T w_{env}
+.. math:: M(q)\ddot q + C(q,\dot q)\dot q + G(q) = u + J_6(q)^T w_{env}
 
 with classical fixed-step RK4 at ``plant_dt`` (the environment wrench is
 evaluated at every RK4 stage). The controller runs every ``controller.dt``
@@ -89,7 +89,9 @@ class SimulationLog:
     def save(self, path: str | Path) -> Path:
         """Write the log to a ``.npz`` file; return its path."""
         path = Path(path)
-        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("axes", "info")}
+        arrays = {
+            f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("axes", "info")
+        }
         arrays["axes"] = np.array(self.axes)
         arrays["info_keys"] = np.array(list(self.info.keys()), dtype=str)
         arrays["info_values"] = np.array([str(v) for v in self.info.values()], dtype=str)
@@ -102,7 +104,13 @@ class SimulationLog:
         with np.load(Path(path), allow_pickle=False) as z:
             kwargs = {f.name: z[f.name] for f in fields(cls) if f.name not in ("axes", "info")}
             axes = tuple(str(a) for a in z["axes"])
-            info = dict(zip((str(k) for k in z["info_keys"]), (str(v) for v in z["info_values"])))
+            info = dict(
+                zip(
+                    (str(k) for k in z["info_keys"]),
+                    (str(v) for v in z["info_values"]),
+                    strict=True,
+                )
+            )
         return cls(**kwargs, axes=axes, info=info)
 
 
@@ -190,7 +198,9 @@ class Simulator:
             raise ParameterError("plant_dt", plant_dt, f"a divisor of the control period {dt}")
         self.plant_dt = dt / self.substeps
         self.encoder_noise = positive_real(encoder_noise, "encoder_noise", allow_zero=True)
-        self.encoder_resolution = positive_real(encoder_resolution, "encoder_resolution", allow_zero=True)
+        self.encoder_resolution = positive_real(
+            encoder_resolution, "encoder_resolution", allow_zero=True
+        )
         self._rng = np.random.default_rng(seed)
 
     def measure(self, q: np.ndarray) -> np.ndarray:
@@ -210,7 +220,8 @@ class Simulator:
         *,
         reference: ReferenceFn | None = None,
         progress: Callable[[float], None] | None = None,
-        callback: Callable[[float, np.ndarray, np.ndarray, AdmittanceController], None] | None = None,
+        callback: Callable[[float, np.ndarray, np.ndarray, AdmittanceController], None]
+        | None = None,
     ) -> SimulationLog:
         """Simulate ``duration`` seconds from ``(q0, v0)``.
 
@@ -238,17 +249,23 @@ class Simulator:
         n_steps = int(round(duration / dt)) + 1
         m = robot.task_dim
         log = {
-            "t": np.zeros(n_steps), "q": np.zeros((n_steps, robot.nq)),
-            "q_measured": np.zeros((n_steps, robot.nq)), "v": np.zeros((n_steps, robot.nv)),
-            "v_est": np.zeros((n_steps, robot.nv)), "wrench": np.zeros((n_steps, 6)),
-            "wrench_est": np.zeros((n_steps, m)), "tau": np.zeros((n_steps, robot.nv)),
-            "position": np.zeros((n_steps, 3)), "rotation": np.zeros((n_steps, 3, 3)),
+            "t": np.zeros(n_steps),
+            "q": np.zeros((n_steps, robot.nq)),
+            "q_measured": np.zeros((n_steps, robot.nq)),
+            "v": np.zeros((n_steps, robot.nv)),
+            "v_est": np.zeros((n_steps, robot.nv)),
+            "wrench": np.zeros((n_steps, 6)),
+            "wrench_est": np.zeros((n_steps, m)),
+            "tau": np.zeros((n_steps, robot.nv)),
+            "position": np.zeros((n_steps, 3)),
+            "rotation": np.zeros((n_steps, 3, 3)),
             "commanded_position": np.zeros((n_steps, 3)),
             "commanded_rotation": np.zeros((n_steps, 3, 3)),
             "reference_position": np.zeros((n_steps, 3)),
             "reference_rotation": np.zeros((n_steps, 3, 3)),
-            "displacement": np.zeros((n_steps, m)), "step_time": np.zeros(n_steps),
-        }  # fmt: skip
+            "displacement": np.zeros((n_steps, m)),
+            "step_time": np.zeros(n_steps),
+        }
         every = max(1, n_steps // 100)
         tau = None
         for k in range(n_steps):

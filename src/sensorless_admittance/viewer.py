@@ -73,7 +73,9 @@ def visual_model(robot: RobotModel) -> pin.GeometryModel:
     if "urdf" not in src:
         raise SensorlessAdmittanceError("the robot was not loaded from a URDF: no visual geometry")
     full = pin.buildModelFromUrdf(src["urdf"])
-    geom = pin.buildGeomFromUrdf(full, src["urdf"], pin.GeometryType.VISUAL, package_dirs=src["package_dirs"])
+    geom = pin.buildGeomFromUrdf(
+        full, src["urdf"], pin.GeometryType.VISUAL, package_dirs=src["package_dirs"]
+    )
     locked = [full.getJointId(n) for n in src.get("locked_joints", [])]
     if locked:
         q_ref = np.array(src["locked_configuration"])
@@ -136,7 +138,9 @@ class Viewer:
         # the true arrow is wide and translucent, the estimate thin and solid, so both
         # stay visible when they coincide
         for name, radius, opacity in (("true", 0.011, 0.45), ("estimate", 0.005, 1.0)):
-            mat = g.MeshLambertMaterial(color=COLORS[name], opacity=opacity, transparent=opacity < 1)
+            mat = g.MeshLambertMaterial(
+                color=COLORS[name], opacity=opacity, transparent=opacity < 1
+            )
             body = self._vis["forces"][name]["body"]
             body["shaft"].set_object(g.Cylinder(0.8, radius), mat)
             body["shaft"].set_transform(pin.SE3(np.eye(3), np.array([0.0, 0.4, 0.0])).homogeneous)
@@ -144,7 +148,8 @@ class Viewer:
             body["head"].set_transform(pin.SE3(np.eye(3), np.array([0.0, 0.9, 0.0])).homogeneous)
         for name in ("reference", "commanded"):
             self._vis["markers"][name].set_object(
-                g.Sphere(0.012), g.MeshLambertMaterial(color=COLORS[name], opacity=0.8, transparent=True)
+                g.Sphere(0.012),
+                g.MeshLambertMaterial(color=COLORS[name], opacity=0.8, transparent=True),
             )
 
     def set_camera(
@@ -158,7 +163,7 @@ class Viewer:
         self._vis["/Cameras/default/rotated/<object>"].set_property("position", [dx, dz, -dy])
 
     def auto_camera(self, q: np.ndarray) -> None:
-        """Frame the arm at configuration ``q``: planar x–z arms from the side, others from the front-right."""
+        """Frame the arm at ``q``: x–z planar arms from the side, others from the front-right."""
         p = self.robot.ee_pose(q).translation
         reach = max(float(np.linalg.norm(p)), 0.2)
         target = np.array([p[0] / 2, p[1] / 2, max(p[2] / 2, 0.1)])
@@ -177,7 +182,9 @@ class Viewer:
         """
         g = self._mc.geometry
         self._vis["environment"].delete()
-        parts = environment.parts if isinstance(environment, CompositeEnvironment) else (environment,)
+        parts = (
+            environment.parts if isinstance(environment, CompositeEnvironment) else (environment,)
+        )
         planes = [p for p in parts if isinstance(p, SpringDamperPlane)]
         for i, plane in enumerate(planes):
             thick = 0.01
@@ -192,7 +199,9 @@ class Viewer:
 
     def _arrow_pose(self, origin, force) -> tuple[np.ndarray, list[float]]:
         length = float(np.linalg.norm(force)) * self.force_scale
-        transform = pin.SE3(_rotation_y_to(np.asarray(force, float)), np.asarray(origin, float)).homogeneous
+        transform = pin.SE3(
+            _rotation_y_to(np.asarray(force, float)), np.asarray(origin, float)
+        ).homogeneous
         scale = [1.0, max(length, 1e-4), 1.0] if length > 1e-4 else [1e-4, 1e-4, 1e-4]
         return transform, scale
 
@@ -240,7 +249,9 @@ class Viewer:
         anim = mc.animation.Animation(default_framerate=fps)
         model, data = self._viz.model, self._viz.data
         gmodel, gdata = self._viz.visual_model, self._viz.visual_data
-        names = [self._viz.getViewerNodeName(g, pin.GeometryType.VISUAL) for g in gmodel.geometryObjects]
+        names = [
+            self._viz.getViewerNodeName(g, pin.GeometryType.VISUAL) for g in gmodel.geometryObjects
+        ]
         scales = [np.diag(np.concatenate((g.meshScale, [1.0]))) for g in gmodel.geometryObjects]
         t_end = float(sim_log.t[-1])
         n_frames = int(np.floor(t_end * fps)) + 1
@@ -299,7 +310,9 @@ class Viewer:
             f'border-radius:4px"><b>{html.escape(title)}</b>{legend}'
             f"<div>arrows: {self.force_scale * 1000:g} mm per N</div>{extra}</div>"
         )
-        page = page.replace("</body>", overlay + "</body>", 1) if "</body>" in page else page + overlay
+        page = (
+            page.replace("</body>", overlay + "</body>", 1) if "</body>" in page else page + overlay
+        )
         path = Path(path)
         path.write_text(page, encoding="utf-8")
         return path

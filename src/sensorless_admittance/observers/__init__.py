@@ -10,8 +10,8 @@ Each observer returns ``x̂2``, ``d̂``, ``τ̂_ext = M d̂`` and the task wrenc
 """
 
 from .base import LinearObserver, Observer, ObserverEstimate
-from .eso import ExtendedStateObserver
 from .esmo import ExtendedSlidingModeObserver
+from .eso import ExtendedStateObserver
 from .momentum import MomentumObserver
 from .nonlinear import NonlinearObserver
 

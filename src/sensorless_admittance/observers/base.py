@@ -134,7 +134,9 @@ class Observer(ABC):
         torque = state.M @ disturbance
         self._finish_torque(state, disturbance, torque)
 
-    def _finish_torque(self, state: RobotState, disturbance: np.ndarray, torque: np.ndarray) -> None:
+    def _finish_torque(
+        self, state: RobotState, disturbance: np.ndarray, torque: np.ndarray
+    ) -> None:
         self._state = state
         est = np.concatenate((torque, state.J_pinv.T @ torque))
         est.flags.writeable = False

@@ -6,22 +6,22 @@ import math
 
 import numpy as np
 
-from ..exceptions import ParameterError
 from .._validation import positive_real
+from ..exceptions import ParameterError
 from .base import Observer
 
 _MODES = ("elementwise", "norm")
 
 
 class ExtendedSlidingModeObserver(Observer):
-    """Observer of order 3n driven by a boundary-layer sign function.
+    r"""Observer of order 3n driven by a boundary-layer sign function.
 
     .. math::
 
-        \\dot{\\hat x}_1 &= \\hat x_2 + \\nu \\\\
-        \\dot{\\hat x}_2 &= g u + f(x_1, \\hat x_2) + \\hat d + 2\\omega\\nu \\\\
-        \\dot{\\hat d} &= \\omega^2 \\nu, \\qquad
-        \\nu = \\eta\\,\\frac{x_1 - \\hat x_1}{|x_1 - \\hat x_1| + \\varepsilon}
+        \dot{\hat x}_1 &= \hat x_2 + \nu \\
+        \dot{\hat x}_2 &= g u + f(x_1, \hat x_2) + \hat d + 2\omega\nu \\
+        \dot{\hat d} &= \omega^2 \nu, \qquad
+        \nu = \eta\,\frac{x_1 - \hat x_1}{|x_1 - \hat x_1| + \varepsilon}
 
     (paper eq. 20-21). With ``mode="elementwise"`` (default) ``|·|`` is taken
     per joint, a boundary-layer sign function on each joint; with

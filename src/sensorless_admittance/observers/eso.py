@@ -8,13 +8,13 @@ from .base import LinearObserver
 
 
 class ExtendedStateObserver(LinearObserver):
-    """Observer of order 3n with the disturbance as an extra state.
+    r"""Observer of order 3n with the disturbance as an extra state.
 
     .. math::
 
-        \\dot{\\hat x}_1 &= \\hat x_2 + 3\\omega (x_1 - \\hat x_1) \\\\
-        \\dot{\\hat x}_2 &= g u + f(x_1, \\hat x_2) + \\hat d + 3\\omega^2 (x_1 - \\hat x_1) \\\\
-        \\dot{\\hat d} &= \\omega^3 (x_1 - \\hat x_1)
+        \dot{\hat x}_1 &= \hat x_2 + 3\omega (x_1 - \hat x_1) \\
+        \dot{\hat x}_2 &= g u + f(x_1, \hat x_2) + \hat d + 3\omega^2 (x_1 - \hat x_1) \\
+        \dot{\hat d} &= \omega^3 (x_1 - \hat x_1)
 
     Gains place the triple eigenvalue at ``−ω``. Discretised exactly for the
     linear part (first-order hold on ``x1``, ``g u + f`` held), like
@@ -27,9 +27,7 @@ class ExtendedStateObserver(LinearObserver):
 
     @staticmethod
     def _continuous(omega):
-        lin = np.array(
-            [[-3 * omega, 1.0, 0.0], [-3 * omega**2, 0.0, 1.0], [-(omega**3), 0.0, 0.0]]
-        )
+        lin = np.array([[-3 * omega, 1.0, 0.0], [-3 * omega**2, 0.0, 1.0], [-(omega**3), 0.0, 0.0]])
         b_x = np.array([3 * omega, 3 * omega**2, omega**3])
         b_a = np.array([0.0, 1.0, 0.0])
         h_out = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])

@@ -11,14 +11,14 @@ from .base import Observer
 
 
 class MomentumObserver(Observer):
-    """First-order observer of the external joint torque from the momentum.
+    r"""First-order observer of the external joint torque from the momentum.
 
     Continuous form (De Luca & Mattone 2003):
 
     .. math::
 
-        r = K\\Big(M(q)\\dot q - \\int_0^t (u + C^T(q,\\dot q)\\dot q - G(q) + r)\\,ds - p_0\\Big),
-        \\qquad \\dot r = K(\\tau_{ext} - r)
+        r = K\Big(M(q)\dot q - \int_0^t (u + C^T(q,\dot q)\dot q - G(q) + r)\,ds - p_0\Big),
+        \qquad \dot r = K(\tau_{ext} - r)
 
     It needs ``q̇``; with positions only it uses a filtered finite difference
 
@@ -26,7 +26,7 @@ class MomentumObserver(Observer):
 
     and the residual is discretised exactly for the first-order lag:
 
-        r_k = e^{−K h} r_{k-1} + (1 − e^{−K h}) ((p_k − p_{k-1}) / h − u_{k-1} − Cᵀv_{k-1} + G_{k-1})
+        r_k = e^{−Kh} r_{k-1} + (1 − e^{−Kh}) ((p_k − p_{k-1})/h − u_{k-1} − Cᵀv_{k-1} + G_{k-1})
 
     with ``p = M(q) v``. The estimate reports ``τ̂_ext = r`` and
     ``d̂ = M⁻¹ r``; its velocity is the filtered difference ``v_k``.

@@ -8,14 +8,14 @@ from .base import LinearObserver
 
 
 class NonlinearObserver(LinearObserver):
-    """Observer of order 2n estimating joint velocity and disturbance from q.
+    r"""Observer of order 2n estimating joint velocity and disturbance from q.
 
     .. math::
 
-        \\dot v_1 &= v_2 + 2\\omega (x_1 - v_1) \\\\
-        \\dot v_2 &= g(x_1) u + f(x_1, \\hat x_2) + \\omega^2 (x_1 - v_1) \\\\
-        \\hat x_2 &= v_2 + 2\\omega (x_1 - v_1), \\qquad
-        \\hat d = \\omega^2 (x_1 - v_1)
+        \dot v_1 &= v_2 + 2\omega (x_1 - v_1) \\
+        \dot v_2 &= g(x_1) u + f(x_1, \hat x_2) + \omega^2 (x_1 - v_1) \\
+        \hat x_2 &= v_2 + 2\omega (x_1 - v_1), \qquad
+        \hat d = \omega^2 (x_1 - v_1)
 
     (paper eq. 5, with ``f(x1, v̇1)`` evaluated at ``v̇1 = x̂2``). The error
     dynamics have the double eigenvalue ``−ω``; the velocity error scales as

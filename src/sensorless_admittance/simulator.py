@@ -86,6 +86,16 @@ class SimulationLog:
         cos = np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
         return np.arccos(cos)
 
+    def window(self, t0: float = 0.0, t1: float = float("inf")) -> SimulationLog:
+        """The samples with ``t0 <= t <= t1`` as a new log (arrays copied)."""
+        keep = (self.t >= t0) & (self.t <= t1)
+        arrays = {
+            f.name: getattr(self, f.name)[keep].copy()
+            for f in fields(self)
+            if f.name not in ("axes", "info")
+        }
+        return SimulationLog(**arrays, axes=self.axes, info=dict(self.info))
+
     def save(self, path: str | Path) -> Path:
         """Write the log to a ``.npz`` file; return its path."""
         path = Path(path)

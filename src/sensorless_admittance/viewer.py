@@ -7,8 +7,9 @@ from a :class:`~sensorless_admittance.SimulationLog` exports as one
 self-contained HTML page that opens in any browser with no server running.
 
 Colours: true contact force red, estimated force blue, reference position
-green, commanded position orange, environment grey. Arrows are drawn at the
-end effector along the force, ``force_scale`` metres per newton.
+green, commanded position orange, environment grey. A force arrow points
+along the force the environment applies, its head at the end effector (the
+way a push would be drawn), ``force_scale`` metres per newton.
 """
 
 from __future__ import annotations
@@ -102,7 +103,7 @@ class Viewer:
         robot: RobotModel,
         *,
         zmq_url: str | None = None,
-        force_scale: float = 0.01,
+        force_scale: float = 0.015,
         root: str = "robot",
     ):
         meshcat = _meshcat()
@@ -193,15 +194,16 @@ class Viewer:
             node = self._vis["environment"][f"plane{i}"]
             node.set_object(
                 g.Box([extent, extent, thick]),
-                g.MeshLambertMaterial(color=COLORS["environment"], opacity=0.6, transparent=True),
+                g.MeshLambertMaterial(color=COLORS["environment"], opacity=0.35, transparent=True),
             )
             node.set_transform(pin.SE3(rot, centre).homogeneous)
 
-    def _arrow_pose(self, origin, force) -> tuple[np.ndarray, list[float]]:
+    def _arrow_pose(self, tip, force) -> tuple[np.ndarray, list[float]]:
+        """Pose and scale of an arrow along ``force`` whose head touches ``tip``."""
+        force = np.asarray(force, float)
         length = float(np.linalg.norm(force)) * self.force_scale
-        transform = pin.SE3(
-            _rotation_y_to(np.asarray(force, float)), np.asarray(origin, float)
-        ).homogeneous
+        tail = np.asarray(tip, float) - force * self.force_scale
+        transform = pin.SE3(_rotation_y_to(force), tail).homogeneous
         scale = [1.0, max(length, 1e-4), 1.0] if length > 1e-4 else [1e-4, 1e-4, 1e-4]
         return transform, scale
 
@@ -295,7 +297,18 @@ class Viewer:
         """
         if environment is not None:
             self.draw_environment(environment)
-        self.display(sim_log.q[0])
+        # The viewer restores the pre-animation scene when playback ends: make that
+        # scene the last frame, so that the page rests on the end of the run.
+        rows = list(sim_log.task_rows)
+        f_est = np.zeros(6)
+        f_est[rows] = sim_log.wrench_est[-1]
+        self.display(
+            sim_log.q[-1],
+            force_true=sim_log.wrench[-1, :3],
+            force_est=f_est[:3],
+            reference=sim_log.reference_position[-1],
+            commanded=sim_log.commanded_position[-1],
+        )
         self._vis.set_animation(self.animation(sim_log, fps), play=True, repetitions=1)
         page = self._vis.static_html()
         legend = "".join(

@@ -1,0 +1,112 @@
+"""The command line and the examples, in their short modes, from a user's point of view."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sensorless_admittance as sa
+from sensorless_admittance import cli, demo, presets
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_script(*args, timeout=300):
+    res = subprocess.run(
+        [sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    return res.stdout
+
+
+def test_help_explains_every_option(capsys):
+    for sub in ("panda", "simulate"):
+        with pytest.raises(SystemExit) as info:
+            cli.main([sub, "--help"])
+        assert info.value.code == 0
+        text = capsys.readouterr().out
+        options = [
+            a for a in cli.build_parser()._subparsers._group_actions[0].choices[sub]._actions
+        ]
+        for action in options:
+            for flag in action.option_strings:
+                assert flag in text
+            assert action.help, f"{sub} {action.option_strings} has no help"
+
+
+def test_simulate_on_the_planar_urdf(tmp_path, capsys):
+    code = cli.main(
+        [
+            "simulate", "--urdf", str(presets.planar_urdf()), "--ee-frame", "ee", "--axes", "x,z",
+            "--q0", "0.95,-1.27", "--duration", "3", "--out", str(tmp_path), "--no-replay",
+        ]
+    )  # fmt: skip
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "displacement p_c - p_d along the normal" in out
+    for name in ("log.npz", "forces.png", "positions.png", "torques.png", "velocity_error.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    log = sa.SimulationLog.load(tmp_path / "log.npz")
+    assert log.axes == ("x", "z")
+    assert abs(log.t[-1] - 3.0) < 1e-9
+
+
+def test_simulate_refuses_singular_start_and_bad_frame(tmp_path, capsys):
+    args = [
+        "simulate",
+        "--urdf",
+        str(presets.planar_urdf()),
+        "--axes",
+        "x,z",
+        "--out",
+        str(tmp_path),
+    ]
+    assert cli.main([*args, "--ee-frame", "ee", "--no-replay"]) == 2  # q0 = 0: arm stretched out
+    assert "singular" in capsys.readouterr().err
+    assert cli.main([*args, "--ee-frame", "tool0"]) == 2
+    assert 'frame "tool0" not in model' in capsys.readouterr().err
+
+
+def test_contact_demo_physics_on_the_planar_arm():
+    robot = sa.RobotModel.from_urdf(presets.planar_urdf(), "ee", axes=("x", "z"))
+    scenario = demo.contact_demo(presets.default_controller(robot), presets.planar_ik(0.46, 0.15))
+    log = scenario.run()
+    s = demo.summarize(scenario, log)
+    k_w, k_d = 5000.0, 1000.0
+    assert s.contact_force == pytest.approx(k_w * k_d / (k_w + k_d) * 0.01, rel=1e-3)  # [N]
+    assert s.displacement == pytest.approx(s.expected_displacement, rel=0.01)
+    assert s.push_displacement == pytest.approx(s.expected_push_displacement, rel=0.02)
+    assert s.force_error_contact < 0.01 * s.contact_force
+    assert s.force_error_free < 0.1  # [N]
+    tail = log.t > log.t[-1] - 0.2  # released: back in free space, no force
+    assert np.all(log.wrench[tail] == 0) and np.abs(log.wrench_est[tail]).max() < 0.05
+
+
+def test_panda_example_short_mode(tmp_path):
+    out = run_script(
+        "examples/panda_admittance.py", "--duration", "2", "--out", str(tmp_path), "--no-plots"
+    )
+    assert "compute time per control step" in out
+    assert (tmp_path / "replay.html").stat().st_size > 1_000_000  # meshes inlined
+    assert (tmp_path / "log.npz").exists()
+
+
+def test_paper_example_short_mode(tmp_path):
+    out = run_script("examples/paper_2dof.py", "--duration", "0.5", "--out", str(tmp_path))
+    for label in ("Proposed", "ESO", "ESMO", "GMO"):
+        assert label in out
+    for name in (
+        "fig3_force_estimation.png",
+        "fig4_position_tracking.png",
+        "fig5_control_torques.png",
+    ):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_benchmark_runs(tmp_path):
+    out = run_script("benchmarks/step_time.py", "--repeats", "1", "--no-breakdown")
+    assert "Panda, 6 axes" in out and "x" in out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -110,3 +111,36 @@ def test_paper_example_short_mode(tmp_path):
 def test_benchmark_runs(tmp_path):
     out = run_script("benchmarks/step_time.py", "--repeats", "1", "--no-breakdown")
     assert "Panda, 6 axes" in out and "x" in out
+
+
+def test_without_meshcat_the_headless_outputs_still_come(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "meshcat", None)  # import meshcat now raises ImportError
+    code = cli.main(["panda", "--duration", "1", "--out", str(tmp_path)])
+    captured = capsys.readouterr()
+    assert code == 0
+    assert 'pip install "sensorless-admittance[viz]"' in captured.err
+    assert (tmp_path / "forces.png").exists() and (tmp_path / "log.npz").exists()
+    assert not (tmp_path / "replay.html").exists()
+
+
+def meshcat_servers() -> int:
+    res = subprocess.run(
+        ["pgrep", "-f", "meshcat.servers.zmqserver"], capture_output=True, text=True
+    )
+    return len(res.stdout.split())
+
+
+def test_live_mode_plays_in_real_time_and_cleans_up(tmp_path, capsys):
+    before = meshcat_servers()
+    args = [
+        "simulate", "--urdf", str(presets.planar_urdf()), "--ee-frame", "ee", "--axes", "x,z",
+        "--q0", "0.95,-1.27", "--duration", "0.6", "--out", str(tmp_path), "--no-plots", "--live",
+    ]  # fmt: skip
+    t0 = time.monotonic()
+    assert cli.main(args) == 0
+    elapsed = time.monotonic() - t0
+    out = capsys.readouterr().out
+    assert "live viewer: http://127.0.0.1:" in out
+    assert elapsed >= 0.6  # rate-limited to simulated time
+    assert (tmp_path / "replay.html").exists()
+    assert meshcat_servers() == before  # both servers (live, replay) are gone

@@ -32,6 +32,7 @@ from .exceptions import (
     SensorlessAdmittanceWarning,
     ShapeError,
     UnsupportedJointError,
+    ViewerError,
 )
 from .observers import (
     ExtendedSlidingModeObserver,
@@ -81,4 +82,5 @@ __all__ = [
     "StepForce",
     "TaskTarget",
     "UnsupportedJointError",
+    "ViewerError",
 ]

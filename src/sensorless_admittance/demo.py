@@ -34,7 +34,7 @@ import numpy as np
 
 from .controller import AdmittanceController
 from .environments import ScriptedPush, SpringDamperPlane
-from .exceptions import ParameterError
+from .exceptions import OptionalDependencyError, ParameterError, ViewerError
 from .simulator import SimulationLog, Simulator
 
 PHASES = {
@@ -399,9 +399,14 @@ def write_outputs(
         written.append(plotting.plot_torques(logs, out / "torques.png"))
         written.append(plotting.plot_velocity_error(logs, out / "velocity_error.png"))
     if replay:
-        from .viewer import Viewer
+        try:
+            from .viewer import Viewer
 
-        with Viewer(demo.controller.robot) as viewer:
+            viewer = Viewer(demo.controller.robot)
+        except (OptionalDependencyError, ViewerError) as exc:
+            print(f"replay.html not written: {exc}", file=sys.stderr)
+            return written
+        with viewer:
             written.append(
                 viewer.export_replay(
                     log,

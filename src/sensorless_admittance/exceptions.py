@@ -123,5 +123,9 @@ class OptionalDependencyError(SensorlessAdmittanceError, ImportError):
         )
 
 
+class ViewerError(SensorlessAdmittanceError):
+    """The meshcat viewer could not be started or reached."""
+
+
 class SensorlessAdmittanceWarning(UserWarning):
     """Non-fatal issues noticed by the library (e.g. near-singular Jacobian)."""

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from .environments import CompositeEnvironment, Environment, SpringDamperPlane
-from .exceptions import OptionalDependencyError, SensorlessAdmittanceError
+from .exceptions import OptionalDependencyError, SensorlessAdmittanceError, ViewerError
 from .robot import RobotModel
 from .simulator import SimulationLog
 
@@ -112,8 +112,16 @@ class Viewer:
         self.robot = robot
         self.force_scale = float(force_scale)
         self._mc = meshcat
-        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; see .url
-            self._vis = meshcat.Visualizer(zmq_url=zmq_url)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; see .url
+                self._vis = meshcat.Visualizer(zmq_url=zmq_url)
+        except Exception as exc:  # noqa: BLE001 - meshcat raises bare RuntimeError/zmq errors
+            where = zmq_url or "a local meshcat server (python -m meshcat.servers.zmqserver)"
+            raise ViewerError(
+                f"could not start or reach {where}: {exc}. The headless outputs do not need "
+                "it (pass --no-replay); check that meshcat is installed: "
+                'pip install "sensorless-admittance[viz]"'
+            ) from exc
         self._viz = MeshcatVisualizer(pin.Model(robot.model), None, visual_model(robot))
         self._viz.initViewer(viewer=self._vis)
         self._viz.loadViewerModel(rootNodeName=root)

@@ -46,3 +46,22 @@ def test_orientation_holds_and_limits_respected(run):
     assert log.orientation_error().max() < 1e-3  # [rad], over the whole run
     lo, hi = sc.robot.lower_limits, sc.robot.upper_limits
     assert np.all(log.q >= lo) and np.all(log.q <= hi)
+
+
+# Largest transient tilt of the hand after a 10 N step, measured: proposed 0.60-0.62,
+# ESO 1.17-1.20, ESMO 1.03-1.06, momentum 0.33-0.53 mrad. The 1 mrad requirement holds for
+# the proposed observer (above); the baselines get 2 mrad.
+BASELINE_TILT = 2e-3  # [rad]
+
+
+@pytest.mark.parametrize("observer", ["eso", "esmo", "momentum"])
+def test_every_observer_holds_the_panda(observer):
+    sc = presets.panda_push(observer, force=(0.0, PUSH, 0.0), t_step=T_STEP)
+    log = sc.run(0.8)
+    tail = log.t > log.t[-1] - 0.1
+    np.testing.assert_allclose(log.wrench_est[tail, 1], PUSH, rtol=0.02)
+    expected = PUSH / presets.PANDA_STIFFNESS[1]
+    np.testing.assert_allclose(
+        log.position[tail, 1] - log.reference_position[tail, 1], expected, rtol=0.02
+    )
+    assert log.orientation_error().max() < BASELINE_TILT

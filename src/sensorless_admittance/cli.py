@@ -42,7 +42,14 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         "--omega",
         type=float,
         default=presets.PANDA_OMEGA,
-        help=f"observer bandwidth [rad/s] (default {presets.PANDA_OMEGA:g})",
+        help="bandwidth of the proposed, ESO and ESMO observers [rad/s] "
+        f"(default {presets.PANDA_OMEGA:g})",
+    )
+    p.add_argument(
+        "--momentum-gain",
+        type=float,
+        default=presets.MOMENTUM_GAIN,
+        help=f"residual gain K of the momentum observer [1/s] (default {presets.MOMENTUM_GAIN:g})",
     )
     p.add_argument("--out", type=Path, default=Path(out), help=f"output folder (default {out})")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
@@ -61,6 +68,24 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         help="standard deviation of the joint-position noise [rad] (default 0)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise (default 0)")
+    p.add_argument(
+        "--stiffness",
+        type=float,
+        default=float(presets.PANDA_STIFFNESS[0]),
+        help="translational K_d [N/m] (default 1000)",
+    )
+    p.add_argument(
+        "--rot-stiffness",
+        type=float,
+        default=float(presets.PANDA_STIFFNESS[3]),
+        help="rotational K_d [N m/rad] (default 100)",
+    )
+    p.add_argument(
+        "--k",
+        type=float,
+        default=presets.PANDA_K,
+        help="inner-loop gains k1 = k2 [1/s] (default 300)",
+    )
     p.add_argument("--push", type=float, default=10.0, help="peak side push [N] (default 10)")
     p.add_argument(
         "--table-stiffness", type=float, default=5000.0, help="table stiffness [N/m] (default 5000)"
@@ -108,24 +133,6 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="start configuration, comma-separated [rad] (default: the neutral configuration)",
     )
-    s.add_argument(
-        "--stiffness",
-        type=float,
-        default=float(presets.PANDA_STIFFNESS[0]),
-        help="translational K_d [N/m] (default 1000)",
-    )
-    s.add_argument(
-        "--rot-stiffness",
-        type=float,
-        default=float(presets.PANDA_STIFFNESS[3]),
-        help="rotational K_d [N m/rad] (default 100)",
-    )
-    s.add_argument(
-        "--k",
-        type=float,
-        default=presets.PANDA_K,
-        help="inner-loop gains k1 = k2 [1/s] (default 300)",
-    )
     _common(s, "out/simulate")
     return parser
 
@@ -133,7 +140,16 @@ def build_parser() -> argparse.ArgumentParser:
 def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
     if args.command == "panda":
         robot = presets.panda_robot()
-        ctrl = presets.panda_controller(robot, args.observer, args.dt, args.omega)
+        ctrl = presets.default_controller(
+            robot,
+            args.observer,
+            args.dt,
+            args.omega,
+            k=args.k,
+            stiffness=args.stiffness,
+            rot_stiffness=args.rot_stiffness,
+            momentum_gain=args.momentum_gain,
+        )
         return robot, ctrl, presets.PANDA_Q0.copy(), "Franka Panda"
     locked = [j for j in args.locked_joints.split(",") if j]
     robot = RobotModel.from_urdf(
@@ -154,6 +170,7 @@ def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
         k=args.k,
         stiffness=args.stiffness,
         rot_stiffness=args.rot_stiffness,
+        momentum_gain=args.momentum_gain,
     )
     return robot, ctrl, q0, Path(args.urdf).name
 
@@ -170,9 +187,14 @@ def run(args) -> int:
         encoder_noise=args.encoder_noise,
         seed=args.seed,
     )
+    gain = (
+        f"K {args.momentum_gain:g} 1/s"
+        if args.observer == "momentum"
+        else f"omega {args.omega:g} rad/s"
+    )
     print(
         f"{name}: {robot.nv} joints, axes {','.join(robot.axes)} at {robot.ee_frame}, "
-        f"observer {args.observer} (omega {args.omega:g} rad/s), {args.duration:g} s"
+        f"observer {args.observer} ({gain}), {args.duration:g} s"
     )
     viewer = None
     callback = None
@@ -219,6 +241,13 @@ def main(argv: list[str] | None = None) -> int:
     except SensorlessAdmittanceError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except FloatingPointError as exc:
+        print(
+            f"error: {exc}. The closed loop is unstable with these gains: lower --k, raise "
+            "--omega, or for the momentum observer lower --momentum-gain (docs/tuning.md).",
+            file=sys.stderr,
+        )
+        return 3
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ OBSERVERS = ("proposed", "eso", "esmo", "momentum")
 """Names accepted by :func:`make_observer`."""
 
 PAPER_OMEGA = 100.0  # [rad/s], all three observers
+MOMENTUM_GAIN = 100.0  # [1/s], residual gain of the momentum observer (not in the paper)
 PAPER_GAINS = {"mass": 2.0, "damping": 50.0, "stiffness": 1000.0, "k1": 200.0, "k2": 200.0}
 PAPER_ESMO = {"eta": 2.0, "eps": 0.01}
 PAPER_TARGET = (0.46, 0.15)  # end-effector (x, z) [m], near the paper's Fig. 4
@@ -57,10 +58,16 @@ def planar_urdf() -> Path:
     return path
 
 
-def make_observer(name: str, robot: RobotModel, omega: float) -> Observer:
+def make_observer(
+    name: str, robot: RobotModel, omega: float, momentum_gain: float = MOMENTUM_GAIN
+) -> Observer:
     """Build an observer by name (``proposed``, ``eso``, ``esmo``, ``momentum``).
 
-    ``esmo`` uses the paper's η = 2, ε = 0.01; ``momentum`` uses ``gain = omega``.
+    ``omega`` is the bandwidth of the proposed observer, the ESO and the ESMO
+    (the ESMO with the paper's η = 2, ε = 0.01). The momentum observer takes
+    its own residual gain ``momentum_gain`` [1/s]: with the finite-difference
+    velocity it needs, K = 250 1/s made the Panda demo (k1 = k2 = 300) diverge
+    when the arm started to move, K = 100 1/s did not.
     """
     if name in ("proposed", "nonlinear"):
         return NonlinearObserver(robot, omega)
@@ -69,7 +76,7 @@ def make_observer(name: str, robot: RobotModel, omega: float) -> Observer:
     if name == "esmo":
         return ExtendedSlidingModeObserver(robot, omega, **PAPER_ESMO)
     if name == "momentum":
-        return MomentumObserver(robot, omega)
+        return MomentumObserver(robot, momentum_gain)
     raise ParameterError("observer", name, f"one of {OBSERVERS}")
 
 
@@ -137,6 +144,7 @@ def default_controller(
     rot_stiffness: float = PANDA_STIFFNESS[3],
     mass: float = PANDA_MASS[0],
     rot_mass: float = PANDA_MASS[3],
+    momentum_gain: float = MOMENTUM_GAIN,
 ) -> AdmittanceController:
     """An admittance controller for any robot with critically damped task axes.
 
@@ -150,13 +158,14 @@ def default_controller(
         rot_stiffness: Rotational ``K_d`` [N·m/rad].
         mass: Translational ``M_d`` [kg].
         rot_mass: Rotational ``M_d`` [kg·m²].
+        momentum_gain: Residual gain of the momentum observer [1/s].
     """
     rows = robot.task_rows
     K = np.where(rows < 3, stiffness, rot_stiffness).astype(float)
     M = np.where(rows < 3, mass, rot_mass).astype(float)
     return AdmittanceController(
         robot,
-        make_observer(observer, robot, omega),
+        make_observer(observer, robot, omega, momentum_gain),
         mass=M,
         damping=2.0 * np.sqrt(K * M),
         stiffness=K,
@@ -167,10 +176,14 @@ def default_controller(
 
 
 def panda_controller(
-    robot: RobotModel, observer: str = "proposed", dt: float = 1e-3, omega: float = PANDA_OMEGA
+    robot: RobotModel,
+    observer: str = "proposed",
+    dt: float = 1e-3,
+    omega: float = PANDA_OMEGA,
+    momentum_gain: float = MOMENTUM_GAIN,
 ) -> AdmittanceController:
     """A Panda admittance controller with the library's tuned Panda gains."""
-    return default_controller(robot, observer, dt, omega)
+    return default_controller(robot, observer, dt, omega, momentum_gain=momentum_gain)
 
 
 def panda_push(

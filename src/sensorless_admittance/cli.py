@@ -137,20 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
+def _robot_and_start(args) -> tuple[RobotModel, np.ndarray, str]:
     if args.command == "panda":
-        robot = presets.panda_robot()
-        ctrl = presets.default_controller(
-            robot,
-            args.observer,
-            args.dt,
-            args.omega,
-            k=args.k,
-            stiffness=args.stiffness,
-            rot_stiffness=args.rot_stiffness,
-            momentum_gain=args.momentum_gain,
-        )
-        return robot, ctrl, presets.PANDA_Q0.copy(), "Franka Panda"
+        return presets.panda_robot(), presets.PANDA_Q0.copy(), "Franka Panda"
     locked = [j for j in args.locked_joints.split(",") if j]
     robot = RobotModel.from_urdf(
         args.urdf, args.ee_frame, args.axes, locked, package_dirs=args.package_dir
@@ -162,6 +151,11 @@ def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
             f"the task Jacobian is singular at the start configuration (smallest singular value "
             f"{sigma:.1e}); pass a non-singular --q0 (for robots/planar_2dof.urdf: --q0 0.95,-1.27)"
         )
+    return robot, q0, Path(args.urdf).name
+
+
+def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
+    robot, q0, name = _robot_and_start(args)
     ctrl = presets.default_controller(
         robot,
         args.observer,
@@ -172,7 +166,7 @@ def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
         rot_stiffness=args.rot_stiffness,
         momentum_gain=args.momentum_gain,
     )
-    return robot, ctrl, q0, Path(args.urdf).name
+    return robot, ctrl, q0, name
 
 
 def run(args) -> int:

@@ -29,6 +29,15 @@ _UNITS = {"x": "N", "y": "N", "z": "N", "rx": "N·m", "ry": "N·m", "rz": "N·m"
 _POS_UNITS = {"x": "m", "y": "m", "z": "m"}
 
 
+def _finish(fig, axs, title: str, legend_size: int = 8, ncol: int = 1) -> None:
+    """Grid on every axis, legend on the first, time label on the last, title."""
+    for ax in axs[:, 0]:
+        ax.grid(alpha=0.3)
+    axs[0, 0].legend(loc="best", fontsize=legend_size, ncol=ncol)
+    axs[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(title)
+
+
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -48,10 +57,7 @@ def plot_forces(logs: Mapping[str, SimulationLog], path: str | Path) -> Path:
         for label, log in logs.items():
             ax.plot(log.t, log.wrench_est[:, i], lw=1.2, label=label)
         ax.set_ylabel(f"F_{ax_name} [{_UNITS[ax_name]}]")
-        ax.grid(alpha=0.3)
-    axs[0, 0].legend(loc="best", fontsize=8)
-    axs[-1, 0].set_xlabel("t [s]")
-    fig.suptitle("Contact force: true vs estimated")
+    _finish(fig, axs, "Contact force: true vs estimated")
     return _save(fig, Path(path))
 
 
@@ -75,10 +81,7 @@ def plot_positions(logs: Mapping[str, SimulationLog], path: str | Path) -> Path:
                 label=f"p_c ({label})",
             )
         ax.set_ylabel(f"{a} [m]")
-        ax.grid(alpha=0.3)
-    axs[0, 0].legend(loc="best", fontsize=7, ncol=2)
-    axs[-1, 0].set_xlabel("t [s]")
-    fig.suptitle("End-effector position: actual (solid) and commanded (dashed)")
+    _finish(fig, axs, "End-effector position: actual (solid) and commanded (dashed)", 7, 2)
     return _save(fig, Path(path))
 
 
@@ -92,22 +95,17 @@ def plot_torques(logs: Mapping[str, SimulationLog], path: str | Path) -> Path:
         for label, log in logs.items():
             axs[j, 0].plot(log.t, log.tau[:, j], lw=1.0, label=label)
         axs[j, 0].set_ylabel(f"u{j + 1} [N·m]")
-        axs[j, 0].grid(alpha=0.3)
-    axs[0, 0].legend(loc="best", fontsize=8)
-    axs[-1, 0].set_xlabel("t [s]")
-    fig.suptitle("Control torques")
+    _finish(fig, axs, "Control torques")
     return _save(fig, Path(path))
 
 
 def plot_velocity_error(logs: Mapping[str, SimulationLog], path: str | Path) -> Path:
     """Norm of the joint-velocity estimate error, one line per run."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 3))
+    fig, axs = plt.subplots(1, 1, figsize=(8, 3), squeeze=False)
+    ax = axs[0, 0]
     for label, log in logs.items():
         ax.semilogy(log.t, np.linalg.norm(log.v_est - log.v, axis=1) + 1e-12, lw=1.0, label=label)
-    ax.set_xlabel("t [s]")
     ax.set_ylabel("|x̂2 − q̇| [rad/s]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.suptitle("Velocity estimate error")
+    _finish(fig, axs, "Velocity estimate error")
     return _save(fig, Path(path))

@@ -92,3 +92,25 @@ def test_controller_errors(planar, panda):
         ctrl.set_reference(velocity=[0.0, 0.0, 0.0])
     with pytest.raises(sa.SensorlessAdmittanceError, match="rotation"):
         ctrl.set_reference(rotation=2 * np.eye(3))
+
+
+def test_torque_limits_clip_and_the_observer_still_converges(planar):
+    q0 = presets.planar_ik(0.46, 0.15)
+    free = planar_controller(planar)
+    log_free = sa.Simulator(free, sa.StepForce([10, 0, 10], 0.2)).run(0.6, q0)
+    peak = np.abs(log_free.tau).max(axis=0)
+    limits = 0.9 * peak  # tighter than what the unlimited controller used
+    obs = sa.NonlinearObserver(planar, 100.0)
+    ctrl = sa.AdmittanceController(
+        planar, obs, dt=1e-3, torque_limits=limits, **presets.PAPER_GAINS
+    )
+    log = sa.Simulator(ctrl, sa.StepForce([10, 0, 10], 0.2)).run(1.0, q0)
+    assert np.all(np.abs(log.tau) <= limits + 1e-12)
+    assert np.any(np.isclose(np.abs(log.tau), limits)), "the limits never bit"
+    np.testing.assert_allclose(log.wrench_est[-1], [10.0, 10.0], rtol=0.01)
+    with pytest.raises(sa.ParameterError):
+        sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
+                                torque_limits="max", **presets.PAPER_GAINS)  # fmt: skip
+    urdf = sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
+                                   torque_limits="urdf", **presets.PAPER_GAINS)  # fmt: skip
+    np.testing.assert_array_equal(urdf.torque_limits, planar.effort_limits)

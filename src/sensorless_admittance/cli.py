@@ -86,6 +86,11 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         default=presets.PANDA_K,
         help="inner-loop gains k1 = k2 [1/s] (default 300)",
     )
+    p.add_argument(
+        "--clip-torque",
+        action="store_true",
+        help="clip the torque to the URDF effort limits (the observer sees the clipped torque)",
+    )
     p.add_argument("--push", type=float, default=10.0, help="peak side push [N] (default 10)")
     p.add_argument(
         "--table-stiffness", type=float, default=5000.0, help="table stiffness [N/m] (default 5000)"
@@ -165,6 +170,7 @@ def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
         stiffness=args.stiffness,
         rot_stiffness=args.rot_stiffness,
         momentum_gain=args.momentum_gain,
+        torque_limits="urdf" if args.clip_torque else None,
     )
     return robot, ctrl, q0, name
 

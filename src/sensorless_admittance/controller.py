@@ -10,7 +10,7 @@ import pinocchio as pin
 from ._validation import as_vector, positive_real, readonly
 from .admittance import AdmittanceFilter
 from .backstepping import BacksteppingLoop
-from .exceptions import SensorlessAdmittanceError, ShapeError
+from .exceptions import ParameterError, SensorlessAdmittanceError, ShapeError
 from .observers.base import Observer, ObserverEstimate
 from .robot import RobotModel
 
@@ -54,6 +54,10 @@ class AdmittanceController:
         dt: Control period [s].
         null_stiffness: Null-space posture stiffness [1/s²] (redundant arms).
         null_damping: Null-space posture damping [1/s].
+        torque_limits: ``None`` (no saturation, as in the paper), ``"urdf"``
+            for the model's effort limits, or per-joint limits [N·m]. The
+            torque is clipped to ``±limit`` and the observer is told the
+            clipped torque, so its estimates stay consistent.
     """
 
     def __init__(
@@ -69,6 +73,7 @@ class AdmittanceController:
         dt: float,
         null_stiffness: object = 25.0,
         null_damping: object = 10.0,
+        torque_limits: object | None = None,
     ):
         if not isinstance(observer, Observer):
             raise TypeError(f"observer must be an Observer, got {type(observer).__name__}")
@@ -81,6 +86,8 @@ class AdmittanceController:
         self._m = m
         self._admittance = AdmittanceFilter(mass, damping, stiffness, m)
         self._inner = BacksteppingLoop(robot, k1, k2, null_stiffness, null_damping)
+        self._limits = self._torque_limits(robot, torque_limits)
+        self._saturated = False
         self._rows = robot.task_rows
         self._all_rows = tuple(self._rows) == tuple(range(6))
         self._rot_sel = robot.has_rotation
@@ -89,11 +96,36 @@ class AdmittanceController:
         self._tau: np.ndarray | None = None
         self._accel: np.ndarray | None = None  # M⁻¹(tau − nle) of the last step
 
+    @staticmethod
+    def _torque_limits(robot: RobotModel, limits: object | None) -> np.ndarray | None:
+        if limits is None:
+            return None
+        if isinstance(limits, str):
+            if limits != "urdf":
+                raise ParameterError("torque_limits", limits, 'None, "urdf" or per-joint limits')
+            limits = robot.effort_limits
+        arr = as_vector(
+            np.broadcast_to(np.asarray(limits, float), (robot.nv,)), robot.nv, "torque_limits"
+        )
+        if np.any(arr <= 0):
+            raise ParameterError("torque_limits", limits, "positive")
+        return readonly(arr)
+
     # ---------------------------------------------------------------- access
     @property
     def robot(self) -> RobotModel:
         """The robot model."""
         return self._robot
+
+    @property
+    def torque_limits(self) -> np.ndarray | None:
+        """Per-joint torque limits [N·m], or ``None``."""
+        return self._limits
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the last torque was clipped to the limits."""
+        return self._saturated
 
     @property
     def observer(self) -> Observer:
@@ -162,6 +194,8 @@ class AdmittanceController:
             st.position, st.rotation, self._ref.position, self._ref.rotation
         )
         tau, self._accel = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
+        if self._limits is not None:
+            self._clip(tau)
         self._tau = readonly(tau)
         return self._tau
 
@@ -225,6 +259,16 @@ class AdmittanceController:
         self._cmd = TaskTarget(pos_c, rot_c, vel_c, acc_c)
         z1 = self._robot.task_error(st.position, st.rotation, pos_c, rot_c)
         tau, self._accel = self._inner.torque(st, est.disturbance, z1, vel_c, acc_c)
+        if self._limits is not None:
+            self._clip(tau)
         tau.flags.writeable = False
         self._tau = tau
         return tau
+
+    def _clip(self, tau: np.ndarray) -> None:
+        """Clip ``tau`` in place; a clipped torque no longer matches the commanded acceleration."""
+        lim = self._limits
+        self._saturated = bool(np.any(np.abs(tau) > lim))
+        if self._saturated:
+            np.clip(tau, -lim, lim, out=tau)
+            self._accel = None  # the observer computes M⁻¹(tau − nle) itself

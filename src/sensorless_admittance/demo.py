@@ -223,6 +223,8 @@ class DemoSummary:
         expected_push_displacement: ``F_push / K_d`` [m].
         orientation_error: Largest angle between actual and reference orientation [rad].
         peak_torque: Largest ``|u|`` [N·m].
+        effort_ratio: Largest ``|u_j| / effort limit_j`` over joints and time [-].
+        limit_margin: Smallest distance of any joint to its position limits [rad].
         step_time: Median controller step [s].
     """
 
@@ -236,6 +238,8 @@ class DemoSummary:
     expected_push_displacement: float
     orientation_error: float
     peak_torque: float
+    effort_ratio: float
+    limit_margin: float
     step_time: float
 
     def table(self) -> str:
@@ -264,6 +268,8 @@ class DemoSummary:
             ),
             ("orientation error (max)", f"{self.orientation_error * 1e3:.3f} mrad"),
             ("peak |torque|", f"{self.peak_torque:.2f} N·m"),
+            ("  largest fraction of a joint's effort limit", f"{100 * self.effort_ratio:.1f} %"),
+            ("closest approach to a joint position limit", f"{self.limit_margin:.3f} rad"),
             ("compute time per control step (median)", f"{self.step_time * 1e6:.1f} us"),
         ]
         width = max(len(r[0]) for r in rows)
@@ -277,6 +283,7 @@ def _window(log: SimulationLog, t0: float, t1: float) -> np.ndarray:
 def summarize(demo: ContactDemo, log: SimulationLog) -> DemoSummary:
     """Compute the demo's summary numbers from its log."""
     err = np.linalg.norm(log.wrench_est - log.wrench_task, axis=1)
+    robot = demo.controller.robot
     stiff = np.diag(demo.controller.admittance.stiffness)
     d = demo.duration
 
@@ -313,6 +320,10 @@ def summarize(demo: ContactDemo, log: SimulationLog) -> DemoSummary:
         expected_push_displacement=f_push / stiff[s_ax] if s_ax is not None else float("nan"),
         orientation_error=float(log.orientation_error().max()) if d > 0 else 0.0,
         peak_torque=float(np.abs(log.tau).max()),
+        effort_ratio=float((np.abs(log.tau) / robot.effort_limits).max()),
+        limit_margin=float(
+            np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()
+        ),
         step_time=float(np.median(log.step_time[1:])),
     )
 

@@ -145,6 +145,7 @@ def default_controller(
     mass: float = PANDA_MASS[0],
     rot_mass: float = PANDA_MASS[3],
     momentum_gain: float = MOMENTUM_GAIN,
+    torque_limits: object | None = None,
 ) -> AdmittanceController:
     """An admittance controller for any robot with critically damped task axes.
 
@@ -159,6 +160,7 @@ def default_controller(
         mass: Translational ``M_d`` [kg].
         rot_mass: Rotational ``M_d`` [kg·m²].
         momentum_gain: Residual gain of the momentum observer [1/s].
+        torque_limits: See :class:`AdmittanceController`.
     """
     rows = robot.task_rows
     K = np.where(rows < 3, stiffness, rot_stiffness).astype(float)
@@ -172,6 +174,7 @@ def default_controller(
         k1=k,
         k2=k,
         dt=dt,
+        torque_limits=torque_limits,
     )
 
 

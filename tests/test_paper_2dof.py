@@ -55,7 +55,9 @@ def test_paper_ordering(runs):
     """Qualitative ordering of the paper's Section IV, as it comes out of the run."""
     rms = {k: m.rms_force_error for k, (_, m) in runs.items()}
     peak = {k: m.peak_torque for k, (_, m) in runs.items()}
+    track = {k: m.peak_tracking_error for k, (_, m) in runs.items()}
     paper3 = ("proposed", "eso", "esmo")
     assert rms["eso"] == max(rms[k] for k in paper3), rms  # ESO worst transient
     assert rms["proposed"] <= 1.05 * rms["esmo"], rms  # proposed within 5 % of ESMO or better
     assert peak["proposed"] == min(peak[k] for k in paper3), peak  # smallest control peak
+    assert track["eso"] == max(track[k] for k in paper3), track  # ESO tracks worst

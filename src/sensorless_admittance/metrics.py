@@ -26,6 +26,7 @@ class StepMetrics:
         rms_velocity_error: RMS of ``x̂2 − q̇`` over the whole run [rad/s].
         steady_displacement_error: ``|(x_c − x_d) − K_d⁻¹F| / |K_d⁻¹F|`` at the end [-].
         steady_tracking_error: ``max |p − p_c|`` over the last 10 % [m].
+        peak_tracking_error: ``max |p − p_c|`` after the step [m] (linear axes).
         step_time: Median wall-clock time of one controller step [s].
     """
 
@@ -37,6 +38,7 @@ class StepMetrics:
     rms_velocity_error: float
     steady_displacement_error: float
     steady_tracking_error: float
+    peak_tracking_error: float
     step_time: float
 
 
@@ -72,6 +74,9 @@ def step_metrics(
     rows = log.task_rows
     lin = rows[rows < 3]
     track = np.abs(log.position[-n_tail:, lin] - log.commanded_position[-n_tail:, lin]).max()
+    peak_track = np.linalg.norm(
+        log.position[after][:, lin] - log.commanded_position[after][:, lin], axis=1
+    ).max()
     return StepMetrics(
         rms_force_error=float(np.sqrt(np.mean((f_est[trans] - f_true[trans]) ** 2))),
         steady_force_error=float(np.mean(err[-n_tail:]) / scale),
@@ -81,6 +86,7 @@ def step_metrics(
         rms_velocity_error=float(np.sqrt(np.mean((log.v_est - log.v) ** 2))),
         steady_displacement_error=float(disp_err),
         steady_tracking_error=float(track),
+        peak_tracking_error=float(peak_track),
         step_time=float(np.median(log.step_time[1:])),
     )
 
@@ -93,7 +99,8 @@ _COLUMNS = {
     "peak_torque_change": ("peak |du| [Nm]", 1.0, "{:.3f}"),
     "rms_velocity_error": ("RMS v err [rad/s]", 1.0, "{:.4f}"),
     "steady_displacement_error": ("disp vs F/K [%]", 100.0, "{:.4f}"),
-    "steady_tracking_error": ("|p-pc| [mm]", 1000.0, "{:.2e}"),
+    "steady_tracking_error": ("ss |p-pc| [mm]", 1000.0, "{:.1e}"),
+    "peak_tracking_error": ("peak |p-pc| [mm]", 1000.0, "{:.3f}"),
     "step_time": ("step [us]", 1e6, "{:.1f}"),
 }
 

@@ -130,3 +130,24 @@ def test_environment_drawing_and_display_validate(planar_run):
         viewer.draw_environment(scenario.simulator.plant.environment)
         with pytest.raises(sa.ShapeError):
             viewer.display(np.zeros(5))
+
+
+def test_no_server_at_the_given_address_is_a_clear_error(planar):
+    import socket
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(sa.ViewerError, match="no meshcat server answers"):
+        Viewer(planar, zmq_url=f"tcp://127.0.0.1:{port}", timeout=0.5)
+
+
+def test_connects_to_a_running_server(planar_run):
+    robot, _, log = planar_run
+    with Viewer(robot) as owner:  # starts a server
+        url = owner.visualizer.window.zmq_url
+        guest = Viewer(robot, zmq_url=url, root="guest")
+        guest.display(log.q[-1])
+        assert guest.visualizer.window.server_proc is None  # it did not start its own
+        guest.close()  # leaves the owner's server running
+        assert owner.visualizer.window.server_proc.poll() is None

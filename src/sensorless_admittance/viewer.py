@@ -64,6 +64,29 @@ def _rotation_y_to(direction: np.ndarray) -> np.ndarray:
     return pin.Quaternion.FromTwoVectors(np.array([0.0, 1.0, 0.0]), direction / n).matrix()
 
 
+def _probe(zmq_url: str, timeout: float) -> None:
+    """Ask the meshcat server at ``zmq_url`` for its URL; raise if it does not answer.
+
+    meshcat's own client waits forever for a server that is not there.
+    """
+    import zmq
+
+    sock = zmq.Context.instance().socket(zmq.REQ)
+    sock.setsockopt(zmq.LINGER, 0)
+    sock.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
+    try:
+        sock.connect(zmq_url)
+        sock.send(b"url")
+        sock.recv()
+    except zmq.ZMQError as exc:
+        raise ViewerError(
+            f"no meshcat server answers at {zmq_url} within {timeout:g} s ({exc}); start one "
+            "with: python -m meshcat.servers.zmqserver, or leave zmq_url unset to start one here"
+        ) from exc
+    finally:
+        sock.close()
+
+
 def visual_model(robot: RobotModel) -> pin.GeometryModel:
     """The robot's visual geometry, reduced like the robot (locked joints removed).
 
@@ -93,9 +116,11 @@ class Viewer:
         zmq_url: Connect to a running meshcat server instead of starting one.
         force_scale: Arrow length per unit force [m/N].
         root: Name of the scene node of the robot.
+        timeout: How long to wait for the server at ``zmq_url`` to answer [s].
 
     Raises:
         OptionalDependencyError: meshcat is not installed.
+        ViewerError: The server could not be started, or ``zmq_url`` does not answer.
     """
 
     def __init__(
@@ -105,6 +130,7 @@ class Viewer:
         zmq_url: str | None = None,
         force_scale: float = 0.015,
         root: str = "robot",
+        timeout: float = 5.0,
     ):
         meshcat = _meshcat()
         from pinocchio.visualize import MeshcatVisualizer
@@ -112,6 +138,8 @@ class Viewer:
         self.robot = robot
         self.force_scale = float(force_scale)
         self._mc = meshcat
+        if zmq_url is not None:
+            _probe(zmq_url, timeout)
         try:
             with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; see .url
                 self._vis = meshcat.Visualizer(zmq_url=zmq_url)

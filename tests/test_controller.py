@@ -1,0 +1,134 @@
+"""AdmittanceController and BacksteppingLoop: the control law, its inputs and its limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import sensorless_admittance as sa
+from sensorless_admittance import presets
+
+
+def planar_controller(robot, observer=None):
+    obs = observer or sa.NonlinearObserver(robot, 100.0)
+    return sa.AdmittanceController(robot, obs, dt=1e-3, **presets.PAPER_GAINS)
+
+
+def test_inner_loop_commands_the_backstepping_task_acceleration(planar):
+    # eq. (14) with d̂ = 0 gives q̈ = J⁻¹(α̇1 − J̇x̂2 − k2 ẑ2): check J q̈ + J̇ q̇ against it
+    rng = np.random.default_rng(11)
+    k1, k2 = 200.0, 150.0
+    loop = sa.BacksteppingLoop(planar, k1, k2)
+    for _ in range(20):
+        q = presets.planar_ik(0.46, 0.15) + rng.normal(0, 0.2, 2)
+        v = rng.normal(0, 1, 2)
+        st = planar.compute(q, v)
+        z1, xc_dot, xc_ddot = rng.normal(0, 0.01, 2), rng.normal(0, 0.1, 2), rng.normal(0, 1, 2)
+        u, qdd = loop.torque(st, np.zeros(2), z1, xc_dot, xc_ddot)
+        np.testing.assert_allclose(planar.forward_dynamics(q, v, u), qdd, atol=1e-9)
+        alpha_dot = xc_ddot - k1 * (st.J @ v - xc_dot)
+        z2 = st.J @ v - (xc_dot - k1 * z1)
+        sigma_min = np.linalg.svd(st.J, compute_uv=False).min()
+        target = alpha_dot - k2 * z2
+        # damped least squares: |J J⁺ r − r| <= (λ/σ_min)² |r|
+        bias = 2 * planar.pinv_damping**2 / sigma_min**2 * np.linalg.norm(target)
+        np.testing.assert_allclose(st.J @ qdd + st.Jdot_v, target, atol=bias)
+
+
+def test_disturbance_compensation_cancels_a_known_wrench(planar):
+    q, v = presets.planar_ik(0.46, 0.15), np.array([0.3, -0.2])
+    st = planar.compute(q, v)
+    loop = sa.BacksteppingLoop(planar, 200.0, 200.0)
+    f = np.array([7.0, -3.0])  # world x, z [N]
+    d = st.Minv @ (st.J.T @ f)  # what a perfect observer would report
+    u0, qdd0 = loop.torque(st, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
+    u1, _ = loop.torque(st, d, np.zeros(2), np.zeros(2), np.zeros(2))
+    wrench = np.array([f[0], 0, f[1], 0, 0, 0])
+    np.testing.assert_allclose(planar.forward_dynamics(q, v, u1, wrench), qdd0, atol=1e-9)
+
+
+def test_null_space_term_leaves_the_task_alone(panda):
+    q = presets.PANDA_Q0 + 0.3
+    v = np.linspace(-0.3, 0.3, 7)
+    st = panda.compute(q, v)
+    args = (st, np.zeros(7), np.full(6, 1e-3), np.zeros(6), np.zeros(6))
+    free = sa.BacksteppingLoop(panda, 100.0, 100.0, null_stiffness=0.0, null_damping=0.0)
+    held = sa.BacksteppingLoop(panda, 100.0, 100.0, null_stiffness=50.0, null_damping=20.0)
+    held.set_posture(presets.PANDA_Q0)
+    _, qdd_free = free.torque(*args)
+    _, qdd_held = held.torque(*args)
+    assert np.abs(qdd_held - qdd_free).max() > 0.1  # the posture term acts [rad/s^2]
+    sigma_min = np.linalg.svd(st.J, compute_uv=False).min()
+    tol = 10 * panda.pinv_damping**2 / sigma_min**2 * np.abs(qdd_held - qdd_free).max()
+    np.testing.assert_allclose(
+        st.J @ qdd_held, st.J @ qdd_free, atol=tol
+    )  # ...only in the null space
+
+
+def test_reference_moves_the_end_effector(planar):
+    ctrl = planar_controller(planar)
+    sim = sa.Simulator(ctrl)
+    target = np.array([0.44, 0.0, 0.17])
+    log = sim.run(0.8, presets.planar_ik(0.46, 0.15), reference=lambda t: {"position": target})
+    np.testing.assert_allclose(log.position[-1], target, atol=1e-5)  # [m]
+    np.testing.assert_allclose(log.wrench_est[-1], 0.0, atol=1e-3)  # no phantom force [N]
+
+
+def test_rotation_reference_with_se3(panda):
+    ctrl = presets.panda_controller(panda)
+    sim = sa.Simulator(ctrl)
+    start = panda.ee_pose(presets.PANDA_Q0)
+    turned = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.05])) @ start.rotation, start.translation)
+    log = sim.run(0.8, presets.PANDA_Q0, reference=lambda t: {"position": turned})
+    err = pin.log3(log.rotation[-1] @ turned.rotation.T)
+    assert np.linalg.norm(err) < 1e-4  # [rad]
+
+
+def test_controller_state_is_not_aliased(planar):
+    ctrl = planar_controller(planar)
+    q = presets.planar_ik(0.46, 0.15)
+    tau0 = ctrl.reset(q)
+    with pytest.raises(ValueError):
+        tau0[0] = 0.0  # read-only
+    ref = np.array([0.46, 0.0, 0.16])
+    ctrl.set_reference(position=ref)
+    ref[2] = 9.0
+    assert ctrl.reference.position[2] == pytest.approx(0.16)
+
+
+def test_controller_errors(planar, panda):
+    with pytest.raises(sa.SensorlessAdmittanceError, match="reset"):
+        planar_controller(planar).step([0.0, 0.0])
+    with pytest.raises(sa.SensorlessAdmittanceError, match="different RobotModel"):
+        sa.AdmittanceController(
+            planar, sa.NonlinearObserver(planar.copy(), 100.0), dt=1e-3, **presets.PAPER_GAINS
+        )
+    ctrl = planar_controller(planar)
+    ctrl.reset(presets.planar_ik(0.46, 0.15))
+    with pytest.raises(sa.ShapeError):
+        ctrl.set_reference(velocity=[0.0, 0.0, 0.0])
+    with pytest.raises(sa.SensorlessAdmittanceError, match="rotation"):
+        ctrl.set_reference(rotation=2 * np.eye(3))
+
+
+def test_torque_limits_clip_and_the_observer_still_converges(planar):
+    q0 = presets.planar_ik(0.46, 0.15)
+    free = planar_controller(planar)
+    log_free = sa.Simulator(free, sa.StepForce([10, 0, 10], 0.2)).run(0.6, q0)
+    peak = np.abs(log_free.tau).max(axis=0)
+    limits = 0.9 * peak  # tighter than what the unlimited controller used
+    obs = sa.NonlinearObserver(planar, 100.0)
+    ctrl = sa.AdmittanceController(
+        planar, obs, dt=1e-3, torque_limits=limits, **presets.PAPER_GAINS
+    )
+    log = sa.Simulator(ctrl, sa.StepForce([10, 0, 10], 0.2)).run(1.0, q0)
+    assert np.all(np.abs(log.tau) <= limits + 1e-12)
+    assert np.any(np.isclose(np.abs(log.tau), limits)), "the limits never bit"
+    np.testing.assert_allclose(log.wrench_est[-1], [10.0, 10.0], rtol=0.01)
+    with pytest.raises(sa.ParameterError):
+        sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
+                                torque_limits="max", **presets.PAPER_GAINS)  # fmt: skip
+    urdf = sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
+                                   torque_limits="urdf", **presets.PAPER_GAINS)  # fmt: skip
+    np.testing.assert_array_equal(urdf.torque_limits, planar.effort_limits)

@@ -141,3 +141,13 @@ def test_continuous_joint_refused(tmp_path):
 def test_ints_accepted(planar):
     st = planar.compute([0, 0], [0, 0])
     np.testing.assert_allclose(st.position, [0.6, 0.0, 0.0], atol=1e-12)
+
+
+def test_robot_data_folder_override(monkeypatch, tmp_path):
+    monkeypatch.setenv(robot_data.ENV_VAR, str(tmp_path / "missing"))
+    with pytest.raises(sa.ModelLoadError, match="not a folder"):
+        robot_data.robots_dir()
+    monkeypatch.setenv(robot_data.ENV_VAR, str(tmp_path))
+    assert robot_data.robots_dir() == tmp_path
+    with pytest.raises(sa.ModelLoadError, match="robots are"):
+        robot_data.urdf_path("panda")  # not in the empty override folder

@@ -6,7 +6,7 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test paper bench lint clean
+.PHONY: demo test paper bench lint api clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,8 +27,11 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/step_time.py $(ARGS)
 
 lint: $(STAMP)
-	$(BIN)/python -m pip install --quiet ruff
-	$(BIN)/ruff check src tests examples benchmarks
+	$(BIN)/ruff check src tests examples benchmarks docs
+	$(BIN)/ruff format --check src tests examples benchmarks docs
+
+api: $(STAMP)
+	$(BIN)/python docs/make_api.py
 
 clean:
 	rm -rf $(VENV) out

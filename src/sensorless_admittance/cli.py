@@ -203,7 +203,10 @@ def run(args) -> int:
 
         viewer = Viewer(robot)
         viewer.draw_environment(scenario.simulator.plant.environment)
-        print(f"live viewer: {viewer.url}  (playing in real time)")
+        viewer.display(q0)
+        print(f"live viewer: {viewer.url}  (plays in real time)")
+        if sys.stdin.isatty():
+            input("open it in a browser, then press Enter to start ")
         callback = demo.live_callback(viewer, scenario)
     try:
         log = scenario.run(callback=callback, progress=None if args.live else demo.ProgressBar())

@@ -144,3 +144,30 @@ def test_live_mode_plays_in_real_time_and_cleans_up(tmp_path, capsys):
     assert elapsed >= 0.6  # rate-limited to simulated time
     assert (tmp_path / "replay.html").exists()
     assert meshcat_servers() == before  # both servers (live, replay) are gone
+
+
+def test_a_killed_live_run_leaves_no_server_behind(tmp_path):
+    before = meshcat_servers()
+    proc = subprocess.Popen(
+        [
+            sys.executable, "-m", "sensorless_admittance.cli", "simulate",
+            "--urdf", str(presets.planar_urdf()), "--ee-frame", "ee", "--axes", "x,z",
+            "--q0", "0.95,-1.27", "--duration", "20", "--out", str(tmp_path), "--live",
+        ],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        line = ""
+        while "live viewer" not in line:
+            line = proc.stdout.readline()
+            assert line, proc.stderr.read()
+        assert meshcat_servers() == before + 1
+        time.sleep(0.5)  # it is playing now
+        proc.terminate()  # SIGTERM, as a service manager or a closed terminal would
+        assert proc.wait(timeout=20) == 128 + 15
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.stdout.close()
+        proc.stderr.close()
+    assert meshcat_servers() == before

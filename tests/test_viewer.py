@@ -91,6 +91,40 @@ def test_replay_page_draws_the_robot(planar_run, tmp_path):
     )  # in view, not at an edge
 
 
+def ws_messages(url: str, send=None, quiet: float = 1.0) -> list[bytes]:
+    """Connect to the viewer's websocket like a browser; collect what arrives.
+
+    ``send`` runs once the initial scene has arrived (to push frames).
+    """
+    import asyncio
+
+    import tornado.websocket
+
+    async def run():
+        ws = await tornado.websocket.websocket_connect(url, max_message_size=1 << 30)
+        got = []
+
+        async def drain():
+            while True:
+                try:
+                    msg = await asyncio.wait_for(ws.read_message(), quiet)
+                except asyncio.TimeoutError:
+                    return
+                if msg is None:
+                    return
+                got.append(msg)
+
+        await drain()
+        n_scene = len(got)
+        if send is not None:
+            await asyncio.get_running_loop().run_in_executor(None, send)
+            await drain()
+        ws.close()
+        return got, n_scene
+
+    return asyncio.run(run())
+
+
 def test_live_viewer_starts_serves_and_stops(planar_run):
     robot, scenario, log = planar_run
     viewer = Viewer(robot)
@@ -99,15 +133,20 @@ def test_live_viewer_starts_serves_and_stops(planar_run):
         assert viewer.url.startswith("http://127.0.0.1:")
         with urllib.request.urlopen(viewer.url, timeout=10) as resp:
             assert resp.status == 200
-            assert b"<html" in resp.read().lower()
-        for k in range(0, len(log.t), 40):
-            viewer.display(
-                log.q[k],
-                force_true=log.wrench[k, :3],
-                force_est=np.zeros(3),
-                reference=log.reference_position[k],
-                commanded=log.commanded_position[k],
-            )
+            assert b"meshcat" in resp.read().lower()
+        ws_url = "ws://" + viewer.url.split("//", 1)[1].split("/", 1)[0] + "/"
+
+        def push_frames():
+            for k in range(0, len(log.t), 40):
+                viewer.display(
+                    log.q[k], force_true=log.wrench[k, :3], force_est=np.zeros(3),
+                    reference=log.reference_position[k], commanded=log.commanded_position[k],
+                )  # fmt: skip
+
+        got, n_scene = ws_messages(ws_url, send=push_frames)
+        assert n_scene > 0 and sum(len(m) for m in got[:n_scene]) > 1000  # the scene, on connect
+        n_frames = len(range(0, len(log.t), 40))
+        assert len(got) - n_scene >= n_frames  # every pushed frame reached the browser side
         assert proc.poll() is None
     finally:
         viewer.close()

@@ -10,6 +10,7 @@ print a summary table; ``--live`` also plays the run in a meshcat viewer.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -233,9 +234,19 @@ def run(args) -> int:
     return 0
 
 
+def _exit_on_signal(signum, frame) -> None:
+    """Turn SIGTERM/SIGHUP into SystemExit, so that ``finally`` stops the meshcat servers.
+
+    The servers run in their own session and outlive a killed parent otherwise.
+    """
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sensorless-admittance`` command."""
     args = build_parser().parse_args(argv)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _exit_on_signal)
     try:
         return run(args)
     except OptionalDependencyError as exc:

@@ -132,3 +132,27 @@ def test_torque_limits_clip_and_the_observer_still_converges(planar):
     urdf = sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
                                    torque_limits="urdf", **presets.PAPER_GAINS)  # fmt: skip
     np.testing.assert_array_equal(urdf.torque_limits, planar.effort_limits)
+
+
+def test_near_singular_start_warns(planar):
+    ctrl = planar_controller(planar)
+    with pytest.warns(sa.SensorlessAdmittanceWarning, match="near-singular"):
+        ctrl.reset([0.0, 0.0])  # arm stretched out along x
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        planar_controller(planar).reset(presets.planar_ik(0.46, 0.15))  # no warning
+
+
+def test_estimate_diagnostics(planar):
+    log = sa.Simulator(planar_controller(planar), sa.StepForce([4.0, 0, 0], 0.05)).run(
+        0.6, presets.planar_ik(0.46, 0.15)
+    )
+    ctrl = planar_controller(planar)
+    ctrl.reset(log.q[0])
+    for q in log.q[1:]:
+        ctrl.step(q)
+    est = ctrl.estimate
+    assert est.wrench_error([4.0, 0.0]) < 0.04  # [N]
+    assert est.velocity_error(log.v[-1]) == pytest.approx(np.linalg.norm(est.velocity - log.v[-1]))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -10,7 +11,12 @@ import pinocchio as pin
 from ._validation import as_vector, positive_real, readonly
 from .admittance import AdmittanceFilter
 from .backstepping import BacksteppingLoop
-from .exceptions import ParameterError, SensorlessAdmittanceError, ShapeError
+from .exceptions import (
+    ParameterError,
+    SensorlessAdmittanceError,
+    SensorlessAdmittanceWarning,
+    ShapeError,
+)
 from .observers.base import Observer, ObserverEstimate
 from .robot import RobotModel
 
@@ -183,6 +189,15 @@ class AdmittanceController:
         """
         est = self._observer.reset(q0, v0)
         st = self._observer.state
+        sigma_min = float(np.linalg.svd(st.J, compute_uv=False).min())
+        if sigma_min < 10.0 * self._robot.pinv_damping:
+            warnings.warn(
+                f"the task Jacobian is near-singular at the start (smallest singular value "
+                f"{sigma_min:.1e}, damping {self._robot.pinv_damping:g}): the force estimate "
+                "and the task motion are poorly defined there",
+                SensorlessAdmittanceWarning,
+                stacklevel=2,
+            )
         zeros = readonly(np.zeros(self._m))
         self._ref = TaskTarget(
             readonly(st.position.copy()), readonly(st.rotation.copy()), zeros, zeros

@@ -285,7 +285,6 @@ def summarize(demo: ContactDemo, log: SimulationLog) -> DemoSummary:
     err = np.linalg.norm(log.wrench_est - log.wrench_task, axis=1)
     robot = demo.controller.robot
     stiff = np.diag(demo.controller.admittance.stiffness)
-    d = demo.duration
 
     def rms(mask):
         return float(np.sqrt(np.mean(err[mask] ** 2))) if mask.any() else float("nan")
@@ -318,7 +317,7 @@ def summarize(demo: ContactDemo, log: SimulationLog) -> DemoSummary:
         expected_displacement=f_rest / stiff[n_ax],
         push_displacement=e_push,
         expected_push_displacement=f_push / stiff[s_ax] if s_ax is not None else float("nan"),
-        orientation_error=float(log.orientation_error().max()) if d > 0 else 0.0,
+        orientation_error=float(log.orientation_error().max()),
         peak_torque=float(np.abs(log.tau).max()),
         effort_ratio=float((np.abs(log.tau) / robot.effort_limits).max()),
         limit_margin=float(

@@ -24,7 +24,7 @@ from ._validation import positive_real
 from .controller import AdmittanceController
 from .environments import Environment, NoContact
 from .exceptions import ParameterError
-from .robot import RobotModel
+from .robot import AXIS_NAMES, RobotModel
 
 
 @dataclass
@@ -71,8 +71,7 @@ class SimulationLog:
     @property
     def task_rows(self) -> np.ndarray:
         """Rows of the 6D quantities that form the task."""
-        names = ("x", "y", "z", "rx", "ry", "rz")
-        return np.array([names.index(a) for a in self.axes])
+        return np.array([AXIS_NAMES.index(a) for a in self.axes])
 
     @property
     def wrench_task(self) -> np.ndarray:

@@ -190,3 +190,23 @@ def test_connects_to_a_running_server(planar_run):
         assert guest.visualizer.window.server_proc is None  # it did not start its own
         guest.close()  # leaves the owner's server running
         assert owner.visualizer.window.server_proc.poll() is None
+
+
+def test_missing_meshes_are_a_clear_error(tmp_path):
+    text = (
+        presets.planar_urdf()
+        .read_text()
+        .replace(
+            '<geometry><cylinder radius="0.025" length="0.3"/></geometry>',
+            '<geometry><mesh filename="package://nowhere/link.stl"/></geometry>',
+            1,
+        )
+    )
+    path = tmp_path / "meshes.urdf"
+    path.write_text(text)
+    robot = sa.RobotModel.from_urdf(path, "ee", axes=("x", "z"))  # dynamics need no meshes
+    before = subprocess.run(["pgrep", "-fc", "meshcat.servers"], capture_output=True, text=True)
+    with pytest.raises(sa.ModelLoadError, match="package_dirs"):
+        Viewer(robot)
+    after = subprocess.run(["pgrep", "-fc", "meshcat.servers"], capture_output=True, text=True)
+    assert after.stdout == before.stdout  # no server was started for nothing

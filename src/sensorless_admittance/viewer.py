@@ -25,7 +25,12 @@ import numpy as np
 import pinocchio as pin
 
 from .environments import CompositeEnvironment, Environment, SpringDamperPlane
-from .exceptions import OptionalDependencyError, SensorlessAdmittanceError, ViewerError
+from .exceptions import (
+    ModelLoadError,
+    OptionalDependencyError,
+    SensorlessAdmittanceError,
+    ViewerError,
+)
 from .robot import RobotModel
 from .simulator import SimulationLog
 
@@ -97,9 +102,16 @@ def visual_model(robot: RobotModel) -> pin.GeometryModel:
     if "urdf" not in src:
         raise SensorlessAdmittanceError("the robot was not loaded from a URDF: no visual geometry")
     full = pin.buildModelFromUrdf(src["urdf"])
-    geom = pin.buildGeomFromUrdf(
-        full, src["urdf"], pin.GeometryType.VISUAL, package_dirs=src["package_dirs"]
-    )
+    try:
+        geom = pin.buildGeomFromUrdf(
+            full, src["urdf"], pin.GeometryType.VISUAL, package_dirs=src["package_dirs"]
+        )
+    except (RuntimeError, ValueError) as exc:
+        raise ModelLoadError(
+            f"could not load the visual meshes of {src['urdf']}: {exc}. Pass the folders that "
+            "resolve its package:// URIs (package_dirs=..., or --package-dir on the command line)",
+            src["urdf"],
+        ) from exc
     locked = [full.getJointId(n) for n in src.get("locked_joints", [])]
     if locked:
         q_ref = np.array(src["locked_configuration"])
@@ -138,6 +150,7 @@ class Viewer:
         self.robot = robot
         self.force_scale = float(force_scale)
         self._mc = meshcat
+        visuals = visual_model(robot)  # before any server starts: a bad URDF leaves none behind
         if zmq_url is not None:
             _probe(zmq_url, timeout)
         try:
@@ -150,7 +163,7 @@ class Viewer:
                 "it (pass --no-replay); check that meshcat is installed: "
                 'pip install "sensorless-admittance[viz]"'
             ) from exc
-        self._viz = MeshcatVisualizer(pin.Model(robot.model), None, visual_model(robot))
+        self._viz = MeshcatVisualizer(pin.Model(robot.model), None, visuals)
         self._viz.initViewer(viewer=self._vis)
         self._viz.loadViewerModel(rootNodeName=root)
         self._root = root

@@ -22,7 +22,8 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from sensorless_admittance import RobotModel, presets
+from sensorless_admittance import RobotDynamics, RobotModel
+from sensorless_admittance.app import scenarios
 
 LWA = pin.LOCAL_WORLD_ALIGNED
 
@@ -40,7 +41,7 @@ class ReferenceStep:
         self.model = pin.Model(robot.model)
         self.data = self.model.createData()
         self.fid = robot.ee_frame_id
-        self.rows = robot.task_rows
+        self.rows = robot.task.rows
         self.w, self.dt = omega, dt
         m = len(self.rows)
         self.Md, self.Cd, self.Kd = (
@@ -108,12 +109,12 @@ class ReferenceStep:
 def cases():
     """(label, library controller, reference step, recorded positions)."""
     out = []
-    sc = presets.paper_2dof("proposed")
+    sc = scenarios.paper_2dof("proposed")
     qs = sc.run(0.6).q_measured
-    g = presets.PAPER_GAINS
+    g = scenarios.PAPER_GAINS
     ref = ReferenceStep(
         sc.robot,
-        presets.PAPER_OMEGA,
+        scenarios.PAPER_OMEGA,
         g["mass"],
         g["damping"],
         g["stiffness"],
@@ -121,21 +122,21 @@ def cases():
         g["k2"],
         1e-3,
     )
-    out.append(("2-DOF, 2 axes", presets.paper_2dof("proposed").controller, ref, qs))
+    out.append(("2-DOF, 2 axes", scenarios.paper_2dof("proposed").controller, ref, qs))
     for axes in (("x", "y", "z"), ("x", "y", "z", "rx", "ry", "rz")):
-        robot = presets.panda_robot(axes)
-        ctrl = presets.panda_controller(robot)
-        sc = presets.panda_push()
+        robot = scenarios.panda_robot(axes)
+        ctrl = scenarios.panda_controller(robot)
+        sc = scenarios.panda_push()
         qs = sc.run(0.6).q_measured
-        rows = robot.task_rows
+        rows = robot.task.rows
         ref = ReferenceStep(
             robot,
-            presets.PANDA_OMEGA,
-            presets.PANDA_MASS[rows],
-            presets.PANDA_DAMPING[rows],
-            presets.PANDA_STIFFNESS[rows],
-            presets.PANDA_K,
-            presets.PANDA_K,
+            scenarios.PANDA_OMEGA,
+            scenarios.PANDA_MASS[rows],
+            scenarios.PANDA_DAMPING[rows],
+            scenarios.PANDA_STIFFNESS[rows],
+            scenarios.PANDA_K,
+            scenarios.PANDA_K,
             1e-3,
         )
         out.append((f"Panda, {len(axes)} axes", ctrl, ref, qs))
@@ -176,21 +177,18 @@ def breakdown(ctrl, qs, n: int = 3000) -> dict[str, float]:
     for q in qs[1:50]:
         ctrl.step(q)
     q = qs[50]
-    obs, adm, robot = ctrl.observer, ctrl.admittance, ctrl.robot
+    obs, adm, robot, task = ctrl.observer, ctrl.admittance, ctrl.robot, ctrl.robot.task
     st, est, cmd = obs.state, ctrl.estimate, ctrl.commanded
+    dynamics = RobotDynamics(robot)
+    accel = st.acceleration(ctrl.tau)
     parts = {
         "check q": lambda: robot.check_q(q),
         "pinocchio calls": None,
-        "robot state (all)": lambda: robot._compute(q, st.v),
-        "observer update (all)": lambda: obs._advance(q, ctrl.tau, ctrl.dt, ctrl._accel),
+        "robot state (all)": lambda: dynamics.compute(q, st.v),
+        "observer update (all)": lambda: obs.advance(q, ctrl.tau, accel, ctrl.dt),
         "admittance": lambda: adm.step(est.wrench, ctrl.dt),
-        "commanded pose": lambda: (
-            cmd.position + est.wrench[:3],
-            pin.exp3(est.wrench[3:] * 0) @ cmd.rotation,
-        ),
-        "task error": lambda: robot.task_error(
-            st.position, st.rotation, cmd.position, cmd.rotation
-        ),
+        "commanded pose": lambda: task.displace(cmd.position, cmd.rotation, adm.displacement),
+        "task error": lambda: task.pose_error(st.position, st.rotation, cmd.position, cmd.rotation),
         "inner loop": lambda: ctrl.inner_loop.torque(
             st, est.disturbance, est.wrench, cmd.velocity, cmd.acceleration
         ),

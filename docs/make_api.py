@@ -17,21 +17,31 @@ import sensorless_admittance as sa
 
 OUT = Path(__file__).resolve().parent / "api.md"
 MODULES = {
-    "sensorless_admittance.viewer": ["Viewer", "visual_model"],
-    "sensorless_admittance.presets": [
+    "sensorless_admittance.visualization": ["Viewer", "export_replay", "animation", "visual_model"],
+    "sensorless_admittance.app.scenarios": [
+        "Scenario",
         "paper_2dof",
         "panda_push",
+        "contact_demo",
         "panda_robot",
+        "planar_robot",
         "panda_controller",
+        "paper_controller",
         "default_controller",
-        "make_observer",
+        "observer_params",
         "planar_ik",
-        "planar_urdf",
-        "Scenario",
+        "Waypoints",
     ],
-    "sensorless_admittance.demo": ["contact_demo", "ContactDemo", "summarize", "DemoSummary"],
-    "sensorless_admittance.metrics": ["step_metrics", "StepMetrics", "format_table"],
-    "sensorless_admittance.plotting": [
+    "sensorless_admittance.app.metrics": [
+        "step_metrics",
+        "StepMetrics",
+        "contact_summary",
+        "ContactSummary",
+        "format_table",
+        "format_column",
+    ],
+    "sensorless_admittance.app.outputs": ["write_outputs", "live_callback"],
+    "sensorless_admittance.app.plotting": [
         "plot_forces",
         "plot_positions",
         "plot_torques",

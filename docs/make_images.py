@@ -19,8 +19,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402 - after choosing the backend
 from PIL import Image  # noqa: E402
 
-from sensorless_admittance import demo, presets  # noqa: E402
-from sensorless_admittance.viewer import Viewer  # noqa: E402
+from sensorless_admittance.app import scenarios  # noqa: E402
+from sensorless_admittance.visualization import Viewer, export_replay  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "images"
 
@@ -56,15 +56,16 @@ def compact(png: Path) -> None:
 def main() -> None:
     """Write docs/images/*.png."""
     OUT.mkdir(exist_ok=True)
-    robot = presets.panda_robot()
-    scenario = demo.contact_demo(presets.panda_controller(robot), presets.PANDA_Q0)
+    robot = scenarios.panda_robot()
+    scenario = scenarios.contact_demo(scenarios.panda_controller(robot), scenarios.PANDA_Q0)
     log = scenario.run()
     t_push = sum(scenario.phase("push")) / 2
     with tempfile.TemporaryDirectory() as tmp, Viewer(robot) as viewer:
-        page = viewer.export_replay(
+        page = export_replay(
+            viewer,
             log.window(0.0, t_push),
             Path(tmp) / "replay.html",
-            environment=scenario.simulator.plant.environment,
+            environment=scenario.environment,
             title="Franka Panda: sensorless admittance",
             notes=["resting on the table, pushed from the side"],
         )
@@ -84,9 +85,9 @@ def main() -> None:
     fig.savefig(OUT / "panda_forces.png", dpi=90)
     compact(OUT / "panda_forces.png")
 
-    from sensorless_admittance import plotting
+    from sensorless_admittance.app import plotting
 
-    logs = {name: presets.paper_2dof(key).run() for key, name in
+    logs = {name: scenarios.paper_2dof(key).run() for key, name in
             (("eso", "ESO"), ("esmo", "ESMO"), ("proposed", "Proposed"))}  # fmt: skip
     plotting.plot_forces({k: v.window(0.15, 0.5) for k, v in logs.items()}, OUT / "paper_fig3.png")
     compact(OUT / "paper_fig3.png")

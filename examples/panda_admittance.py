@@ -1,28 +1,87 @@
-"""Franka Panda under force-sensorless admittance control, shown in meshcat.
+"""Franka Panda under force-sensorless admittance control: the control loop, written out.
 
-The Panda (example-robot-data, arm joints only, fingers locked) controls all
-six axes at ``panda_hand_tcp`` from joint positions alone. Scenario (about
-6 s): hold still, move in free motion, come down onto a table (a
-spring-damper plane) and rest on it, take a push from the side, release.
+The Panda (example-robot-data, fingers locked) controls all six axes at
+``panda_hand_tcp`` from joint positions alone: it holds still, moves, comes
+down onto a table and rests on it, takes a push from the side, and leaves.
+A simulated arm stands in for the real one; on a robot, the loop is the same
+with ``q`` read from the encoders and ``tau`` sent to the drives.
 
-Headless by default: writes ``replay.html`` (a self-contained meshcat replay
-that opens in any browser, no server needed), PNG plots and ``log.npz`` into
-the output folder, and prints a summary table. ``--live`` also shows the run
-in a live meshcat viewer, in real time.
+Headless by default: prints a summary, writes ``replay.html`` (self-contained
+meshcat replay), PNG plots and ``log.npz`` into ``--out``. ``--live`` also
+plays the run in a meshcat viewer in real time.
 
     python examples/panda_admittance.py [--observer proposed] [--live] [--out out/panda]
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
+import time
+from pathlib import Path
 
-from sensorless_admittance import cli
+import numpy as np
+
+import sensorless_admittance as sa
+from sensorless_admittance.app import metrics, outputs, scenarios
+from sensorless_admittance.visualization import Viewer
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the Panda demo (same options as ``sensorless-admittance panda``)."""
-    return cli.main(["panda", *(sys.argv[1:] if argv is None else argv)])
+    """Run the demo; return the exit code."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--observer", choices=sa.available_observers(), default="proposed")
+    parser.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
+    parser.add_argument("--out", type=Path, default=Path("out/panda"), help="output folder")
+    parser.add_argument("--live", action="store_true", help="also play it in a live viewer")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    args = parser.parse_args(argv)
+    dt = 1e-3  # control period [s]
+
+    # The robot model, an observer that sees joint positions only, and the controller.
+    robot = sa.RobotModel.from_example_robot_data("panda")  # six axes at panda_hand_tcp
+    params = {"gain": 100.0} if args.observer == "momentum" else {"omega": 250.0}
+    observer = sa.make_observer(args.observer, robot, **params)
+    K = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])  # stiffness [N/m, N·m/rad]
+    M = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])  # mass [kg, kg·m²]
+    ctrl = sa.AdmittanceController(
+        robot, observer, mass=M, damping=2 * np.sqrt(K * M), stiffness=K, k1=300, k2=300, dt=dt
+    )
+
+    # The world: a table, a side push and a reference path; a simulated Panda in it.
+    demo = scenarios.contact_demo(ctrl, scenarios.PANDA_Q0, duration=args.duration)
+    plant = sa.Plant(robot, demo.environment)
+    n = round(args.duration / dt) + 1
+    log = sa.SimulationLog.allocate(n, robot.nq, robot.nv, robot.axes, {"observer": args.observer})
+    viewer = Viewer(robot) if args.live else None
+    show = outputs.live_callback(viewer) if viewer else None  # draws frames at real-time pace
+    if viewer:
+        viewer.draw_environment(demo.environment)
+        input(f"live viewer: {viewer.url} - open it, then press Enter ")
+
+    q, v = demo.q0.copy(), np.zeros(robot.nv)  # the true state; the controller sees q only
+    for k in range(n):
+        t, step_time = k * dt, 0.0
+        if k == 0:
+            ctrl.reset(q)  # hold the current pose
+            ctrl.set_reference(**demo.reference(t))
+        else:
+            ctrl.set_reference(**demo.reference(t))
+            t0 = time.perf_counter()
+            ctrl.step(q)  # measured joint positions in, joint torque out (ctrl.tau)
+            step_time = time.perf_counter() - t0
+        motion = plant.ee_motion(q, v)
+        wrench = demo.environment.wrench(t, *motion)  # the truth, for the log only
+        log.record(k, t, q, v, q, motion, wrench, ctrl, step_time)
+        if show:
+            show(t, q, wrench, ctrl)
+        q, v = plant.integrate(t, q, v, ctrl.tau, dt / 10, 10)  # apply tau for one period
+    if viewer:
+        viewer.close()
+
+    print(metrics.contact_summary(demo, log).table())
+    written = outputs.write_outputs(demo, log, args.out, plots=not args.no_plots)
+    print("\nwrote:\n" + "\n".join(f"  {p}" for p in written))
+    return 0
 
 
 if __name__ == "__main__":

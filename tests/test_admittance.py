@@ -12,7 +12,7 @@ def test_static_displacement_is_f_over_k():
     filt = sa.AdmittanceFilter(mass=[2, 2], damping=[50, 50], stiffness=[1000, 400], dim=2)
     f = np.array([10.0, -4.0])
     for _ in range(3000):
-        e = filt.step(f, 1e-3)
+        e = filt.step(f, 1e-3).displacement
     np.testing.assert_allclose(e, [0.01, -0.01], rtol=1e-9)
     np.testing.assert_allclose(filt.static_displacement(f), [0.01, -0.01], rtol=1e-12)
     np.testing.assert_allclose(filt.velocity, 0.0, atol=1e-12)
@@ -25,7 +25,7 @@ def test_step_response_matches_analytic_solution():
     wn, zeta = np.sqrt(k / m), c / (2 * np.sqrt(k * m))
     wd = wn * np.sqrt(1 - zeta**2)
     for i in range(1, 200):
-        e = filt.step(np.array([f]), dt)[0]
+        e = filt.step(np.array([f]), dt).displacement[0]
         t = i * dt
         exact = (
             f

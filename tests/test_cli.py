@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import sensorless_admittance as sa
-from sensorless_admittance import cli, demo, presets
+from sensorless_admittance.app import cli, metrics, scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,9 +31,8 @@ def test_help_explains_every_option(capsys):
             cli.main([sub, "--help"])
         assert info.value.code == 0
         text = capsys.readouterr().out
-        options = [
-            a for a in cli.build_parser()._subparsers._group_actions[0].choices[sub]._actions
-        ]
+        subparsers = cli.build_parser()._subparsers._group_actions[0]  # noqa: SLF001 - argparse
+        options = subparsers.choices[sub]._actions  # noqa: SLF001 - has no public API for these
         for action in options:
             for flag in action.option_strings:
                 assert flag in text
@@ -43,7 +42,7 @@ def test_help_explains_every_option(capsys):
 def test_simulate_on_the_planar_urdf(tmp_path, capsys):
     code = cli.main(
         [
-            "simulate", "--urdf", str(presets.planar_urdf()), "--ee-frame", "ee", "--axes", "x,z",
+            "simulate", "--urdf", str(sa.planar_2dof_urdf()), "--ee-frame", "ee", "--axes", "x,z",
             "--q0", "0.95,-1.27", "--duration", "3", "--out", str(tmp_path), "--no-replay",
         ]
     )  # fmt: skip
@@ -61,7 +60,7 @@ def test_simulate_refuses_singular_start_and_bad_frame(tmp_path, capsys):
     args = [
         "simulate",
         "--urdf",
-        str(presets.planar_urdf()),
+        str(sa.planar_2dof_urdf()),
         "--axes",
         "x,z",
         "--out",
@@ -74,10 +73,12 @@ def test_simulate_refuses_singular_start_and_bad_frame(tmp_path, capsys):
 
 
 def test_contact_demo_physics_on_the_planar_arm():
-    robot = sa.RobotModel.from_urdf(presets.planar_urdf(), "ee", axes=("x", "z"))
-    scenario = demo.contact_demo(presets.default_controller(robot), presets.planar_ik(0.46, 0.15))
+    robot = sa.RobotModel.from_urdf(sa.planar_2dof_urdf(), "ee", axes=("x", "z"))
+    scenario = scenarios.contact_demo(
+        scenarios.default_controller(robot), scenarios.planar_ik(0.46, 0.15)
+    )
     log = scenario.run()
-    s = demo.summarize(scenario, log)
+    s = metrics.contact_summary(scenario, log)
     k_w, k_d = 5000.0, 1000.0
     assert s.contact_force == pytest.approx(k_w * k_d / (k_w + k_d) * 0.01, rel=1e-3)  # [N]
     assert s.displacement == pytest.approx(s.expected_displacement, rel=0.01)
@@ -145,7 +146,7 @@ def meshcat_servers() -> int:
 def test_live_mode_plays_in_real_time_and_cleans_up(tmp_path, capsys):
     before = meshcat_servers()
     args = [
-        "simulate", "--urdf", str(presets.planar_urdf()), "--ee-frame", "ee", "--axes", "x,z",
+        "simulate", "--urdf", str(sa.planar_2dof_urdf()), "--ee-frame", "ee", "--axes", "x,z",
         "--q0", "0.95,-1.27", "--duration", "0.6", "--out", str(tmp_path), "--no-plots", "--live",
     ]  # fmt: skip
     t0 = time.monotonic()
@@ -162,8 +163,8 @@ def test_a_killed_live_run_leaves_no_server_behind(tmp_path):
     before = meshcat_servers()
     proc = subprocess.Popen(
         [
-            sys.executable, "-m", "sensorless_admittance.cli", "simulate",
-            "--urdf", str(presets.planar_urdf()), "--ee-frame", "ee", "--axes", "x,z",
+            sys.executable, "-m", "sensorless_admittance.app.cli", "simulate",
+            "--urdf", str(sa.planar_2dof_urdf()), "--ee-frame", "ee", "--axes", "x,z",
             "--q0", "0.95,-1.27", "--duration", "20", "--out", str(tmp_path), "--live",
         ],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

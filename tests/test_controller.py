@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import sys
+import threading
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import sensorless_admittance as sa
-from sensorless_admittance import presets
+from sensorless_admittance.app import scenarios
 
 
 def planar_controller(robot, observer=None):
     obs = observer or sa.NonlinearObserver(robot, 100.0)
-    return sa.AdmittanceController(robot, obs, dt=1e-3, **presets.PAPER_GAINS)
+    return sa.AdmittanceController(robot, obs, dt=1e-3, **scenarios.PAPER_GAINS)
 
 
 def test_inner_loop_commands_the_backstepping_task_acceleration(planar):
@@ -21,7 +24,7 @@ def test_inner_loop_commands_the_backstepping_task_acceleration(planar):
     k1, k2 = 200.0, 150.0
     loop = sa.BacksteppingLoop(planar, k1, k2)
     for _ in range(20):
-        q = presets.planar_ik(0.46, 0.15) + rng.normal(0, 0.2, 2)
+        q = scenarios.planar_ik(0.46, 0.15) + rng.normal(0, 0.2, 2)
         v = rng.normal(0, 1, 2)
         st = planar.compute(q, v)
         z1, xc_dot, xc_ddot = rng.normal(0, 0.01, 2), rng.normal(0, 0.1, 2), rng.normal(0, 1, 2)
@@ -37,11 +40,11 @@ def test_inner_loop_commands_the_backstepping_task_acceleration(planar):
 
 
 def test_disturbance_compensation_cancels_a_known_wrench(planar):
-    q, v = presets.planar_ik(0.46, 0.15), np.array([0.3, -0.2])
+    q, v = scenarios.planar_ik(0.46, 0.15), np.array([0.3, -0.2])
     st = planar.compute(q, v)
     loop = sa.BacksteppingLoop(planar, 200.0, 200.0)
     f = np.array([7.0, -3.0])  # world x, z [N]
-    d = st.Minv @ (st.J.T @ f)  # what a perfect observer would report
+    d = np.linalg.solve(st.M, st.J.T @ f)  # what a perfect observer would report
     u0, qdd0 = loop.torque(st, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
     u1, _ = loop.torque(st, d, np.zeros(2), np.zeros(2), np.zeros(2))
     wrench = np.array([f[0], 0, f[1], 0, 0, 0])
@@ -49,13 +52,13 @@ def test_disturbance_compensation_cancels_a_known_wrench(planar):
 
 
 def test_null_space_term_leaves_the_task_alone(panda):
-    q = presets.PANDA_Q0 + 0.3
+    q = scenarios.PANDA_Q0 + 0.3
     v = np.linspace(-0.3, 0.3, 7)
     st = panda.compute(q, v)
     args = (st, np.zeros(7), np.full(6, 1e-3), np.zeros(6), np.zeros(6))
     free = sa.BacksteppingLoop(panda, 100.0, 100.0, null_stiffness=0.0, null_damping=0.0)
     held = sa.BacksteppingLoop(panda, 100.0, 100.0, null_stiffness=50.0, null_damping=20.0)
-    held.set_posture(presets.PANDA_Q0)
+    held.set_posture(scenarios.PANDA_Q0)
     _, qdd_free = free.torque(*args)
     _, qdd_held = held.torque(*args)
     assert np.abs(qdd_held - qdd_free).max() > 0.1  # the posture term acts [rad/s^2]
@@ -70,24 +73,24 @@ def test_reference_moves_the_end_effector(planar):
     ctrl = planar_controller(planar)
     sim = sa.Simulator(ctrl)
     target = np.array([0.44, 0.0, 0.17])
-    log = sim.run(0.8, presets.planar_ik(0.46, 0.15), reference=lambda t: {"position": target})
+    log = sim.run(0.8, scenarios.planar_ik(0.46, 0.15), reference=lambda t: {"position": target})
     np.testing.assert_allclose(log.position[-1], target, atol=1e-5)  # [m]
     np.testing.assert_allclose(log.wrench_est[-1], 0.0, atol=1e-3)  # no phantom force [N]
 
 
 def test_rotation_reference_with_se3(panda):
-    ctrl = presets.panda_controller(panda)
+    ctrl = scenarios.panda_controller(panda)
     sim = sa.Simulator(ctrl)
-    start = panda.ee_pose(presets.PANDA_Q0)
+    start = panda.ee_pose(scenarios.PANDA_Q0)
     turned = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.05])) @ start.rotation, start.translation)
-    log = sim.run(0.8, presets.PANDA_Q0, reference=lambda t: {"position": turned})
+    log = sim.run(0.8, scenarios.PANDA_Q0, reference=lambda t: {"position": turned})
     err = pin.log3(log.rotation[-1] @ turned.rotation.T)
     assert np.linalg.norm(err) < 1e-4  # [rad]
 
 
 def test_controller_state_is_not_aliased(planar):
     ctrl = planar_controller(planar)
-    q = presets.planar_ik(0.46, 0.15)
+    q = scenarios.planar_ik(0.46, 0.15)
     tau0 = ctrl.reset(q)
     with pytest.raises(ValueError):
         tau0[0] = 0.0  # read-only
@@ -98,29 +101,29 @@ def test_controller_state_is_not_aliased(planar):
 
 
 def test_controller_errors(planar, panda):
-    with pytest.raises(sa.SensorlessAdmittanceError, match="reset"):
+    with pytest.raises(sa.NotResetError, match="reset"):
         planar_controller(planar).step([0.0, 0.0])
-    with pytest.raises(sa.SensorlessAdmittanceError, match="different RobotModel"):
+    with pytest.raises(sa.ModelMismatchError, match="different RobotModel"):
         sa.AdmittanceController(
-            planar, sa.NonlinearObserver(planar.copy(), 100.0), dt=1e-3, **presets.PAPER_GAINS
+            planar, sa.NonlinearObserver(planar.copy(), 100.0), dt=1e-3, **scenarios.PAPER_GAINS
         )
     ctrl = planar_controller(planar)
-    ctrl.reset(presets.planar_ik(0.46, 0.15))
+    ctrl.reset(scenarios.planar_ik(0.46, 0.15))
     with pytest.raises(sa.ShapeError):
         ctrl.set_reference(velocity=[0.0, 0.0, 0.0])
-    with pytest.raises(sa.SensorlessAdmittanceError, match="rotation"):
+    with pytest.raises(sa.ParameterError, match="rotation"):
         ctrl.set_reference(rotation=2 * np.eye(3))
 
 
 def test_torque_limits_clip_and_the_observer_still_converges(planar):
-    q0 = presets.planar_ik(0.46, 0.15)
+    q0 = scenarios.planar_ik(0.46, 0.15)
     free = planar_controller(planar)
     log_free = sa.Simulator(free, sa.StepForce([10, 0, 10], 0.2)).run(0.6, q0)
     peak = np.abs(log_free.tau).max(axis=0)
     limits = 0.9 * peak  # tighter than what the unlimited controller used
     obs = sa.NonlinearObserver(planar, 100.0)
     ctrl = sa.AdmittanceController(
-        planar, obs, dt=1e-3, torque_limits=limits, **presets.PAPER_GAINS
+        planar, obs, dt=1e-3, torque_limits=limits, **scenarios.PAPER_GAINS
     )
     log = sa.Simulator(ctrl, sa.StepForce([10, 0, 10], 0.2)).run(1.0, q0)
     assert np.all(np.abs(log.tau) <= limits + 1e-12)
@@ -128,26 +131,26 @@ def test_torque_limits_clip_and_the_observer_still_converges(planar):
     np.testing.assert_allclose(log.wrench_est[-1], [10.0, 10.0], rtol=0.01)
     with pytest.raises(sa.ParameterError):
         sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
-                                torque_limits="max", **presets.PAPER_GAINS)  # fmt: skip
+                                torque_limits="max", **scenarios.PAPER_GAINS)  # fmt: skip
     urdf = sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
-                                   torque_limits="urdf", **presets.PAPER_GAINS)  # fmt: skip
+                                   torque_limits="urdf", **scenarios.PAPER_GAINS)  # fmt: skip
     np.testing.assert_array_equal(urdf.torque_limits, planar.effort_limits)
 
 
 def test_near_singular_start_warns(planar):
     ctrl = planar_controller(planar)
-    with pytest.warns(sa.SensorlessAdmittanceWarning, match="near-singular"):
+    with pytest.warns(sa.SingularityWarning, match="near-singular"):
         ctrl.reset([0.0, 0.0])  # arm stretched out along x
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        planar_controller(planar).reset(presets.planar_ik(0.46, 0.15))  # no warning
+        planar_controller(planar).reset(scenarios.planar_ik(0.46, 0.15))  # no warning
 
 
 def test_estimate_diagnostics(planar):
     log = sa.Simulator(planar_controller(planar), sa.StepForce([4.0, 0, 0], 0.05)).run(
-        0.6, presets.planar_ik(0.46, 0.15)
+        0.6, scenarios.planar_ik(0.46, 0.15)
     )
     ctrl = planar_controller(planar)
     ctrl.reset(log.q[0])
@@ -156,3 +159,32 @@ def test_estimate_diagnostics(planar):
     est = ctrl.estimate
     assert est.wrench_error([4.0, 0.0]) < 0.04  # [N]
     assert est.velocity_error(log.v[-1]) == pytest.approx(np.linalg.norm(est.velocity - log.v[-1]))
+
+
+def test_controllers_sharing_one_robot_model_in_two_threads_match_a_solo_run(panda):
+    # A RobotModel is a description; every observer owns its Pinocchio data. Before that,
+    # two threads on one model gave torques wrong by up to 1157 N·m.
+    qs = scenarios.panda_push().run(0.3).q_measured
+
+    def replay(ctrl, out):
+        out.append(ctrl.reset(qs[0]).copy())
+        for q in qs[1:]:
+            out.append(ctrl.step(q).copy())
+
+    solo: list = []
+    replay(scenarios.panda_controller(panda), solo)
+    runs: list[list] = [[], []]
+    threads = [
+        threading.Thread(target=replay, args=(scenarios.panda_controller(panda), r)) for r in runs
+    ]
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter allows
+    try:
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    finally:
+        sys.setswitchinterval(interval)
+    for run in runs:
+        np.testing.assert_array_equal(np.array(run), np.array(solo))  # bit for bit

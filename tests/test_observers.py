@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 import sensorless_admittance as sa
-from sensorless_admittance.environments import StepForce
-from sensorless_admittance.simulator import Plant
+from sensorless_admittance.simulation import Plant, StepForce
 
 Q0 = np.array([0.94797532, -1.26552124])  # tip near (0.46, 0.15) m
 FORCE = np.array([6.0, 0.0, -4.0])  # [N] world x, y, z
@@ -120,7 +119,7 @@ def test_torque_is_mass_times_disturbance_and_wrench_inverts_jt(planar):
 
 def test_bad_input_is_refused(planar):
     obs = sa.NonlinearObserver(planar, 100.0)
-    with pytest.raises(sa.SensorlessAdmittanceError, match="reset"):
+    with pytest.raises(sa.NotResetError, match="reset"):
         obs.update(Q0, np.zeros(2), 1e-3)
     obs.reset(Q0)
     with pytest.raises(sa.ShapeError, match=r"q must have shape \(2,\)"):
@@ -133,8 +132,9 @@ def test_bad_input_is_refused(planar):
         sa.NonlinearObserver(planar, -1.0)
     with pytest.raises(sa.ParameterError, match="mode"):
         sa.ExtendedSlidingModeObserver(planar, 100.0, mode="max")
-    with pytest.raises(TypeError):
+    with pytest.raises(sa.InvalidArgumentError, match="robot must be a RobotModel"):
         sa.NonlinearObserver("not a robot", 100.0)
+    assert issubclass(sa.InvalidArgumentError, TypeError)
 
 
 def test_esmo_norm_mode_converges(planar):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sensorless_admittance import presets
+from sensorless_admittance.app import scenarios
 
 PUSH = 10.0  # [N] along world x
 T_STEP = 0.2  # [s]
@@ -13,7 +13,7 @@ T_STEP = 0.2  # [s]
 
 @pytest.fixture(scope="module")
 def run():
-    sc = presets.panda_push("proposed", force=(PUSH, 0.0, 0.0), t_step=T_STEP)
+    sc = scenarios.panda_push("proposed", force=(PUSH, 0.0, 0.0), t_step=T_STEP)
     return sc, sc.run(0.8)
 
 
@@ -34,7 +34,7 @@ def test_force_estimate_converges(run):
 def test_displacement_is_force_over_stiffness(run):
     _, log = run
     tail = log.t > log.t[-1] - 0.1
-    expected = PUSH / presets.PANDA_STIFFNESS[0]
+    expected = PUSH / scenarios.PANDA_STIFFNESS[0]
     np.testing.assert_allclose(
         log.position[tail, 0] - log.reference_position[tail, 0], expected, rtol=0.02
     )
@@ -56,11 +56,11 @@ BASELINE_TILT = 2e-3  # [rad]
 
 @pytest.mark.parametrize("observer", ["eso", "esmo", "momentum"])
 def test_every_observer_holds_the_panda(observer):
-    sc = presets.panda_push(observer, force=(0.0, PUSH, 0.0), t_step=T_STEP)
+    sc = scenarios.panda_push(observer, force=(0.0, PUSH, 0.0), t_step=T_STEP)
     log = sc.run(0.8)
     tail = log.t > log.t[-1] - 0.1
     np.testing.assert_allclose(log.wrench_est[tail, 1], PUSH, rtol=0.02)
-    expected = PUSH / presets.PANDA_STIFFNESS[1]
+    expected = PUSH / scenarios.PANDA_STIFFNESS[1]
     np.testing.assert_allclose(
         log.position[tail, 1] - log.reference_position[tail, 1], expected, rtol=0.02
     )

@@ -5,29 +5,30 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sensorless_admittance import presets
-from sensorless_admittance.metrics import step_metrics
+import sensorless_admittance as sa
+from sensorless_admittance.app import scenarios
+from sensorless_admittance.app.metrics import step_metrics
 
-K_D = presets.PAPER_GAINS["stiffness"]
-F_STEP = np.array(presets.PAPER_FORCE)[[0, 2]]
+K_D = scenarios.PAPER_GAINS["stiffness"]
+F_STEP = np.array(scenarios.PAPER_FORCE)[[0, 2]]
 
 
 @pytest.fixture(scope="module")
 def runs():
     out = {}
-    for name in presets.OBSERVERS:
-        log = presets.paper_2dof(name).run()
-        out[name] = (log, step_metrics(log, presets.PAPER_T_STEP, K_D * np.eye(2)))
+    for name in sa.available_observers():
+        log = scenarios.paper_2dof(name).run()
+        out[name] = (log, step_metrics(log, scenarios.PAPER_T_STEP, K_D * np.eye(2)))
     return out
 
 
-@pytest.mark.parametrize("name", presets.OBSERVERS)
+@pytest.mark.parametrize("name", sa.available_observers())
 def test_force_estimate_converges(runs, name):
     _, m = runs[name]
     assert m.steady_force_error < 0.01  # 1 % of |F|
 
 
-@pytest.mark.parametrize("name", presets.OBSERVERS)
+@pytest.mark.parametrize("name", sa.available_observers())
 def test_steady_displacement_is_force_over_stiffness(runs, name):
     log, _ = runs[name]
     tail = log.t > log.t[-1] - 0.1
@@ -35,7 +36,7 @@ def test_steady_displacement_is_force_over_stiffness(runs, name):
     np.testing.assert_allclose(disp, np.broadcast_to(F_STEP / K_D, disp.shape), rtol=0.01)
 
 
-@pytest.mark.parametrize("name", presets.OBSERVERS)
+@pytest.mark.parametrize("name", sa.available_observers())
 def test_end_effector_tracks_command_at_rest(runs, name):
     log, _ = runs[name]
     tail = log.t > log.t[-1] - 0.1
@@ -46,7 +47,7 @@ def test_end_effector_tracks_command_at_rest(runs, name):
 
 def test_before_contact_nothing_moves(runs):
     log, _ = runs["proposed"]
-    pre = log.t < presets.PAPER_T_STEP
+    pre = log.t < scenarios.PAPER_T_STEP
     assert np.abs(log.wrench_est[pre]).max() < 1e-6  # [N]
     assert np.abs(log.position[pre] - log.reference_position[pre]).max() < 1e-9  # [m]
 

@@ -53,7 +53,9 @@ def test_dynamics_match_closed_form(planar, states):
         st = planar.compute(q, dq)
         np.testing.assert_allclose(st.M, mass, rtol=0, atol=TOL)
         np.testing.assert_allclose(planar.mass_matrix(q), mass, rtol=0, atol=TOL)
-        np.testing.assert_allclose(st.Minv @ mass, np.eye(2), rtol=0, atol=TOL)
+        np.testing.assert_allclose(
+            planar.inverse_mass_matrix(q) @ mass, np.eye(2), rtol=0, atol=TOL
+        )
         np.testing.assert_allclose(st.nle, coriolis @ dq + gravity, rtol=0, atol=TOL)
         np.testing.assert_allclose(planar.gravity(q), gravity, rtol=0, atol=TOL)
         np.testing.assert_allclose(

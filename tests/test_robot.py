@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import sensorless_admittance as sa
-import sensorless_admittance.presets
 from sensorless_admittance import robot_data
-from sensorless_admittance.presets import planar_urdf
+from sensorless_admittance.app import scenarios
 
-PLANAR_URDF = planar_urdf()
+PLANAR_URDF = sa.planar_2dof_urdf()
 
 FD_TOL = 1e-6
 
@@ -54,7 +57,9 @@ def test_state_matches_individual_calls(panda):
     v = np.linspace(-1, 1, 7)
     st = panda.compute(q, v)
     np.testing.assert_allclose(st.M, panda.mass_matrix(q), atol=1e-12)
-    np.testing.assert_allclose(st.Minv @ st.M, np.eye(7), atol=1e-9)
+    np.testing.assert_allclose(panda.inverse_mass_matrix(q) @ st.M, np.eye(7), atol=1e-9)
+    tau = np.linspace(2.0, -3.0, 7)
+    np.testing.assert_allclose(st.acceleration(tau), panda.forward_dynamics(q, v, tau), atol=1e-9)
     np.testing.assert_allclose(st.nle, panda.nonlinear_effects(q, v), atol=1e-12)
     np.testing.assert_allclose(
         st.nle, panda.coriolis_matrix(q, v) @ v + panda.gravity(q), atol=1e-10
@@ -63,7 +68,7 @@ def test_state_matches_individual_calls(panda):
     expected = st.J.T @ np.linalg.inv(st.J @ st.J.T + lam2 * np.eye(6))
     np.testing.assert_allclose(st.J_pinv, expected, rtol=1e-9, atol=1e-9)
     # at the ready pose J is well conditioned: J J+ = I up to the damping bias
-    st0 = panda.compute(sa.presets.PANDA_Q0, np.zeros(7))
+    st0 = panda.compute(scenarios.PANDA_Q0, np.zeros(7))
     sigma_min = np.linalg.svd(st0.J, compute_uv=False).min()
     np.testing.assert_allclose(st0.J @ st0.J_pinv, np.eye(6), atol=2 * lam2 / sigma_min**2)
 
@@ -151,3 +156,44 @@ def test_robot_data_folder_override(monkeypatch, tmp_path):
     assert robot_data.robots_dir() == tmp_path
     with pytest.raises(sa.ModelLoadError, match="robots are"):
         robot_data.urdf_path("panda")  # not in the empty override folder
+
+
+def test_the_package_ships_the_paper_urdf_and_it_equals_the_repository_copy():
+    path = sa.planar_2dof_urdf()
+    assert path.is_file() and path.name == "planar_2dof.urdf"
+    repo = Path(__file__).resolve().parents[1] / "robots" / "planar_2dof.urdf"
+    assert path.read_bytes() == repo.read_bytes()
+    robot = sa.RobotModel.from_urdf(path, "ee", axes=("x", "z"))
+    assert robot.nv == 2
+
+
+def test_importing_the_package_loads_no_application_and_no_optional_dependency():
+    code = (
+        "import sys, sensorless_admittance\n"
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('matplotlib', 'meshcat')"
+        " or m.startswith('sensorless_admittance.app')]\n"
+        "print(bad)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
+
+
+def test_every_public_error_derives_from_the_library_base():
+    errors = [getattr(sa, n) for n in sa.__all__ if n.endswith("Error")]
+    assert len(errors) >= 12
+    for cls in errors:
+        assert issubclass(cls, sa.SensorlessAdmittanceError), cls
+    assert issubclass(sa.NotResetError, RuntimeError)
+    assert issubclass(sa.DivergenceError, FloatingPointError)
+
+
+def test_robot_model_is_not_mutated_by_its_users(panda):
+    limits = panda.effort_limits
+    with pytest.raises(ValueError):
+        limits[0] = 0.0  # read-only
+    before = panda.model.lowerPositionLimit.copy()
+    ctrl = scenarios.panda_controller(panda)
+    ctrl.reset(scenarios.PANDA_Q0)
+    ctrl.step(scenarios.PANDA_Q0 + 1e-4)
+    np.testing.assert_array_equal(panda.model.lowerPositionLimit, before)

@@ -6,23 +6,23 @@ import numpy as np
 import pytest
 
 import sensorless_admittance as sa
-from sensorless_admittance import presets
+from sensorless_admittance.app import scenarios
 
 
 def planar_controller(robot, observer=None):
     obs = observer or sa.NonlinearObserver(robot, 100.0)
-    return sa.AdmittanceController(robot, obs, dt=1e-3, **presets.PAPER_GAINS)
+    return sa.AdmittanceController(robot, obs, dt=1e-3, **scenarios.PAPER_GAINS)
 
 
 def test_wall_contact_settles_at_admittance_equilibrium(planar):
     # reference 5 mm inside a wall of stiffness k_w: rest where K_d (p - p_d) = F_wall
-    q0 = presets.planar_ik(0.46, 0.15)
-    k_wall, k_d = 5e3, presets.PAPER_GAINS["stiffness"]
+    q0 = scenarios.planar_ik(0.46, 0.15)
+    k_wall, k_d = 5e3, scenarios.PAPER_GAINS["stiffness"]
     wall = sa.SpringDamperPlane([0.465, 0, 0], [-1, 0, 0], stiffness=k_wall, damping=20.0)
     # The paper's C_d = 50 N s/m limit-cycles against this wall: the observer's lag
     # (phase of omega^2/(s+omega)^2 at the contact frequency) acts as negative damping
     # of about k_w |H| sin(phase) / Omega ~ 60 N s/m. C_d = 200 N s/m is stable.
-    gains = dict(presets.PAPER_GAINS, damping=200.0)
+    gains = dict(scenarios.PAPER_GAINS, damping=200.0)
     ctrl = sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3, **gains)
     sim = sa.Simulator(ctrl, wall)
     log = sim.run(
@@ -37,7 +37,7 @@ def test_wall_contact_settles_at_admittance_equilibrium(planar):
 
 
 def test_encoder_noise_is_seeded_and_quantised(planar):
-    q0 = presets.planar_ik(0.46, 0.15)
+    q0 = scenarios.planar_ik(0.46, 0.15)
     logs = []
     for _ in range(2):
         sim = sa.Simulator(
@@ -52,7 +52,7 @@ def test_encoder_noise_is_seeded_and_quantised(planar):
 
 def test_log_round_trip(planar, tmp_path):
     log = sa.Simulator(planar_controller(planar), sa.StepForce([5, 0, 0], 0.01)).run(
-        0.03, presets.planar_ik(0.4, 0.1)
+        0.03, scenarios.planar_ik(0.4, 0.1)
     )
     path = log.save(tmp_path / "run.npz")
     back = sa.SimulationLog.load(path)

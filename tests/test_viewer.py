@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 import sensorless_admittance as sa
-from sensorless_admittance import demo, presets
+from sensorless_admittance.app import scenarios
 
 pytest.importorskip(
     "meshcat", reason="meshcat is an optional dependency (pip install sensorless-admittance[viz])"
 )
-from sensorless_admittance.viewer import Viewer  # noqa: E402 - after the importorskip
+from sensorless_admittance.visualization import Viewer, export_replay  # noqa: E402 - after the importorskip
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 needs_chromium = pytest.mark.skipif(
@@ -56,9 +56,9 @@ def screenshot(page, png, tmp_path, size=(640, 480)):
 
 @pytest.fixture(scope="module")
 def planar_run():
-    robot = sa.RobotModel.from_urdf(presets.planar_urdf(), "ee", axes=("x", "z"))
-    ctrl = presets.default_controller(robot)
-    scenario = demo.contact_demo(ctrl, presets.planar_ik(0.46, 0.15), duration=0.4)
+    robot = sa.RobotModel.from_urdf(sa.planar_2dof_urdf(), "ee", axes=("x", "z"))
+    ctrl = scenarios.default_controller(robot)
+    scenario = scenarios.contact_demo(ctrl, scenarios.planar_ik(0.46, 0.15), duration=0.4)
     return robot, scenario, scenario.run()
 
 
@@ -66,8 +66,8 @@ def planar_run():
 def test_replay_page_draws_the_robot(planar_run, tmp_path):
     robot, scenario, log = planar_run
     with Viewer(robot) as viewer:
-        page = viewer.export_replay(
-            log, tmp_path / "replay.html", environment=scenario.simulator.plant.environment
+        page = export_replay(
+            viewer, log, tmp_path / "replay.html", environment=scenario.environment
         )
         viewer.visualizer["robot"].set_property("visible", False)  # the same scene without the arm
         empty = tmp_path / "empty.html"
@@ -166,7 +166,7 @@ def test_missing_meshcat_gives_install_hint(planar, monkeypatch):
 def test_environment_drawing_and_display_validate(planar_run):
     robot, scenario, _ = planar_run
     with Viewer(robot) as viewer:
-        viewer.draw_environment(scenario.simulator.plant.environment)
+        viewer.draw_environment(scenario.environment)
         with pytest.raises(sa.ShapeError):
             viewer.display(np.zeros(5))
 
@@ -194,7 +194,7 @@ def test_connects_to_a_running_server(planar_run):
 
 def test_missing_meshes_are_a_clear_error(tmp_path):
     text = (
-        presets.planar_urdf()
+        sa.planar_2dof_urdf()
         .read_text()
         .replace(
             '<geometry><cylinder radius="0.025" length="0.3"/></geometry>',

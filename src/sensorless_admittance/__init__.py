@@ -6,44 +6,65 @@ positions only: an observer returns the velocity ``x̂2`` and the disturbance
 ``M_d (ẍ_c − ẍ_d) + C_d (ẋ_c − ẋ_d) + K_d (x_c − x_d) = F̂_c`` turns that
 estimate into a commanded trajectory ``x_c``; an inner backstepping loop
 makes the end effector follow it (Dao, Kwak & Ahn, ICMT 2022).
+
+Layout: the control core at the top level (robot model, task space,
+dynamics, observers, admittance, backstepping, controller);
+:mod:`sensorless_admittance.simulation` closes the loop in simulation;
+:mod:`sensorless_admittance.visualization` draws it in meshcat (optional);
+:mod:`sensorless_admittance.app` holds the scenarios, summaries, plots and the
+command line, and is not loaded by ``import sensorless_admittance``.
 """
 
 import logging
 
-from .admittance import AdmittanceFilter
-from .backstepping import BacksteppingLoop
+from .admittance import AdmittanceFilter, AdmittanceState
+from .backstepping import BacksteppingLoop, InnerLoopOutput
 from .controller import AdmittanceController, TaskTarget
-from .environments import (
-    CompositeEnvironment,
-    Environment,
-    NoContact,
-    ScriptedPush,
-    SpringDamperPlane,
-    StepForce,
-)
+from .dynamics import RobotDynamics, RobotState
 from .exceptions import (
+    DivergenceError,
     FrameNotFoundError,
+    InvalidArgumentError,
     InvalidAxisError,
     ModelLoadError,
+    ModelMismatchError,
     NonFiniteError,
+    NotResetError,
     OptionalDependencyError,
     ParameterError,
     SensorlessAdmittanceError,
     SensorlessAdmittanceWarning,
     ShapeError,
+    SingularityWarning,
     UnsupportedJointError,
     ViewerError,
 )
 from .observers import (
+    OBSERVERS,
     ExtendedSlidingModeObserver,
     ExtendedStateObserver,
     MomentumObserver,
     NonlinearObserver,
     Observer,
     ObserverEstimate,
+    available_observers,
+    make_observer,
 )
-from .robot import AXIS_NAMES, RobotModel, RobotState
-from .simulator import Plant, SimulationLog, Simulator
+from .robot import RobotModel
+from .robot_data import planar_2dof_urdf
+from .simulation import (
+    CompositeEnvironment,
+    Encoder,
+    Environment,
+    NoContact,
+    Plant,
+    ScriptedPush,
+    SimulationLog,
+    Simulator,
+    SpringDamperPlane,
+    StepForce,
+)
+from .task import AXIS_NAMES, TaskSpace
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -51,25 +72,34 @@ __version__ = "0.1.0"
 
 __all__ = [
     "AXIS_NAMES",
+    "OBSERVERS",
     "AdmittanceController",
     "AdmittanceFilter",
+    "AdmittanceState",
     "BacksteppingLoop",
     "CompositeEnvironment",
+    "DivergenceError",
+    "Encoder",
     "Environment",
     "ExtendedSlidingModeObserver",
     "ExtendedStateObserver",
     "FrameNotFoundError",
+    "InnerLoopOutput",
+    "InvalidArgumentError",
     "InvalidAxisError",
     "ModelLoadError",
+    "ModelMismatchError",
     "MomentumObserver",
     "NoContact",
     "NonFiniteError",
     "NonlinearObserver",
+    "NotResetError",
     "Observer",
     "ObserverEstimate",
     "OptionalDependencyError",
     "ParameterError",
     "Plant",
+    "RobotDynamics",
     "RobotModel",
     "RobotState",
     "ScriptedPush",
@@ -78,9 +108,14 @@ __all__ = [
     "ShapeError",
     "SimulationLog",
     "Simulator",
+    "SingularityWarning",
     "SpringDamperPlane",
     "StepForce",
+    "TaskSpace",
     "TaskTarget",
     "UnsupportedJointError",
     "ViewerError",
+    "available_observers",
+    "make_observer",
+    "planar_2dof_urdf",
 ]

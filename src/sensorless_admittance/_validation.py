@@ -6,11 +6,12 @@ import math
 import numbers
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .exceptions import NonFiniteError, ParameterError, ShapeError
 
 
-def as_vector(x: object, size: int, name: str) -> np.ndarray:
+def as_vector(x: ArrayLike, size: int, name: str) -> np.ndarray:
     """Return ``x`` as a new float vector of length ``size`` or raise."""
     if type(x) is np.ndarray and x.shape == (size,) and x.dtype == np.float64:
         # fast path of the control loop; NaN and inf propagate through the sum
@@ -29,7 +30,7 @@ def as_vector(x: object, size: int, name: str) -> np.ndarray:
     return arr
 
 
-def as_gain_matrix(x: object, size: int, name: str, *, positive: bool = True) -> np.ndarray:
+def as_gain_matrix(x: ArrayLike, size: int, name: str, *, positive: bool = True) -> np.ndarray:
     """Accept a scalar, a per-axis vector or a square matrix; return a matrix.
 
     Args:

@@ -2,10 +2,27 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._discrete import zoh
-from ._validation import as_gain_matrix, as_vector, positive_real
+from ._validation import as_gain_matrix, as_vector, positive_real, readonly
+
+
+class AdmittanceState(NamedTuple):
+    """The admittance filter's state after a step (arrays read-only, task order).
+
+    Attributes:
+        displacement: ``e = x_c − x_d`` (m,) [m, rad].
+        velocity: ``ė`` (m,) [m/s, rad/s].
+        acceleration: ``ë`` (m,) [m/s², rad/s²].
+    """
+
+    displacement: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
 
 
 class AdmittanceFilter:
@@ -34,7 +51,7 @@ class AdmittanceFilter:
         dim: Number of task axes m.
     """
 
-    def __init__(self, mass: object, damping: object, stiffness: object, dim: int):
+    def __init__(self, mass: ArrayLike, damping: ArrayLike, stiffness: ArrayLike, dim: int):
         self._m = int(dim)
         self._mass = as_gain_matrix(mass, dim, "mass")
         self._damping = as_gain_matrix(damping, dim, "damping", positive=False)
@@ -49,8 +66,13 @@ class AdmittanceFilter:
         inp[dim:] = minv
         self._lin, self._inp = lin, inp
         self._dt: float | None = None
-        self._s = np.zeros(2 * dim)
-        self._acc = np.zeros(dim)
+        self._step_matrix = np.zeros((3 * dim, 3 * dim))
+        self._state = self._rest()
+
+    def _rest(self) -> AdmittanceState:
+        zeros = readonly(np.zeros(3 * self._m))
+        m = self._m
+        return AdmittanceState(zeros[:m], zeros[m : 2 * m], zeros[2 * m :])
 
     @property
     def mass(self) -> np.ndarray:
@@ -68,31 +90,35 @@ class AdmittanceFilter:
         return self._stiffness.copy()
 
     @property
+    def state(self) -> AdmittanceState:
+        """``(e, ė, ë)`` after the last step."""
+        return self._state
+
+    @property
     def displacement(self) -> np.ndarray:
         """``e = x_c − x_d`` [m, rad]."""
-        return self._s[: self._m].copy()
+        return self._state.displacement
 
     @property
     def velocity(self) -> np.ndarray:
         """``ė`` [m/s, rad/s]."""
-        return self._s[self._m :].copy()
+        return self._state.velocity
 
     @property
     def acceleration(self) -> np.ndarray:
         """``ë`` at the last step [m/s², rad/s²]."""
-        return self._acc.copy()
+        return self._state.acceleration
 
-    def static_displacement(self, wrench: object) -> np.ndarray:
+    def static_displacement(self, wrench: ArrayLike) -> np.ndarray:
         """Rest displacement ``K_d⁻¹ F`` for a constant wrench [m, rad]."""
         return np.linalg.solve(self._stiffness, as_vector(wrench, self._m, "wrench"))
 
     def reset(self) -> None:
         """Zero displacement and velocity: the commanded pose equals the reference."""
-        self._s[:] = 0.0
-        self._acc[:] = 0.0
+        self._state = self._rest()
 
-    def step(self, wrench: np.ndarray, dt: float) -> np.ndarray:
-        """Advance one period under the wrench estimate; return ``e``.
+    def step(self, wrench: np.ndarray, dt: float) -> AdmittanceState:
+        """Advance one period under the wrench estimate; return ``(e, ė, ë)``.
 
         Args:
             wrench: ``F̂_c`` in task-axis order (m,) [N, N·m]; not copied, not checked.
@@ -110,7 +136,8 @@ class AdmittanceFilter:
             step[2 * m :, : 2 * m] = acc_of_state @ phi
             step[2 * m :, 2 * m :] = acc_of_state @ gamma + self._mass_inv
             self._step_matrix = step
-        out = self._step_matrix @ np.concatenate((self._s, wrench))
-        self._s = out[: 2 * m]
-        self._acc = out[2 * m :]
-        return out[:m]
+        st = self._state
+        out = self._step_matrix @ np.concatenate((st.displacement, st.velocity, wrench))
+        out.flags.writeable = False
+        self._state = AdmittanceState(out[:m], out[m : 2 * m], out[2 * m :])
+        return self._state

@@ -2,10 +2,28 @@
 
 from __future__ import annotations
 
-import numpy as np
+from typing import NamedTuple
 
-from ._validation import as_gain_matrix
-from .robot import RobotModel, RobotState
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import as_gain_matrix, as_vector
+from .dynamics import RobotState
+from .robot import RobotModel
+
+
+class InnerLoopOutput(NamedTuple):
+    """What the inner loop commands for one period.
+
+    Attributes:
+        torque: Joint torque ``u`` of eq. (14) (n,) [N·m].
+        acceleration: The joint acceleration it commands,
+            ``M⁻¹(u − C x̂2 − G)`` (n,) [rad/s²]: the observer's model term
+            for the next period, exact as long as ``u`` is applied unchanged.
+    """
+
+    torque: np.ndarray
+    acceleration: np.ndarray
 
 
 class BacksteppingLoop:
@@ -37,10 +55,10 @@ class BacksteppingLoop:
     def __init__(
         self,
         robot: RobotModel,
-        k1: object,
-        k2: object,
-        null_stiffness: object = 25.0,
-        null_damping: object = 10.0,
+        k1: ArrayLike,
+        k2: ArrayLike,
+        null_stiffness: ArrayLike = 25.0,
+        null_damping: ArrayLike = 10.0,
     ):
         m, n = robot.task_dim, robot.nv
         self._k1 = as_gain_matrix(k1, m, "k1")
@@ -73,9 +91,9 @@ class BacksteppingLoop:
         """Joint posture of the null-space term."""
         return self._posture.copy()
 
-    def set_posture(self, q: np.ndarray) -> None:
+    def set_posture(self, q: ArrayLike) -> None:
         """Set the posture the null-space term pulls towards (copied)."""
-        self._posture = np.array(q, dtype=float)
+        self._posture = as_vector(q, self._posture.size, "posture")
 
     def torque(
         self,
@@ -84,11 +102,10 @@ class BacksteppingLoop:
         z1: np.ndarray,
         xc_dot: np.ndarray,
         xc_ddot: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    ) -> InnerLoopOutput:
         """Joint torque of eq. (14) at ``state`` (computed at ``q`` and ``x̂2``).
 
-        Returns ``(u, a)`` where ``a = M⁻¹(u − C x̂2 − G)`` is the commanded
-        joint acceleration (the observer's model term for the next period).
+        Returns the torque and the joint acceleration it commands.
 
         Args:
             state: Robot state at the measured ``q`` and the velocity estimate.
@@ -111,4 +128,4 @@ class BacksteppingLoop:
             qdd = state.J_pinv @ (rhs - J @ qdd0) + qdd0 - disturbance
         else:
             qdd = state.J_pinv @ rhs - disturbance
-        return state.nle + state.M @ qdd, qdd
+        return InnerLoopOutput(state.nle + state.M @ qdd, qdd)

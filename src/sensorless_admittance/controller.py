@@ -7,15 +7,19 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ._validation import as_vector, positive_real, readonly
 from .admittance import AdmittanceFilter
-from .backstepping import BacksteppingLoop
+from .backstepping import BacksteppingLoop, InnerLoopOutput
+from .dynamics import RobotState
 from .exceptions import (
+    InvalidArgumentError,
+    ModelMismatchError,
+    NotResetError,
     ParameterError,
-    SensorlessAdmittanceError,
-    SensorlessAdmittanceWarning,
     ShapeError,
+    SingularityWarning,
 )
 from .observers.base import Observer, ObserverEstimate
 from .robot import RobotModel
@@ -71,39 +75,36 @@ class AdmittanceController:
         robot: RobotModel,
         observer: Observer,
         *,
-        mass: object,
-        damping: object,
-        stiffness: object,
-        k1: object,
-        k2: object,
+        mass: ArrayLike,
+        damping: ArrayLike,
+        stiffness: ArrayLike,
+        k1: ArrayLike,
+        k2: ArrayLike,
         dt: float,
-        null_stiffness: object = 25.0,
-        null_damping: object = 10.0,
-        torque_limits: object | None = None,
+        null_stiffness: ArrayLike = 25.0,
+        null_damping: ArrayLike = 10.0,
+        torque_limits: ArrayLike | str | None = None,
     ):
         if not isinstance(observer, Observer):
-            raise TypeError(f"observer must be an Observer, got {type(observer).__name__}")
+            raise InvalidArgumentError("observer", "an Observer", observer)
         if observer.robot is not robot:
-            raise SensorlessAdmittanceError("observer was built on a different RobotModel")
+            raise ModelMismatchError(
+                "observer was built on a different RobotModel: build both on the same one"
+            )
         self._robot = robot
+        self._task = robot.task
         self._observer = observer
         self._dt = positive_real(dt, "dt")
-        m = robot.task_dim
-        self._m = m
-        self._admittance = AdmittanceFilter(mass, damping, stiffness, m)
+        self._admittance = AdmittanceFilter(mass, damping, stiffness, robot.task_dim)
         self._inner = BacksteppingLoop(robot, k1, k2, null_stiffness, null_damping)
         self._limits = self._torque_limits(robot, torque_limits)
         self._saturated = False
-        self._rows = robot.task_rows
-        self._all_rows = tuple(self._rows) == tuple(range(6))
-        self._rot_sel = robot.has_rotation
         self._ref: TaskTarget | None = None
         self._cmd: TaskTarget | None = None
-        self._tau: np.ndarray | None = None
-        self._accel: np.ndarray | None = None  # M⁻¹(tau − nle) of the last step
+        self._applied: InnerLoopOutput | None = None  # torque of the last step, as applied
 
     @staticmethod
-    def _torque_limits(robot: RobotModel, limits: object | None) -> np.ndarray | None:
+    def _torque_limits(robot: RobotModel, limits: ArrayLike | str | None) -> np.ndarray | None:
         if limits is None:
             return None
         if isinstance(limits, str):
@@ -155,71 +156,68 @@ class AdmittanceController:
 
     @property
     def estimate(self) -> ObserverEstimate:
-        """Latest observer estimate (``.velocity``, ``.wrench`` in axis order, ...)."""
+        """Latest observer estimate (``.velocity``, ``.wrench`` in axis order, ``.state``)."""
         return self._observer.estimate
 
     @property
     def reference(self) -> TaskTarget:
         """The reference ``x_d`` used by the last step."""
-        self._require_reset()
+        if self._ref is None:
+            raise NotResetError("controller")
         return self._ref
 
     @property
     def commanded(self) -> TaskTarget:
         """The commanded ``x_c`` produced by the last step."""
-        self._require_reset()
+        if self._cmd is None:
+            raise NotResetError("controller")
         return self._cmd
 
     @property
     def tau(self) -> np.ndarray:
         """The torque returned by the last step (to be applied over the next period)."""
-        self._require_reset()
-        return self._tau
-
-    def _require_reset(self) -> None:
-        if self._tau is None:
-            raise SensorlessAdmittanceError("controller not reset: call reset(q0) first")
+        if self._applied is None:
+            raise NotResetError("controller")
+        return self._applied.torque
 
     # -------------------------------------------------------------- commands
-    def reset(self, q0: object, v0: object | None = None) -> np.ndarray:
+    def reset(self, q0: ArrayLike, v0: ArrayLike | None = None) -> np.ndarray:
         """Start at ``q0``: hold the current pose; return the first torque.
 
         The reference becomes the current end-effector pose with zero velocity,
         the posture of the null-space term becomes ``q0``.
+
+        Warns:
+            SingularityWarning: The task Jacobian is near-singular at ``q0``.
         """
         est = self._observer.reset(q0, v0)
-        st = self._observer.state
-        sigma_min = float(np.linalg.svd(st.J, compute_uv=False).min())
-        if sigma_min < 10.0 * self._robot.pinv_damping:
+        st = est.state
+        sigma_min = st.smallest_singular_value()
+        if sigma_min < self._robot.singularity_threshold:
             warnings.warn(
                 f"the task Jacobian is near-singular at the start (smallest singular value "
-                f"{sigma_min:.1e}, damping {self._robot.pinv_damping:g}): the force estimate "
+                f"{sigma_min:.1e} < {self._robot.singularity_threshold:g}): the force estimate "
                 "and the task motion are poorly defined there",
-                SensorlessAdmittanceWarning,
+                SingularityWarning,
                 stacklevel=2,
             )
-        zeros = readonly(np.zeros(self._m))
+        zeros = readonly(np.zeros(self._task.dim))
         self._ref = TaskTarget(
             readonly(st.position.copy()), readonly(st.rotation.copy()), zeros, zeros
         )
         self._inner.set_posture(st.q)
         self._admittance.reset()
         self._cmd = self._ref
-        z1 = self._robot.task_error(
-            st.position, st.rotation, self._ref.position, self._ref.rotation
-        )
-        tau, self._accel = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
-        if self._limits is not None:
-            self._clip(tau)
-        self._tau = readonly(tau)
-        return self._tau
+        z1 = self._task.pose_error(st.position, st.rotation, st.position, st.rotation)
+        self._applied = self._apply(self._inner.torque(st, est.disturbance, z1, zeros, zeros), st)
+        return self._applied.torque
 
     def set_reference(
         self,
-        position: object | None = None,
-        rotation: object | None = None,
-        velocity: object | None = None,
-        acceleration: object | None = None,
+        position: ArrayLike | pin.SE3 | None = None,
+        rotation: ArrayLike | None = None,
+        velocity: ArrayLike | None = None,
+        acceleration: ArrayLike | None = None,
     ) -> None:
         """Set the reference ``x_d``.
 
@@ -233,57 +231,54 @@ class AdmittanceController:
             velocity: Task velocity in axis order (m,).
             acceleration: Task acceleration in axis order (m,).
         """
-        self._require_reset()
+        ref = self.reference
         if isinstance(position, pin.SE3):
-            position, rotation = position.translation, position.rotation
-        pos = self._ref.position if position is None else as_vector(position, 3, "position")
+            pose: pin.SE3 = position
+            position, rotation = pose.translation, pose.rotation
+        pos = ref.position if position is None else as_vector(position, 3, "position")
         if rotation is None:
-            rot = self._ref.rotation
+            rot = ref.rotation
         else:
             rot = np.array(rotation, dtype=float)
             if rot.shape != (3, 3):
                 raise ShapeError("rotation", (3, 3), rot.shape)
             if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
-                raise SensorlessAdmittanceError("rotation is not a rotation matrix")
-        vel = np.zeros(self._m) if velocity is None else as_vector(velocity, self._m, "velocity")
-        acc = (
-            np.zeros(self._m)
-            if acceleration is None
-            else as_vector(acceleration, self._m, "acceleration")
-        )
+                raise ParameterError("rotation", rotation, "a rotation matrix")
+        m = self._task.dim
+        vel = np.zeros(m) if velocity is None else as_vector(velocity, m, "velocity")
+        acc = np.zeros(m) if acceleration is None else as_vector(acceleration, m, "acceleration")
         self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(vel), readonly(acc))
 
-    def step(self, q: object) -> np.ndarray:
+    def step(self, q: ArrayLike) -> np.ndarray:
         """One control period: measured ``q`` in, joint torque out [N·m]."""
-        if self._tau is None:
-            self._require_reset()
-        obs, adm, ref = self._observer, self._admittance, self._ref
-        est = obs._advance(self._robot.check_q(q), self._tau, self._dt, self._accel)
-        st = obs.state
-        e = adm.step(est.wrench, self._dt)
-        if self._all_rows:
-            pos_c = ref.position + e[:3]
-            rot_c = pin.exp3(e[3:]) @ ref.rotation
-        else:
-            e6 = np.zeros(6)
-            e6[self._rows] = e
-            pos_c = ref.position + e6[:3]
-            rot_c = pin.exp3(e6[3:]) @ ref.rotation if self._rot_sel else ref.rotation
-        vel_c = ref.velocity + adm._s[self._m :]
-        acc_c = ref.acceleration + adm._acc
-        self._cmd = TaskTarget(pos_c, rot_c, vel_c, acc_c)
-        z1 = self._robot.task_error(st.position, st.rotation, pos_c, rot_c)
-        tau, self._accel = self._inner.torque(st, est.disturbance, z1, vel_c, acc_c)
-        if self._limits is not None:
-            self._clip(tau)
-        tau.flags.writeable = False
-        self._tau = tau
-        return tau
+        applied, ref = self._applied, self._ref
+        if applied is None or ref is None:
+            raise NotResetError("controller")
+        est = self._observer.advance(
+            self._robot.check_q(q), applied.torque, applied.acceleration, self._dt
+        )
+        st = est.state
+        adm = self._admittance.step(est.wrench, self._dt)
+        pos_c, rot_c = self._task.displace(ref.position, ref.rotation, adm.displacement)
+        cmd = TaskTarget(
+            pos_c, rot_c, ref.velocity + adm.velocity, ref.acceleration + adm.acceleration
+        )
+        self._cmd = cmd
+        z1 = self._task.pose_error(st.position, st.rotation, pos_c, rot_c)
+        out = self._inner.torque(st, est.disturbance, z1, cmd.velocity, cmd.acceleration)
+        self._applied = self._apply(out, st)
+        return self._applied.torque
 
-    def _clip(self, tau: np.ndarray) -> None:
-        """Clip ``tau`` in place; a clipped torque no longer matches the commanded acceleration."""
+    def _apply(self, out: InnerLoopOutput, state: RobotState) -> InnerLoopOutput:
+        """The command as it will be applied: clipped to the limits, torque read-only.
+
+        A clipped torque no longer produces the commanded acceleration; the
+        observer is told the acceleration of the torque actually applied.
+        """
         lim = self._limits
-        self._saturated = bool(np.any(np.abs(tau) > lim))
-        if self._saturated:
-            np.clip(tau, -lim, lim, out=tau)
-            self._accel = None  # the observer computes M⁻¹(tau − nle) itself
+        self._saturated = lim is not None and bool(np.any(np.abs(out.torque) > lim))
+        if lim is not None and self._saturated:
+            tau = np.clip(out.torque, -lim, lim)
+            out = InnerLoopOutput(tau, state.acceleration(tau))
+        out.torque.flags.writeable = False
+        return out

@@ -127,5 +127,55 @@ class ViewerError(SensorlessAdmittanceError):
     """The meshcat viewer could not be started or reached."""
 
 
+class InvalidArgumentError(SensorlessAdmittanceError, TypeError):
+    """An argument has the wrong type (e.g. an observer where a robot model is expected).
+
+    Attributes:
+        name: Argument name.
+        expected: The type that would have been accepted.
+        got: The type received.
+    """
+
+    def __init__(self, name: str, expected: str, got: object):
+        self.name = name
+        self.expected = expected
+        self.got = type(got).__name__
+        super().__init__(f"{name} must be {expected}, got {self.got}")
+
+
+class ModelMismatchError(SensorlessAdmittanceError, ValueError):
+    """Two parts that must share one :class:`~sensorless_admittance.RobotModel` do not."""
+
+
+class NotResetError(SensorlessAdmittanceError, RuntimeError):
+    """A stateful part was used before ``reset(q0)``.
+
+    Attributes:
+        part: What was not reset (``"observer"``, ``"controller"``).
+    """
+
+    def __init__(self, part: str):
+        self.part = part
+        super().__init__(f"{part} not reset: call reset(q0) first")
+
+
+class DivergenceError(SensorlessAdmittanceError, FloatingPointError):
+    """A closed loop diverged.
+
+    Attributes:
+        time: Simulated time at which divergence was detected [s].
+        quantity: What diverged (e.g. ``"joint state"``).
+    """
+
+    def __init__(self, message: str, time: float, quantity: str):
+        self.time = time
+        self.quantity = quantity
+        super().__init__(message)
+
+
 class SensorlessAdmittanceWarning(UserWarning):
-    """Non-fatal issues noticed by the library (e.g. near-singular Jacobian)."""
+    """Non-fatal issues noticed by the library."""
+
+
+class SingularityWarning(SensorlessAdmittanceWarning):
+    """The task Jacobian is near-singular (see ``RobotModel.singularity_threshold``)."""

@@ -1,4 +1,4 @@
-r"""Robot model: the rigid-body quantities the observers and controller need.
+r"""Robot model: an immutable description of a manipulator and its task.
 
 Everything comes from Pinocchio:
 
@@ -12,80 +12,39 @@ frame Jacobian expressed in the *world-aligned frame at the end effector*
 frame origin in world axes [m/s], angular rows the angular velocity in world
 axes [rad/s]. A wrench in the same convention is a force [N] applied at the
 frame origin and a moment [N·m] about it, both in world axes.
+
+Data ownership: a :class:`RobotModel` holds the Pinocchio *model* and is never
+mutated after construction, so any number of observers, controllers, plants
+and threads may share one. It owns no ``pin.Data``. Whatever computes dynamics
+in a loop owns its own (:class:`~sensorless_admittance.dynamics.RobotDynamics`);
+the analysis methods here (``mass_matrix``, ``gravity``, ...) make a fresh one
+per call, which is safe anywhere and costs about 20 µs on a Panda.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any
 
-import eigenpy
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from . import robot_data
-from ._validation import as_vector, positive_real
-from .exceptions import (
-    FrameNotFoundError,
-    InvalidAxisError,
-    ModelLoadError,
-    UnsupportedJointError,
-)
+from ._validation import as_vector, positive_real, readonly
+from .exceptions import FrameNotFoundError, ModelLoadError, UnsupportedJointError
+from .task import AXIS_NAMES, TaskSpace
 
-AXIS_NAMES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
-"""Task-axis names, in the row order of a 6D world-aligned Jacobian."""
+if TYPE_CHECKING:
+    from .dynamics import RobotState
 
-ALL_AXES = AXIS_NAMES
+__all__ = ["AXIS_NAMES", "RobotModel"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_ZEROS3 = np.zeros(3)
-
-
-class RobotState(NamedTuple):
-    """Everything a control step needs at one ``(q, v)``, computed once.
-
-    Attributes:
-        q: Joint positions [rad or m].
-        v: Joint velocities used for the velocity-dependent terms [rad/s].
-        M: Joint-space inertia matrix ``M(q)`` (n x n) [kg·m²].
-        Minv: Its inverse (n x n); ``None`` in the states the observers
-            compute for the controller, which never needs it (use
-            :meth:`RobotModel.inverse_mass_matrix`).
-        nle: Non-linear effects ``C(q, v) v + G(q)`` (n,) [N·m].
-        J: Task Jacobian, selected rows (m x n).
-        J_pinv: Damped pseudo-inverse ``Jᵀ (J Jᵀ + λ² I)⁻¹`` (n x m).
-        Jdot_v: ``J̇(q, v) v`` for the selected rows (m,) [m/s², rad/s²].
-        position: End-effector position in the world frame (3,) [m].
-        rotation: End-effector orientation, world from frame (3 x 3).
-    """
-
-    q: np.ndarray
-    v: np.ndarray
-    M: np.ndarray
-    Minv: np.ndarray | None
-    nle: np.ndarray
-    J: np.ndarray
-    J_pinv: np.ndarray
-    Jdot_v: np.ndarray
-    position: np.ndarray
-    rotation: np.ndarray
-
-
-def _parse_axes(axes: Sequence[str]) -> tuple[str, ...]:
-    if isinstance(axes, str):
-        axes = tuple(a.strip() for a in axes.split(",") if a.strip())
-    axes = tuple(axes)
-    bad = [a for a in axes if a not in AXIS_NAMES]
-    if bad:
-        raise InvalidAxisError(
-            f"unknown task axes {bad}; valid axes are {list(AXIS_NAMES)}", axes, AXIS_NAMES
-        )
-    if len(set(axes)) != len(axes):
-        raise InvalidAxisError(f"task axes repeat: {list(axes)}", axes, AXIS_NAMES)
-    if not axes:
-        raise InvalidAxisError("at least one task axis is needed", axes, AXIS_NAMES)
-    return axes
+SINGULARITY_FACTOR = 10.0
+"""A task is near-singular where ``σ_min(J) < SINGULARITY_FACTOR · λ`` (see
+:attr:`RobotModel.singularity_threshold`)."""
 
 
 class RobotModel:
@@ -108,25 +67,29 @@ class RobotModel:
         self,
         model: pin.Model,
         ee_frame: str,
-        axes: Sequence[str] = ALL_AXES,
+        axes: str | Iterable[str] = AXIS_NAMES,
         *,
         pinv_damping: float = 1e-3,
-        source: dict | None = None,
+        source: Mapping[str, Any] | None = None,
     ):
         self._model = pin.Model(model)
-        self._data = self._model.createData()
         self._check_joints()
         if not self._model.existFrame(ee_frame):
             raise FrameNotFoundError("frame", ee_frame, [f.name for f in self._model.frames])
         self._ee_frame = ee_frame
-        self._fid = self._model.getFrameId(ee_frame)
-        self._axes = _parse_axes(axes)
-        self._rows = np.array([AXIS_NAMES.index(a) for a in self._axes], dtype=int)
-        self._all_rows = len(self._axes) == 6 and tuple(self._rows) == tuple(range(6))
-        self._has_rotation = any(a.startswith("r") for a in self._axes)
+        self._fid = int(self._model.getFrameId(ee_frame))
+        self._task = TaskSpace(axes)
         self._damping = positive_real(pinv_damping, "pinv_damping")
-        self._lam2_eye = self._damping**2 * np.eye(len(self._axes))
         self._source = dict(source or {})
+        self._limits = {
+            name: readonly(np.array(getattr(self._model, attr), dtype=float))
+            for name, attr in (
+                ("lower", "lowerPositionLimit"),
+                ("upper", "upperPositionLimit"),
+                ("velocity", "velocityLimit"),
+                ("effort", "effortLimit"),
+            )
+        }
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -134,10 +97,10 @@ class RobotModel:
         cls,
         path: str | Path,
         ee_frame: str,
-        axes: Sequence[str] = ALL_AXES,
+        axes: str | Iterable[str] = AXIS_NAMES,
         locked_joints: Sequence[str] = (),
         *,
-        locked_configuration: Sequence[float] | None = None,
+        locked_configuration: ArrayLike | None = None,
         package_dirs: Sequence[str | Path] = (),
         pinv_damping: float = 1e-3,
     ) -> RobotModel:
@@ -166,22 +129,33 @@ class RobotModel:
             full = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
             raise ModelLoadError(f"could not parse URDF {path}: {exc}", str(path)) from exc
-        return cls._from_full_model(
-            full,
-            ee_frame,
-            axes,
-            locked_joints,
-            locked_configuration,
-            pinv_damping,
-            {"urdf": str(path.resolve()), "package_dirs": [str(p) for p in package_dirs]},
-        )
+        locked = list(locked_joints)
+        valid = list(full.names)[1:]
+        for name in locked:
+            if not full.existJointName(name):
+                raise FrameNotFoundError("joint", name, valid)
+        if locked_configuration is None:
+            q_ref = pin.neutral(full)
+        else:
+            q_ref = as_vector(locked_configuration, full.nq, "locked_configuration")
+        if locked:
+            model = pin.buildReducedModel(full, [full.getJointId(n) for n in locked], q_ref)
+        else:
+            model = full
+        source = {
+            "urdf": str(path.resolve()),
+            "package_dirs": [str(p) for p in package_dirs],
+            "locked_joints": locked,
+            "locked_configuration": q_ref.tolist(),
+        }
+        return cls(model, ee_frame, axes, pinv_damping=pinv_damping, source=source)
 
     @classmethod
     def from_example_robot_data(
         cls,
         name: str,
         ee_frame: str | None = None,
-        axes: Sequence[str] = ALL_AXES,
+        axes: str | Iterable[str] = AXIS_NAMES,
         locked_joints: Sequence[str] | None = None,
         *,
         pinv_damping: float = 1e-3,
@@ -216,32 +190,12 @@ class RobotModel:
             pinv_damping=pinv_damping,
         )
 
-    @classmethod
-    def _from_full_model(
-        cls, full, ee_frame, axes, locked_joints, locked_configuration, pinv_damping, source
-    ) -> RobotModel:
-        locked = list(locked_joints)
-        valid = list(full.names)[1:]
-        for name in locked:
-            if not full.existJointName(name):
-                raise FrameNotFoundError("joint", name, valid)
-        if locked_configuration is None:
-            q_ref = pin.neutral(full)
-        else:
-            q_ref = as_vector(locked_configuration, full.nq, "locked_configuration")
-        if locked:
-            ids = [full.getJointId(n) for n in locked]
-            model = pin.buildReducedModel(full, ids, q_ref)
-        else:
-            model = full
-        source = dict(source, locked_joints=locked, locked_configuration=q_ref.tolist())
-        return cls(model, ee_frame, axes, pinv_damping=pinv_damping, source=source)
-
     def _check_joints(self) -> None:
+        model = self._model
         bad = [
-            self._model.names[i]
-            for i in range(1, self._model.njoints)
-            if self._model.joints[i].nq != self._model.joints[i].nv
+            model.names[i]
+            for i in range(1, model.njoints)
+            if model.joints[i].nq != model.joints[i].nv
         ]
         if bad:
             raise UnsupportedJointError(
@@ -250,44 +204,39 @@ class RobotModel:
                 "revolute joints in the URDF, or lock them.",
                 bad,
             )
-        if self._model.nv == 0:
+        if model.nv == 0:
             raise UnsupportedJointError("the model has no movable joint", [])
 
-    # --------------------------------------------------------------- properties
+    # -------------------------------------------------------------- description
     @property
     def model(self) -> pin.Model:
-        """The underlying Pinocchio model (the library's own copy)."""
+        """The Pinocchio model (the library's own copy; treat it as read-only)."""
         return self._model
 
     @property
     def nq(self) -> int:
         """Number of configuration coordinates."""
-        return self._model.nq
+        return int(self._model.nq)
 
     @property
     def nv(self) -> int:
         """Number of joints (velocity coordinates)."""
-        return self._model.nv
+        return int(self._model.nv)
+
+    @property
+    def task(self) -> TaskSpace:
+        """The task space (axes, rows, maps between task and 6D quantities)."""
+        return self._task
 
     @property
     def axes(self) -> tuple[str, ...]:
         """Selected task axes, in the order of task vectors."""
-        return self._axes
+        return self._task.axes
 
     @property
     def task_dim(self) -> int:
         """Number of selected task axes ``m``."""
-        return len(self._axes)
-
-    @property
-    def task_rows(self) -> np.ndarray:
-        """Rows of the 6D world-aligned quantities that form the task."""
-        return self._rows.copy()
-
-    @property
-    def has_rotation(self) -> bool:
-        """Whether any rotational axis is selected."""
-        return self._has_rotation
+        return self._task.dim
 
     @property
     def ee_frame(self) -> str:
@@ -305,179 +254,159 @@ class RobotModel:
         return self._damping
 
     @property
+    def singularity_threshold(self) -> float:
+        """``σ_min(J)`` below which the task counts as near-singular: ``10 λ``.
+
+        There the damped pseudo-inverse's relative bias ``λ²/σ²`` exceeds 1 %.
+        The controller warns (:class:`~sensorless_admittance.SingularityWarning`)
+        when it starts below it.
+        """
+        return SINGULARITY_FACTOR * self._damping
+
+    @property
     def joint_names(self) -> list[str]:
         """Names of the controlled joints."""
         return list(self._model.names)[1:]
 
     @property
     def lower_limits(self) -> np.ndarray:
-        """Lower joint position limits [rad or m]."""
-        return self._model.lowerPositionLimit.copy()
+        """Lower joint position limits [rad or m] (read-only)."""
+        return self._limits["lower"]
 
     @property
     def upper_limits(self) -> np.ndarray:
-        """Upper joint position limits [rad or m]."""
-        return self._model.upperPositionLimit.copy()
+        """Upper joint position limits [rad or m] (read-only)."""
+        return self._limits["upper"]
 
     @property
     def velocity_limits(self) -> np.ndarray:
-        """Joint velocity limits [rad/s or m/s]."""
-        return self._model.velocityLimit.copy()
+        """Joint velocity limits [rad/s or m/s] (read-only)."""
+        return self._limits["velocity"]
 
     @property
     def effort_limits(self) -> np.ndarray:
-        """Joint effort limits [N·m or N]."""
-        return self._model.effortLimit.copy()
+        """Joint effort limits [N·m or N] (read-only)."""
+        return self._limits["effort"]
 
     @property
-    def source(self) -> dict:
+    def source(self) -> dict[str, Any]:
         """Where the model came from (URDF path, package dirs, locked joints)."""
         return dict(self._source)
 
     def neutral(self) -> np.ndarray:
         """Neutral configuration."""
-        return pin.neutral(self._model)
+        return np.array(pin.neutral(self._model))
 
     def __repr__(self) -> str:
         return (
-            f"RobotModel(nv={self.nv}, ee_frame={self._ee_frame!r}, axes={self._axes}, "
+            f"RobotModel(nv={self.nv}, ee_frame={self._ee_frame!r}, axes={self.axes}, "
             f"urdf={self._source.get('urdf')!r})"
         )
 
-    # ------------------------------------------------------------- validation
-    def check_q(self, q: object, name: str = "q") -> np.ndarray:
+    # --------------------------------------------------------------- validation
+    def check_q(self, q: ArrayLike, name: str = "q") -> np.ndarray:
         """Return ``q`` as a new float vector of length ``nq`` or raise."""
-        return as_vector(q, self._model.nq, name)
+        return as_vector(q, self.nq, name)
 
-    def check_v(self, v: object, name: str = "v") -> np.ndarray:
+    def check_v(self, v: ArrayLike, name: str = "v") -> np.ndarray:
         """Return ``v`` as a new float vector of length ``nv`` or raise."""
-        return as_vector(v, self._model.nv, name)
+        return as_vector(v, self.nv, name)
 
-    # ----------------------------------------------------------- computations
-    def compute(self, q: object, v: object) -> RobotState:
-        """Compute every quantity of a control step at ``(q, v)``, once.
+    def difference(self, q0: ArrayLike, q1: ArrayLike) -> np.ndarray:
+        """Tangent vector from ``q0`` to ``q1`` (``q1 − q0`` for plain joints)."""
+        return np.array(pin.difference(self._model, self.check_q(q0, "q0"), self.check_q(q1, "q1")))
 
-        One ``computeAllTerms`` pass gives M, the non-linear effects, the joint
-        Jacobians and the kinematics with zero joint acceleration (hence
-        ``J̇ v`` as the classical acceleration of the frame); a sparse Cholesky
-        of M gives its inverse.
-        """
-        return self._compute(self.check_q(q), self.check_v(v), minv=True)
-
-    def _compute(self, q: np.ndarray, v: np.ndarray, minv: bool = False) -> RobotState:
-        """:meth:`compute` without input checks (the hot path); ``Minv`` only on request."""
-        model, data, fid = self._model, self._data, self._fid
-        pin.computeAllTerms(model, data, q, v)
-        if minv:
-            pin.cholesky.decompose(model, data)
-            Minv = pin.cholesky.computeMinv(model, data).copy()
-        else:
-            Minv = None
-        oMf = pin.updateFramePlacement(model, data, fid)
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
-        a6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-        if self._all_rows:
-            J, Jdot_v = J6, a6
-        else:
-            J, Jdot_v = J6[self._rows], a6[self._rows]
-        gram = J @ J.T + self._lam2_eye
-        J_pinv = eigenpy.LLT(gram).solve(J).T  # SPD solve, less overhead than numpy's
-        return RobotState(
-            q,
-            v,
-            data.M.copy(),
-            Minv,
-            data.nle.copy(),
-            J,
-            J_pinv,
-            Jdot_v,
-            oMf.translation.copy(),
-            oMf.rotation.copy(),
+    def within_limits(self, q: ArrayLike, margin: float = 0.0) -> bool:
+        """Whether ``q`` lies within the joint position limits (minus ``margin``)."""
+        q = self.check_q(q)
+        return bool(
+            np.all(q >= self.lower_limits + margin) and np.all(q <= self.upper_limits - margin)
         )
 
-    def mass_matrix(self, q: object) -> np.ndarray:
-        """Joint-space inertia matrix ``M(q)`` [kg·m²]."""
-        M = pin.crba(self._model, self._data, self.check_q(q))
-        return np.triu(M) + np.triu(M, 1).T
-
-    def inverse_mass_matrix(self, q: object) -> np.ndarray:
-        """``M(q)⁻¹`` [1/(kg·m²)]."""
-        return self._minv(self.check_q(q))
-
-    def _minv(self, q: np.ndarray) -> np.ndarray:
-        Minv = pin.computeMinverse(self._model, self._data, q)
-        return np.triu(Minv) + np.triu(Minv, 1).T
-
-    def coriolis_matrix(self, q: object, v: object) -> np.ndarray:
-        """Coriolis matrix ``C(q, v)`` with ``Ṁ − 2C`` skew-symmetric [N·m·s]."""
-        return pin.computeCoriolisMatrix(
-            self._model, self._data, self.check_q(q), self.check_v(v)
-        ).copy()
-
-    def gravity(self, q: object) -> np.ndarray:
-        """Generalized gravity ``G(q)`` [N·m]."""
-        return pin.computeGeneralizedGravity(self._model, self._data, self.check_q(q)).copy()
-
-    def nonlinear_effects(self, q: object, v: object) -> np.ndarray:
-        """``C(q, v) v + G(q)`` [N·m]."""
-        return pin.nonLinearEffects(
-            self._model, self._data, self.check_q(q), self.check_v(v)
-        ).copy()
-
-    def frame_jacobian(self, q: object) -> np.ndarray:
-        """Full 6 x n world-aligned end-effector Jacobian."""
-        return pin.computeFrameJacobian(
-            self._model, self._data, self.check_q(q), self._fid, _LWA
-        ).copy()
-
-    def jacobian(self, q: object) -> np.ndarray:
-        """Task Jacobian (selected rows of :meth:`frame_jacobian`)."""
-        return self.frame_jacobian(q)[self._rows]
-
-    def jacobian_dot_times_v(self, q: object, v: object) -> np.ndarray:
-        """``J̇(q, v) v`` for the task rows [m/s², rad/s²]."""
-        q, v = self.check_q(q), self.check_v(v)
-        pin.forwardKinematics(self._model, self._data, q, v, np.zeros(self._model.nv))
-        a6 = pin.getFrameClassicalAcceleration(self._model, self._data, self._fid, _LWA).vector
-        return a6[self._rows].copy()
-
-    def ee_pose(self, q: object) -> pin.SE3:
-        """End-effector placement in the world frame."""
-        pin.framesForwardKinematics(self._model, self._data, self.check_q(q))
-        return pin.SE3(self._data.oMf[self._fid])
-
-    def ee_motion(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """End-effector position (3,), rotation (3x3) and world-aligned twist (6,).
-
-        The twist is ``[linear velocity of the frame origin, angular velocity]``
-        in world axes. Inputs are not checked (used by the simulator).
-        """
-        model, data = self._model, self._data
-        pin.forwardKinematics(model, data, q, v)
-        oMf = pin.updateFramePlacement(model, data, self._fid)
-        twist = pin.getFrameVelocity(model, data, self._fid, _LWA).vector
-        return oMf.translation.copy(), oMf.rotation.copy(), twist.copy()
-
-    def external_torque(self, q: np.ndarray, wrench: np.ndarray) -> np.ndarray:
-        """Joint torque ``J6(q)ᵀ w`` of a world-aligned wrench at the end effector."""
-        J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
-        return J6.T @ wrench
-
-    def forward_dynamics_unchecked(
-        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, wrench: np.ndarray
-    ) -> np.ndarray:
-        """:meth:`forward_dynamics` without input checks (the simulator's hot path)."""
-        J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
-        return pin.aba(self._model, self._data, q, v, tau + J6.T @ wrench).copy()
+    def with_axes(self, axes: str | Iterable[str]) -> RobotModel:
+        """The same robot with other task axes."""
+        return RobotModel(
+            self._model, self._ee_frame, axes, pinv_damping=self._damping, source=self._source
+        )
 
     def copy(self) -> RobotModel:
-        """An independent model with the same frame, axes and damping (own ``pin.Data``)."""
-        return RobotModel(
-            self._model, self._ee_frame, self._axes, pinv_damping=self._damping, source=self._source
+        """An equal, independent model (same frame, axes and damping)."""
+        return self.with_axes(self.axes)
+
+    # ----------------------------------------------------------------- analysis
+    # Each call below uses a fresh pin.Data: safe from any thread, not for loops.
+    def compute(self, q: ArrayLike, v: ArrayLike) -> RobotState:
+        """Every quantity of a control step at ``(q, v)``: a :class:`RobotState`.
+
+        Convenience for analysis; a loop should own a
+        :class:`~sensorless_admittance.dynamics.RobotDynamics` and call its
+        ``compute``.
+        """
+        from .dynamics import RobotDynamics
+
+        return RobotDynamics(self).compute(self.check_q(q), self.check_v(v))
+
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
+        """Joint-space inertia matrix ``M(q)`` [kg·m²]."""
+        M = pin.crba(self._model, self._model.createData(), self.check_q(q))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def inverse_mass_matrix(self, q: ArrayLike) -> np.ndarray:
+        """``M(q)⁻¹`` [1/(kg·m²)]."""
+        Minv = pin.computeMinverse(self._model, self._model.createData(), self.check_q(q))
+        return np.triu(Minv) + np.triu(Minv, 1).T
+
+    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
+        """Coriolis matrix ``C(q, v)`` with ``Ṁ − 2C`` skew-symmetric [N·m·s]."""
+        return np.array(
+            pin.computeCoriolisMatrix(
+                self._model, self._model.createData(), self.check_q(q), self.check_v(v)
+            )
         )
 
+    def gravity(self, q: ArrayLike) -> np.ndarray:
+        """Generalized gravity ``G(q)`` [N·m]."""
+        return np.array(
+            pin.computeGeneralizedGravity(self._model, self._model.createData(), self.check_q(q))
+        )
+
+    def nonlinear_effects(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
+        """``C(q, v) v + G(q)`` [N·m]."""
+        return np.array(
+            pin.nonLinearEffects(
+                self._model, self._model.createData(), self.check_q(q), self.check_v(v)
+            )
+        )
+
+    def frame_jacobian(self, q: ArrayLike) -> np.ndarray:
+        """Full 6 x n world-aligned end-effector Jacobian."""
+        return np.array(
+            pin.computeFrameJacobian(
+                self._model, self._model.createData(), self.check_q(q), self._fid, _LWA
+            )
+        )
+
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
+        """Task Jacobian (selected rows of :meth:`frame_jacobian`)."""
+        return self._task.select_rows(self.frame_jacobian(q))
+
+    def jacobian_dot_times_v(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
+        """``J̇(q, v) v`` for the task rows [m/s², rad/s²]."""
+        data = self._model.createData()
+        pin.forwardKinematics(
+            self._model, data, self.check_q(q), self.check_v(v), np.zeros(self.nv)
+        )
+        a6 = pin.getFrameClassicalAcceleration(self._model, data, self._fid, _LWA).vector
+        return np.array(self._task.select(a6))
+
+    def ee_pose(self, q: ArrayLike) -> pin.SE3:
+        """End-effector placement in the world frame."""
+        data = self._model.createData()
+        pin.forwardKinematics(self._model, data, self.check_q(q))
+        return pin.SE3(pin.updateFramePlacement(self._model, data, self._fid))
+
     def forward_dynamics(
-        self, q: object, v: object, tau: object, wrench: object | None = None
+        self, q: ArrayLike, v: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None
     ) -> np.ndarray:
         r"""Joint acceleration under torque ``tau`` and an end-effector wrench.
 
@@ -492,35 +421,8 @@ class RobotModel:
         """
         q, v = self.check_q(q), self.check_v(v)
         tau = as_vector(tau, self.nv, "tau")
+        data = self._model.createData()
         if wrench is not None:
-            tau = tau + self.external_torque(q, as_vector(wrench, 6, "wrench"))
-        return pin.aba(self._model, self._data, q, v, tau).copy()
-
-    def task_error(
-        self,
-        position: np.ndarray,
-        rotation: np.ndarray,
-        position_ref: np.ndarray,
-        rotation_ref: np.ndarray,
-    ) -> np.ndarray:
-        """Task-space error of a pose w.r.t. a reference pose, selected axes.
-
-        Linear part ``p − p_ref`` [m]; angular part ``log(R R_refᵀ)`` [rad],
-        the SO(3) logarithm in world axes (first-order consistent with the
-        world-aligned angular velocity).
-        """
-        if self._has_rotation:
-            err6 = np.concatenate((position - position_ref, pin.log3(rotation @ rotation_ref.T)))
-        else:
-            err6 = np.concatenate((position - position_ref, _ZEROS3))
-        return err6 if self._all_rows else err6[self._rows]
-
-    def difference(self, q0: object, q1: object) -> np.ndarray:
-        """Tangent vector from ``q0`` to ``q1`` (``q1 − q0`` for plain joints)."""
-        return pin.difference(self._model, self.check_q(q0, "q0"), self.check_q(q1, "q1"))
-
-    def within_limits(self, q: object, margin: float = 0.0) -> bool:
-        """Whether ``q`` lies within the joint position limits (minus ``margin``)."""
-        q = self.check_q(q)
-        lo, hi = self._model.lowerPositionLimit, self._model.upperPositionLimit
-        return bool(np.all(q >= lo + margin) and np.all(q <= hi - margin))
+            J6 = pin.computeFrameJacobian(self._model, data, q, self._fid, _LWA)
+            tau = tau + J6.T @ as_vector(wrench, 6, "wrench")
+        return np.array(pin.aba(self._model, data, q, v, tau))

@@ -1,4 +1,7 @@
-"""Locate the robot descriptions shipped by the ``example-robot-data`` package.
+"""Locate robot descriptions: the one this package ships, and ``example-robot-data``'s.
+
+:func:`planar_2dof_urdf` returns the paper's 2-DOF arm, shipped inside the
+package (the project's ``robots/`` folder), from any install.
 
 ``example-robot-data`` (6.x) on PyPI installs URDF, SRDF and mesh files under
 ``<site-packages>/cmeel.prefix/share/example-robot-data/robots`` and no Python
@@ -10,6 +13,7 @@ needed and nothing is downloaded.
 from __future__ import annotations
 
 import importlib.metadata
+import importlib.resources
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +54,28 @@ KNOWN_ROBOTS: dict[str, RobotDescription] = {
     ),
 }
 """Robots with curated defaults; others resolve as ``<name>_description/urdf/<name>.urdf``."""
+
+
+def planar_2dof_urdf() -> Path:
+    """Path of the paper's 2-DOF planar arm, ``planar_2dof.urdf``, shipped with the package.
+
+    Its end-effector frame is ``ee``; it moves in the world x–z plane (task
+    axes ``("x", "z")``). The parameters are assumed (the paper does not give
+    them): see ``robots/README.md`` beside it.
+
+    Raises:
+        ModelLoadError: The file is missing from the installed package.
+    """
+    path = Path(
+        str(importlib.resources.files("sensorless_admittance") / "robots" / "planar_2dof.urdf")
+    )
+    if not path.is_file():
+        raise ModelLoadError(
+            f"planar_2dof.urdf is missing from the installed package (looked at {path}); "
+            "reinstall sensorless-admittance",
+            str(path),
+        )
+    return path
 
 
 def robots_dir() -> Path:

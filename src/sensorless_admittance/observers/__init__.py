@@ -6,7 +6,8 @@ Plant, in the paper's state form with ``x1 = q`` and ``x2 = q̇``:
     g = M⁻¹,  f = −M⁻¹ (C(q, q̇) q̇ + G(q)),  d = M⁻¹ Jᵀ F_c
 
 Each observer returns ``x̂2``, ``d̂``, ``τ̂_ext = M d̂`` and the task wrench
-``F̂ = (Jᵀ)⁺ τ̂_ext`` (damped pseudo-inverse, paper eq. 12).
+``F̂ = (Jᵀ)⁺ τ̂_ext`` (damped pseudo-inverse, paper eq. 12), with the robot
+state it computed them at.
 """
 
 from .base import LinearObserver, Observer, ObserverEstimate
@@ -14,8 +15,10 @@ from .esmo import ExtendedSlidingModeObserver
 from .eso import ExtendedStateObserver
 from .momentum import MomentumObserver
 from .nonlinear import NonlinearObserver
+from .registry import OBSERVERS, available_observers, make_observer
 
 __all__ = [
+    "OBSERVERS",
     "ExtendedSlidingModeObserver",
     "ExtendedStateObserver",
     "LinearObserver",
@@ -23,4 +26,6 @@ __all__ = [
     "NonlinearObserver",
     "Observer",
     "ObserverEstimate",
+    "available_observers",
+    "make_observer",
 ]

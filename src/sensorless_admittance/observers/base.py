@@ -6,10 +6,13 @@ from abc import ABC, abstractmethod
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .._discrete import foh_zoh
 from .._validation import as_vector, positive_real, readonly
-from ..exceptions import SensorlessAdmittanceError
-from ..robot import RobotModel, RobotState
+from ..dynamics import RobotDynamics, RobotState
+from ..exceptions import InvalidArgumentError, NotResetError
+from ..robot import RobotModel
 
 
 class ObserverEstimate(NamedTuple):
@@ -21,18 +24,22 @@ class ObserverEstimate(NamedTuple):
         torque: External joint torque ``τ̂_ext = M d̂`` (n,) [N·m].
         wrench: Task wrench ``F̂ = (Jᵀ)⁺ τ̂_ext`` for the selected axes, world
             axes at the end effector, ordered as ``robot.axes`` (m,) [N, N·m].
+        state: The robot state at the measured ``q`` and ``x̂2``, which the
+            controller reuses, so that a control step runs the rigid-body
+            algorithms once.
     """
 
     velocity: np.ndarray
     disturbance: np.ndarray
     torque: np.ndarray
     wrench: np.ndarray
+    state: RobotState
 
-    def wrench_error(self, wrench_true: np.ndarray) -> float:
+    def wrench_error(self, wrench_true: ArrayLike) -> float:
         """Euclidean norm of ``F̂ − F_true`` [N, N·m mixed]."""
         return float(np.linalg.norm(self.wrench - np.asarray(wrench_true, dtype=float)))
 
-    def velocity_error(self, velocity_true: np.ndarray) -> float:
+    def velocity_error(self, velocity_true: ArrayLike) -> float:
         """Euclidean norm of ``x̂2 − q̇`` [rad/s]."""
         return float(np.linalg.norm(self.velocity - np.asarray(velocity_true, dtype=float)))
 
@@ -46,11 +53,12 @@ class Observer(ABC):
 
     All observers share the model term ``a = M⁻¹(q) (u − C(q, x̂2) x̂2 − G(q))``
     (``g(x1) u + f(x1, x̂2)`` in the paper's notation). It is evaluated once per
-    period at the start of the period, from the :class:`RobotState` the
-    observer computed at the end of the previous update, and held over the
-    period. After each update the observer computes the robot state at the new
-    ``(q, x̂2)``; the controller reuses it (:attr:`state`), so a control step
-    runs the rigid-body algorithms once.
+    period at the start of the period, at the state of the previous estimate,
+    and held over the period. A controller that computed ``u`` from that state
+    knows ``a`` already and passes it to :meth:`advance`.
+
+    Each observer owns its :class:`~sensorless_admittance.dynamics.RobotDynamics`
+    (its own Pinocchio data): observers on one robot model are independent.
 
     Args:
         robot: The robot model.
@@ -58,13 +66,12 @@ class Observer(ABC):
 
     def __init__(self, robot: RobotModel):
         if not isinstance(robot, RobotModel):
-            raise TypeError(f"robot must be a RobotModel, got {type(robot).__name__}")
+            raise InvalidArgumentError("robot", "a RobotModel", robot)
         self._robot = robot
+        self._dynamics = RobotDynamics(robot)
         self._n = robot.nv
-        self._state: RobotState | None = None
         self._estimate: ObserverEstimate | None = None
         self._dt: float | None = None
-        self._accel_hint: np.ndarray | None = None
 
     @property
     def robot(self) -> RobotModel:
@@ -72,79 +79,79 @@ class Observer(ABC):
         return self._robot
 
     @property
-    def state(self) -> RobotState:
-        """Robot state at the last measured ``q`` and the velocity estimate."""
-        if self._state is None:
-            raise SensorlessAdmittanceError("observer not reset: call reset(q0) first")
-        return self._state
+    def estimate(self) -> ObserverEstimate:
+        """The latest estimate.
+
+        Raises:
+            NotResetError: Before :meth:`reset`.
+        """
+        if self._estimate is None:
+            raise NotResetError("observer")
+        return self._estimate
 
     @property
-    def estimate(self) -> ObserverEstimate:
-        """The latest estimate."""
-        if self._estimate is None:
-            raise SensorlessAdmittanceError("observer not reset: call reset(q0) first")
-        return self._estimate
+    def state(self) -> RobotState:
+        """Robot state at the last measured ``q`` and the velocity estimate."""
+        return self.estimate.state
 
-    def reset(self, q0: object, v0: object | None = None) -> ObserverEstimate:
+    def reset(self, q0: ArrayLike, v0: ArrayLike | None = None) -> ObserverEstimate:
         """Start from a measured configuration, velocity ``v0`` (default 0), no disturbance."""
-        q0 = self._robot.check_q(q0, "q0")
-        v0 = np.zeros(self._n) if v0 is None else self._robot.check_v(v0, "v0")
-        self._reset(q0, v0)
-        self._finish(self._robot._compute(q0, v0), np.zeros(self._n))
+        q = self._robot.check_q(q0, "q0")
+        v = np.zeros(self._n) if v0 is None else self._robot.check_v(v0, "v0")
+        self._reset(q, v)
+        self._estimate = self._make_estimate(self._dynamics.compute(q, v), np.zeros(self._n))
         return self._estimate
 
-    def update(self, q: object, tau: object, dt: float) -> ObserverEstimate:
+    def update(self, q: ArrayLike, tau: ArrayLike, dt: float) -> ObserverEstimate:
         """Advance one period with the new measurement ``q`` and applied ``tau``.
 
         Args:
             q: Measured joint positions at the end of the period [rad].
             tau: Joint torque applied over the period [N·m].
             dt: Period length [s].
-        """
-        if self._state is None:
-            raise SensorlessAdmittanceError("observer not reset: call reset(q0) first")
-        return self._advance(self._robot.check_q(q), as_vector(tau, self._n, "tau"), dt, None)
 
-    def _advance(
-        self, q: np.ndarray, tau: np.ndarray, dt: float, accel: np.ndarray | None = None
+        Raises:
+            NotResetError: Before :meth:`reset`.
+        """
+        tau_ = as_vector(tau, self._n, "tau")
+        accel = self.estimate.state.acceleration(tau_)
+        return self.advance(self._robot.check_q(q), tau_, accel, dt)
+
+    def advance(
+        self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray, dt: float
     ) -> ObserverEstimate:
-        """:meth:`update` for inputs already checked.
+        """:meth:`update` for a caller that has checked its inputs and knows ``a``.
 
-        ``accel``, when given, is ``M⁻¹(tau − C x̂2 − G)`` at the previous state,
-        known exactly to the controller that computed ``tau`` from that state.
+        Args:
+            q: Measured joint positions, a float vector of length ``nq``
+                (not checked, not copied: the estimate's state keeps it).
+            tau: Torque applied over the period (n,) [N·m].
+            accel: ``M⁻¹(tau − C x̂2 − G)`` at the previous estimate's state
+                (n,) [rad/s²], e.g. ``estimate.state.acceleration(tau)``.
+            dt: Period length [s].
         """
+        if self._estimate is None:
+            raise NotResetError("observer")
         if dt != self._dt:
             self._dt = positive_real(dt, "dt")
             self._set_period(self._dt)
-        self._accel_hint = accel
-        self._update(q, tau)
+        self._estimate = self._update(q, tau, accel)
         return self._estimate
 
     # -------------------------------------------------------- for subclasses
-    def _model_accel(self, tau: np.ndarray) -> np.ndarray:
-        """``a = M⁻¹ (τ − C x̂2 − G)`` at the previous state."""
-        if self._accel_hint is not None:
-            return self._accel_hint
-        st = self._state
-        Minv = st.Minv if st.Minv is not None else self._robot._minv(st.q)
-        return Minv @ (tau - st.nle)
-
-    def _finish(self, state: RobotState, disturbance: np.ndarray) -> None:
-        """Store the new state and build the estimate from ``d̂``."""
-        torque = state.M @ disturbance
-        self._finish_torque(state, disturbance, torque)
-
-    def _finish_torque(
-        self, state: RobotState, disturbance: np.ndarray, torque: np.ndarray
-    ) -> None:
-        self._state = state
+    def _make_estimate(
+        self, state: RobotState, disturbance: np.ndarray, torque: np.ndarray | None = None
+    ) -> ObserverEstimate:
+        """The estimate at ``state`` from ``d̂`` (and ``τ̂_ext = M d̂`` unless given)."""
+        if torque is None:
+            torque = state.M @ disturbance
         est = np.concatenate((torque, state.J_pinv.T @ torque))
         est.flags.writeable = False
         n = self._n
         if disturbance.flags.writeable:
             disturbance = readonly(disturbance)
         v = state.v if not state.v.flags.writeable else readonly(state.v)
-        self._estimate = ObserverEstimate(v, disturbance, est[:n], est[n:])
+        return ObserverEstimate(v, disturbance, est[:n], est[n:], state)
 
     @abstractmethod
     def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
@@ -155,8 +162,8 @@ class Observer(ABC):
         """Prepare the discretisation for period ``dt``."""
 
     @abstractmethod
-    def _update(self, q: np.ndarray, tau: np.ndarray) -> None:
-        """Advance; must end with :meth:`_finish` or :meth:`_finish_torque`."""
+    def _update(self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray) -> ObserverEstimate:
+        """Advance one period; return the new estimate (see :meth:`_make_estimate`)."""
 
 
 class LinearObserver(Observer):
@@ -183,7 +190,8 @@ class LinearObserver(Observer):
         self._lin, self._bx, self._ba, self._h = lin, b_x, b_a, h_out
         self._k = lin.shape[0]
         self._buf = np.zeros((self._k + 3, self._n))  # [y; x_prev; x_new; a]
-        self._gain: np.ndarray | None = None
+        self._gain = np.zeros((self._k, self._k + 3))
+        self._out = np.zeros((2, self._k + 3))
 
     @property
     def omega(self) -> float:
@@ -199,33 +207,28 @@ class LinearObserver(Observer):
     def _initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
         """Internal state (k x n) that reproduces ``x̂2 = v0`` and ``d̂ = 0`` at ``q0``."""
 
-    def _reset(self, q0, v0):
+    def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
         self._buf[:] = 0.0
         self._buf[: self._k] = self._initial_state(q0, v0)
         self._buf[self._k] = q0
         self._buf[self._k + 1] = q0
 
-    def _set_period(self, dt):
-        from .._discrete import foh_zoh
-
+    def _set_period(self, dt: float) -> None:
+        k = self._k
         phi, g_prev, g_next, g_a = foh_zoh(self._lin, self._bx, self._ba, dt)
-        gain = np.zeros((self._k, self._k + 3))
-        gain[:, : self._k] = phi
-        gain[:, self._k] = g_prev
-        gain[:, self._k + 1] = g_next
-        gain[:, self._k + 2] = g_a
-        self._gain = gain
-        out = np.zeros((2, self._k + 3))
-        out[:, : self._k] = self._h[:, : self._k]
-        out[:, self._k + 1] = self._h[:, self._k]
-        self._out = out
+        self._gain[:, :k] = phi
+        self._gain[:, k] = g_prev
+        self._gain[:, k + 1] = g_next
+        self._gain[:, k + 2] = g_a
+        self._out[:, :k] = self._h[:, :k]
+        self._out[:, k + 1] = self._h[:, k]
 
-    def _update(self, q, tau):
+    def _update(self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray) -> ObserverEstimate:
         buf, k = self._buf, self._k
         buf[k + 1] = q
-        buf[k + 2] = self._model_accel(tau)
+        buf[k + 2] = accel
         buf[:k] = self._gain @ buf
         out = self._out @ buf
         out.flags.writeable = False  # its rows, x̂2 and d̂, become read-only views
         buf[k] = q
-        self._finish(self._robot._compute(q, out[0]), out[1])
+        return self._make_estimate(self._dynamics.compute(q, out[0]), out[1])

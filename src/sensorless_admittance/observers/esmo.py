@@ -8,7 +8,8 @@ import numpy as np
 
 from .._validation import positive_real
 from ..exceptions import ParameterError
-from .base import Observer
+from ..robot import RobotModel
+from .base import Observer, ObserverEstimate
 
 _MODES = ("elementwise", "norm")
 
@@ -45,7 +46,7 @@ class ExtendedSlidingModeObserver(Observer):
 
     def __init__(
         self,
-        robot,
+        robot: RobotModel,
         omega: float,
         eta: float = 2.0,
         eps: float = 0.01,
@@ -64,6 +65,7 @@ class ExtendedSlidingModeObserver(Observer):
         lam = np.roots([1.0, g, 2 * self._omega * g, self._omega**2 * g])
         self._lambda_max = float(np.abs(lam).max())
         self._substeps = 1
+        self._h = 0.0
 
     @property
     def omega(self) -> float:
@@ -75,13 +77,13 @@ class ExtendedSlidingModeObserver(Observer):
         """Sub-steps per period used for the last period length."""
         return self._substeps
 
-    def _reset(self, q0, v0):
+    def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
         self._x[0] = q0
         self._x[1] = v0
         self._x[2] = 0.0
         self._q_prev = q0.copy()
 
-    def _set_period(self, dt):
+    def _set_period(self, dt: float) -> None:
         self._substeps = max(1, math.ceil(dt * self._lambda_max / 0.1))
         self._h = dt / self._substeps
 
@@ -90,8 +92,8 @@ class ExtendedSlidingModeObserver(Observer):
             return self._eta * err / (np.abs(err) + self._eps)
         return self._eta * err / (np.linalg.norm(err) + self._eps)
 
-    def _update(self, q, tau):
-        a = self._model_accel(tau)
+    def _update(self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray) -> ObserverEstimate:
+        a = accel
         x1, x2, dh = self._x
         h, n_sub, w = self._h, self._substeps, self._omega
         step = (q - self._q_prev) / n_sub
@@ -103,4 +105,4 @@ class ExtendedSlidingModeObserver(Observer):
             x2 += h * acc + 0.5 * h * h * jerk
             dh += h * jerk
         self._q_prev = q
-        self._finish(self._robot._compute(q, x2.copy()), dh.copy())
+        return self._make_estimate(self._dynamics.compute(q, x2.copy()), dh.copy())

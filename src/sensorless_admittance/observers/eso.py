@@ -26,12 +26,12 @@ class ExtendedStateObserver(LinearObserver):
     """
 
     @staticmethod
-    def _continuous(omega):
+    def _continuous(omega: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         lin = np.array([[-3 * omega, 1.0, 0.0], [-3 * omega**2, 0.0, 1.0], [-(omega**3), 0.0, 0.0]])
         b_x = np.array([3 * omega, 3 * omega**2, omega**3])
         b_a = np.array([0.0, 1.0, 0.0])
         h_out = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
         return lin, b_x, b_a, h_out
 
-    def _initial_state(self, q0, v0):
+    def _initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
         return np.vstack((q0, v0, np.zeros_like(q0)))

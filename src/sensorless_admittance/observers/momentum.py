@@ -7,7 +7,9 @@ import math
 import numpy as np
 
 from .._validation import positive_real
-from .base import Observer
+from ..dynamics import RobotState
+from ..robot import RobotModel
+from .base import Observer, ObserverEstimate
 
 
 class MomentumObserver(Observer):
@@ -40,12 +42,16 @@ class MomentumObserver(Observer):
             at 1 kHz, ω_v = 1000 does not.
     """
 
-    def __init__(self, robot, gain: float, velocity_cutoff: float | None = None):
+    def __init__(self, robot: RobotModel, gain: float, velocity_cutoff: float | None = None):
         super().__init__(robot)
         self._gain = positive_real(gain, "gain")
         self._cutoff = positive_real(
             10.0 * self._gain if velocity_cutoff is None else velocity_cutoff, "velocity_cutoff"
         )
+        self._h = self._filt = self._lag = 0.0
+        self._q_prev = self._v = self._r = np.zeros(self._n)
+        self._p_prev: np.ndarray | None = None
+        self._beta_prev = np.zeros(self._n)
 
     @property
     def gain(self) -> float:
@@ -57,32 +63,31 @@ class MomentumObserver(Observer):
         """Velocity filter cut-off ω_v [rad/s]."""
         return self._cutoff
 
-    def _reset(self, q0, v0):
+    def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
         self._q_prev = q0.copy()
         self._v = v0.copy()
         self._r = np.zeros(self._n)
         self._p_prev = None
-        self._beta_prev = None
 
-    def _set_period(self, dt):
+    def _set_period(self, dt: float) -> None:
         self._h = dt
         self._filt = math.exp(-self._cutoff * dt)
         self._lag = math.exp(-self._gain * dt)
 
-    def _momentum_terms(self, st):
-        p = st.M @ st.v
-        beta = self._robot.coriolis_matrix(st.q, st.v).T @ st.v - self._robot.gravity(st.q)
-        return p, beta
+    def _momentum_terms(self, st: RobotState) -> tuple[np.ndarray, np.ndarray]:
+        """Momentum ``p = M v`` and drift ``β = Cᵀv − G`` at a state."""
+        return st.M @ st.v, self._dynamics.momentum_terms(st.q, st.v)
 
-    def _update(self, q, tau):
+    def _update(self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray) -> ObserverEstimate:
         if self._p_prev is None:
-            self._p_prev, self._beta_prev = self._momentum_terms(self._state)
+            self._p_prev, self._beta_prev = self._momentum_terms(self.estimate.state)
         h = self._h
         self._v = self._filt * self._v + (1.0 - self._filt) * (q - self._q_prev) / h
         self._q_prev = q
-        st = self._robot._compute(q, self._v.copy(), minv=True)
+        st = self._dynamics.compute(q, self._v.copy())
         p, beta = self._momentum_terms(st)
         rate = (p - self._p_prev) / h - tau - self._beta_prev
         self._r = self._lag * self._r + (1.0 - self._lag) * rate
         self._p_prev, self._beta_prev = p, beta
-        self._finish_torque(st, st.Minv @ self._r, self._r.copy())
+        r = self._r.copy()
+        return self._make_estimate(st, st.solve_mass(r), r)

@@ -31,12 +31,12 @@ class NonlinearObserver(LinearObserver):
     """
 
     @staticmethod
-    def _continuous(omega):
+    def _continuous(omega: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         lin = np.array([[-2 * omega, 1.0], [-(omega**2), 0.0]])
         b_x = np.array([2 * omega, omega**2])
         b_a = np.array([0.0, 1.0])
         h_out = np.array([[-2 * omega, 1.0, 2 * omega], [-(omega**2), 0.0, omega**2]])
         return lin, b_x, b_a, h_out
 
-    def _initial_state(self, q0, v0):
+    def _initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
         return np.vstack((q0, v0))

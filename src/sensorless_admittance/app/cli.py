@@ -13,12 +13,16 @@ import argparse
 import signal
 import sys
 from pathlib import Path
+from types import FrameType
 
 import numpy as np
 
-from . import demo, presets
-from .exceptions import OptionalDependencyError, SensorlessAdmittanceError
-from .robot import RobotModel
+from ..controller import AdmittanceController
+from ..exceptions import DivergenceError, OptionalDependencyError, SensorlessAdmittanceError
+from ..observers import available_observers
+from ..robot import RobotModel
+from . import metrics, outputs, scenarios
+from .progress import ProgressBar
 
 
 def _floats(text: str) -> list[float]:
@@ -33,7 +37,7 @@ def _floats(text: str) -> list[float]:
 def _common(p: argparse.ArgumentParser, out: str) -> None:
     p.add_argument(
         "--observer",
-        choices=presets.OBSERVERS,
+        choices=available_observers(),
         default="proposed",
         help="force/velocity observer (default: proposed, the paper's eq. 5)",
     )
@@ -42,15 +46,16 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
     p.add_argument(
         "--omega",
         type=float,
-        default=presets.PANDA_OMEGA,
+        default=scenarios.PANDA_OMEGA,
         help="bandwidth of the proposed, ESO and ESMO observers [rad/s] "
-        f"(default {presets.PANDA_OMEGA:g})",
+        f"(default {scenarios.PANDA_OMEGA:g})",
     )
     p.add_argument(
         "--momentum-gain",
         type=float,
-        default=presets.MOMENTUM_GAIN,
-        help=f"residual gain K of the momentum observer [1/s] (default {presets.MOMENTUM_GAIN:g})",
+        default=scenarios.MOMENTUM_GAIN,
+        help="residual gain K of the momentum observer [1/s] "
+        f"(default {scenarios.MOMENTUM_GAIN:g})",
     )
     p.add_argument("--out", type=Path, default=Path(out), help=f"output folder (default {out})")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
@@ -72,19 +77,19 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
     p.add_argument(
         "--stiffness",
         type=float,
-        default=float(presets.PANDA_STIFFNESS[0]),
+        default=float(scenarios.PANDA_STIFFNESS[0]),
         help="translational K_d [N/m] (default 1000)",
     )
     p.add_argument(
         "--rot-stiffness",
         type=float,
-        default=float(presets.PANDA_STIFFNESS[3]),
+        default=float(scenarios.PANDA_STIFFNESS[3]),
         help="rotational K_d [N m/rad] (default 100)",
     )
     p.add_argument(
         "--k",
         type=float,
-        default=presets.PANDA_K,
+        default=scenarios.PANDA_K,
         help="inner-loop gains k1 = k2 [1/s] (default 300)",
     )
     p.add_argument(
@@ -143,26 +148,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _robot_and_start(args) -> tuple[RobotModel, np.ndarray, str]:
+def _robot_and_start(args: argparse.Namespace) -> tuple[RobotModel, np.ndarray, str]:
     if args.command == "panda":
-        return presets.panda_robot(), presets.PANDA_Q0.copy(), "Franka Panda"
+        return scenarios.panda_robot(), scenarios.PANDA_Q0.copy(), "Franka Panda"
     locked = [j for j in args.locked_joints.split(",") if j]
     robot = RobotModel.from_urdf(
         args.urdf, args.ee_frame, args.axes, locked, package_dirs=args.package_dir
     )
     q0 = robot.neutral() if args.q0 is None else robot.check_q(args.q0, "--q0")
-    sigma = np.linalg.svd(robot.compute(q0, np.zeros(robot.nv)).J, compute_uv=False).min()
-    if sigma < 1e-3:
+    sigma = robot.compute(q0, np.zeros(robot.nv)).smallest_singular_value()
+    if sigma < robot.singularity_threshold:  # where the controller would warn, refuse
         raise SensorlessAdmittanceError(
             f"the task Jacobian is singular at the start configuration (smallest singular value "
-            f"{sigma:.1e}); pass a non-singular --q0 (for robots/planar_2dof.urdf: --q0 0.95,-1.27)"
+            f"{sigma:.1e} < {robot.singularity_threshold:g}); pass a non-singular --q0 "
+            "(for robots/planar_2dof.urdf: --q0 0.95,-1.27)"
         )
     return robot, q0, Path(args.urdf).name
 
 
-def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
+def _setup(args: argparse.Namespace) -> tuple[RobotModel, AdmittanceController, np.ndarray, str]:
     robot, q0, name = _robot_and_start(args)
-    ctrl = presets.default_controller(
+    ctrl = scenarios.default_controller(
         robot,
         args.observer,
         args.dt,
@@ -176,10 +182,10 @@ def _setup(args) -> tuple[RobotModel, object, np.ndarray, str]:
     return robot, ctrl, q0, name
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run the demo for parsed arguments."""
     robot, ctrl, q0, name = _setup(args)
-    scenario = demo.contact_demo(
+    scenario = scenarios.contact_demo(
         ctrl,
         q0,
         duration=args.duration,
@@ -200,21 +206,21 @@ def run(args) -> int:
     viewer = None
     callback = None
     if args.live:
-        from .viewer import Viewer
+        from ..visualization import Viewer
 
         viewer = Viewer(robot)
-        viewer.draw_environment(scenario.simulator.plant.environment)
+        viewer.draw_environment(scenario.environment)
         viewer.display(q0)
         print(f"live viewer: {viewer.url}  (plays in real time)")
         if sys.stdin.isatty():
             input("open it in a browser, then press Enter to start ")
-        callback = demo.live_callback(viewer, scenario)
+        callback = outputs.live_callback(viewer)
     try:
-        log = scenario.run(callback=callback, progress=None if args.live else demo.ProgressBar())
-        summary = demo.summarize(scenario, log)
+        log = scenario.run(callback=callback, progress=None if args.live else ProgressBar())
+        summary = metrics.contact_summary(scenario, log)
         print()
         print(summary.table())
-        written = demo.write_outputs(
+        written = outputs.write_outputs(
             scenario,
             log,
             args.out,
@@ -234,7 +240,7 @@ def run(args) -> int:
     return 0
 
 
-def _exit_on_signal(signum, frame) -> None:
+def _exit_on_signal(signum: int, frame: FrameType | None) -> None:
     """Turn SIGTERM/SIGHUP into SystemExit, so that ``finally`` stops the meshcat servers.
 
     The servers run in their own session and outlive a killed parent otherwise.
@@ -252,16 +258,16 @@ def main(argv: list[str] | None = None) -> int:
     except OptionalDependencyError as exc:
         print(f"error: {exc}\n(or pass --no-replay to skip the meshcat replay)", file=sys.stderr)
         return 2
-    except SensorlessAdmittanceError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except FloatingPointError as exc:
+    except DivergenceError as exc:
         print(
             f"error: {exc}. The closed loop is unstable with these gains: lower --k, raise "
             "--omega, or for the momentum observer lower --momentum-gain (docs/tuning.md).",
             file=sys.stderr,
         )
         return 3
+    except SensorlessAdmittanceError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

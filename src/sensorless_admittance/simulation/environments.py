@@ -12,12 +12,13 @@ from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._validation import as_vector, positive_real
-from .exceptions import ParameterError, ShapeError
+from .._validation import as_vector, positive_real
+from ..exceptions import ParameterError, ShapeError
 
 
-def _as_wrench(value: object, name: str) -> np.ndarray:
+def _as_wrench(value: ArrayLike, name: str) -> np.ndarray:
     arr = np.array(value, dtype=float)
     if arr.shape == (3,):
         arr = np.concatenate((arr, np.zeros(3)))
@@ -40,7 +41,7 @@ class Environment(ABC):
             twist: World-aligned end-effector twist ``[v, ω]`` (6,) [m/s, rad/s].
         """
 
-    def __add__(self, other: Environment) -> Environment:
+    def __add__(self, other: object) -> Environment:
         if not isinstance(other, Environment):
             return NotImplemented
         return CompositeEnvironment([self, other])
@@ -49,7 +50,9 @@ class Environment(ABC):
 class NoContact(Environment):
     """Free space: no wrench."""
 
-    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+    def wrench(  # noqa: D102 - see base class
+        self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
+    ) -> np.ndarray:
         return np.zeros(6)
 
 
@@ -58,11 +61,14 @@ class CompositeEnvironment(Environment):
 
     def __init__(self, parts: Sequence[Environment]):
         flat: list[Environment] = []
+        self.parts: tuple[Environment, ...]
         for p in parts:
             flat.extend(p.parts if isinstance(p, CompositeEnvironment) else [p])
         self.parts = tuple(flat)
 
-    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+    def wrench(  # noqa: D102 - see base class
+        self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
+    ) -> np.ndarray:
         total = np.zeros(6)
         for p in self.parts:
             total += p.wrench(t, position, rotation, twist)
@@ -78,12 +84,14 @@ class StepForce(Environment):
         duration: How long it lasts [s]; ``None`` for ever.
     """
 
-    def __init__(self, wrench: object, time: float = 0.0, duration: float | None = None):
+    def __init__(self, wrench: ArrayLike, time: float = 0.0, duration: float | None = None):
         self.value = _as_wrench(wrench, "wrench")
         self.time = positive_real(time, "time", allow_zero=True)
         self.duration = None if duration is None else positive_real(duration, "duration")
 
-    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+    def wrench(  # noqa: D102 - see base class
+        self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
+    ) -> np.ndarray:
         on = t >= self.time and (self.duration is None or t < self.time + self.duration)
         return self.value.copy() if on else np.zeros(6)
 
@@ -96,7 +104,7 @@ class ScriptedPush(Environment):
         wrenches: One force (3,) or wrench (6,) per knot.
     """
 
-    def __init__(self, times: Sequence[float], wrenches: Sequence[object]):
+    def __init__(self, times: Sequence[float], wrenches: Sequence[ArrayLike]):
         self.times = np.array(times, dtype=float)
         if self.times.ndim != 1 or self.times.size < 2:
             raise ParameterError("times", times, "at least two knot times")
@@ -108,14 +116,16 @@ class ScriptedPush(Environment):
 
     @classmethod
     def trapezoid(
-        cls, force: object, start: float, rise: float, hold: float, fall: float
+        cls, force: ArrayLike, start: float, rise: float, hold: float, fall: float
     ) -> ScriptedPush:
         """A push that ramps up over ``rise``, holds, and ramps down over ``fall`` [s]."""
         f = _as_wrench(force, "force")
         t = [start, start + rise, start + rise + hold, start + rise + hold + fall]
         return cls(t, [np.zeros(6), f, f, np.zeros(6)])
 
-    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+    def wrench(  # noqa: D102 - see base class
+        self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
+    ) -> np.ndarray:
         if t < self.times[0] or t > self.times[-1]:
             return np.zeros(6)
         return np.array([np.interp(t, self.times, self.values[:, i]) for i in range(6)])
@@ -135,7 +145,7 @@ class SpringDamperPlane(Environment):
         damping: Contact damping c [N·s/m].
     """
 
-    def __init__(self, point: object, normal: object, stiffness: float, damping: float = 0.0):
+    def __init__(self, point: ArrayLike, normal: ArrayLike, stiffness: float, damping: float = 0.0):
         self.point = as_vector(point, 3, "point")
         n = as_vector(normal, 3, "normal")
         norm = float(np.linalg.norm(n))
@@ -149,7 +159,9 @@ class SpringDamperPlane(Environment):
         """``δ = (point − p)·n`` [m]; positive inside the wall."""
         return float((self.point - position) @ self.normal)
 
-    def wrench(self, t, position, rotation, twist):  # noqa: D102 - see base class
+    def wrench(  # noqa: D102 - see base class
+        self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
+    ) -> np.ndarray:
         depth = self.penetration(position)
         out = np.zeros(6)
         if depth > 0.0:

@@ -1,10 +1,9 @@
-"""Meshcat visualisation: robot, environment, force arrows, markers, replays.
+"""The meshcat scene: robot, environment, force arrows, position markers.
 
-Optional: ``pip install "sensorless-admittance[viz]"``. Meshcat runs its own
-local server (a subprocess on 127.0.0.1); :class:`Viewer` starts it, and
-:meth:`Viewer.close` (or leaving a ``with`` block) stops it. A replay built
-from a :class:`~sensorless_admittance.SimulationLog` exports as one
-self-contained HTML page that opens in any browser with no server running.
+:class:`Viewer` is a thin layer over Pinocchio's ``MeshcatVisualizer`` with
+the overlays of this library. Meshcat runs its own local server (a
+subprocess on 127.0.0.1); :class:`Viewer` starts it, and :meth:`Viewer.close`
+(or leaving a ``with`` block) stops it.
 
 Colours: true contact force red, estimated force blue, reference position
 green, commanded position orange, environment grey. A force arrow points
@@ -15,24 +14,19 @@ way a push would be drawn), ``force_scale`` metres per newton.
 from __future__ import annotations
 
 import contextlib
-import html
 import io
 import logging
 from collections.abc import Iterable
-from pathlib import Path
+from types import ModuleType, TracebackType
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
-from .environments import CompositeEnvironment, Environment, SpringDamperPlane
-from .exceptions import (
-    ModelLoadError,
-    OptionalDependencyError,
-    SensorlessAdmittanceError,
-    ViewerError,
-)
-from .robot import RobotModel
-from .simulator import SimulationLog
+from ..exceptions import ModelLoadError, OptionalDependencyError, ViewerError
+from ..robot import RobotModel
+from ..simulation.environments import CompositeEnvironment, Environment, SpringDamperPlane
 
 log = logging.getLogger(__name__)
 
@@ -51,7 +45,7 @@ LEGEND = [
 ]
 
 
-def _meshcat():
+def _meshcat() -> ModuleType:
     try:
         import meshcat
         import meshcat.animation
@@ -76,7 +70,7 @@ def _probe(zmq_url: str, timeout: float) -> None:
     """
     import zmq
 
-    sock = zmq.Context.instance().socket(zmq.REQ)
+    sock: Any = zmq.Context.instance().socket(zmq.REQ)
     sock.setsockopt(zmq.LINGER, 0)
     sock.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
     try:
@@ -96,11 +90,11 @@ def visual_model(robot: RobotModel) -> pin.GeometryModel:
     """The robot's visual geometry, reduced like the robot (locked joints removed).
 
     Raises:
-        SensorlessAdmittanceError: The robot was not loaded from a URDF.
+        ModelLoadError: The robot was not loaded from a URDF, or its meshes are missing.
     """
     src = robot.source
     if "urdf" not in src:
-        raise SensorlessAdmittanceError("the robot was not loaded from a URDF: no visual geometry")
+        raise ModelLoadError("the robot was not loaded from a URDF: no visual geometry", "")
     full = pin.buildModelFromUrdf(src["urdf"])
     try:
         geom = pin.buildGeomFromUrdf(
@@ -167,6 +161,7 @@ class Viewer:
         self._viz.initViewer(viewer=self._vis)
         self._viz.loadViewerModel(rootNodeName=root)
         self._root = root
+        self._fid = robot.ee_frame_id
         self._build_overlays()
         self.auto_camera(robot.neutral())
         self.display(robot.neutral())
@@ -178,9 +173,25 @@ class Viewer:
         return self._vis.url()
 
     @property
-    def visualizer(self):
+    def visualizer(self) -> Any:
         """The underlying ``meshcat.Visualizer``."""
         return self._vis
+
+    @property
+    def pinocchio_visualizer(self) -> Any:
+        """The underlying ``pinocchio.visualize.MeshcatVisualizer`` (its own model and data)."""
+        return self._viz
+
+    @property
+    def meshcat(self) -> ModuleType:
+        """The ``meshcat`` module (geometry, animation)."""
+        return self._mc
+
+    def ee_position(self, q: np.ndarray) -> np.ndarray:
+        """End-effector position at ``q`` [m], from the viewer's own Pinocchio data."""
+        model, data = self._viz.model, self._viz.data
+        pin.forwardKinematics(model, data, q)
+        return np.array(pin.updateFramePlacement(model, data, self._fid).translation)
 
     # --------------------------------------------------------------- drawing
     def _build_overlays(self) -> None:
@@ -212,9 +223,9 @@ class Viewer:
         # the camera node below "rotated" lives in three.js axes (y up)
         self._vis["/Cameras/default/rotated/<object>"].set_property("position", [dx, dz, -dy])
 
-    def auto_camera(self, q: np.ndarray) -> None:
+    def auto_camera(self, q: ArrayLike) -> None:
         """Frame the arm at ``q``: x–z planar arms from the side, others from the front-right."""
-        p = self.robot.ee_pose(q).translation
+        p = self.ee_position(self.robot.check_q(q))
         reach = max(float(np.linalg.norm(p)), 0.2)
         target = np.array([p[0] / 2, p[1] / 2, max(p[2] / 2, 0.1)])
         if "y" not in self.robot.axes and "x" in self.robot.axes:
@@ -247,8 +258,8 @@ class Viewer:
             )
             node.set_transform(pin.SE3(rot, centre).homogeneous)
 
-    def _arrow_pose(self, tip, force) -> tuple[np.ndarray, list[float]]:
-        """Pose and scale of an arrow along ``force`` whose head touches ``tip``."""
+    def arrow_pose(self, tip: ArrayLike, force: ArrayLike) -> tuple[np.ndarray, list[float]]:
+        """Pose (4 x 4) and scale of an arrow along ``force`` whose head touches ``tip``."""
         force = np.asarray(force, float)
         length = float(np.linalg.norm(force)) * self.force_scale
         tail = np.asarray(tip, float) - force * self.force_scale
@@ -258,12 +269,12 @@ class Viewer:
 
     def display(
         self,
-        q: np.ndarray,
+        q: ArrayLike,
         *,
-        force_true: np.ndarray | None = None,
-        force_est: np.ndarray | None = None,
-        reference: np.ndarray | None = None,
-        commanded: np.ndarray | None = None,
+        force_true: ArrayLike | None = None,
+        force_est: ArrayLike | None = None,
+        reference: ArrayLike | None = None,
+        commanded: ArrayLike | None = None,
     ) -> None:
         """Show configuration ``q`` with optional force arrows and markers.
 
@@ -276,10 +287,10 @@ class Viewer:
         """
         q = self.robot.check_q(q)
         self._viz.display(q)
-        origin = self.robot.ee_pose(q).translation
+        origin = self.ee_position(q)
         for name, force in (("true", force_true), ("estimate", force_est)):
             node = self._vis["forces"][name]
-            transform, scale = self._arrow_pose(origin, np.zeros(3) if force is None else force)
+            transform, scale = self.arrow_pose(origin, np.zeros(3) if force is None else force)
             node.set_transform(transform)
             node["body"].set_property("scale", scale)
         for name, pos in (("reference", reference), ("commanded", commanded)):
@@ -287,97 +298,6 @@ class Viewer:
             node.set_property("visible", pos is not None)
             if pos is not None:
                 node.set_transform(pin.SE3(np.eye(3), np.asarray(pos, float)).homogeneous)
-
-    # --------------------------------------------------------------- replays
-    def animation(self, sim_log: SimulationLog, fps: float = 30.0):
-        """Build a meshcat animation of a run (robot, arrows, markers).
-
-        Args:
-            sim_log: The run.
-            fps: Frames per second of the replay (the log is resampled).
-        """
-        mc = self._mc
-        anim = mc.animation.Animation(default_framerate=fps)
-        model, data = self._viz.model, self._viz.data
-        gmodel, gdata = self._viz.visual_model, self._viz.visual_data
-        names = [
-            self._viz.getViewerNodeName(g, pin.GeometryType.VISUAL) for g in gmodel.geometryObjects
-        ]
-        scales = [np.diag(np.concatenate((g.meshScale, [1.0]))) for g in gmodel.geometryObjects]
-        t_end = float(sim_log.t[-1])
-        n_frames = int(np.floor(t_end * fps)) + 1
-        idx = np.searchsorted(sim_log.t, np.arange(n_frames) / fps).clip(0, len(sim_log.t) - 1)
-        rows = list(sim_log.task_rows)
-        f_est = np.zeros((len(sim_log.t), 6))
-        f_est[:, rows] = sim_log.wrench_est
-        for frame, k in enumerate(idx):
-            q = sim_log.q[k]
-            pin.forwardKinematics(model, data, q)
-            pin.updateGeometryPlacements(model, data, gmodel, gdata)
-            with anim.at_frame(self._vis, frame) as f:
-                for i, name in enumerate(names):
-                    f[name].set_transform(gdata.oMg[i].homogeneous @ scales[i])
-                origin = sim_log.position[k]
-                for arrow, force in (("true", sim_log.wrench[k, :3]), ("estimate", f_est[k, :3])):
-                    transform, scale = self._arrow_pose(origin, force)
-                    f["forces"][arrow].set_transform(transform)
-                    f["forces"][arrow]["body"].set_property("scale", "vector3", scale)
-                for marker, pos in (
-                    ("reference", sim_log.reference_position[k]),
-                    ("commanded", sim_log.commanded_position[k]),
-                ):
-                    f["markers"][marker].set_transform(pin.SE3(np.eye(3), pos).homogeneous)
-        return anim
-
-    def export_replay(
-        self,
-        sim_log: SimulationLog,
-        path: str | Path,
-        *,
-        environment: Environment | None = None,
-        fps: float = 30.0,
-        title: str = "sensorless admittance replay",
-        notes: Iterable[str] = (),
-    ) -> Path:
-        """Write a self-contained replay page of a run; return its path.
-
-        The page holds the scene, the meshes and the animation (it plays on
-        open; the meshcat panel has the controls), plus a legend.
-        """
-        if environment is not None:
-            self.draw_environment(environment)
-        # The viewer restores the pre-animation scene when playback ends: make that
-        # scene the last frame, so that the page rests on the end of the run.
-        rows = list(sim_log.task_rows)
-        f_est = np.zeros(6)
-        f_est[rows] = sim_log.wrench_est[-1]
-        self.display(
-            sim_log.q[-1],
-            force_true=sim_log.wrench[-1, :3],
-            force_est=f_est[:3],
-            reference=sim_log.reference_position[-1],
-            commanded=sim_log.commanded_position[-1],
-        )
-        self._vis.set_animation(self.animation(sim_log, fps), play=True, repetitions=1)
-        page = self._vis.static_html()
-        legend = "".join(
-            f'<div><span style="display:inline-block;width:12px;height:12px;margin-right:6px;'
-            f'background:#{COLORS[key]:06x}"></span>{html.escape(label)}</div>'
-            for label, key in LEGEND
-        )
-        extra = "".join(f"<div>{html.escape(n)}</div>" for n in notes)
-        overlay = (
-            '<div id="sa-legend" style="position:fixed;left:10px;bottom:10px;z-index:10;'
-            "font:13px sans-serif;background:rgba(255,255,255,0.85);padding:8px 10px;"
-            f'border-radius:4px"><b>{html.escape(title)}</b>{legend}'
-            f"<div>arrows: {self.force_scale * 1000:g} mm per N</div>{extra}</div>"
-        )
-        page = (
-            page.replace("</body>", overlay + "</body>", 1) if "</body>" in page else page + overlay
-        )
-        path = Path(path)
-        path.write_text(page, encoding="utf-8")
-        return path
 
     # -------------------------------------------------------------- shutdown
     def close(self) -> None:
@@ -398,5 +318,10 @@ class Viewer:
     def __enter__(self) -> Viewer:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()

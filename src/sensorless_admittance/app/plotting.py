@@ -7,14 +7,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 
-from .exceptions import OptionalDependencyError
-from .simulator import SimulationLog
+from ..exceptions import OptionalDependencyError
+from ..simulation import SimulationLog
 
 
-def _plt():
+def _plt() -> ModuleType:
     try:
         import matplotlib
 
@@ -29,7 +31,7 @@ _UNITS = {"x": "N", "y": "N", "z": "N", "rx": "N·m", "ry": "N·m", "rz": "N·m"
 _POS_UNITS = {"x": "m", "y": "m", "z": "m"}
 
 
-def _finish(fig, axs, title: str, legend_size: int = 8, ncol: int = 1) -> None:
+def _finish(fig: Any, axs: Any, title: str, legend_size: int = 8, ncol: int = 1) -> None:
     """Grid on every axis, legend on the first, time label on the last, title."""
     for ax in axs[:, 0]:
         ax.grid(alpha=0.3)
@@ -38,7 +40,7 @@ def _finish(fig, axs, title: str, legend_size: int = 8, ncol: int = 1) -> None:
     fig.suptitle(title)
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Any, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     _plt().close(fig)

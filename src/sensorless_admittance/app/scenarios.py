@@ -1,0 +1,396 @@
+"""Ready-made scenarios: the paper's 2-DOF study, a Panda push, and the contact demo.
+
+Shared by the examples, the command line, the tests and the benchmarks, so
+that all of them run the same set-up with the same gains.
+
+The contact demo's phases, as fractions of the duration (6 s by default):
+
+======================  ==========  =============================================
+phase                   share       what happens
+======================  ==========  =============================================
+hold                    0 – 8 %     stand still at the start pose
+free motion             8 – 25 %    move 5 cm sideways and 5 cm down, no contact
+approach                25 – 38 %   move down through the table surface (4 cm
+                                    below), stopping 1 cm under it
+contact                 38 – 50 %   rest on the table: ``p_c − p_d = K_d⁻¹ F``
+push                    50 – 70 %   a scripted push from the side
+contact again           70 – 78 %   rest on the table
+release                 78 – 92 %   move back up 6 cm, leaving the table
+hold free               92 – 100 %  stand still in free space
+======================  ==========  =============================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..controller import AdmittanceController
+from ..exceptions import ParameterError
+from ..observers import Observer, make_observer
+from ..robot import RobotModel
+from ..robot_data import planar_2dof_urdf
+from ..simulation import (
+    Environment,
+    ScriptedPush,
+    SimulationLog,
+    Simulator,
+    SpringDamperPlane,
+    StepForce,
+)
+from ..task import LINEAR_AXES
+
+PAPER_OMEGA = 100.0  # [rad/s], all three observers
+MOMENTUM_GAIN = 100.0  # [1/s], residual gain of the momentum observer (not in the paper)
+PAPER_GAINS = {"mass": 2.0, "damping": 50.0, "stiffness": 1000.0, "k1": 200.0, "k2": 200.0}
+PAPER_TARGET = (0.46, 0.15)  # end-effector (x, z) [m], near the paper's Fig. 4
+PAPER_FORCE = (10.0, 0.0, 10.0)  # step force in x and z [N]: 0.01 m against K_d = 1000 N/m
+PAPER_T_STEP = 0.2  # [s]
+PAPER_DURATION = 1.0  # [s]
+
+PANDA_Q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+"""The Panda's usual 'ready' configuration [rad]."""
+
+PANDA_STIFFNESS = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])  # [N/m, N·m/rad]
+PANDA_MASS = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])  # [kg, kg·m²]
+PANDA_DAMPING = 2.0 * np.sqrt(PANDA_STIFFNESS * PANDA_MASS)  # critical [N·s/m, N·m·s/rad]
+PANDA_OMEGA = 250.0  # [rad/s]
+PANDA_K = 300.0  # k1 = k2 [1/s]
+
+CONTACT_PHASES = {
+    "hold": (0.0, 0.08),
+    "free motion": (0.08, 0.25),
+    "approach": (0.25, 0.38),
+    "contact": (0.38, 0.50),
+    "push": (0.50, 0.70),
+    "contact again": (0.70, 0.78),
+    "release": (0.78, 0.92),
+    "hold free": (0.92, 1.0),
+}
+"""Phases of the contact demo, as fractions of its duration."""
+
+ReferencePath = Callable[[float], dict[str, Any]]
+
+
+@dataclass
+class Scenario:
+    """A controller in a simulated world, a start, a script and its phases: ready to run.
+
+    Attributes:
+        name: Short description.
+        simulator: The closed loop (controller, plant with environment, encoders).
+        q0: Start configuration.
+        duration: Run length [s].
+        reference: ``reference(t)`` → ``set_reference`` arguments, or ``None``
+            to hold the start pose.
+        phases: Named time intervals ``(t0, t1)`` of the script [s].
+        directions: Task indices of the scenario's directions (``"normal"``,
+            ``"push"``, ``"force"``), for its summary.
+    """
+
+    name: str
+    simulator: Simulator
+    q0: np.ndarray
+    duration: float
+    reference: ReferencePath | None = None
+    phases: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    directions: Mapping[str, int] = field(default_factory=dict)
+
+    @property
+    def controller(self) -> AdmittanceController:
+        """The controller under test."""
+        return self.simulator.controller
+
+    @property
+    def robot(self) -> RobotModel:
+        """The controller's robot model."""
+        return self.simulator.controller.robot
+
+    @property
+    def environment(self) -> Environment:
+        """What pushes on the end effector."""
+        return self.simulator.plant.environment
+
+    def phase(self, name: str) -> tuple[float, float]:
+        """Start and end time of a phase [s]."""
+        try:
+            return self.phases[name]
+        except KeyError:
+            raise ParameterError("phase", name, f"one of {list(self.phases)}") from None
+
+    def run(self, duration: float | None = None, **kwargs: Any) -> SimulationLog:
+        """Simulate the scenario (``kwargs`` go to :meth:`Simulator.run`)."""
+        return self.simulator.run(
+            self.duration if duration is None else duration,
+            self.q0,
+            reference=self.reference,
+            **kwargs,
+        )
+
+
+# --------------------------------------------------------------------- observers
+def observer_params(name: str, omega: float, momentum_gain: float = MOMENTUM_GAIN) -> dict:
+    """Constructor arguments for observer ``name`` from the scenario's bandwidths.
+
+    ``omega`` is the bandwidth of the proposed observer, the ESO and the ESMO
+    (the ESMO keeps the paper's η = 2, ε = 0.01). The momentum observer takes
+    its own residual gain ``momentum_gain`` [1/s]: with the finite-difference
+    velocity it needs, K = 250 1/s made the Panda demo (k1 = k2 = 300) diverge
+    when the arm started to move, K = 100 1/s did not.
+    """
+    return {"gain": momentum_gain} if name == "momentum" else {"omega": omega}
+
+
+def scenario_observer(
+    name: str, robot: RobotModel, omega: float, momentum_gain: float = MOMENTUM_GAIN
+) -> Observer:
+    """The observer ``name`` with :func:`observer_params`."""
+    return make_observer(name, robot, **observer_params(name, omega, momentum_gain))
+
+
+# ----------------------------------------------------------------------- robots
+def planar_ik(x: float, z: float, l1: float = 0.3, l2: float = 0.3) -> np.ndarray:
+    """Elbow-down inverse kinematics of the planar arm for tip ``(x, z)`` [m]."""
+    c2 = (x * x + z * z - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    if abs(c2) > 1:
+        raise ParameterError("target", (x, z), "within reach of the arm")
+    q2 = -np.arccos(c2)
+    q1 = np.arctan2(z, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+    return np.array([q1, q2])
+
+
+def planar_robot() -> RobotModel:
+    """The paper's 2-DOF arm, task axes x and z at ``ee``."""
+    return RobotModel.from_urdf(planar_2dof_urdf(), "ee", axes=("x", "z"))
+
+
+def panda_robot(axes: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")) -> RobotModel:
+    """The Panda from example-robot-data, fingers locked, task at ``panda_hand_tcp``."""
+    return RobotModel.from_example_robot_data("panda", "panda_hand_tcp", axes=axes)
+
+
+# ------------------------------------------------------------------- controllers
+def default_controller(
+    robot: RobotModel,
+    observer: str = "proposed",
+    dt: float = 1e-3,
+    omega: float = PANDA_OMEGA,
+    *,
+    k: float = PANDA_K,
+    stiffness: float = PANDA_STIFFNESS[0],
+    rot_stiffness: float = PANDA_STIFFNESS[3],
+    mass: float = PANDA_MASS[0],
+    rot_mass: float = PANDA_MASS[3],
+    momentum_gain: float = MOMENTUM_GAIN,
+    torque_limits: ArrayLike | str | None = None,
+) -> AdmittanceController:
+    """An admittance controller for any robot with critically damped task axes.
+
+    Args:
+        robot: Robot model (its axes select the gains).
+        observer: Observer name (see :func:`~sensorless_admittance.available_observers`).
+        dt: Control period [s].
+        omega: Observer bandwidth [rad/s].
+        k: Inner-loop gains ``k1 = k2`` [1/s].
+        stiffness: Translational ``K_d`` [N/m].
+        rot_stiffness: Rotational ``K_d`` [N·m/rad].
+        mass: Translational ``M_d`` [kg].
+        rot_mass: Rotational ``M_d`` [kg·m²].
+        momentum_gain: Residual gain of the momentum observer [1/s].
+        torque_limits: See :class:`~sensorless_admittance.AdmittanceController`.
+    """
+    rows = robot.task.rows
+    K = np.where(rows < 3, stiffness, rot_stiffness).astype(float)
+    M = np.where(rows < 3, mass, rot_mass).astype(float)
+    return AdmittanceController(
+        robot,
+        scenario_observer(observer, robot, omega, momentum_gain),
+        mass=M,
+        damping=2.0 * np.sqrt(K * M),
+        stiffness=K,
+        k1=k,
+        k2=k,
+        dt=dt,
+        torque_limits=torque_limits,
+    )
+
+
+def paper_controller(
+    robot: RobotModel, observer: str = "proposed", dt: float = 1e-3, omega: float = PAPER_OMEGA
+) -> AdmittanceController:
+    """The paper's controller (Section IV gains) on ``robot``."""
+    return AdmittanceController(
+        robot, scenario_observer(observer, robot, omega), dt=dt, **PAPER_GAINS
+    )
+
+
+def panda_controller(
+    robot: RobotModel,
+    observer: str = "proposed",
+    dt: float = 1e-3,
+    omega: float = PANDA_OMEGA,
+    momentum_gain: float = MOMENTUM_GAIN,
+) -> AdmittanceController:
+    """A Panda admittance controller with the library's tuned Panda gains."""
+    return default_controller(robot, observer, dt, omega, momentum_gain=momentum_gain)
+
+
+# --------------------------------------------------------------------- scenarios
+def _step_scenario(
+    name: str, ctrl: AdmittanceController, env: Environment, q0: np.ndarray, duration: float,
+    t_step: float, force_axes: list[int], **sim_kwargs: Any,
+) -> Scenario:  # fmt: skip
+    return Scenario(
+        name,
+        Simulator(ctrl, env, **sim_kwargs),
+        q0,
+        duration,
+        phases={"before the step": (0.0, t_step), "after the step": (t_step, duration)},
+        directions={f"force {i}": a for i, a in enumerate(force_axes)},
+    )
+
+
+def paper_2dof(
+    observer: str = "proposed", dt: float = 1e-3, omega: float = PAPER_OMEGA, **sim_kwargs: Any
+) -> Scenario:
+    """The paper's Section IV: 2-DOF arm, constant reference, step force in x and z."""
+    robot = planar_robot()
+    ctrl = paper_controller(robot, observer, dt, omega)
+    env = StepForce(PAPER_FORCE, time=PAPER_T_STEP)
+    return _step_scenario(
+        "paper 2-DOF", ctrl, env, planar_ik(*PAPER_TARGET), PAPER_DURATION, PAPER_T_STEP, [0, 1],
+        **sim_kwargs,
+    )  # fmt: skip
+
+
+def panda_push(
+    observer: str = "proposed",
+    force: ArrayLike = (10.0, 0.0, 0.0),
+    t_step: float = 0.2,
+    environment: Environment | None = None,
+    dt: float = 1e-3,
+    **sim_kwargs: Any,
+) -> Scenario:
+    """The Panda holding its pose while a step force pushes the hand."""
+    robot = panda_robot()
+    ctrl = panda_controller(robot, observer, dt)
+    env = environment if environment is not None else StepForce(force, time=t_step)
+    axes = [int(i) for i in np.flatnonzero(np.asarray(force, float)[:3])]
+    return _step_scenario("Panda push", ctrl, env, PANDA_Q0.copy(), 1.0, t_step, axes, **sim_kwargs)
+
+
+def _min_jerk(s: float) -> tuple[float, float, float]:
+    """Position, velocity and acceleration of the 0→1 minimum-jerk profile at ``s``."""
+    s = min(max(s, 0.0), 1.0)
+    return (
+        10 * s**3 - 15 * s**4 + 6 * s**5,
+        30 * s**2 - 60 * s**3 + 30 * s**4,
+        60 * s - 180 * s**2 + 120 * s**3,
+    )
+
+
+@dataclass
+class Waypoints:
+    """A piecewise minimum-jerk path through positions, holding between segments.
+
+    Attributes:
+        start: Position before the first move [m].
+        segments: ``(t0, t1, start, end)`` per move [s, s, m, m].
+    """
+
+    start: np.ndarray
+    segments: list[tuple[float, float, np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration at ``t``."""
+        pos, vel, acc = self.start, np.zeros(3), np.zeros(3)
+        for t0, t1, a, b in self.segments:
+            if t < t0:
+                break
+            s, ds, dds = _min_jerk((t - t0) / (t1 - t0))
+            T = t1 - t0
+            if t <= t1:
+                return a + (b - a) * s, (b - a) * ds / T, (b - a) * dds / T**2
+            pos = b
+        return pos.copy(), vel, acc
+
+
+def contact_demo(
+    controller: AdmittanceController,
+    q0: ArrayLike,
+    *,
+    duration: float = 6.0,
+    table_stiffness: float = 5000.0,
+    table_damping: float = 50.0,
+    push_force: float = 10.0,
+    **sim_kwargs: Any,
+) -> Scenario:
+    """The contact demo (see the module docstring) for any robot and controller.
+
+    The table normal is world +z when ``z`` is a task axis, else the first
+    linear task axis; the push acts along the next linear task axis.
+
+    Args:
+        controller: The controller (its robot defines the task axes).
+        q0: Start configuration.
+        duration: Run length [s].
+        table_stiffness: Contact stiffness of the table [N/m].
+        table_damping: Contact damping of the table [N·s/m].
+        push_force: Peak side push [N].
+        **sim_kwargs: Passed to :class:`~sensorless_admittance.Simulator` (noise, plant_dt, ...).
+    """
+    robot = controller.robot
+    task = robot.task
+    q_start = robot.check_q(q0, "q0")
+    lin = [a for a in robot.axes if a in LINEAR_AXES]
+    if not lin:
+        raise ParameterError(
+            "axes", robot.axes, "including at least one linear axis for the contact demo"
+        )
+    normal_name = "z" if "z" in lin else lin[0]
+    side_names = [a for a in ("y", "x", "z") if a in lin and a != normal_name]
+    unit = {a: np.eye(3)[i] for i, a in enumerate(LINEAR_AXES)}
+    normal = unit[normal_name]
+    side = unit[side_names[0]] if side_names else None
+
+    p0 = robot.compute(q_start, np.zeros(robot.nv)).position
+    f = {name: (a * duration, b * duration) for name, (a, b) in CONTACT_PHASES.items()}
+    p_free = p0 - 0.05 * normal + (0.05 * side if side is not None else 0.0)
+    surface = p_free - 0.04 * normal
+    p_contact = surface - 0.01 * normal
+    p_up = p_contact + 0.06 * normal
+    path = Waypoints(
+        p0.copy(),
+        [
+            (*f["free motion"], p0, p_free),
+            (*f["approach"], p_free, p_contact),
+            (*f["release"], p_contact, p_up),
+        ],
+    )
+    env: Environment = SpringDamperPlane(surface, normal, table_stiffness, table_damping)
+    directions = {"normal": task.index(normal_name)}
+    if side is not None:
+        t0, t1 = f["push"]
+        ramp = 0.15 * (t1 - t0)
+        env = env + ScriptedPush.trapezoid(push_force * side, t0, ramp, (t1 - t0) - 2 * ramp, ramp)
+        directions["push"] = task.index(side_names[0])
+
+    def reference(t: float) -> dict[str, Any]:
+        pos, vel, acc = path(t)
+        v6, a6 = np.zeros(6), np.zeros(6)
+        v6[:3], a6[:3] = vel, acc
+        return {"position": pos, "velocity": task.select(v6), "acceleration": task.select(a6)}
+
+    return Scenario(
+        "contact demo",
+        Simulator(controller, env, **sim_kwargs),
+        q_start,
+        float(duration),
+        reference,
+        f,
+        directions,
+    )

@@ -1,0 +1,120 @@
+"""The rigid-body quantities of one control step, computed once into a record.
+
+:class:`RobotDynamics` owns one ``pin.Data`` for one
+:class:`~sensorless_admittance.RobotModel`; whoever computes dynamics in a
+loop (an observer, a plant) owns one, so parts sharing a model never share
+scratch memory. :meth:`RobotDynamics.compute` runs one ``computeAllTerms``
+pass and returns an immutable :class:`RobotState`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import eigenpy
+import numpy as np
+import pinocchio as pin
+
+from .robot import RobotModel
+
+__all__ = ["RobotDynamics", "RobotState"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class RobotState(NamedTuple):
+    """Everything a control step needs at one ``(q, v)``, computed once.
+
+    Attributes:
+        q: Joint positions [rad or m].
+        v: Joint velocities used for the velocity-dependent terms [rad/s].
+        M: Joint-space inertia matrix ``M(q)`` (n x n) [kg·m²].
+        nle: Non-linear effects ``C(q, v) v + G(q)`` (n,) [N·m].
+        J: Task Jacobian, selected rows (m x n).
+        J_pinv: Damped pseudo-inverse ``Jᵀ (J Jᵀ + λ² I)⁻¹`` (n x m).
+        Jdot_v: ``J̇(q, v) v`` for the selected rows (m,) [m/s², rad/s²].
+        position: End-effector position in the world frame (3,) [m].
+        rotation: End-effector orientation, world from frame (3 x 3).
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    M: np.ndarray
+    nle: np.ndarray
+    J: np.ndarray
+    J_pinv: np.ndarray
+    Jdot_v: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+
+    def solve_mass(self, x: np.ndarray) -> np.ndarray:
+        """``M⁻¹ x`` for a joint vector ``x`` (Cholesky solve, no inverse formed)."""
+        return np.asarray(eigenpy.LLT(self.M).solve(x)).reshape(-1)
+
+    def acceleration(self, tau: np.ndarray) -> np.ndarray:
+        """Joint acceleration ``M⁻¹ (τ − C v − G)`` under torque ``tau`` and no contact."""
+        return self.solve_mass(tau - self.nle)
+
+    def smallest_singular_value(self) -> float:
+        """``σ_min(J)``, the distance of the task from a singularity [m/rad or 1]."""
+        return float(np.linalg.svd(self.J, compute_uv=False).min())
+
+
+class RobotDynamics:
+    """Computes :class:`RobotState` records for one robot, with its own ``pin.Data``.
+
+    Not thread-safe itself (one instance per thread, as per loop); many
+    instances may share one :class:`~sensorless_admittance.RobotModel`.
+
+    Args:
+        robot: The robot model.
+    """
+
+    def __init__(self, robot: RobotModel):
+        self._robot = robot
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self._fid = robot.ee_frame_id
+        self._task = robot.task
+        self._lam2_eye = robot.pinv_damping**2 * np.eye(robot.task_dim)
+
+    @property
+    def robot(self) -> RobotModel:
+        """The robot model."""
+        return self._robot
+
+    def compute(self, q: np.ndarray, v: np.ndarray) -> RobotState:
+        """All the quantities of a control step at ``(q, v)``.
+
+        One ``computeAllTerms`` pass gives M, the non-linear effects, the joint
+        Jacobians and the kinematics with zero joint acceleration (hence
+        ``J̇ v`` as the classical acceleration of the frame). Inputs are not
+        checked: float vectors of length ``nq`` and ``nv``, as
+        :meth:`RobotModel.check_q` returns them, which the state keeps (not copied).
+        """
+        model, data, fid = self._model, self._data, self._fid
+        pin.computeAllTerms(model, data, q, v)
+        oMf = pin.updateFramePlacement(model, data, fid)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
+        a6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        task = self._task
+        J, Jdot_v = task.select_rows(J6), task.select(a6)
+        gram = J @ J.T + self._lam2_eye
+        J_pinv = eigenpy.LLT(gram).solve(J).T  # SPD solve, less overhead than numpy's
+        return RobotState(
+            q,
+            v,
+            data.M.copy(),
+            data.nle.copy(),
+            J,
+            J_pinv,
+            Jdot_v,
+            oMf.translation.copy(),
+            oMf.rotation.copy(),
+        )
+
+    def momentum_terms(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``C(q, v)ᵀ v − G(q)`` [N·m], the momentum observer's drift (inputs not checked)."""
+        model, data = self._model, self._data
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        return C.T @ v - pin.computeGeneralizedGravity(model, data, q)

@@ -1,0 +1,33 @@
+"""Simulation: the plant (rigid-body dynamics and encoders), environments, the loop, its log.
+
+Nothing here is needed to run the controller on a real arm; it closes the
+loop in simulation with Pinocchio's forward dynamics.
+"""
+
+from .environments import (
+    CompositeEnvironment,
+    Environment,
+    NoContact,
+    ScriptedPush,
+    SpringDamperPlane,
+    StepForce,
+)
+from .log import SimulationLog
+from .plant import Encoder, EndEffectorMotion, Plant
+from .simulator import ReferenceFn, Simulator, StepCallback
+
+__all__ = [
+    "CompositeEnvironment",
+    "Encoder",
+    "EndEffectorMotion",
+    "Environment",
+    "NoContact",
+    "Plant",
+    "ReferenceFn",
+    "ScriptedPush",
+    "SimulationLog",
+    "Simulator",
+    "SpringDamperPlane",
+    "StepCallback",
+    "StepForce",
+]

@@ -1,0 +1,175 @@
+"""The record of a closed-loop run: one row per control step, saved as ``.npz``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..task import TaskSpace
+
+if TYPE_CHECKING:
+    from ..controller import AdmittanceController
+    from .plant import EndEffectorMotion
+
+__all__ = ["SimulationLog"]
+
+
+def _array(*shape: str) -> Any:
+    """A log array field; ``shape`` names the per-sample dimensions."""
+    return field(metadata={"shape": shape})
+
+
+@dataclass
+class SimulationLog:
+    """Arrays recorded at every control step (N samples).
+
+    The array fields below are the one list of what a log holds: allocation,
+    windows, saving and loading all derive from it.
+
+    Attributes:
+        t: Time (N,) [s].
+        q: True joint positions (N, nq).
+        q_measured: Positions the controller saw (N, nq).
+        v: True joint velocities (N, nv).
+        v_est: Observer velocity estimate (N, nv).
+        wrench: True environment wrench, 6D world axes at the end effector (N, 6).
+        wrench_est: Estimated task wrench in axis order (N, m).
+        tau: Torque computed at the step, applied over the next period (N, nv).
+        position, rotation: Actual end-effector pose (N, 3), (N, 3, 3).
+        commanded_position, commanded_rotation: ``x_c`` (N, 3), (N, 3, 3).
+        reference_position, reference_rotation: ``x_d`` (N, 3), (N, 3, 3).
+        displacement: Admittance displacement ``e = x_c − x_d`` (N, m).
+        step_time: Wall-clock time of each controller step (N,) [s].
+        axes: Task axes.
+        info: Free-form metadata (observer name, gains, ...).
+    """
+
+    t: np.ndarray = _array()
+    q: np.ndarray = _array("nq")
+    q_measured: np.ndarray = _array("nq")
+    v: np.ndarray = _array("nv")
+    v_est: np.ndarray = _array("nv")
+    wrench: np.ndarray = _array("6")
+    wrench_est: np.ndarray = _array("m")
+    tau: np.ndarray = _array("nv")
+    position: np.ndarray = _array("3")
+    rotation: np.ndarray = _array("3", "3")
+    commanded_position: np.ndarray = _array("3")
+    commanded_rotation: np.ndarray = _array("3", "3")
+    reference_position: np.ndarray = _array("3")
+    reference_rotation: np.ndarray = _array("3", "3")
+    displacement: np.ndarray = _array("m")
+    step_time: np.ndarray = _array()
+    axes: tuple[str, ...] = ()
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def array_fields(cls) -> tuple[str, ...]:
+        """Names of the per-sample array fields, in declaration order."""
+        return tuple(f.name for f in fields(cls) if "shape" in f.metadata)
+
+    @classmethod
+    def allocate(
+        cls, n: int, nq: int, nv: int, axes: tuple[str, ...], info: dict[str, Any] | None = None
+    ) -> SimulationLog:
+        """A log of ``n`` zero samples for a robot with ``nq``, ``nv`` and task ``axes``."""
+        dims = {"nq": nq, "nv": nv, "m": len(axes), "3": 3, "6": 6}
+        arrays = {
+            f.name: np.zeros((n, *(dims[d] for d in f.metadata["shape"])))
+            for f in fields(cls)
+            if "shape" in f.metadata
+        }
+        return cls(**arrays, axes=tuple(axes), info=dict(info or {}))
+
+    def record(
+        self,
+        k: int,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_measured: np.ndarray,
+        motion: EndEffectorMotion,
+        wrench: np.ndarray,
+        controller: AdmittanceController,
+        step_time: float,
+    ) -> None:
+        """Fill sample ``k`` from the plant's true state and the controller's last step."""
+        est, cmd, ref = controller.estimate, controller.commanded, controller.reference
+        self.t[k] = t
+        self.q[k] = q
+        self.q_measured[k] = q_measured
+        self.v[k] = v
+        self.v_est[k] = est.velocity
+        self.wrench[k] = wrench
+        self.wrench_est[k] = est.wrench
+        self.tau[k] = controller.tau
+        self.position[k] = motion.position
+        self.rotation[k] = motion.rotation
+        self.commanded_position[k] = cmd.position
+        self.commanded_rotation[k] = cmd.rotation
+        self.reference_position[k] = ref.position
+        self.reference_rotation[k] = ref.rotation
+        self.displacement[k] = controller.admittance.displacement
+        self.step_time[k] = step_time
+
+    # ---------------------------------------------------------------- views
+    @property
+    def task(self) -> TaskSpace:
+        """The task space of the run."""
+        return TaskSpace(self.axes)
+
+    @property
+    def task_rows(self) -> np.ndarray:
+        """Rows of the 6D quantities that form the task."""
+        return self.task.rows
+
+    @property
+    def wrench_task(self) -> np.ndarray:
+        """True wrench in task-axis order (N, m)."""
+        return self.task.select(self.wrench)
+
+    def orientation_error(self, target: str = "reference") -> np.ndarray:
+        """Angle between the actual and the reference (or commanded) orientation (N,) [rad]."""
+        other = self.reference_rotation if target == "reference" else self.commanded_rotation
+        rel = np.einsum("nij,nkj->nik", self.rotation, other)
+        cos = np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+        return np.arccos(cos)
+
+    def mask(self, t0: float = 0.0, t1: float = float("inf")) -> np.ndarray:
+        """Boolean mask of the samples with ``t0 <= t < t1``."""
+        return (self.t >= t0) & (self.t < t1)
+
+    def window(self, t0: float = 0.0, t1: float = float("inf")) -> SimulationLog:
+        """The samples with ``t0 <= t < t1`` as a new log (arrays copied)."""
+        keep = self.mask(t0, t1)
+        arrays = {name: getattr(self, name)[keep].copy() for name in self.array_fields()}
+        return SimulationLog(**arrays, axes=self.axes, info=dict(self.info))
+
+    # ---------------------------------------------------------------- files
+    def save(self, path: str | Path) -> Path:
+        """Write the log to a ``.npz`` file; return its path."""
+        path = Path(path)
+        arrays = {name: getattr(self, name) for name in self.array_fields()}
+        arrays["axes"] = np.array(self.axes)
+        arrays["info_keys"] = np.array(list(self.info.keys()), dtype=str)
+        arrays["info_values"] = np.array([str(v) for v in self.info.values()], dtype=str)
+        np.savez_compressed(path, **arrays)
+        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimulationLog:
+        """Read a log written by :meth:`save` (``info`` values come back as strings)."""
+        with np.load(Path(path), allow_pickle=False) as z:
+            kwargs = {name: z[name] for name in cls.array_fields()}
+            axes = tuple(str(a) for a in z["axes"])
+            info = dict(
+                zip(
+                    (str(k) for k in z["info_keys"]),
+                    (str(v) for v in z["info_values"]),
+                    strict=True,
+                )
+            )
+        return cls(**kwargs, axes=axes, info=info)

@@ -1,0 +1,158 @@
+r"""Closed-loop simulation: a controller, a simulated arm, its encoders.
+
+The controller runs every ``controller.dt``; the plant integrates the rigid-body
+dynamics (:class:`~sensorless_admittance.simulation.Plant`, RK4 at
+``plant_dt``, an integer divisor of the period) with zero-order hold on the
+torque. The controller sees only what the encoders report
+(:class:`~sensorless_admittance.simulation.Encoder`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import positive_real
+from ..controller import AdmittanceController
+from ..exceptions import DivergenceError, ParameterError
+from ..robot import RobotModel
+from .environments import Environment
+from .log import SimulationLog
+from .plant import Encoder, Plant
+
+__all__ = ["ReferenceFn", "Simulator", "StepCallback"]
+
+ReferenceFn = Callable[[float], dict[str, Any]]
+"""``reference(t)`` returns keyword arguments of ``AdmittanceController.set_reference``."""
+
+StepCallback = Callable[[float, np.ndarray, np.ndarray, AdmittanceController], None]
+"""``callback(t, q, wrench, controller)``, called after every control step."""
+
+
+class Simulator:
+    """Closes the loop between a controller and a simulated robot (:class:`Plant`).
+
+    Args:
+        controller: The controller; its robot model is also the plant model
+            unless ``plant`` is given (a separate model for mismatch studies).
+        environment: What pushes on the end effector (default: nothing).
+        plant_dt: RK4 step [s]; default ``controller.dt / 10``.
+        encoder_noise: Standard deviation of Gaussian noise on q [rad].
+        encoder_resolution: Quantisation step of q [rad]; 0 for none.
+        seed: Seed of the noise generator.
+        plant: Optional robot model for the plant.
+    """
+
+    def __init__(
+        self,
+        controller: AdmittanceController,
+        environment: Environment | None = None,
+        *,
+        plant_dt: float | None = None,
+        encoder_noise: float = 0.0,
+        encoder_resolution: float = 0.0,
+        seed: int | None = 0,
+        plant: RobotModel | None = None,
+    ):
+        self.controller = controller
+        robot = controller.robot
+        plant_robot = plant if plant is not None else robot
+        if plant_robot.nv != robot.nv:
+            raise ParameterError("plant", plant_robot, f"a model with nv={robot.nv}")
+        self.plant = Plant(plant_robot, environment)
+        dt = controller.dt
+        plant_dt = dt / 10 if plant_dt is None else positive_real(plant_dt, "plant_dt")
+        ratio = dt / plant_dt
+        self.substeps = int(round(ratio))
+        if self.substeps < 1 or abs(ratio - self.substeps) > 1e-9 * ratio:
+            raise ParameterError("plant_dt", plant_dt, f"a divisor of the control period {dt}")
+        self.plant_dt = dt / self.substeps
+        self.encoder = Encoder(encoder_noise, encoder_resolution, seed)
+
+    def measure(self, q: np.ndarray) -> np.ndarray:
+        """What the encoders report for the true position ``q``."""
+        return self.encoder.measure(q)
+
+    def run(
+        self,
+        duration: float,
+        q0: ArrayLike,
+        v0: ArrayLike | None = None,
+        *,
+        reference: ReferenceFn | None = None,
+        progress: Callable[[float], None] | None = None,
+        callback: StepCallback | None = None,
+    ) -> SimulationLog:
+        """Simulate ``duration`` seconds from ``(q0, v0)``.
+
+        The controller is reset with the first measurement and a zero velocity
+        estimate (it never sees ``v0``).
+
+        Args:
+            duration: Simulated time [s].
+            q0: Initial joint positions.
+            v0: Initial joint velocities (default zero).
+            reference: Optional ``reference(t) -> dict`` of
+                :meth:`AdmittanceController.set_reference` arguments, called
+                before every step; default: hold the initial pose.
+            progress: Optional callback with the fraction done, called about
+                100 times.
+            callback: Optional ``callback(t, q, wrench, controller)`` after every
+                control step, with the true joint positions and environment
+                wrench (e.g. to update a live viewer).
+
+        Raises:
+            DivergenceError: The joint state became non-finite.
+        """
+        ctrl, robot, plant = self.controller, self.controller.robot, self.plant
+        duration = positive_real(duration, "duration")
+        q = robot.check_q(q0, "q0")
+        v = np.zeros(robot.nv) if v0 is None else robot.check_v(v0, "v0")
+        dt = ctrl.dt
+        n_steps = int(round(duration / dt)) + 1
+        info = {
+            "observer": type(ctrl.observer).__name__,
+            "dt": dt,
+            "plant_dt": self.plant_dt,
+            "robot": repr(robot),
+        }
+        log = SimulationLog.allocate(n_steps, robot.nq, robot.nv, robot.axes, info)
+        every = max(1, n_steps // 100)
+        for k in range(n_steps):
+            t = k * dt
+            q_meas = self.measure(q)
+            if k == 0:
+                t0 = time.perf_counter()
+                ctrl.reset(q_meas)
+                if reference is not None:
+                    ctrl.set_reference(**reference(t))
+                elapsed = time.perf_counter() - t0
+            else:
+                if reference is not None:
+                    ctrl.set_reference(**reference(t))
+                t0 = time.perf_counter()
+                ctrl.step(q_meas)
+                elapsed = time.perf_counter() - t0
+            motion = plant.ee_motion(q, v)
+            wrench = plant.environment.wrench(t, *motion)
+            log.record(k, t, q, v, q_meas, motion, wrench, ctrl, elapsed)
+            if callback is not None:
+                callback(t, q, log.wrench[k], ctrl)
+            if progress is not None and k % every == 0:
+                progress(k / n_steps)
+            if k == n_steps - 1:
+                break
+            q, v = plant.integrate(t, q, v, ctrl.tau, self.plant_dt, self.substeps)
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                raise DivergenceError(
+                    f"simulation diverged at t = {t:.4f} s (non-finite joint state)",
+                    t,
+                    "joint state",
+                )
+        if progress is not None:
+            progress(1.0)
+        return log

@@ -29,7 +29,9 @@ def test_inner_loop_commands_the_backstepping_task_acceleration(planar):
         st = planar.compute(q, v)
         z1, xc_dot, xc_ddot = rng.normal(0, 0.01, 2), rng.normal(0, 0.1, 2), rng.normal(0, 1, 2)
         u, qdd = loop.torque(st, np.zeros(2), z1, xc_dot, xc_ddot)
-        np.testing.assert_allclose(planar.forward_dynamics(q, v, u), qdd, atol=1e-9)
+        np.testing.assert_allclose(
+            sa.RobotDynamics(planar).forward_dynamics(q, v, u), qdd, atol=1e-9
+        )
         alpha_dot = xc_ddot - k1 * (st.J @ v - xc_dot)
         z2 = st.J @ v - (xc_dot - k1 * z1)
         sigma_min = np.linalg.svd(st.J, compute_uv=False).min()
@@ -48,7 +50,9 @@ def test_disturbance_compensation_cancels_a_known_wrench(planar):
     u0, qdd0 = loop.torque(st, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
     u1, _ = loop.torque(st, d, np.zeros(2), np.zeros(2), np.zeros(2))
     wrench = np.array([f[0], 0, f[1], 0, 0, 0])
-    np.testing.assert_allclose(planar.forward_dynamics(q, v, u1, wrench), qdd0, atol=1e-9)
+    np.testing.assert_allclose(
+        sa.RobotDynamics(planar).forward_dynamics(q, v, u1, wrench), qdd0, atol=1e-9
+    )
 
 
 def test_null_space_term_leaves_the_task_alone(panda):
@@ -81,7 +85,7 @@ def test_reference_moves_the_end_effector(planar):
 def test_rotation_reference_with_se3(panda):
     ctrl = scenarios.panda_controller(panda)
     sim = sa.Simulator(ctrl)
-    start = panda.ee_pose(scenarios.PANDA_Q0)
+    start = sa.RobotDynamics(panda).ee_pose(scenarios.PANDA_Q0)
     turned = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.05])) @ start.rotation, start.translation)
     log = sim.run(0.8, scenarios.PANDA_Q0, reference=lambda t: {"position": turned})
     err = pin.log3(log.rotation[-1] @ turned.rotation.T)

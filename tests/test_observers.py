@@ -44,7 +44,7 @@ def drive(robot, observer, dt, duration=1.5, force=FORCE, t_force=0.3):
         rows.append((t + dt, est.wrench.copy(), f_true, est.velocity.copy(), v.copy()))
         wiggle = 0.3 * np.array([np.sin(2 * np.pi * 1.0 * t), np.cos(2 * np.pi * 1.5 * t)])
         hold = 20.0 * (Q0 - q) - 2.0 * v
-        comp = robot.jacobian(q).T @ force[[0, 2]] if t + dt >= t_force else 0.0
+        comp = sa.RobotDynamics(robot).jacobian(q).T @ force[[0, 2]] if t + dt >= t_force else 0.0
         tau = robot.gravity(q) - comp + hold + wiggle
     t = np.array([r[0] for r in rows])
     return t, *(np.array([r[i] for r in rows]) for i in range(1, 5))

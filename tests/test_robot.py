@@ -30,7 +30,11 @@ def test_panda_loads_with_fingers_locked(panda):
 def test_axis_selection_picks_rows(panda):
     sub = sa.RobotModel.from_example_robot_data("panda", axes=("z", "x", "rz"))
     q = pin.randomConfiguration(panda.model)
-    np.testing.assert_allclose(sub.jacobian(q), panda.frame_jacobian(q)[[2, 0, 5]], atol=1e-14)
+    np.testing.assert_allclose(
+        sa.RobotDynamics(sub).jacobian(q),
+        sa.RobotDynamics(panda).frame_jacobian(q)[[2, 0, 5]],
+        atol=1e-14,
+    )
     sub2 = sa.RobotModel.from_example_robot_data("panda", axes="x,y,z")
     assert sub2.axes == ("x", "y", "z")
 
@@ -43,7 +47,7 @@ def test_jacobian_and_jdot_match_finite_differences(panda):
         v = rng.normal(size=7)
         st = panda.compute(q, v)
         q_plus = pin.integrate(panda.model, q, v * h)
-        p_plus = panda.ee_pose(q_plus)
+        p_plus = sa.RobotDynamics(panda).ee_pose(q_plus)
         lin = (p_plus.translation - st.position) / h
         ang = pin.log3(p_plus.rotation @ st.rotation.T) / h
         np.testing.assert_allclose(st.J @ v, np.concatenate((lin, ang)), rtol=0, atol=FD_TOL * 10)
@@ -57,12 +61,16 @@ def test_state_matches_individual_calls(panda):
     v = np.linspace(-1, 1, 7)
     st = panda.compute(q, v)
     np.testing.assert_allclose(st.M, panda.mass_matrix(q), atol=1e-12)
-    np.testing.assert_allclose(panda.inverse_mass_matrix(q) @ st.M, np.eye(7), atol=1e-9)
-    tau = np.linspace(2.0, -3.0, 7)
-    np.testing.assert_allclose(st.acceleration(tau), panda.forward_dynamics(q, v, tau), atol=1e-9)
-    np.testing.assert_allclose(st.nle, panda.nonlinear_effects(q, v), atol=1e-12)
     np.testing.assert_allclose(
-        st.nle, panda.coriolis_matrix(q, v) @ v + panda.gravity(q), atol=1e-10
+        sa.RobotDynamics(panda).inverse_mass_matrix(q) @ st.M, np.eye(7), atol=1e-9
+    )
+    tau = np.linspace(2.0, -3.0, 7)
+    np.testing.assert_allclose(
+        st.acceleration(tau), sa.RobotDynamics(panda).forward_dynamics(q, v, tau), atol=1e-9
+    )
+    np.testing.assert_allclose(st.nle, sa.RobotDynamics(panda).nonlinear_effects(q, v), atol=1e-12)
+    np.testing.assert_allclose(
+        st.nle, sa.RobotDynamics(panda).coriolis_matrix(q, v) @ v + panda.gravity(q), atol=1e-10
     )
     lam2 = panda.pinv_damping**2
     expected = st.J.T @ np.linalg.inv(st.J @ st.J.T + lam2 * np.eye(6))
@@ -129,7 +137,9 @@ def test_wrong_length_and_non_finite(planar):
     with pytest.raises(sa.NonFiniteError):
         planar.compute(np.array([0.0, np.inf]), np.zeros(2))
     with pytest.raises(sa.ShapeError):
-        planar.forward_dynamics(np.zeros(2), np.zeros(2), np.zeros(2), wrench=np.zeros(5))
+        sa.RobotDynamics(planar).forward_dynamics(
+            np.zeros(2), np.zeros(2), np.zeros(2), wrench=np.zeros(5)
+        )
 
 
 def test_continuous_joint_refused(tmp_path):

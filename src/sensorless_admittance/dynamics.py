@@ -14,7 +14,9 @@ from typing import NamedTuple
 import eigenpy
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
+from ._validation import as_vector
 from .robot import RobotModel
 
 __all__ = ["RobotDynamics", "RobotState"]
@@ -61,10 +63,12 @@ class RobotState(NamedTuple):
 
 
 class RobotDynamics:
-    """Computes :class:`RobotState` records for one robot, with its own ``pin.Data``.
+    """The rigid-body algorithms for one robot, on its own ``pin.Data``.
 
-    Not thread-safe itself (one instance per thread, as per loop); many
-    instances may share one :class:`~sensorless_admittance.RobotModel`.
+    :meth:`compute` is the control step's one call (inputs not checked); the
+    other methods compute one quantity each from checked inputs, for analysis
+    and tests. Not thread-safe itself (one instance per thread, as per loop);
+    many instances may share one :class:`~sensorless_admittance.RobotModel`.
 
     Args:
         robot: The robot model.
@@ -118,3 +122,77 @@ class RobotDynamics:
         model, data = self._model, self._data
         C = pin.computeCoriolisMatrix(model, data, q, v)
         return C.T @ v - pin.computeGeneralizedGravity(model, data, q)
+
+    # ------------------------------------------------------- single quantities
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
+        """Joint-space inertia matrix ``M(q)`` [kg·m²]."""
+        M = pin.crba(self._model, self._data, self._robot.check_q(q))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def inverse_mass_matrix(self, q: ArrayLike) -> np.ndarray:
+        """``M(q)⁻¹`` [1/(kg·m²)]."""
+        Minv = pin.computeMinverse(self._model, self._data, self._robot.check_q(q))
+        return np.triu(Minv) + np.triu(Minv, 1).T
+
+    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
+        """Coriolis matrix ``C(q, v)`` with ``Ṁ − 2C`` skew-symmetric [N·m·s]."""
+        robot = self._robot
+        return np.array(
+            pin.computeCoriolisMatrix(self._model, self._data, robot.check_q(q), robot.check_v(v))
+        )
+
+    def gravity(self, q: ArrayLike) -> np.ndarray:
+        """Generalized gravity ``G(q)`` [N·m]."""
+        return np.array(
+            pin.computeGeneralizedGravity(self._model, self._data, self._robot.check_q(q))
+        )
+
+    def nonlinear_effects(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
+        """``C(q, v) v + G(q)`` [N·m]."""
+        robot = self._robot
+        return np.array(
+            pin.nonLinearEffects(self._model, self._data, robot.check_q(q), robot.check_v(v))
+        )
+
+    def frame_jacobian(self, q: ArrayLike) -> np.ndarray:
+        """Full 6 x n world-aligned end-effector Jacobian."""
+        q_ = self._robot.check_q(q)
+        return np.array(pin.computeFrameJacobian(self._model, self._data, q_, self._fid, _LWA))
+
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
+        """Task Jacobian (selected rows of :meth:`frame_jacobian`)."""
+        return self._task.select_rows(self.frame_jacobian(q))
+
+    def jacobian_dot_times_v(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
+        """``J̇(q, v) v`` for the task rows [m/s², rad/s²]."""
+        robot, model, data = self._robot, self._model, self._data
+        pin.forwardKinematics(model, data, robot.check_q(q), robot.check_v(v), np.zeros(robot.nv))
+        a6 = pin.getFrameClassicalAcceleration(model, data, self._fid, _LWA).vector
+        return np.array(self._task.select(a6))
+
+    def ee_pose(self, q: ArrayLike) -> pin.SE3:
+        """End-effector placement in the world frame."""
+        pin.forwardKinematics(self._model, self._data, self._robot.check_q(q))
+        return pin.SE3(pin.updateFramePlacement(self._model, self._data, self._fid))
+
+    def forward_dynamics(
+        self, q: ArrayLike, v: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None
+    ) -> np.ndarray:
+        r"""Joint acceleration under torque ``tau`` and an end-effector wrench.
+
+        .. math:: \ddot q = M^{-1}\,(\tau + J_6^T w - C \dot q - G)
+
+        Args:
+            q: Joint positions.
+            v: Joint velocities.
+            tau: Joint torques [N·m].
+            wrench: Optional 6D wrench ``[f, m]`` at the end-effector frame
+                origin in world axes [N, N·m].
+        """
+        robot = self._robot
+        q_, v_ = robot.check_q(q), robot.check_v(v)
+        tau_ = as_vector(tau, robot.nv, "tau")
+        if wrench is not None:
+            J6 = pin.computeFrameJacobian(self._model, self._data, q_, self._fid, _LWA)
+            tau_ = tau_ + J6.T @ as_vector(wrench, 6, "wrench")
+        return np.array(pin.aba(self._model, self._data, q_, v_, tau_))

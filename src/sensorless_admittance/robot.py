@@ -15,10 +15,10 @@ frame origin and a moment [N·m] about it, both in world axes.
 
 Data ownership: a :class:`RobotModel` holds the Pinocchio *model* and is never
 mutated after construction, so any number of observers, controllers, plants
-and threads may share one. It owns no ``pin.Data``. Whatever computes dynamics
-in a loop owns its own (:class:`~sensorless_admittance.dynamics.RobotDynamics`);
-the analysis methods here (``mass_matrix``, ``gravity``, ...) make a fresh one
-per call, which is safe anywhere and costs about 20 µs on a Panda.
+and threads may share one. It owns no ``pin.Data``: whatever computes dynamics
+owns a :class:`~sensorless_admittance.dynamics.RobotDynamics` with its own.
+The few computing methods here (``compute``, ``mass_matrix``, ``gravity``)
+make a fresh one per call: safe anywhere, about 20 µs of overhead on a Panda.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from .exceptions import FrameNotFoundError, ModelLoadError, UnsupportedJointErro
 from .task import AXIS_NAMES, TaskSpace
 
 if TYPE_CHECKING:
-    from .dynamics import RobotState
+    from .dynamics import RobotDynamics, RobotState
 
 __all__ = ["AXIS_NAMES", "RobotModel"]
 
@@ -334,95 +334,22 @@ class RobotModel:
         return self.with_axes(self.axes)
 
     # ----------------------------------------------------------------- analysis
-    # Each call below uses a fresh pin.Data: safe from any thread, not for loops.
-    def compute(self, q: ArrayLike, v: ArrayLike) -> RobotState:
-        """Every quantity of a control step at ``(q, v)``: a :class:`RobotState`.
-
-        Convenience for analysis; a loop should own a
-        :class:`~sensorless_admittance.dynamics.RobotDynamics` and call its
-        ``compute``.
-        """
+    # Convenience for a single evaluation: each call makes a fresh RobotDynamics
+    # (its own pin.Data), safe anywhere. For anything else, own a RobotDynamics.
+    def dynamics(self) -> RobotDynamics:
+        """A new :class:`~sensorless_admittance.dynamics.RobotDynamics` on this model."""
         from .dynamics import RobotDynamics
 
-        return RobotDynamics(self).compute(self.check_q(q), self.check_v(v))
+        return RobotDynamics(self)
+
+    def compute(self, q: ArrayLike, v: ArrayLike) -> RobotState:
+        """Every quantity of a control step at ``(q, v)`` (see :meth:`RobotDynamics.compute`)."""
+        return self.dynamics().compute(self.check_q(q), self.check_v(v))
 
     def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Joint-space inertia matrix ``M(q)`` [kg·m²]."""
-        M = pin.crba(self._model, self._model.createData(), self.check_q(q))
-        return np.triu(M) + np.triu(M, 1).T
-
-    def inverse_mass_matrix(self, q: ArrayLike) -> np.ndarray:
-        """``M(q)⁻¹`` [1/(kg·m²)]."""
-        Minv = pin.computeMinverse(self._model, self._model.createData(), self.check_q(q))
-        return np.triu(Minv) + np.triu(Minv, 1).T
-
-    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
-        """Coriolis matrix ``C(q, v)`` with ``Ṁ − 2C`` skew-symmetric [N·m·s]."""
-        return np.array(
-            pin.computeCoriolisMatrix(
-                self._model, self._model.createData(), self.check_q(q), self.check_v(v)
-            )
-        )
+        return self.dynamics().mass_matrix(q)
 
     def gravity(self, q: ArrayLike) -> np.ndarray:
         """Generalized gravity ``G(q)`` [N·m]."""
-        return np.array(
-            pin.computeGeneralizedGravity(self._model, self._model.createData(), self.check_q(q))
-        )
-
-    def nonlinear_effects(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
-        """``C(q, v) v + G(q)`` [N·m]."""
-        return np.array(
-            pin.nonLinearEffects(
-                self._model, self._model.createData(), self.check_q(q), self.check_v(v)
-            )
-        )
-
-    def frame_jacobian(self, q: ArrayLike) -> np.ndarray:
-        """Full 6 x n world-aligned end-effector Jacobian."""
-        return np.array(
-            pin.computeFrameJacobian(
-                self._model, self._model.createData(), self.check_q(q), self._fid, _LWA
-            )
-        )
-
-    def jacobian(self, q: ArrayLike) -> np.ndarray:
-        """Task Jacobian (selected rows of :meth:`frame_jacobian`)."""
-        return self._task.select_rows(self.frame_jacobian(q))
-
-    def jacobian_dot_times_v(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
-        """``J̇(q, v) v`` for the task rows [m/s², rad/s²]."""
-        data = self._model.createData()
-        pin.forwardKinematics(
-            self._model, data, self.check_q(q), self.check_v(v), np.zeros(self.nv)
-        )
-        a6 = pin.getFrameClassicalAcceleration(self._model, data, self._fid, _LWA).vector
-        return np.array(self._task.select(a6))
-
-    def ee_pose(self, q: ArrayLike) -> pin.SE3:
-        """End-effector placement in the world frame."""
-        data = self._model.createData()
-        pin.forwardKinematics(self._model, data, self.check_q(q))
-        return pin.SE3(pin.updateFramePlacement(self._model, data, self._fid))
-
-    def forward_dynamics(
-        self, q: ArrayLike, v: ArrayLike, tau: ArrayLike, wrench: ArrayLike | None = None
-    ) -> np.ndarray:
-        r"""Joint acceleration under torque ``tau`` and an end-effector wrench.
-
-        .. math:: \ddot q = M^{-1}\,(\tau + J_6^T w - C \dot q - G)
-
-        Args:
-            q: Joint positions.
-            v: Joint velocities.
-            tau: Joint torques [N·m].
-            wrench: Optional 6D wrench ``[f, m]`` at the end-effector frame
-                origin in world axes [N, N·m].
-        """
-        q, v = self.check_q(q), self.check_v(v)
-        tau = as_vector(tau, self.nv, "tau")
-        data = self._model.createData()
-        if wrench is not None:
-            J6 = pin.computeFrameJacobian(self._model, data, q, self._fid, _LWA)
-            tau = tau + J6.T @ as_vector(wrench, 6, "wrench")
-        return np.array(pin.aba(self._model, data, q, v, tau))
+        return self.dynamics().gravity(q)

@@ -16,6 +16,7 @@ plays the run in a meshcat viewer in real time.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -56,10 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     show = outputs.live_callback(viewer) if viewer else None  # draws frames at real-time pace
     if viewer:
         viewer.draw_environment(demo.environment)
-        input(f"live viewer: {viewer.url} - open it, then press Enter ")
+        print(f"live viewer: {viewer.url}")
+        if sys.stdin.isatty():
+            input("open it in a browser, then press Enter ")
 
     q, v = demo.q0.copy(), np.zeros(robot.nv)  # the true state; the controller sees q only
-    for k in range(n):
+    for k in range(n):  # the control loop, one period per pass
         t, step_time = k * dt, 0.0
         if k == 0:
             ctrl.reset(q)  # hold the current pose
@@ -76,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
             show(t, q, wrench, ctrl)
         q, v = plant.integrate(t, q, v, ctrl.tau, dt / 10, 10)  # apply tau for one period
     if viewer:
-        viewer.close()
+        viewer.close()  # stops its meshcat server
 
     print(metrics.contact_summary(demo, log).table())
     written = outputs.write_outputs(demo, log, args.out, plots=not args.no_plots)

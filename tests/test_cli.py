@@ -184,3 +184,14 @@ def test_a_killed_live_run_leaves_no_server_behind(tmp_path):
         proc.stdout.close()
         proc.stderr.close()
     assert meshcat_servers() == before
+
+
+def test_panda_example_live_mode_plays_and_stops_its_server(tmp_path):
+    before = meshcat_servers()
+    out = run_script(
+        "examples/panda_admittance.py", "--live", "--duration", "0.3", "--no-plots",
+        "--out", str(tmp_path),
+    )  # fmt: skip
+    assert "live viewer: http://127.0.0.1:" in out
+    assert "displacement p_c - p_d along the normal" in out
+    assert meshcat_servers() == before

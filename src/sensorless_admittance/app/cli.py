@@ -18,7 +18,12 @@ from types import FrameType
 import numpy as np
 
 from ..controller import AdmittanceController
-from ..exceptions import DivergenceError, OptionalDependencyError, SensorlessAdmittanceError
+from ..exceptions import (
+    DivergenceError,
+    OptionalDependencyError,
+    ParameterError,
+    SensorlessAdmittanceError,
+)
 from ..observers import available_observers
 from ..robot import RobotModel
 from . import metrics, outputs, scenarios
@@ -158,10 +163,12 @@ def _robot_and_start(args: argparse.Namespace) -> tuple[RobotModel, np.ndarray, 
     q0 = robot.neutral() if args.q0 is None else robot.check_q(args.q0, "--q0")
     sigma = robot.compute(q0, np.zeros(robot.nv)).smallest_singular_value()
     if sigma < robot.singularity_threshold:  # where the controller would warn, refuse
-        raise SensorlessAdmittanceError(
-            f"the task Jacobian is singular at the start configuration (smallest singular value "
-            f"{sigma:.1e} < {robot.singularity_threshold:g}); pass a non-singular --q0 "
-            "(for robots/planar_2dof.urdf: --q0 0.95,-1.27)"
+        raise ParameterError(
+            "--q0",
+            q0.tolist(),
+            f"a configuration where the task Jacobian is not singular (smallest singular value "
+            f"{sigma:.1e} < {robot.singularity_threshold:g} there); for "
+            "robots/planar_2dof.urdf: --q0 0.95,-1.27",
         )
     return robot, q0, Path(args.urdf).name
 

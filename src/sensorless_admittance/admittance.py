@@ -72,6 +72,7 @@ class AdmittanceFilter:
     def _rest(self) -> AdmittanceState:
         zeros = readonly(np.zeros(3 * self._m))
         m = self._m
+        self._ev = zeros[: 2 * m]  # [e, ė]: a view of the state's own buffer
         return AdmittanceState(zeros[:m], zeros[m : 2 * m], zeros[2 * m :])
 
     @property
@@ -136,8 +137,8 @@ class AdmittanceFilter:
             step[2 * m :, : 2 * m] = acc_of_state @ phi
             step[2 * m :, 2 * m :] = acc_of_state @ gamma + self._mass_inv
             self._step_matrix = step
-        st = self._state
-        out = self._step_matrix @ np.concatenate((st.displacement, st.velocity, wrench))
+        out = self._step_matrix @ np.concatenate((self._ev, wrench))
         out.flags.writeable = False
+        self._ev = out[: 2 * m]
         self._state = AdmittanceState(out[:m], out[m : 2 * m], out[2 * m :])
         return self._state

@@ -192,3 +192,47 @@ def test_controllers_sharing_one_robot_model_in_two_threads_match_a_solo_run(pan
         sys.setswitchinterval(interval)
     for run in runs:
         np.testing.assert_array_equal(np.array(run), np.array(solo))  # bit for bit
+
+
+def one_joint_arm():
+    """The paper's arm with its elbow locked at -1.27 rad: one joint, task axis x."""
+    return sa.RobotModel.from_urdf(
+        sa.planar_2dof_urdf(), "ee", axes=("x",), locked_joints=["joint2"],
+        locked_configuration=[0.0, -1.27],
+    )  # fmt: skip
+
+
+def test_every_axis_subset_runs_on_the_panda(panda):
+    # a task with one axis crashed in reset() (a 1 x n solve returned a 1-D array)
+    import itertools
+
+    for n in range(1, 7):
+        for axes in itertools.combinations(sa.AXIS_NAMES, n):
+            ctrl = scenarios.panda_controller(panda.with_axes(axes))
+            tau = ctrl.reset(scenarios.PANDA_Q0)
+            for _ in range(3):
+                tau = ctrl.step(scenarios.PANDA_Q0 + 1e-4)
+            assert tau.shape == (7,) and np.all(np.isfinite(tau)), axes
+            assert ctrl.estimate.wrench.shape == (n,)
+
+
+def test_one_axis_task_yields_force_over_stiffness(panda):
+    robot = panda.with_axes(("z",))
+    ctrl = scenarios.panda_controller(robot)
+    log = sa.Simulator(ctrl, sa.StepForce([0.0, 0.0, 10.0], time=0.1)).run(0.8, scenarios.PANDA_Q0)
+    assert log.wrench_est[-1, 0] == pytest.approx(10.0, rel=0.02)  # [N]
+    assert log.displacement[-1, 0] == pytest.approx(10.0 / 1000.0, rel=0.02)  # F/K [m]
+
+
+def test_one_joint_robot_yields_force_over_stiffness():
+    robot = one_joint_arm()
+    assert robot.nv == 1
+    ctrl = sa.AdmittanceController(
+        robot, sa.NonlinearObserver(robot, 100.0), dt=1e-3, **scenarios.PAPER_GAINS
+    )
+    log = sa.Simulator(ctrl, sa.StepForce([5.0, 0.0, 0.0], time=0.1)).run(1.0, [0.95])
+    assert log.wrench_est[-1, 0] == pytest.approx(5.0, rel=0.01)  # [N]
+    assert log.displacement[-1, 0] == pytest.approx(5.0 / 1000.0, rel=0.01)  # [m]
+    dyn = sa.RobotDynamics(robot)
+    assert dyn.frame_jacobian([0.95]).shape == (6, 1)
+    assert dyn.jacobian([0.95]).shape == (1, 1)

@@ -81,6 +81,9 @@ class RobotDynamics:
         self._fid = robot.ee_frame_id
         self._task = robot.task
         self._lam2_eye = robot.pinv_damping**2 * np.eye(robot.task_dim)
+        # eigenpy returns a one-column (or one-row) matrix as a 1-D array: reshape
+        self._shape_J6 = (6, robot.nv)
+        self._shape_pinv = (robot.task_dim, robot.nv)
 
     @property
     def robot(self) -> RobotModel:
@@ -99,12 +102,13 @@ class RobotDynamics:
         model, data, fid = self._model, self._data, self._fid
         pin.computeAllTerms(model, data, q, v)
         oMf = pin.updateFramePlacement(model, data, fid)
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA).reshape(self._shape_J6)
         a6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
         task = self._task
         J, Jdot_v = task.select_rows(J6), task.select(a6)
         gram = J @ J.T + self._lam2_eye
-        J_pinv = eigenpy.LLT(gram).solve(J).T  # SPD solve, less overhead than numpy's
+        # SPD solve, less overhead than numpy's
+        J_pinv = eigenpy.LLT(gram).solve(J).reshape(self._shape_pinv).T
         return RobotState(
             q,
             v,
@@ -157,7 +161,8 @@ class RobotDynamics:
     def frame_jacobian(self, q: ArrayLike) -> np.ndarray:
         """Full 6 x n world-aligned end-effector Jacobian."""
         q_ = self._robot.check_q(q)
-        return np.array(pin.computeFrameJacobian(self._model, self._data, q_, self._fid, _LWA))
+        J6 = pin.computeFrameJacobian(self._model, self._data, q_, self._fid, _LWA)
+        return np.array(J6).reshape(self._shape_J6)
 
     def jacobian(self, q: ArrayLike) -> np.ndarray:
         """Task Jacobian (selected rows of :meth:`frame_jacobian`)."""
@@ -194,5 +199,5 @@ class RobotDynamics:
         tau_ = as_vector(tau, robot.nv, "tau")
         if wrench is not None:
             J6 = pin.computeFrameJacobian(self._model, self._data, q_, self._fid, _LWA)
-            tau_ = tau_ + J6.T @ as_vector(wrench, 6, "wrench")
+            tau_ = tau_ + J6.reshape(self._shape_J6).T @ as_vector(wrench, 6, "wrench")
         return np.array(pin.aba(self._model, self._data, q_, v_, tau_))

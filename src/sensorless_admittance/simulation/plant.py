@@ -57,6 +57,7 @@ class Plant:
         self._model = robot.model
         self._data = robot.model.createData()
         self._fid = robot.ee_frame_id
+        self._shape_J6 = (6, robot.nv)  # eigenpy gives a 6 x 1 Jacobian as a 1-D array
 
     def ee_motion(self, q: np.ndarray, v: np.ndarray) -> EndEffectorMotion:
         """End-effector pose and twist at ``(q, v)`` (inputs not checked)."""
@@ -74,7 +75,9 @@ class Plant:
         """``q̈`` under ``tau`` and the environment wrench at time ``t``."""
         w = self.wrench(t, q, v)
         J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
-        return np.array(pin.aba(self._model, self._data, q, v, tau + J6.T @ w))
+        return np.array(
+            pin.aba(self._model, self._data, q, v, tau + J6.reshape(self._shape_J6).T @ w)
+        )
 
     def step(
         self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float

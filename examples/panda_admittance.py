@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     K = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])  # stiffness [N/m, N·m/rad]
     M = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])  # mass [kg, kg·m²]
     ctrl = sa.AdmittanceController(
-        robot, observer, mass=M, damping=2 * np.sqrt(K * M), stiffness=K, k1=300, k2=300, dt=dt
+        robot, observer, mass=M, damping=2 * np.sqrt(K * M), stiffness=K, k1=100, k2=100, dt=dt
     )
 
     # The world: a table, a side push and a reference path; a simulated Panda in it.

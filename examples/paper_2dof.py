@@ -30,7 +30,9 @@ def run(name: str, duration: float, dt: float) -> sa.SimulationLog:
     robot = sa.RobotModel.from_urdf(sa.planar_2dof_urdf(), "ee", axes=("x", "z"))
     params = {"gain": 100.0} if name == "momentum" else {"omega": 100.0}  # [1/s], [rad/s]
     observer = sa.make_observer(name, robot, **params)
-    ctrl = sa.AdmittanceController(robot, observer, dt=dt, **GAINS)
+    ctrl = sa.AdmittanceController(
+        robot, observer, dt=dt, torque_limits=None, torque_rate_limit=None, **GAINS
+    )  # the paper has no torque limits
     sim = sa.Simulator(ctrl, sa.StepForce(FORCE, time=T_STEP))  # plant: RK4 at dt / 10
     return sim.run(duration, q0=planar_ik(0.46, 0.15))  # tip at x = 0.46 m, z = 0.15 m
 

@@ -101,7 +101,7 @@ def test_controller_state_is_not_aliased(planar):
     ref = np.array([0.46, 0.0, 0.16])
     ctrl.set_reference(position=ref)
     ref[2] = 9.0
-    assert ctrl.reference.position[2] == pytest.approx(0.16)
+    assert ctrl.target.position[2] == pytest.approx(0.16)
 
 
 def test_controller_errors(planar, panda):
@@ -236,3 +236,46 @@ def test_one_joint_robot_yields_force_over_stiffness():
     dyn = sa.RobotDynamics(robot)
     assert dyn.frame_jacobian([0.95]).shape == (6, 1)
     assert dyn.jacobian([0.95]).shape == (1, 1)
+
+
+def test_torque_safety_is_on_by_default_and_reported(planar):
+    ctrl = planar_controller(planar)
+    np.testing.assert_array_equal(ctrl.torque_limits, planar.effort_limits)  # URDF: 200 N·m
+    np.testing.assert_array_equal(ctrl.torque_rate_limit, [1000.0, 1000.0])  # [N·m/s]
+    q0 = scenarios.planar_ik(0.46, 0.15)
+    tau0 = ctrl.reset(q0).copy()
+    assert ctrl.status == sa.Status(0)
+    tau1 = ctrl.step(q0 + 0.003)  # a 3 mrad jump asks for a large torque change
+    assert ctrl.status & sa.Status.RATE_LIMITED
+    np.testing.assert_allclose(np.abs(tau1 - tau0).max(), 1000.0 * 1e-3, rtol=1e-12)
+    off = sa.AdmittanceController(
+        planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3, torque_limits=None,
+        torque_rate_limit=None, **scenarios.PAPER_GAINS,
+    )  # fmt: skip
+    assert off.torque_limits is None and off.torque_rate_limit is None
+
+
+def test_a_reference_step_is_shaped_not_a_torque_step(planar):
+    # the tutorial's 5 cm step gave 705 N·m on an arm with 200 N·m effort limits
+    ctrl = planar_controller(planar)
+    target = np.array([0.51, 0.0, 0.15])
+    log = sa.Simulator(ctrl).run(0.8, scenarios.planar_ik(0.46, 0.15),
+                                 reference=lambda t: {"position": target})  # fmt: skip
+    assert np.abs(log.tau).max() < 0.1 * planar.effort_limits.min()  # [N·m]
+    np.testing.assert_allclose(log.position[-1], target, atol=1e-5)  # [m]
+    speed = np.linalg.norm(np.diff(log.reference_position, axis=0), axis=1) / 1e-3
+    assert speed.max() <= sa.ReferenceLimits().velocity * (1 + 1e-9)  # [m/s]
+    assert np.abs(log.wrench_est).max() < 1.0  # no phantom force [N]
+
+
+def test_a_smooth_path_within_the_limits_passes_unshaped(planar):
+    ctrl = planar_controller(planar)
+    q0 = scenarios.planar_ik(0.46, 0.15)
+    ctrl.reset(q0)
+    p0 = ctrl.reference.position.copy()
+    for k in range(1, 200):
+        s = k / 200
+        ctrl.set_reference(position=p0 + [0.01 * s * s, 0, 0], velocity=[0.02 * s / 0.2, 0])
+        ctrl.step(q0)
+        assert not ctrl.status & sa.Status.REFERENCE_SATURATED
+        assert ctrl.reference is ctrl.target  # followed exactly

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
+import sensorless_admittance as sa
 from sensorless_admittance.app import scenarios
 
 PUSH = 10.0  # [N] along world x
@@ -41,17 +43,20 @@ def test_displacement_is_force_over_stiffness(run):
     assert np.abs(log.position[tail, 1:] - log.reference_position[tail, 1:]).max() < 0.02 * expected
 
 
+# Largest transient tilt of the hand after a 10 N step. With the inner-loop gains at
+# k = 300 it was 0.62 mrad (proposed); k = 150 and more limit-cycle against the default
+# 1000 N·m/s torque-rate limit (measured: a 10 cm reference step and 1e-5 rad encoder noise
+# both diverge), so the presets use k = 100, which tilts the hand more during the push:
+# measured proposed 1.80-1.90, ESO 3.19, ESMO 2.21, momentum 0.3-0.7 mrad.
+PROPOSED_TILT = 2.5e-3  # [rad]
+BASELINE_TILT = 4e-3  # [rad]
+
+
 def test_orientation_holds_and_limits_respected(run):
     sc, log = run
-    assert log.orientation_error().max() < 1e-3  # [rad], over the whole run
+    assert log.orientation_error().max() < PROPOSED_TILT  # [rad], over the whole run
     lo, hi = sc.robot.lower_limits, sc.robot.upper_limits
     assert np.all(log.q >= lo) and np.all(log.q <= hi)
-
-
-# Largest transient tilt of the hand after a 10 N step, measured: proposed 0.60-0.62,
-# ESO 1.17-1.20, ESMO 1.03-1.06, momentum 0.33-0.53 mrad. The 1 mrad requirement holds for
-# the proposed observer (above); the baselines get 2 mrad.
-BASELINE_TILT = 2e-3  # [rad]
 
 
 @pytest.mark.parametrize("observer", ["eso", "esmo", "momentum"])
@@ -65,3 +70,39 @@ def test_every_observer_holds_the_panda(observer):
         log.position[tail, 1] - log.reference_position[tail, 1], expected, rtol=0.02
     )
     assert log.orientation_error().max() < BASELINE_TILT
+
+
+def test_reference_step_of_10_cm_stays_within_effort_limits():
+    # before shaping and limits: 32 kN·m (371 x the effort limits), 234 N phantom force
+    robot = scenarios.panda_robot()
+    ctrl = scenarios.panda_controller(robot)
+    target = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position + [0.1, 0.0, 0.0]
+    log = sa.Simulator(ctrl).run(0.8, scenarios.PANDA_Q0, reference=lambda t: {"position": target})
+    assert np.all(np.abs(log.tau) <= robot.effort_limits)
+    assert np.abs(log.wrench_est[:, :3]).max() < 1.0  # phantom force [N]
+    np.testing.assert_allclose(log.position[-1], target, atol=1e-4)  # [m]
+
+
+def test_presets_hold_two_periods_of_actuation_delay():
+    sc = scenarios.panda_push("proposed", force=(PUSH, 0.0, 0.0), t_step=T_STEP, delay=2)
+    log = sc.run(1.0)
+    assert np.all(np.abs(log.tau) <= sc.robot.effort_limits)
+    np.testing.assert_allclose(log.wrench_est[-1, 0], PUSH, rtol=0.02)
+
+
+def test_presets_hold_an_unknown_2_kg_payload():
+    # the unknown payload is seen as a 19.6 N downward force: the hand yields F/K, stably
+    from sensorless_admittance import RobotModel
+
+    robot = scenarios.panda_robot()
+    model = pin.Model(robot.model)
+    frame = model.frames[robot.ee_frame_id]
+    com = frame.placement.act(np.array([0.0, 0.0, 0.1]))  # 10 cm past the TCP
+    model.inertias[frame.parentJoint] += pin.Inertia(2.0, com, np.eye(3) * 1e-6)
+    heavy = RobotModel(model, robot.ee_frame, robot.axes)
+    log = sa.Simulator(scenarios.panda_controller(robot), plant=heavy).run(1.5, scenarios.PANDA_Q0)
+    assert np.all(np.abs(log.tau) <= robot.effort_limits)
+    weight = 2.0 * 9.81  # [N]
+    np.testing.assert_allclose(log.wrench_est[-1, 2], -weight, rtol=0.02)
+    drop = log.position[0, 2] - log.position[-1, 2]
+    np.testing.assert_allclose(drop, weight / scenarios.PANDA_STIFFNESS[2], rtol=0.02)  # [m]

@@ -19,7 +19,7 @@ import logging
 
 from .admittance import AdmittanceFilter, AdmittanceState
 from .backstepping import BacksteppingLoop, InnerLoopOutput
-from .controller import AdmittanceController, TaskTarget
+from .controller import AdmittanceController
 from .dynamics import RobotDynamics, RobotState
 from .exceptions import (
     DivergenceError,
@@ -50,6 +50,7 @@ from .observers import (
     available_observers,
     make_observer,
 )
+from .reference import ReferenceLimits, ReferenceShaper, TaskTarget
 from .robot import RobotModel
 from .robot_data import planar_2dof_urdf
 from .simulation import (
@@ -64,6 +65,7 @@ from .simulation import (
     SpringDamperPlane,
     StepForce,
 )
+from .status import Status
 from .task import AXIS_NAMES, TaskSpace
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
@@ -99,6 +101,8 @@ __all__ = [
     "OptionalDependencyError",
     "ParameterError",
     "Plant",
+    "ReferenceLimits",
+    "ReferenceShaper",
     "RobotDynamics",
     "RobotModel",
     "RobotState",
@@ -110,6 +114,7 @@ __all__ = [
     "Simulator",
     "SingularityWarning",
     "SpringDamperPlane",
+    "Status",
     "StepForce",
     "TaskSpace",
     "TaskTarget",

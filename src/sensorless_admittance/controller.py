@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import warnings
-from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -22,23 +21,9 @@ from .exceptions import (
     SingularityWarning,
 )
 from .observers.base import Observer, ObserverEstimate
+from .reference import ReferenceLimits, ReferenceShaper, TaskTarget
 from .robot import RobotModel
-
-
-class TaskTarget(NamedTuple):
-    """A task-space pose with velocity and acceleration.
-
-    Attributes:
-        position: Position in the world frame (3,) [m].
-        rotation: Orientation, world from frame (3 x 3).
-        velocity: Task velocity in axis order (m,) [m/s, rad/s], world axes.
-        acceleration: Task acceleration in axis order (m,) [m/s², rad/s²].
-    """
-
-    position: np.ndarray
-    rotation: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
+from .status import Status
 
 
 class AdmittanceController:
@@ -64,10 +49,21 @@ class AdmittanceController:
         dt: Control period [s].
         null_stiffness: Null-space posture stiffness [1/s²] (redundant arms).
         null_damping: Null-space posture damping [1/s].
-        torque_limits: ``None`` (no saturation, as in the paper), ``"urdf"``
-            for the model's effort limits, or per-joint limits [N·m]. The
-            torque is clipped to ``±limit`` and the observer is told the
-            clipped torque, so its estimates stay consistent.
+        torque_limits: ``"urdf"`` (default) for the model's effort limits on
+            the joints where the URDF gives a positive one, per-joint limits
+            [N·m] (``inf`` for none), or ``None`` to opt out (as in the paper).
+            The torque is clipped to ``±limit``.
+        torque_rate_limit: Largest torque change per second [N·m/s], scalar
+            or per joint; default 1000 (as libfranka enforces); ``None`` to
+            opt out. It applies between steps (not to the torque of ``reset``).
+        reference_limits: Largest task velocity and acceleration of the
+            reference (:class:`ReferenceLimits`); a new reference is reached
+            along a path within them, so no reference change asks the inner
+            loop for a step. ``None`` follows every reference at once.
+
+    Whatever the limits change, the observer is told the torque actually
+    applied, so its estimates stay consistent. :attr:`status` says after each
+    step which limit acted.
     """
 
     def __init__(
@@ -83,7 +79,9 @@ class AdmittanceController:
         dt: float,
         null_stiffness: ArrayLike = 25.0,
         null_damping: ArrayLike = 10.0,
-        torque_limits: ArrayLike | str | None = None,
+        torque_limits: ArrayLike | str | None = "urdf",
+        torque_rate_limit: ArrayLike | None = 1000.0,
+        reference_limits: ReferenceLimits | None = ReferenceLimits(),  # noqa: B008 - frozen
     ):
         if not isinstance(observer, Observer):
             raise InvalidArgumentError("observer", "an Observer", observer)
@@ -98,8 +96,16 @@ class AdmittanceController:
         self._admittance = AdmittanceFilter(mass, damping, stiffness, robot.task_dim)
         self._inner = BacksteppingLoop(robot, k1, k2, null_stiffness, null_damping)
         self._limits = self._torque_limits(robot, torque_limits)
-        self._saturated = False
-        self._ref: TaskTarget | None = None
+        self._rate_limit = self._rate(robot, torque_rate_limit)
+        self._max_change = None if self._rate_limit is None else self._rate_limit * self._dt
+        self._status = Status(0)
+        if reference_limits is not None and not isinstance(reference_limits, ReferenceLimits):
+            raise InvalidArgumentError(
+                "reference_limits", "a ReferenceLimits or None", reference_limits
+            )
+        self._shaper = ReferenceShaper(self._task, reference_limits, self._dt)
+        self._target: TaskTarget | None = None  # what set_reference asked for
+        self._ref: TaskTarget | None = None  # the shaped reference of the last step
         self._cmd: TaskTarget | None = None
         self._applied: InnerLoopOutput | None = None  # torque of the last step, as applied
 
@@ -110,12 +116,22 @@ class AdmittanceController:
         if isinstance(limits, str):
             if limits != "urdf":
                 raise ParameterError("torque_limits", limits, 'None, "urdf" or per-joint limits')
-            limits = robot.effort_limits
-        arr = as_vector(
-            np.broadcast_to(np.asarray(limits, float), (robot.nv,)), robot.nv, "torque_limits"
-        )
-        if np.any(arr <= 0):
-            raise ParameterError("torque_limits", limits, "positive")
+            effort = robot.effort_limits
+            if not np.any(effort > 0):
+                return None  # the URDF gives none
+            return readonly(np.where(effort > 0, effort, np.inf))
+        arr = np.array(np.broadcast_to(np.asarray(limits, float), (robot.nv,)))
+        if np.any(np.isnan(arr)) or np.any(arr <= 0):
+            raise ParameterError("torque_limits", limits, "positive (inf for no limit)")
+        return readonly(arr)
+
+    @staticmethod
+    def _rate(robot: RobotModel, rate: ArrayLike | None) -> np.ndarray | None:
+        if rate is None:
+            return None
+        arr = np.array(np.broadcast_to(np.asarray(rate, float), (robot.nv,)))
+        if np.any(np.isnan(arr)) or np.any(arr <= 0):
+            raise ParameterError("torque_rate_limit", rate, "positive [N·m/s] (inf for none)")
         return readonly(arr)
 
     # ---------------------------------------------------------------- access
@@ -126,13 +142,23 @@ class AdmittanceController:
 
     @property
     def torque_limits(self) -> np.ndarray | None:
-        """Per-joint torque limits [N·m], or ``None``."""
+        """Per-joint torque limits [N·m] (``inf``: none on that joint), or ``None``."""
         return self._limits
 
     @property
+    def torque_rate_limit(self) -> np.ndarray | None:
+        """Per-joint torque rate limits [N·m/s], or ``None``."""
+        return self._rate_limit
+
+    @property
+    def status(self) -> Status:
+        """What the limits did in the last ``reset`` or ``step`` (see :class:`Status`)."""
+        return self._status
+
+    @property
     def saturated(self) -> bool:
-        """Whether the last torque was clipped to the limits."""
-        return self._saturated
+        """Whether the last torque was clipped to the torque limits."""
+        return bool(self._status & Status.TORQUE_SATURATED)
 
     @property
     def observer(self) -> Observer:
@@ -161,10 +187,22 @@ class AdmittanceController:
 
     @property
     def reference(self) -> TaskTarget:
-        """The reference ``x_d`` used by the last step."""
+        """The reference ``x_d`` used by the last step (the target, shaped)."""
         if self._ref is None:
             raise NotResetError("controller")
         return self._ref
+
+    @property
+    def target(self) -> TaskTarget:
+        """The reference last asked for with :meth:`set_reference`."""
+        if self._target is None:
+            raise NotResetError("controller")
+        return self._target
+
+    @property
+    def reference_limits(self) -> ReferenceLimits | None:
+        """The limits of the reference shaping (``None``: off)."""
+        return self._shaper.limits
 
     @property
     def commanded(self) -> TaskTarget:
@@ -205,11 +243,15 @@ class AdmittanceController:
         self._ref = TaskTarget(
             readonly(st.position.copy()), readonly(st.rotation.copy()), zeros, zeros
         )
+        self._target = self._ref
+        self._shaper.reset(self._ref)
         self._inner.set_posture(st.q)
         self._admittance.reset()
         self._cmd = self._ref
         z1 = self._task.pose_error(st.position, st.rotation, st.position, st.rotation)
-        self._applied = self._apply(self._inner.torque(st, est.disturbance, z1, zeros, zeros), st)
+        self._status = Status(0)
+        out = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
+        self._applied = self._apply(out, st, None)
         return self._applied.torque
 
     def set_reference(
@@ -219,10 +261,12 @@ class AdmittanceController:
         velocity: ArrayLike | None = None,
         acceleration: ArrayLike | None = None,
     ) -> None:
-        """Set the reference ``x_d``.
+        """Set the reference ``x_d`` (the target the shaped reference moves to).
 
         A pose part left ``None`` keeps its value; velocity and acceleration
-        left ``None`` become zero.
+        left ``None`` become zero. The controller reaches the target along a
+        path within :attr:`reference_limits`; a smooth path within them is
+        followed exactly.
 
         Args:
             position: World position (3,) [m].
@@ -231,7 +275,7 @@ class AdmittanceController:
             velocity: Task velocity in axis order (m,).
             acceleration: Task acceleration in axis order (m,).
         """
-        ref = self.reference
+        ref = self.target
         if isinstance(position, pin.SE3):
             pose: pin.SE3 = position
             position, rotation = pose.translation, pose.rotation
@@ -247,17 +291,22 @@ class AdmittanceController:
         m = self._task.dim
         vel = np.zeros(m) if velocity is None else as_vector(velocity, m, "velocity")
         acc = np.zeros(m) if acceleration is None else as_vector(acceleration, m, "acceleration")
-        self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(vel), readonly(acc))
+        self._target = TaskTarget(readonly(pos), readonly(rot), readonly(vel), readonly(acc))
 
     def step(self, q: ArrayLike) -> np.ndarray:
         """One control period: measured ``q`` in, joint torque out [N·m]."""
-        applied, ref = self._applied, self._ref
-        if applied is None or ref is None:
+        applied, target = self._applied, self._target
+        if applied is None or target is None:
             raise NotResetError("controller")
         est = self._observer.advance(
             self._robot.check_q(q), applied.torque, applied.acceleration, self._dt
         )
         st = est.state
+        self._status = Status(0)
+        ref, held = self._shaper.step(target)
+        if held:
+            self._status |= Status.REFERENCE_SATURATED
+        self._ref = ref
         adm = self._admittance.step(est.wrench, self._dt)
         pos_c, rot_c = self._task.displace(ref.position, ref.rotation, adm.displacement)
         cmd = TaskTarget(
@@ -266,19 +315,28 @@ class AdmittanceController:
         self._cmd = cmd
         z1 = self._task.pose_error(st.position, st.rotation, pos_c, rot_c)
         out = self._inner.torque(st, est.disturbance, z1, cmd.velocity, cmd.acceleration)
-        self._applied = self._apply(out, st)
+        self._applied = self._apply(out, st, applied.torque)
         return self._applied.torque
 
-    def _apply(self, out: InnerLoopOutput, state: RobotState) -> InnerLoopOutput:
-        """The command as it will be applied: clipped to the limits, torque read-only.
+    def _apply(
+        self, out: InnerLoopOutput, state: RobotState, previous: np.ndarray | None
+    ) -> InnerLoopOutput:
+        """The command as it will be applied: within the limits, torque read-only.
 
-        A clipped torque no longer produces the commanded acceleration; the
+        A limited torque no longer produces the commanded acceleration; the
         observer is told the acceleration of the torque actually applied.
         """
-        lim = self._limits
-        self._saturated = lim is not None and bool(np.any(np.abs(out.torque) > lim))
-        if lim is not None and self._saturated:
-            tau = np.clip(out.torque, -lim, lim)
+        tau, lim, change = out.torque, self._limits, self._max_change
+        clipped = False
+        if lim is not None and np.any(np.abs(tau) > lim):
+            tau = np.clip(tau, -lim, lim)
+            self._status |= Status.TORQUE_SATURATED
+            clipped = True
+        if change is not None and previous is not None and np.any(np.abs(tau - previous) > change):
+            tau = np.clip(tau, previous - change, previous + change)
+            self._status |= Status.RATE_LIMITED
+            clipped = True
+        if clipped:
             out = InnerLoopOutput(tau, state.acceleration(tau))
         out.torque.flags.writeable = False
         return out

@@ -97,7 +97,8 @@ class RobotDynamics:
         Jacobians and the kinematics with zero joint acceleration (hence
         ``J̇ v`` as the classical acceleration of the frame). Inputs are not
         checked: float vectors of length ``nq`` and ``nv``, as
-        :meth:`RobotModel.check_q` returns them, which the state keeps (not copied).
+        :meth:`RobotModel.check_q` returns them, which the state keeps (not
+        copied) and marks read-only, like all its arrays.
         """
         model, data, fid = self._model, self._data, self._fid
         pin.computeAllTerms(model, data, q, v)
@@ -109,7 +110,7 @@ class RobotDynamics:
         gram = J @ J.T + self._lam2_eye
         # SPD solve, less overhead than numpy's
         J_pinv = eigenpy.LLT(gram).solve(J).reshape(self._shape_pinv).T
-        return RobotState(
+        state = RobotState(
             q,
             v,
             data.M.copy(),
@@ -120,6 +121,9 @@ class RobotDynamics:
             oMf.translation.copy(),
             oMf.rotation.copy(),
         )
+        for arr in state:  # the record is immutable: its arrays too
+            arr.flags.writeable = False
+        return state
 
     def momentum_terms(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``C(q, v)ᵀ v − G(q)`` [N·m], the momentum observer's drift (inputs not checked)."""

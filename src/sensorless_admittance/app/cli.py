@@ -98,9 +98,15 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         help="inner-loop gains k1 = k2 [1/s] (default 300)",
     )
     p.add_argument(
-        "--clip-torque",
+        "--no-torque-limits",
         action="store_true",
-        help="clip the torque to the URDF effort limits (the observer sees the clipped torque)",
+        help="do not clip the torque to the URDF effort limits (they are on by default)",
+    )
+    p.add_argument(
+        "--torque-rate-limit",
+        type=float,
+        default=1000.0,
+        help="largest torque change [N m/s] (default 1000, as libfranka; 0 to switch off)",
     )
     p.add_argument("--push", type=float, default=10.0, help="peak side push [N] (default 10)")
     p.add_argument(
@@ -184,7 +190,8 @@ def _setup(args: argparse.Namespace) -> tuple[RobotModel, AdmittanceController, 
         stiffness=args.stiffness,
         rot_stiffness=args.rot_stiffness,
         momentum_gain=args.momentum_gain,
-        torque_limits="urdf" if args.clip_torque else None,
+        torque_limits=None if args.no_torque_limits else "urdf",
+        torque_rate_limit=args.torque_rate_limit or None,
     )
     return robot, ctrl, q0, name
 

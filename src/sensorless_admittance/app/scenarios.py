@@ -46,7 +46,13 @@ from ..task import LINEAR_AXES
 
 PAPER_OMEGA = 100.0  # [rad/s], all three observers
 MOMENTUM_GAIN = 100.0  # [1/s], residual gain of the momentum observer (not in the paper)
-PAPER_GAINS = {"mass": 2.0, "damping": 50.0, "stiffness": 1000.0, "k1": 200.0, "k2": 200.0}
+PAPER_GAINS: dict[str, Any] = {
+    "mass": 2.0,
+    "damping": 50.0,
+    "stiffness": 1000.0,
+    "k1": 200.0,
+    "k2": 200.0,
+}
 PAPER_TARGET = (0.46, 0.15)  # end-effector (x, z) [m], near the paper's Fig. 4
 PAPER_FORCE = (10.0, 0.0, 10.0)  # step force in x and z [N]: 0.01 m against K_d = 1000 N/m
 PAPER_T_STEP = 0.2  # [s]
@@ -59,7 +65,7 @@ PANDA_STIFFNESS = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])  # [N/
 PANDA_MASS = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])  # [kg, kg·m²]
 PANDA_DAMPING = 2.0 * np.sqrt(PANDA_STIFFNESS * PANDA_MASS)  # critical [N·s/m, N·m·s/rad]
 PANDA_OMEGA = 250.0  # [rad/s]
-PANDA_K = 300.0  # k1 = k2 [1/s]
+PANDA_K = 100.0  # k1 = k2 [1/s]; 150 and more limit-cycle against the 1000 N·m/s rate limit
 
 CONTACT_PHASES = {
     "hold": (0.0, 0.08),
@@ -186,7 +192,8 @@ def default_controller(
     mass: float = PANDA_MASS[0],
     rot_mass: float = PANDA_MASS[3],
     momentum_gain: float = MOMENTUM_GAIN,
-    torque_limits: ArrayLike | str | None = None,
+    torque_limits: ArrayLike | str | None = "urdf",
+    torque_rate_limit: ArrayLike | None = 1000.0,
 ) -> AdmittanceController:
     """An admittance controller for any robot with critically damped task axes.
 
@@ -202,6 +209,7 @@ def default_controller(
         rot_mass: Rotational ``M_d`` [kg·m²].
         momentum_gain: Residual gain of the momentum observer [1/s].
         torque_limits: See :class:`~sensorless_admittance.AdmittanceController`.
+        torque_rate_limit: See :class:`~sensorless_admittance.AdmittanceController` [N·m/s].
     """
     rows = robot.task.rows
     K = np.where(rows < 3, stiffness, rot_stiffness).astype(float)
@@ -216,15 +224,25 @@ def default_controller(
         k2=k,
         dt=dt,
         torque_limits=torque_limits,
+        torque_rate_limit=torque_rate_limit,
     )
 
 
 def paper_controller(
     robot: RobotModel, observer: str = "proposed", dt: float = 1e-3, omega: float = PAPER_OMEGA
 ) -> AdmittanceController:
-    """The paper's controller (Section IV gains) on ``robot``."""
+    """The paper's controller (Section IV gains) on ``robot``, without torque or rate limits.
+
+    The paper's study has none; its momentum-observer run changes the torque
+    by up to 1586 N·m/s, beyond the default rate limit.
+    """
     return AdmittanceController(
-        robot, scenario_observer(observer, robot, omega), dt=dt, **PAPER_GAINS
+        robot,
+        scenario_observer(observer, robot, omega),
+        dt=dt,
+        torque_limits=None,
+        torque_rate_limit=None,
+        **PAPER_GAINS,
     )
 
 

@@ -150,8 +150,7 @@ class Observer(ABC):
         n = self._n
         if disturbance.flags.writeable:
             disturbance = readonly(disturbance)
-        v = state.v if not state.v.flags.writeable else readonly(state.v)
-        return ObserverEstimate(v, disturbance, est[:n], est[n:], state)
+        return ObserverEstimate(state.v, disturbance, est[:n], est[n:], state)
 
     @abstractmethod
     def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:

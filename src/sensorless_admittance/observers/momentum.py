@@ -49,7 +49,7 @@ class MomentumObserver(Observer):
             10.0 * self._gain if velocity_cutoff is None else velocity_cutoff, "velocity_cutoff"
         )
         self._h = self._filt = self._lag = 0.0
-        self._q_prev = self._v = self._r = np.zeros(self._n)
+        self._q_prev, self._v, self._r = np.zeros(self._n), np.zeros(self._n), np.zeros(self._n)
         self._p_prev: np.ndarray | None = None
         self._beta_prev = np.zeros(self._n)
 
@@ -84,10 +84,9 @@ class MomentumObserver(Observer):
         h = self._h
         self._v = self._filt * self._v + (1.0 - self._filt) * (q - self._q_prev) / h
         self._q_prev = q
-        st = self._dynamics.compute(q, self._v.copy())
+        st = self._dynamics.compute(q, self._v)  # a new array each step: the state keeps it
         p, beta = self._momentum_terms(st)
         rate = (p - self._p_prev) / h - tau - self._beta_prev
         self._r = self._lag * self._r + (1.0 - self._lag) * rate
         self._p_prev, self._beta_prev = p, beta
-        r = self._r.copy()
-        return self._make_estimate(st, st.solve_mass(r), r)
+        return self._make_estimate(st, st.solve_mass(self._r), self._r)

@@ -10,6 +10,7 @@ torque. The controller sees only what the encoders report
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -45,6 +46,9 @@ class Simulator:
         encoder_resolution: Quantisation step of q [rad]; 0 for none.
         seed: Seed of the noise generator.
         plant: Optional robot model for the plant.
+        delay: Actuation delay in control periods: the torque computed at
+            step k is applied over period k + delay (the controller does not
+            know; real drives and field buses add one to three periods).
     """
 
     def __init__(
@@ -57,6 +61,7 @@ class Simulator:
         encoder_resolution: float = 0.0,
         seed: int | None = 0,
         plant: RobotModel | None = None,
+        delay: int = 0,
     ):
         self.controller = controller
         robot = controller.robot
@@ -72,6 +77,9 @@ class Simulator:
             raise ParameterError("plant_dt", plant_dt, f"a divisor of the control period {dt}")
         self.plant_dt = dt / self.substeps
         self.encoder = Encoder(encoder_noise, encoder_resolution, seed)
+        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+            raise ParameterError("delay", delay, "a whole number of periods >= 0")
+        self.delay = delay
 
     def measure(self, q: np.ndarray) -> np.ndarray:
         """What the encoders report for the true position ``q``."""
@@ -122,6 +130,7 @@ class Simulator:
         }
         log = SimulationLog.allocate(n_steps, robot.nq, robot.nv, robot.axes, info)
         every = max(1, n_steps // 100)
+        pending: deque[np.ndarray] = deque()  # torques computed, not yet applied
         for k in range(n_steps):
             t = k * dt
             q_meas = self.measure(q)
@@ -146,7 +155,11 @@ class Simulator:
                 progress(k / n_steps)
             if k == n_steps - 1:
                 break
-            q, v = plant.integrate(t, q, v, ctrl.tau, self.plant_dt, self.substeps)
+            pending.append(ctrl.tau)
+            if k == 0:  # the drives hold the first torque until the delayed ones arrive
+                pending.extend([ctrl.tau] * self.delay)
+            tau = pending.popleft()
+            q, v = plant.integrate(t, q, v, tau, self.plant_dt, self.substeps)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
                 raise DivergenceError(
                     f"simulation diverged at t = {t:.4f} s (non-finite joint state)",

@@ -1,0 +1,37 @@
+"""What happened in a control step: a set of flags, one integer per step.
+
+The controller reports, after every ``reset`` and ``step``, which of its
+safety mechanisms acted (:attr:`AdmittanceController.status`); the simulator
+logs it (``SimulationLog.status``). Flags combine: ``status & Status.FAULT``.
+"""
+
+from __future__ import annotations
+
+import enum
+
+
+class Status(enum.IntFlag):
+    """Flags of one control step (``Status(0)``: nothing to report)."""
+
+    TORQUE_SATURATED = 1
+    """The torque was clipped to the joint torque limits."""
+    RATE_LIMITED = 2
+    """The torque change was limited to ``torque_rate_limit · dt``."""
+    SAMPLE_REJECTED = 4
+    """The measured positions were implausible; the observer predicted through them."""
+    NEAR_SINGULAR = 8
+    """``σ_min(J)`` is below the robot's ``singularity_threshold``."""
+    JOINT_LIMIT = 16
+    """A joint was slowed or stopped near its position limit."""
+    REFERENCE_SATURATED = 32
+    """The reference was held back: shaped (velocity or acceleration limit) or out of reach."""
+    FAULT = 64
+    """The controller is in a fault state: it holds its last safe torque until ``reset``."""
+
+    def names(self) -> list[str]:
+        """Names of the flags that are set."""
+        return [flag.name.lower() for flag in Status if flag & self and flag.name]
+
+
+OK = Status(0)
+"""No flag set."""

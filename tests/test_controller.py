@@ -279,3 +279,53 @@ def test_a_smooth_path_within_the_limits_passes_unshaped(planar):
         ctrl.step(q0)
         assert not ctrl.status & sa.Status.REFERENCE_SATURATED
         assert ctrl.reference is ctrl.target  # followed exactly
+
+
+@pytest.mark.parametrize("glitch", [0.01, 1.0, 2 * np.pi])  # [rad]; the last is a wrap-around
+def test_an_encoder_glitch_is_rejected_and_predicted_through(planar, glitch):
+    # before supervision, +0.01 rad gave 256 N·m and a 33 N phantom force; 2 pi gave NaN
+    ctrl = planar_controller(planar)
+    q0 = scenarios.planar_ik(0.46, 0.15)
+    tau0 = ctrl.reset(q0).copy()
+    taus, flags = [], []
+    for k in range(100):
+        taus.append(ctrl.step(q0 + (glitch if k == 50 else 0.0)))
+        flags.append(ctrl.status)
+        assert np.abs(ctrl.estimate.wrench).max() < 1e-6  # no phantom force [N]
+    assert flags[50] & sa.Status.SAMPLE_REJECTED
+    assert not any(f & sa.Status.SAMPLE_REJECTED for i, f in enumerate(flags) if i != 50)
+    np.testing.assert_allclose(np.array(taus), np.tile(tau0, (100, 1)), atol=1e-6)  # [N·m]
+
+
+def test_repeated_rejections_fault_until_reset(planar):
+    ctrl = planar_controller(planar)
+    q0 = scenarios.planar_ik(0.46, 0.15)
+    ctrl.reset(q0)
+    for _ in range(10):
+        ctrl.step(q0)
+    held = ctrl.tau.copy()
+    for k in range(ctrl.supervisor.max_rejections):
+        tau = ctrl.step(q0 + 0.5)  # the encoder is stuck far away
+        assert not ctrl.faulted if k < ctrl.supervisor.max_rejections - 1 else ctrl.faulted
+    assert ctrl.status & sa.Status.FAULT
+    np.testing.assert_allclose(tau, held, atol=1e-9)  # predicted through: nothing moved [N·m]
+    held, e_before = tau.copy(), ctrl.admittance.displacement.copy()
+    for _ in range(20):  # whatever comes now: the last safe torque, no admittance motion
+        tau = ctrl.step(q0 + 0.01)
+        np.testing.assert_array_equal(tau, held)
+    np.testing.assert_array_equal(ctrl.admittance.displacement, e_before)
+    ctrl.reset(q0)
+    assert not ctrl.faulted and ctrl.status == sa.Status(0)
+    ctrl.step(q0)
+    assert not ctrl.status & sa.Status.SAMPLE_REJECTED
+
+
+def test_no_sample_is_rejected_in_normal_runs(planar):
+    log = scenarios.paper_2dof("proposed").run()
+    assert not log.flagged(sa.Status.SAMPLE_REJECTED).any()
+    ctrl = scenarios.default_controller(planar)
+    demo = scenarios.contact_demo(ctrl, scenarios.planar_ik(0.46, 0.15), duration=3.0,
+                                  encoder_noise=1e-5, encoder_resolution=2 * np.pi / 2**20)  # fmt: skip
+    log = demo.run()
+    assert not log.flagged(sa.Status.SAMPLE_REJECTED).any()
+    assert log.status_counts().get("fault", 0) == 0

@@ -65,3 +65,44 @@ def test_log_round_trip(planar, tmp_path):
 def test_plant_dt_must_divide_control_period(planar):
     with pytest.raises(sa.ParameterError, match="plant_dt"):
         sa.Simulator(planar_controller(planar), plant_dt=3e-4)
+
+
+def test_record_fills_every_field_of_the_log(planar):
+    # the field list is declared once; record() must write each of them
+    ctrl = planar_controller(planar)
+    target = [0.47, 0.0, 0.16]  # a step: the reference shaping flags it
+    log = sa.Simulator(ctrl, sa.StepForce([5, 0, 0], 0.01)).run(
+        0.05, scenarios.planar_ik(0.46, 0.15), reference=lambda t: {"position": target}
+    )
+    for name in sa.SimulationLog.array_fields():
+        assert np.any(getattr(log, name)[1:] != 0), f"{name} never recorded"
+    assert log.status_counts()["reference_saturated"] > 0
+
+
+def test_bad_log_files_give_a_library_error_naming_the_file(planar, tmp_path):
+    log = sa.Simulator(planar_controller(planar)).run(0.01, scenarios.planar_ik(0.4, 0.1))
+    path = log.save(tmp_path / "run.npz")
+    data = path.read_bytes()
+    cases = {
+        "truncated.npz": data[: len(data) // 2],
+        "random.npz": np.random.default_rng(0).bytes(len(data)),
+        "empty.npz": b"",
+    }
+    for name, content in cases.items():
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(sa.LogFileError, match=name) as info:
+            sa.SimulationLog.load(tmp_path / name)
+        assert info.value.path.endswith(name)
+    with pytest.raises(sa.LogFileError, match="no such file"):
+        sa.SimulationLog.load(tmp_path / "missing.npz")
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(sa.LogFileError, match="missing"):
+        sa.SimulationLog.load(tmp_path / "other.npz")
+    log.tau = log.tau[:-3]  # inconsistent lengths: refused when written
+    with pytest.raises(sa.LogFileError, match="tau"):
+        log.save(tmp_path / "bad.npz")
+    arrays = dict(np.load(path))
+    arrays["wrench_est"] = arrays["wrench_est"][:, :1]  # ... and when read
+    np.savez(tmp_path / "edited.npz", **arrays)
+    with pytest.raises(sa.LogFileError, match="wrench_est"):
+        sa.SimulationLog.load(tmp_path / "edited.npz")

@@ -24,6 +24,7 @@ from .observers.base import Observer, ObserverEstimate
 from .reference import ReferenceLimits, ReferenceShaper, TaskTarget
 from .robot import RobotModel
 from .status import Status
+from .supervision import MeasurementSupervisor
 
 
 class AdmittanceController:
@@ -60,6 +61,14 @@ class AdmittanceController:
             reference (:class:`ReferenceLimits`); a new reference is reached
             along a path within them, so no reference change asks the inner
             loop for a step. ``None`` follows every reference at once.
+        max_jump: Largest believable deviation of a joint-position sample from
+            its prediction [rad] (see
+            :class:`~sensorless_admittance.supervision.MeasurementSupervisor`;
+            default: half the velocity limit over a period). A rejected sample
+            is replaced by the prediction.
+        max_rejections: Rejected samples in a row that put the controller in
+            a fault: it then holds its last torque, stops the admittance
+            motion and reports :attr:`Status.FAULT` until :meth:`reset`.
 
     Whatever the limits change, the observer is told the torque actually
     applied, so its estimates stay consistent. :attr:`status` says after each
@@ -82,6 +91,8 @@ class AdmittanceController:
         torque_limits: ArrayLike | str | None = "urdf",
         torque_rate_limit: ArrayLike | None = 1000.0,
         reference_limits: ReferenceLimits | None = ReferenceLimits(),  # noqa: B008 - frozen
+        max_jump: ArrayLike | None = None,
+        max_rejections: int = 5,
     ):
         if not isinstance(observer, Observer):
             raise InvalidArgumentError("observer", "an Observer", observer)
@@ -104,6 +115,7 @@ class AdmittanceController:
                 "reference_limits", "a ReferenceLimits or None", reference_limits
             )
         self._shaper = ReferenceShaper(self._task, reference_limits, self._dt)
+        self._supervisor = MeasurementSupervisor(robot, self._dt, max_jump, max_rejections)
         self._target: TaskTarget | None = None  # what set_reference asked for
         self._ref: TaskTarget | None = None  # the shaped reference of the last step
         self._cmd: TaskTarget | None = None
@@ -200,6 +212,16 @@ class AdmittanceController:
         return self._target
 
     @property
+    def supervisor(self) -> MeasurementSupervisor:
+        """The measurement supervisor (bounds, rejections so far)."""
+        return self._supervisor
+
+    @property
+    def faulted(self) -> bool:
+        """Whether the controller is in its fault state (until :meth:`reset`)."""
+        return bool(self._status & Status.FAULT)
+
+    @property
     def reference_limits(self) -> ReferenceLimits | None:
         """The limits of the reference shaping (``None``: off)."""
         return self._shaper.limits
@@ -245,6 +267,7 @@ class AdmittanceController:
         )
         self._target = self._ref
         self._shaper.reset(self._ref)
+        self._supervisor.reset()
         self._inner.set_posture(st.q)
         self._admittance.reset()
         self._cmd = self._ref
@@ -298,11 +321,20 @@ class AdmittanceController:
         applied, target = self._applied, self._target
         if applied is None or target is None:
             raise NotResetError("controller")
-        est = self._observer.advance(
-            self._robot.check_q(q), applied.torque, applied.acceleration, self._dt
-        )
-        st = est.state
+        q_meas = self._robot.check_q(q)
+        if self._status & Status.FAULT:  # hold the last safe torque until reset
+            return applied.torque
         self._status = Status(0)
+        q_used, rejected = self._supervisor.check(
+            q_meas, self._observer.estimate, applied.acceleration
+        )
+        if rejected:
+            self._status |= Status.SAMPLE_REJECTED
+            if self._supervisor.faulted:
+                self._status |= Status.FAULT
+                return applied.torque
+        est = self._observer.advance(q_used, applied.torque, applied.acceleration, self._dt)
+        st = est.state
         ref, held = self._shaper.step(target)
         if held:
             self._status |= Status.REFERENCE_SATURATED

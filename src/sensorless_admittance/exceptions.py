@@ -173,6 +173,20 @@ class DivergenceError(SensorlessAdmittanceError, FloatingPointError):
         super().__init__(message)
 
 
+class LogFileError(SensorlessAdmittanceError, ValueError):
+    """A simulation log file is missing, corrupted, truncated or inconsistent.
+
+    Attributes:
+        path: The file.
+        problem: What is wrong with it.
+    """
+
+    def __init__(self, path: str, problem: str):
+        self.path = path
+        self.problem = problem
+        super().__init__(f"log file {path}: {problem}")
+
+
 class SensorlessAdmittanceWarning(UserWarning):
     """Non-fatal issues noticed by the library."""
 

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..exceptions import LogFileError
+from ..status import Status
 from ..task import TaskSpace
 
 if TYPE_CHECKING:
@@ -17,9 +20,9 @@ if TYPE_CHECKING:
 __all__ = ["SimulationLog"]
 
 
-def _array(*shape: str) -> Any:
+def _array(*shape: str, dtype: type = float) -> Any:
     """A log array field; ``shape`` names the per-sample dimensions."""
-    return field(metadata={"shape": shape})
+    return field(metadata={"shape": shape, "dtype": dtype})
 
 
 @dataclass
@@ -43,6 +46,7 @@ class SimulationLog:
         reference_position, reference_rotation: ``x_d`` (N, 3), (N, 3, 3).
         displacement: Admittance displacement ``e = x_c − x_d`` (N, m).
         step_time: Wall-clock time of each controller step (N,) [s].
+        status: The controller's :class:`~sensorless_admittance.Status` flags (N,).
         axes: Task axes.
         info: Free-form metadata (observer name, gains, ...).
     """
@@ -63,6 +67,7 @@ class SimulationLog:
     reference_rotation: np.ndarray = _array("3", "3")
     displacement: np.ndarray = _array("m")
     step_time: np.ndarray = _array()
+    status: np.ndarray = _array(dtype=int)
     axes: tuple[str, ...] = ()
     info: dict[str, Any] = field(default_factory=dict)
 
@@ -78,7 +83,7 @@ class SimulationLog:
         """A log of ``n`` zero samples for a robot with ``nq``, ``nv`` and task ``axes``."""
         dims = {"nq": nq, "nv": nv, "m": len(axes), "3": 3, "6": 6}
         arrays = {
-            f.name: np.zeros((n, *(dims[d] for d in f.metadata["shape"])))
+            f.name: np.zeros((n, *(dims[d] for d in f.metadata["shape"])), f.metadata["dtype"])
             for f in fields(cls)
             if "shape" in f.metadata
         }
@@ -114,6 +119,7 @@ class SimulationLog:
         self.reference_rotation[k] = ref.rotation
         self.displacement[k] = controller.admittance.displacement
         self.step_time[k] = step_time
+        self.status[k] = controller.status
 
     # ---------------------------------------------------------------- views
     @property
@@ -125,6 +131,15 @@ class SimulationLog:
     def task_rows(self) -> np.ndarray:
         """Rows of the 6D quantities that form the task."""
         return self.task.rows
+
+    def flagged(self, flag: Status) -> np.ndarray:
+        """Boolean mask of the steps where ``flag`` is set."""
+        return (self.status & int(flag)) != 0
+
+    def status_counts(self) -> dict[str, int]:
+        """How many steps had each flag set (flags never set are left out)."""
+        counts = {flag.name.lower(): int(self.flagged(flag).sum()) for flag in Status if flag.name}
+        return {name: n for name, n in counts.items() if n}
 
     @property
     def wrench_task(self) -> np.ndarray:
@@ -149,9 +164,35 @@ class SimulationLog:
         return SimulationLog(**arrays, axes=self.axes, info=dict(self.info))
 
     # ---------------------------------------------------------------- files
+    def problems(self) -> list[str]:
+        """What is inconsistent in the log (array lengths and shapes); empty when nothing."""
+        n = len(self.t)
+        found = []
+        dims: dict[str, int] = {"3": 3, "6": 6, "m": len(self.axes)}
+        for f in fields(self):
+            if "shape" not in f.metadata:
+                continue
+            arr = np.asarray(getattr(self, f.name))
+            if arr.ndim != 1 + len(f.metadata["shape"]) or arr.shape[0] != n:
+                found.append(f"{f.name} has shape {arr.shape}, expected {n} samples")
+                continue
+            for d, size in zip(f.metadata["shape"], arr.shape[1:], strict=True):
+                if dims.setdefault(d, size) != size:
+                    found.append(f"{f.name} has shape {arr.shape}: {d} should be {dims[d]}")
+        return found
+
     def save(self, path: str | Path) -> Path:
-        """Write the log to a ``.npz`` file; return its path."""
+        """Write the log to a ``.npz`` file; return its path.
+
+        Raises:
+            LogFileError: The log is inconsistent (see :meth:`problems`).
+        """
         path = Path(path)
+        found = self.problems()
+        if found:
+            raise LogFileError(
+                str(path), "not written, the log is inconsistent: " + "; ".join(found)
+            )
         arrays = {name: getattr(self, name) for name in self.array_fields()}
         arrays["axes"] = np.array(self.axes)
         arrays["info_keys"] = np.array(list(self.info.keys()), dtype=str)
@@ -161,15 +202,35 @@ class SimulationLog:
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationLog:
-        """Read a log written by :meth:`save` (``info`` values come back as strings)."""
-        with np.load(Path(path), allow_pickle=False) as z:
-            kwargs = {name: z[name] for name in cls.array_fields()}
-            axes = tuple(str(a) for a in z["axes"])
-            info = dict(
-                zip(
-                    (str(k) for k in z["info_keys"]),
-                    (str(v) for v in z["info_values"]),
-                    strict=True,
-                )
-            )
-        return cls(**kwargs, axes=axes, info=info)
+        """Read a log written by :meth:`save` (``info`` values come back as strings).
+
+        Raises:
+            LogFileError: The file is missing, not a log, truncated, or inconsistent.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise LogFileError(str(path), "no such file")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                needed = [*cls.array_fields(), "axes", "info_keys", "info_values"]
+                missing = [name for name in needed if name not in z.files]
+                if missing:
+                    raise LogFileError(str(path), f"not a complete log: missing {missing}")
+                kwargs = {name: z[name] for name in cls.array_fields()}
+                axes = tuple(str(a) for a in z["axes"])
+                keys, values = z["info_keys"], z["info_values"]
+        except LogFileError:
+            raise
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+            raise LogFileError(
+                str(path), f"not a log written by SimulationLog.save, or truncated ({exc})"
+            ) from exc
+        if len(keys) != len(values):
+            raise LogFileError(str(path), "info keys and values differ in number")
+        log = cls(
+            **kwargs, axes=axes, info=dict(zip(map(str, keys), map(str, values), strict=True))
+        )
+        found = log.problems()
+        if found:
+            raise LogFileError(str(path), "inconsistent: " + "; ".join(found))
+        return log

@@ -324,8 +324,10 @@ def test_no_sample_is_rejected_in_normal_runs(planar):
     log = scenarios.paper_2dof("proposed").run()
     assert not log.flagged(sa.Status.SAMPLE_REJECTED).any()
     ctrl = scenarios.default_controller(planar)
-    demo = scenarios.contact_demo(ctrl, scenarios.planar_ik(0.46, 0.15), duration=3.0,
-                                  encoder_noise=1e-5, encoder_resolution=2 * np.pi / 2**20)  # fmt: skip
+    q0, bits20 = scenarios.planar_ik(0.46, 0.15), 2 * np.pi / 2**20
+    demo = scenarios.contact_demo(
+        ctrl, q0, duration=3.0, encoder_noise=1e-5, encoder_resolution=bits20
+    )
     log = demo.run()
     assert not log.flagged(sa.Status.SAMPLE_REJECTED).any()
     assert log.status_counts().get("fault", 0) == 0

@@ -45,11 +45,45 @@ def test_coupled_matrix_gains():
 
 
 def test_bad_gains():
-    with pytest.raises(sa.ParameterError, match="positive definite"):
-        sa.AdmittanceFilter(2.0, 50.0, [1000.0, -1.0], 2)
+    with pytest.raises(sa.ParameterError, match="stiffness must be positive semi-definite"):
+        sa.AdmittanceFilter(2.0, 50.0, [1000.0, -1.0], 2)  # (zero is allowed: hand guiding)
     with pytest.raises(sa.ParameterError, match="symmetric"):
         sa.AdmittanceFilter(2.0, 50.0, [[1.0, 2.0], [0.0, 1.0]], 2)
     with pytest.raises(sa.ShapeError):
         sa.AdmittanceFilter([1.0, 2.0, 3.0], 50.0, 1000.0, 2)
     with pytest.raises(sa.NonFiniteError):
         sa.AdmittanceFilter(np.nan, 50.0, 1000.0, 2)
+
+
+def test_zero_stiffness_is_hand_guiding_a_constant_force_moves_at_f_over_c():
+    # stiffness 0 on an axis was refused ("must be positive definite")
+    filt = sa.AdmittanceFilter(mass=2.0, damping=[50.0, 50.0], stiffness=[0.0, 1000.0], dim=2)
+    f = np.array([5.0, 10.0])
+    for _ in range(2000):
+        st = filt.step(f, 1e-3)
+    np.testing.assert_allclose(st.velocity[0], 5.0 / 50.0, rtol=1e-9)  # F / C_d [m/s]
+    np.testing.assert_allclose(st.displacement[1], 0.01, rtol=1e-9)  # F / K_d [m]
+    with pytest.raises(sa.ParameterError, match="rest displacement"):
+        filt.static_displacement(f)
+    with pytest.raises(sa.ParameterError, match="semi-definite"):
+        sa.AdmittanceFilter(2.0, 50.0, [-1.0, 1000.0], 2)
+    with pytest.raises(sa.ParameterError, match="damping"):
+        sa.AdmittanceFilter(2.0, [0.0, 50.0], [0.0, 1000.0], 2)  # nothing holds x
+    with pytest.raises(sa.ParameterError, match="mass"):
+        sa.AdmittanceFilter([0.0, 2.0], 50.0, 1000.0, 2)
+
+
+def test_hand_guiding_the_2dof_arm(planar):
+    from sensorless_admittance.app import scenarios
+
+    ctrl = sa.AdmittanceController(
+        planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
+        mass=2.0, damping=100.0, stiffness=[0.0, 1000.0], k1=200.0, k2=200.0,
+    )  # fmt: skip
+    log = sa.Simulator(ctrl, sa.StepForce([5.0, 0, 0], 0.1)).run(
+        0.6, scenarios.planar_ik(0.46, 0.15)
+    )
+    tail = log.t > 0.4
+    speed = np.polyfit(log.t[tail], log.position[tail, 0], 1)[0]
+    assert speed == pytest.approx(5.0 / 100.0, rel=0.02)  # F / C_d [m/s]
+    assert abs(log.position[-1, 2] - log.position[0, 2]) < 1e-4  # z stays put [m]

@@ -9,6 +9,7 @@ from numpy.typing import ArrayLike
 
 from ._discrete import zoh
 from ._validation import as_gain_matrix, as_vector, positive_real, readonly
+from .exceptions import ParameterError
 
 
 class AdmittanceState(NamedTuple):
@@ -47,7 +48,12 @@ class AdmittanceFilter:
     Args:
         mass: Desired mass ``M_d``: scalar, per-axis vector or m x m matrix [kg, kg·m²].
         damping: Desired damping ``C_d`` [N·s/m, N·m·s/rad].
-        stiffness: Desired stiffness ``K_d`` [N/m, N·m/rad] (positive definite).
+        stiffness: Desired stiffness ``K_d`` [N/m, N·m/rad], positive
+            semi-definite: zero on an axis makes it a pure mass-damper (hand
+            guiding: a constant force moves the hand at ``F / C_d``).
+            ``M_d`` must be positive definite, ``C_d`` positive semi-definite,
+            and ``C_d`` positive on every direction where ``K_d`` is zero (or
+            a push would accelerate the hand for ever).
         dim: Number of task axes m.
     """
 
@@ -55,7 +61,11 @@ class AdmittanceFilter:
         self._m = int(dim)
         self._mass = as_gain_matrix(mass, dim, "mass")
         self._damping = as_gain_matrix(damping, dim, "damping", positive=False)
-        self._stiffness = as_gain_matrix(stiffness, dim, "stiffness")
+        self._stiffness = as_gain_matrix(stiffness, dim, "stiffness", positive=False)
+        if float(np.linalg.eigvalsh(self._damping + self._stiffness).min()) <= 0.0:
+            raise ParameterError(
+                "damping", damping, "positive on the axes where the stiffness is zero"
+            )
         minv = np.linalg.inv(self._mass)
         self._mass_inv = minv
         lin = np.zeros((2 * dim, 2 * dim))
@@ -111,7 +121,15 @@ class AdmittanceFilter:
         return self._state.acceleration
 
     def static_displacement(self, wrench: ArrayLike) -> np.ndarray:
-        """Rest displacement ``K_d⁻¹ F`` for a constant wrench [m, rad]."""
+        """Rest displacement ``K_d⁻¹ F`` for a constant wrench [m, rad].
+
+        Raises:
+            ParameterError: ``K_d`` is singular (hand-guiding axes have no rest).
+        """
+        if float(np.linalg.eigvalsh(self._stiffness).min()) <= 0.0:
+            raise ParameterError(
+                "stiffness", self._stiffness.tolist(), "positive definite for a rest displacement"
+            )
         return np.linalg.solve(self._stiffness, as_vector(wrench, self._m, "wrench"))
 
     def reset(self) -> None:

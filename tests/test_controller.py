@@ -331,3 +331,32 @@ def test_no_sample_is_rejected_in_normal_runs(planar):
     log = demo.run()
     assert not log.flagged(sa.Status.SAMPLE_REJECTED).any()
     assert log.status_counts().get("fault", 0) == 0
+
+
+def test_parameter_sanity_warnings_and_errors(planar):
+    gains = dict(scenarios.PAPER_GAINS)
+    with pytest.warns(sa.ParameterWarning, match="k1 has an eigenvalue 0.4"):
+        sa.BacksteppingLoop(planar, 0.4, 200.0)  # Theorem 2 needs k1 > 1/2
+    with pytest.warns(sa.ParameterWarning, match="k2 has an eigenvalue 1"):
+        sa.BacksteppingLoop(planar, 200.0, 1.0)  # ... and k2 > 1
+    with pytest.warns(sa.ParameterWarning, match="bandwidth x dt = 0.50"):
+        sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 500.0), dt=1e-3, **gains)
+    with pytest.warns(sa.ParameterWarning, match="inner-loop gain x dt = 0.40"):
+        sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=2e-3, **gains)
+    # the ESMO with a thin boundary layer took 200,000 sub-steps (2 s) per 1 ms step
+    with pytest.raises(sa.ParameterError, match=r"eps must be at least about 2\.0e-05"):
+        sa.AdmittanceController(
+            planar, sa.ExtendedSlidingModeObserver(planar, 100.0, eps=1e-7), dt=1e-3, **gains
+        )
+
+
+def test_one_observer_cannot_drive_two_controllers(planar):
+    obs = sa.NonlinearObserver(planar, 100.0)
+    first = sa.AdmittanceController(planar, obs, dt=1e-3, **scenarios.PAPER_GAINS)
+    with pytest.raises(sa.OwnershipError, match="another controller"):
+        sa.AdmittanceController(planar, obs, dt=1e-3, **scenarios.PAPER_GAINS)
+    del first  # once its controller is gone, the observer may serve another
+    import gc
+
+    gc.collect()
+    sa.AdmittanceController(planar, obs, dt=1e-3, **scenarios.PAPER_GAINS)

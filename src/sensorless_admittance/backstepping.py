@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -9,6 +10,7 @@ from numpy.typing import ArrayLike
 
 from ._validation import as_gain_matrix, as_vector
 from .dynamics import RobotState
+from .exceptions import ParameterWarning
 from .robot import RobotModel
 
 
@@ -67,6 +69,15 @@ class BacksteppingLoop:
             as_gain_matrix(null_stiffness, n, "null_stiffness", positive=False)
         ).copy()
         self._dn = np.diag(as_gain_matrix(null_damping, n, "null_damping", positive=False)).copy()
+        for name, gain, bound in (("k1", self._k1, 0.5), ("k2", self._k2, 1.0)):
+            lowest = float(np.linalg.eigvalsh(0.5 * (gain + gain.T)).min())
+            if lowest <= bound:
+                warnings.warn(
+                    f"{name} has an eigenvalue {lowest:g} <= {bound:g}: Theorem 2's condition "
+                    f"({name} > {bound:g}) fails, the tracking error is not guaranteed to shrink",
+                    ParameterWarning,
+                    stacklevel=3,
+                )
         self._redundant = m < n
         self._diagonal = not (
             np.any(self._k1 - np.diag(np.diag(self._k1)))

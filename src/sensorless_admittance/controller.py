@@ -17,6 +17,7 @@ from .exceptions import (
     ModelMismatchError,
     NotResetError,
     ParameterError,
+    ParameterWarning,
     ShapeError,
     SingularityWarning,
 )
@@ -102,10 +103,20 @@ class AdmittanceController:
             )
         self._robot = robot
         self._task = robot.task
-        self._observer = observer
         self._dt = positive_real(dt, "dt")
+        observer.claim(self)
+        observer.set_period(self._dt)  # refuses a period the observer cannot run at, now
+        self._observer = observer
         self._admittance = AdmittanceFilter(mass, damping, stiffness, robot.task_dim)
         self._inner = BacksteppingLoop(robot, k1, k2, null_stiffness, null_damping)
+        k_dt = max(float(np.abs(self._inner.k1).max()), float(np.abs(self._inner.k2).max())) * dt
+        if k_dt > 0.3:
+            warnings.warn(
+                f"inner-loop gain x dt = {k_dt:.2f} exceeds 0.3, beyond the range the tests "
+                "cover (0.1-0.3): lower k1, k2 or the period",
+                ParameterWarning,
+                stacklevel=2,
+            )
         self._limits = self._torque_limits(robot, torque_limits)
         self._rate_limit = self._rate(robot, torque_rate_limit)
         self._max_change = None if self._rate_limit is None else self._rate_limit * self._dt

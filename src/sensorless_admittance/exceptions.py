@@ -147,6 +147,10 @@ class ModelMismatchError(SensorlessAdmittanceError, ValueError):
     """Two parts that must share one :class:`~sensorless_admittance.RobotModel` do not."""
 
 
+class OwnershipError(SensorlessAdmittanceError, ValueError):
+    """A stateful part (an observer) was given to a second owner (controller)."""
+
+
 class NotResetError(SensorlessAdmittanceError, RuntimeError):
     """A stateful part was used before ``reset(q0)``.
 
@@ -189,6 +193,10 @@ class LogFileError(SensorlessAdmittanceError, ValueError):
 
 class SensorlessAdmittanceWarning(UserWarning):
     """Non-fatal issues noticed by the library."""
+
+
+class ParameterWarning(SensorlessAdmittanceWarning):
+    """A parameter is outside the range where the library's guarantees were shown."""
 
 
 class SingularityWarning(SensorlessAdmittanceWarning):

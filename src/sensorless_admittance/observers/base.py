@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+import weakref
 from abc import ABC, abstractmethod
 from typing import NamedTuple
 
@@ -11,7 +13,7 @@ from numpy.typing import ArrayLike
 from .._discrete import foh_zoh
 from .._validation import as_vector, positive_real, readonly
 from ..dynamics import RobotDynamics, RobotState
-from ..exceptions import InvalidArgumentError, NotResetError
+from ..exceptions import InvalidArgumentError, NotResetError, OwnershipError, ParameterWarning
 from ..robot import RobotModel
 
 
@@ -72,6 +74,7 @@ class Observer(ABC):
         self._n = robot.nv
         self._estimate: ObserverEstimate | None = None
         self._dt: float | None = None
+        self._owner: weakref.ReferenceType[object] | None = None
 
     @property
     def robot(self) -> RobotModel:
@@ -133,10 +136,50 @@ class Observer(ABC):
         if self._estimate is None:
             raise NotResetError("observer")
         if dt != self._dt:
-            self._dt = positive_real(dt, "dt")
-            self._set_period(self._dt)
+            self.set_period(dt)
         self._estimate = self._update(q, tau, accel)
         return self._estimate
+
+    def set_period(self, dt: float) -> None:
+        """Prepare the discretisation for period ``dt`` [s] (done on demand by updates).
+
+        Raises:
+            ParameterError: ``dt`` is not positive, or the observer cannot run at it.
+
+        Warns:
+            ParameterWarning: ``bandwidth · dt`` exceeds 0.3, beyond the range the
+                library's accuracy tests cover.
+        """
+        dt = positive_real(dt, "dt")
+        self._set_period(dt)
+        self._dt = dt
+        product = self.bandwidth * dt
+        if product > 0.3:
+            warnings.warn(
+                f"{type(self).__name__}: bandwidth x dt = {product:.2f} exceeds 0.3, the range "
+                "the accuracy tests cover (0.05-0.3); lower the bandwidth or the period",
+                ParameterWarning,
+                stacklevel=2,
+            )
+
+    @property
+    @abstractmethod
+    def bandwidth(self) -> float:
+        """The observer's bandwidth [rad/s] (``ω``, or ``K`` for the momentum observer)."""
+
+    def claim(self, owner: object) -> None:
+        """Record ``owner`` (a controller) as the only one that drives this observer.
+
+        Raises:
+            OwnershipError: Another live owner has claimed it.
+        """
+        current = self._owner() if self._owner is not None else None
+        if current is not None and current is not owner:
+            raise OwnershipError(
+                "this observer already belongs to another controller: build one observer "
+                "per controller (an observer carries the state of one arm)"
+            )
+        self._owner = weakref.ref(owner)
 
     # -------------------------------------------------------- for subclasses
     def _make_estimate(
@@ -195,6 +238,11 @@ class LinearObserver(Observer):
     @property
     def omega(self) -> float:
         """Observer bandwidth ω [rad/s]."""
+        return self._omega
+
+    @property
+    def bandwidth(self) -> float:
+        """``ω`` [rad/s]."""
         return self._omega
 
     @staticmethod

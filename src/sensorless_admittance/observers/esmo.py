@@ -42,6 +42,9 @@ class ExtendedSlidingModeObserver(Observer):
         eta: Switching gain η [rad/s]; the paper uses 2.
         eps: Boundary-layer width ε [rad]; the paper uses 0.01.
         mode: ``"elementwise"`` or ``"norm"``.
+        max_substeps: Largest number of sub-steps per period; a period that
+            would need more (a very thin boundary layer ``ε``) is refused
+            with the smallest ``ε`` that fits.
     """
 
     def __init__(
@@ -51,6 +54,7 @@ class ExtendedSlidingModeObserver(Observer):
         eta: float = 2.0,
         eps: float = 0.01,
         mode: str = "elementwise",
+        max_substeps: int = 1000,
     ):
         super().__init__(robot)
         self._omega = positive_real(omega, "omega")
@@ -64,12 +68,20 @@ class ExtendedSlidingModeObserver(Observer):
         g = self._eta / self._eps
         lam = np.roots([1.0, g, 2 * self._omega * g, self._omega**2 * g])
         self._lambda_max = float(np.abs(lam).max())
+        if isinstance(max_substeps, bool) or not isinstance(max_substeps, int) or max_substeps < 1:
+            raise ParameterError("max_substeps", max_substeps, "a whole number >= 1")
+        self._max_substeps = max_substeps
         self._substeps = 1
         self._h = 0.0
 
     @property
     def omega(self) -> float:
         """Observer gain ω [rad/s]."""
+        return self._omega
+
+    @property
+    def bandwidth(self) -> float:
+        """``ω`` [rad/s]."""
         return self._omega
 
     @property
@@ -84,7 +96,18 @@ class ExtendedSlidingModeObserver(Observer):
         self._q_prev = q0.copy()
 
     def _set_period(self, dt: float) -> None:
-        self._substeps = max(1, math.ceil(dt * self._lambda_max / 0.1))
+        n = max(1, math.ceil(dt * self._lambda_max / 0.1))
+        if n > self._max_substeps:
+            # λ_max ≈ η/ε for a thin boundary layer: n ≈ 10 dt η / ε
+            eps_min = 10.0 * dt * self._eta / self._max_substeps
+            raise ParameterError(
+                "eps",
+                self._eps,
+                f"at least about {eps_min:.1e} rad with eta={self._eta:g} at dt={dt:g} s: "
+                f"eps={self._eps:g} needs {n} sub-steps per period "
+                f"(max_substeps={self._max_substeps})",
+            )
+        self._substeps = n
         self._h = dt / self._substeps
 
     def _nu(self, err: np.ndarray) -> np.ndarray:

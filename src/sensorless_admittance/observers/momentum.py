@@ -59,6 +59,11 @@ class MomentumObserver(Observer):
         return self._gain
 
     @property
+    def bandwidth(self) -> float:
+        """The residual gain K [1/s]."""
+        return self._gain
+
+    @property
     def velocity_cutoff(self) -> float:
         """Velocity filter cut-off ω_v [rad/s]."""
         return self._cutoff

@@ -223,9 +223,9 @@ def esmo_tiny_eps() -> str:
 def shared_observer() -> str:
     robot = scenarios.planar_robot()
     obs = sa.NonlinearObserver(robot, 100.0)
-    sa.AdmittanceController(robot, obs, dt=1e-3, **scenarios.PAPER_GAINS)
-    sa.AdmittanceController(robot, obs, dt=1e-3, **scenarios.PAPER_GAINS)
-    return "accepted"
+    first = sa.AdmittanceController(robot, obs, dt=1e-3, **scenarios.PAPER_GAINS)
+    second = sa.AdmittanceController(robot, obs, dt=1e-3, **scenarios.PAPER_GAINS)
+    return f"accepted ({first is not second})"
 
 
 def bad_log(kind: str) -> Callable[[], str]:

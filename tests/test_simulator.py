@@ -106,3 +106,35 @@ def test_bad_log_files_give_a_library_error_naming_the_file(planar, tmp_path):
     np.savez(tmp_path / "edited.npz", **arrays)
     with pytest.raises(sa.LogFileError, match="wrench_est"):
         sa.SimulationLog.load(tmp_path / "edited.npz")
+
+
+def test_divergence_is_caught_with_what_when_and_a_hint(planar):
+    q0 = scenarios.planar_ik(0.46, 0.15)
+    # the arm cannot hold itself with 1 N·m (gravity needs 4 N·m): saturated for long
+    weak = sa.AdmittanceController(
+        planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3, torque_limits=1.0,
+        **scenarios.PAPER_GAINS,
+    )  # fmt: skip
+    monitor = sa.DivergenceMonitor(saturation_time=0.05, max_tracking_error=10.0)
+    with pytest.raises(sa.DivergenceError, match=r"t = 0\.05\d+ s: the torque has been") as info:
+        sa.Simulator(weak, divergence=monitor).run(1.0, q0)
+    err = info.value
+    assert err.quantity == "torque saturation" and 0.05 < err.time < 0.06
+    assert "k1, k2" in str(err)  # what to try
+    assert isinstance(err.log, sa.SimulationLog) and err.log.t[-1] == pytest.approx(err.time)
+    # the same arm falling: the tracking error bound catches it
+    weak2 = sa.AdmittanceController(
+        planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3, torque_limits=1.0,
+        **scenarios.PAPER_GAINS,
+    )  # fmt: skip
+    with pytest.raises(sa.DivergenceError, match="from the commanded position") as info:
+        sa.Simulator(weak2).run(2.0, q0)
+    assert info.value.quantity == "tracking error"
+    # an estimate beyond what any joint could hold
+    strict = sa.DivergenceMonitor(max_torque_ratio=0.001)  # 0.2 N·m on a 200 N·m joint
+    with pytest.raises(sa.DivergenceError, match="external-torque estimate"):
+        sa.Simulator(planar_controller(planar), sa.StepForce([10, 0, 0], 0.01),
+                     divergence=strict).run(0.2, q0)  # fmt: skip
+    # a healthy run passes the default monitor
+    log = sa.Simulator(planar_controller(planar), sa.StepForce([10, 0, 0], 0.1)).run(0.5, q0)
+    assert log.t[-1] == pytest.approx(0.5)

@@ -58,6 +58,7 @@ from .robot import RobotModel
 from .robot_data import planar_2dof_urdf
 from .simulation import (
     CompositeEnvironment,
+    DivergenceMonitor,
     Encoder,
     Environment,
     NoContact,
@@ -84,6 +85,7 @@ __all__ = [
     "BacksteppingLoop",
     "CompositeEnvironment",
     "DivergenceError",
+    "DivergenceMonitor",
     "Encoder",
     "Environment",
     "ExtendedSlidingModeObserver",

@@ -169,11 +169,13 @@ class DivergenceError(SensorlessAdmittanceError, FloatingPointError):
     Attributes:
         time: Simulated time at which divergence was detected [s].
         quantity: What diverged (e.g. ``"joint state"``).
+        log: The run up to that time (a ``SimulationLog``), when a simulator raised it.
     """
 
     def __init__(self, message: str, time: float, quantity: str):
         self.time = time
         self.quantity = quantity
+        self.log: object | None = None
         super().__init__(message)
 
 

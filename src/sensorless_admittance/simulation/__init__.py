@@ -4,6 +4,7 @@ Nothing here is needed to run the controller on a real arm; it closes the
 loop in simulation with Pinocchio's forward dynamics.
 """
 
+from .divergence import DivergenceMonitor
 from .environments import (
     CompositeEnvironment,
     Environment,
@@ -18,6 +19,7 @@ from .simulator import ReferenceFn, Simulator, StepCallback
 
 __all__ = [
     "CompositeEnvironment",
+    "DivergenceMonitor",
     "Encoder",
     "EndEffectorMotion",
     "Environment",

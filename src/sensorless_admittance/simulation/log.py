@@ -159,7 +159,13 @@ class SimulationLog:
 
     def window(self, t0: float = 0.0, t1: float = float("inf")) -> SimulationLog:
         """The samples with ``t0 <= t < t1`` as a new log (arrays copied)."""
-        keep = self.mask(t0, t1)
+        return self._select(self.mask(t0, t1))
+
+    def head(self, n: int) -> SimulationLog:
+        """The first ``n`` samples as a new log (arrays copied): a run cut short."""
+        return self._select(slice(0, n))
+
+    def _select(self, keep: np.ndarray | slice) -> SimulationLog:
         arrays = {name: getattr(self, name)[keep].copy() for name in self.array_fields()}
         return SimulationLog(**arrays, axes=self.axes, info=dict(self.info))
 

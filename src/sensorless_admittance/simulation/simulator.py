@@ -21,6 +21,7 @@ from .._validation import positive_real
 from ..controller import AdmittanceController
 from ..exceptions import DivergenceError, ParameterError
 from ..robot import RobotModel
+from .divergence import DivergenceMonitor
 from .environments import Environment
 from .log import SimulationLog
 from .plant import Encoder, Plant
@@ -49,6 +50,8 @@ class Simulator:
         delay: Actuation delay in control periods: the torque computed at
             step k is applied over period k + delay (the controller does not
             know; real drives and field buses add one to three periods).
+        divergence: When a run counts as diverged (:class:`DivergenceMonitor`);
+            ``None`` stops only on non-finite numbers.
     """
 
     def __init__(
@@ -62,6 +65,7 @@ class Simulator:
         seed: int | None = 0,
         plant: RobotModel | None = None,
         delay: int = 0,
+        divergence: DivergenceMonitor | None = DivergenceMonitor(),  # noqa: B008 - frozen
     ):
         self.controller = controller
         robot = controller.robot
@@ -80,6 +84,7 @@ class Simulator:
         if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
             raise ParameterError("delay", delay, "a whole number of periods >= 0")
         self.delay = delay
+        self.divergence = divergence
 
     def measure(self, q: np.ndarray) -> np.ndarray:
         """What the encoders report for the true position ``q``."""
@@ -114,7 +119,8 @@ class Simulator:
                 wrench (e.g. to update a live viewer).
 
         Raises:
-            DivergenceError: The joint state became non-finite.
+            DivergenceError: The run diverged (see :class:`DivergenceMonitor`); its
+                ``log`` attribute holds the run up to then.
         """
         ctrl, robot, plant = self.controller, self.controller.robot, self.plant
         duration = positive_real(duration, "duration")
@@ -131,6 +137,7 @@ class Simulator:
         log = SimulationLog.allocate(n_steps, robot.nq, robot.nv, robot.axes, info)
         every = max(1, n_steps // 100)
         pending: deque[np.ndarray] = deque()  # torques computed, not yet applied
+        saturated_since: float | None = None
         for k in range(n_steps):
             t = k * dt
             q_meas = self.measure(q)
@@ -149,6 +156,14 @@ class Simulator:
             motion = plant.ee_motion(q, v)
             wrench = plant.environment.wrench(t, *motion)
             log.record(k, t, q, v, q_meas, motion, wrench, ctrl, elapsed)
+            if self.divergence is not None:
+                try:
+                    saturated_since = self.divergence.check(
+                        t, q, v, motion.position, motion.rotation, ctrl, saturated_since
+                    )
+                except DivergenceError as exc:
+                    exc.log = log.head(k + 1)
+                    raise
             if callback is not None:
                 callback(t, q, log.wrench[k], ctrl)
             if progress is not None and k % every == 0:
@@ -161,11 +176,13 @@ class Simulator:
             tau = pending.popleft()
             q, v = plant.integrate(t, q, v, tau, self.plant_dt, self.substeps)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-                raise DivergenceError(
+                error = DivergenceError(
                     f"simulation diverged at t = {t:.4f} s (non-finite joint state)",
                     t,
                     "joint state",
                 )
+                error.log = log.head(k + 1)
+                raise error
         if progress is not None:
             progress(1.0)
         return log

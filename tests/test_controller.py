@@ -360,3 +360,41 @@ def test_one_observer_cannot_drive_two_controllers(planar):
 
     gc.collect()
     sa.AdmittanceController(planar, obs, dt=1e-3, **scenarios.PAPER_GAINS)
+
+
+def test_a_reference_out_of_reach_saturates_at_the_boundary(planar):
+    # before: diverged after 10 ms (no torque limits) / 0.56 s (caught as divergence)
+    ctrl = planar_controller(planar)
+    target = [0.8, 0.0, 0.15]  # the arm reaches 0.6 m
+    log = sa.Simulator(ctrl).run(1.5, scenarios.planar_ik(0.46, 0.15),
+                                 reference=lambda t: {"position": target})  # fmt: skip
+    reach = np.linalg.norm(log.position[-200:][:, [0, 2]], axis=1)
+    assert np.all(np.abs(reach - 0.6) < 2e-3)  # at rest on the boundary [m]
+    assert np.abs(log.tau).max() < 0.1 * planar.effort_limits.min()  # [N·m]
+    assert log.flagged(sa.Status.REFERENCE_SATURATED)[-1]
+    assert log.flagged(sa.Status.NEAR_SINGULAR)[-1]
+
+
+def test_passing_near_the_stretched_pose_stays_bounded(planar):
+    # before: 3.6 kN·m and the elbow spun through 43 rad
+    ctrl = planar_controller(planar)
+    target = [0.599, 0.0, 0.0]
+    log = sa.Simulator(ctrl).run(1.5, scenarios.planar_ik(0.46, 0.15),
+                                 reference=lambda t: {"position": target})  # fmt: skip
+    assert np.abs(log.tau).max() < 0.1 * planar.effort_limits.min()  # [N·m]
+    assert np.all(log.q[:, 1] < 0.15)  # the elbow does not flip over [rad]
+    assert np.linalg.norm(log.position[-1] - target) < 0.01  # close to it [m]
+    assert log.flagged(sa.Status.NEAR_SINGULAR).any()
+
+
+def test_joints_stay_inside_their_limits_with_a_margin(panda):
+    # turning the hand 2.5 rad about z drives the last joint (limit 2.897 rad) into its limit
+    st = panda.compute(scenarios.PANDA_Q0, np.zeros(7))
+    turned = pin.exp3(np.array([0.0, 0.0, 2.5])) @ st.rotation
+    ctrl = scenarios.panda_controller(panda)
+    log = sa.Simulator(ctrl).run(3.0, scenarios.PANDA_Q0,
+                                 reference=lambda t: {"rotation": turned})  # fmt: skip
+    margin = np.minimum(log.q - panda.lower_limits, panda.upper_limits - log.q).min()
+    assert margin > 0.5 * 0.05  # never closer than half the 0.05 rad margin [rad]
+    assert log.flagged(sa.Status.JOINT_LIMIT).any()
+    assert np.all(np.abs(log.tau) <= panda.effort_limits)

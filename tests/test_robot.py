@@ -72,9 +72,12 @@ def test_state_matches_individual_calls(panda):
     np.testing.assert_allclose(
         st.nle, sa.RobotDynamics(panda).coriolis_matrix(q, v) @ v + panda.gravity(q), atol=1e-10
     )
-    lam2 = panda.pinv_damping**2
+    sigma = np.linalg.svd(st.J, compute_uv=False).min()
+    assert st.sigma_min == pytest.approx(sigma, rel=1e-6, abs=1e-9)
+    lam2 = panda.pinv_damping_at(sigma) ** 2  # variable damping below the threshold
     expected = st.J.T @ np.linalg.inv(st.J @ st.J.T + lam2 * np.eye(6))
     np.testing.assert_allclose(st.J_pinv, expected, rtol=1e-9, atol=1e-9)
+    lam2 = panda.pinv_damping**2
     # at the ready pose J is well conditioned: J J+ = I up to the damping bias
     st0 = panda.compute(scenarios.PANDA_Q0, np.zeros(7))
     sigma_min = np.linalg.svd(st0.J, compute_uv=False).min()
@@ -207,3 +210,15 @@ def test_robot_model_is_not_mutated_by_its_users(panda):
     ctrl.reset(scenarios.PANDA_Q0)
     ctrl.step(scenarios.PANDA_Q0 + 1e-4)
     np.testing.assert_array_equal(panda.model.lowerPositionLimit, before)
+
+
+def test_damping_grows_near_a_singularity_and_the_pinv_stays_bounded(planar):
+    thr, lam0, lam_max = planar.singularity_threshold, planar.pinv_damping, planar.max_pinv_damping
+    assert planar.pinv_damping_at(2 * thr) == lam0
+    assert planar.pinv_damping_at(0.0) == pytest.approx(np.hypot(lam0, lam_max))
+    for x in (0.55, 0.59, 0.599, 0.6):  # towards the stretched pose
+        q = scenarios.planar_ik(x, 0.0) if x < 0.6 else np.zeros(2)
+        st = planar.compute(q, np.zeros(2))
+        sigma = np.linalg.svd(st.J, compute_uv=False)
+        lam = planar.pinv_damping_at(sigma.min())
+        assert np.linalg.norm(st.J_pinv, 2) <= 1.0 / (2.0 * lam) * (1 + 1e-9)  # bounded gain

@@ -122,13 +122,21 @@ def test_divergence_is_caught_with_what_when_and_a_hint(planar):
     assert err.quantity == "torque saturation" and 0.05 < err.time < 0.06
     assert "k1, k2" in str(err)  # what to try
     assert isinstance(err.log, sa.SimulationLog) and err.log.t[-1] == pytest.approx(err.time)
-    # the same arm falling: the tracking error bound catches it
+    # the same arm falling, with the default bounds: saturated for more than 0.5 s
     weak2 = sa.AdmittanceController(
         planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3, torque_limits=1.0,
         **scenarios.PAPER_GAINS,
     )  # fmt: skip
-    with pytest.raises(sa.DivergenceError, match="from the commanded position") as info:
+    with pytest.raises(sa.DivergenceError, match="saturated") as info:
         sa.Simulator(weak2).run(2.0, q0)
+    assert info.value.quantity == "torque saturation" and 0.5 < info.value.time < 0.52
+    # without the reference's lead limit the command runs away from the falling hand
+    weak3 = sa.AdmittanceController(
+        planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3, torque_limits=1.0,
+        reference_limits=None, **scenarios.PAPER_GAINS,
+    )  # fmt: skip
+    with pytest.raises(sa.DivergenceError, match="from the commanded position") as info:
+        sa.Simulator(weak3).run(2.0, q0)
     assert info.value.quantity == "tracking error"
     # an estimate beyond what any joint could hold
     strict = sa.DivergenceMonitor(max_torque_ratio=0.001)  # 0.2 N·m on a 200 N·m joint

@@ -156,7 +156,7 @@ class AdmittanceFilter:
             step[2 * m :, 2 * m :] = acc_of_state @ gamma + self._mass_inv
             self._step_matrix = step
         out = self._step_matrix @ np.concatenate((self._ev, wrench))
-        out.flags.writeable = False
+        out.setflags(write=False)
         self._ev = out[: 2 * m]
         self._state = AdmittanceState(out[:m], out[m : 2 * m], out[2 * m :])
         return self._state

@@ -43,7 +43,12 @@ class BacksteppingLoop:
     where ``J⁺`` is the damped pseudo-inverse of the robot model and
     ``q̈0 = −K_n (q − q_posture) − D_n x̂2`` is a joint-space posture term acting
     only in the null space of the task (redundant arms, ``m < n``; the paper
-    does not treat this). ``−M d̂`` cancels the estimated disturbance, contact
+    does not treat this). Near a singularity (``σ_min(J)`` below the robot's
+    ``singularity_threshold``) the term is used for any arm: the damped
+    ``I − J⁺J`` is then the direction the task has lost, and the posture term
+    keeps the arm from coasting through the singular pose.
+
+    ``−M d̂`` cancels the estimated disturbance, contact
     force included, so all compliance comes from the outer loop.
 
     Args:
@@ -79,6 +84,7 @@ class BacksteppingLoop:
                     stacklevel=3,
                 )
         self._redundant = m < n
+        self._sigma_thr = robot.singularity_threshold
         self._diagonal = not (
             np.any(self._k1 - np.diag(np.diag(self._k1)))
             or np.any(self._k2 - np.diag(np.diag(self._k2)))
@@ -133,7 +139,10 @@ class BacksteppingLoop:
         else:
             k1z1 = self._k1 @ z1
             rhs = xc_ddot - self._k1 @ dx - self._k2 @ (dx + k1z1) - state.Jdot_v
-        if self._redundant:
+        if self._redundant or state.sigma_min < self._sigma_thr:
+            # redundant arm, or near a singularity: there the damped J⁺J falls short of I
+            # in the directions the task no longer controls, and the posture term damps
+            # them (otherwise the arm coasts through the singular pose)
             # J⁺ rhs + (I − J⁺J) q̈0 = J⁺ (rhs − J q̈0) + q̈0: one pseudo-inverse product
             qdd0 = -self._kn * (state.q - self._posture) - self._dn * state.v
             qdd = state.J_pinv @ (rhs - J @ qdd0) + qdd0 - disturbance

@@ -21,6 +21,7 @@ from .exceptions import (
     ShapeError,
     SingularityWarning,
 )
+from .limits import JointLimitGuard
 from .observers.base import Observer, ObserverEstimate
 from .reference import ReferenceLimits, ReferenceShaper, TaskTarget
 from .robot import RobotModel
@@ -70,6 +71,10 @@ class AdmittanceController:
         max_rejections: Rejected samples in a row that put the controller in
             a fault: it then holds its last torque, stops the admittance
             motion and reports :attr:`Status.FAULT` until :meth:`reset`.
+        joint_limit_margin: Distance kept from every joint position limit
+            [rad]; joints slow down smoothly before it
+            (:class:`~sensorless_admittance.limits.JointLimitGuard`). ``None``
+            switches the guard off.
 
     Whatever the limits change, the observer is told the torque actually
     applied, so its estimates stay consistent. :attr:`status` says after each
@@ -94,6 +99,7 @@ class AdmittanceController:
         reference_limits: ReferenceLimits | None = ReferenceLimits(),  # noqa: B008 - frozen
         max_jump: ArrayLike | None = None,
         max_rejections: int = 5,
+        joint_limit_margin: float | None = 0.05,
     ):
         if not isinstance(observer, Observer):
             raise InvalidArgumentError("observer", "an Observer", observer)
@@ -127,10 +133,14 @@ class AdmittanceController:
             )
         self._shaper = ReferenceShaper(self._task, reference_limits, self._dt)
         self._supervisor = MeasurementSupervisor(robot, self._dt, max_jump, max_rejections)
+        self._joint_guard = (
+            None if joint_limit_margin is None else JointLimitGuard(robot, joint_limit_margin)
+        )
         self._target: TaskTarget | None = None  # what set_reference asked for
         self._ref: TaskTarget | None = None  # the shaped reference of the last step
         self._cmd: TaskTarget | None = None
         self._applied: InnerLoopOutput | None = None  # torque of the last step, as applied
+        self._sigma_prev = np.inf  # σ_min(J) of the last step
 
     @staticmethod
     def _torque_limits(robot: RobotModel, limits: ArrayLike | str | None) -> np.ndarray | None:
@@ -284,6 +294,7 @@ class AdmittanceController:
         self._cmd = self._ref
         z1 = self._task.pose_error(st.position, st.rotation, st.position, st.rotation)
         self._status = Status(0)
+        self._sigma_prev = st.sigma_min
         out = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
         self._applied = self._apply(out, st, None)
         return self._applied.torque
@@ -346,7 +357,15 @@ class AdmittanceController:
                 return applied.torque
         est = self._observer.advance(q_used, applied.torque, applied.acceleration, self._dt)
         st = est.state
-        ref, held = self._shaper.step(target)
+        threshold = self._robot.singularity_threshold
+        near_singular = st.sigma_min < threshold
+        # near a singularity the reference slows down and may lead the hand less, as
+        # (σ/σ_t)² (joint speeds then fall as σ does: no coasting through the singular
+        # pose), and it stops while σ keeps falling; it can always move back out
+        scale = max((st.sigma_min / threshold) ** 2, 0.01) if near_singular else 1.0
+        approaching = near_singular and st.sigma_min < self._sigma_prev
+        self._sigma_prev = st.sigma_min
+        ref, held = self._shaper.step(target, 0.0 if approaching else scale)
         if held:
             self._status |= Status.REFERENCE_SATURATED
         self._ref = ref
@@ -355,9 +374,22 @@ class AdmittanceController:
         cmd = TaskTarget(
             pos_c, rot_c, ref.velocity + adm.velocity, ref.acceleration + adm.acceleration
         )
-        self._cmd = cmd
         z1 = self._task.pose_error(st.position, st.rotation, pos_c, rot_c)
+        excess = self._shaper.lead_excess(z1, scale)
+        if excess is not None:  # out of reach: hold the reference back, the hand stops
+            self._ref = self._shaper.hold_back(excess)
+            pos_c, rot_c = self._task.displace(pos_c, rot_c, excess)
+            cmd = TaskTarget(pos_c, rot_c, adm.velocity, adm.acceleration)
+            z1 = z1 - excess
+            self._status |= Status.REFERENCE_SATURATED
+        self._cmd = cmd
+        if near_singular:
+            self._status |= Status.NEAR_SINGULAR
         out = self._inner.torque(st, est.disturbance, z1, cmd.velocity, cmd.acceleration)
+        if self._joint_guard is not None:
+            out, active = self._joint_guard.apply(out, st, est.disturbance)
+            if active:
+                self._status |= Status.JOINT_LIMIT
         self._applied = self._apply(out, st, applied.torque)
         return self._applied.torque
 
@@ -371,15 +403,15 @@ class AdmittanceController:
         """
         tau, lim, change = out.torque, self._limits, self._max_change
         clipped = False
-        if lim is not None and np.any(np.abs(tau) > lim):
+        if lim is not None and (np.abs(tau) > lim).any():
             tau = np.clip(tau, -lim, lim)
             self._status |= Status.TORQUE_SATURATED
             clipped = True
-        if change is not None and previous is not None and np.any(np.abs(tau - previous) > change):
+        if change is not None and previous is not None and (np.abs(tau - previous) > change).any():
             tau = np.clip(tau, previous - change, previous + change)
             self._status |= Status.RATE_LIMITED
             clipped = True
         if clipped:
             out = InnerLoopOutput(tau, state.acceleration(tau))
-        out.torque.flags.writeable = False
+        out.torque.setflags(write=False)
         return out

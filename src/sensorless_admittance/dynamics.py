@@ -37,6 +37,9 @@ class RobotState(NamedTuple):
         Jdot_v: ``J̇(q, v) v`` for the selected rows (m,) [m/s², rad/s²].
         position: End-effector position in the world frame (3,) [m].
         rotation: End-effector orientation, world from frame (3 x 3).
+        sigma_min: Smallest singular value of ``J`` (the distance from a
+            singularity); ``J_pinv`` is damped more below the robot's
+            ``singularity_threshold``.
     """
 
     q: np.ndarray
@@ -48,6 +51,7 @@ class RobotState(NamedTuple):
     Jdot_v: np.ndarray
     position: np.ndarray
     rotation: np.ndarray
+    sigma_min: float
 
     def solve_mass(self, x: np.ndarray) -> np.ndarray:
         """``M⁻¹ x`` for a joint vector ``x`` (Cholesky solve, no inverse formed)."""
@@ -59,7 +63,7 @@ class RobotState(NamedTuple):
 
     def smallest_singular_value(self) -> float:
         """``σ_min(J)``, the distance of the task from a singularity [m/rad or 1]."""
-        return float(np.linalg.svd(self.J, compute_uv=False).min())
+        return self.sigma_min
 
 
 class RobotDynamics:
@@ -80,7 +84,10 @@ class RobotDynamics:
         self._data = robot.model.createData()
         self._fid = robot.ee_frame_id
         self._task = robot.task
-        self._lam2_eye = robot.pinv_damping**2 * np.eye(robot.task_dim)
+        self._eye = np.eye(robot.task_dim)
+        self._lam2 = robot.pinv_damping**2
+        self._sigma2_thr = robot.singularity_threshold**2
+        self._lam2_max = robot.max_pinv_damping**2
         # eigenpy returns a one-column (or one-row) matrix as a 1-D array: reshape
         self._shape_J6 = (6, robot.nv)
         self._shape_pinv = (robot.task_dim, robot.nv)
@@ -107,9 +114,14 @@ class RobotDynamics:
         a6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
         task = self._task
         J, Jdot_v = task.select_rows(J6), task.select(a6)
-        gram = J @ J.T + self._lam2_eye
+        gram = J @ J.T
+        # σ_min², watched every step (eigenpy: a third of numpy's overhead)
+        sigma2 = max(float(eigenpy.SelfAdjointEigenSolver(gram).eigenvalues()[0]), 0.0)
+        lam2 = self._lam2
+        if sigma2 < self._sigma2_thr:  # variable damping near a singularity
+            lam2 += (1.0 - sigma2 / self._sigma2_thr) * self._lam2_max
         # SPD solve, less overhead than numpy's
-        J_pinv = eigenpy.LLT(gram).solve(J).reshape(self._shape_pinv).T
+        J_pinv = eigenpy.LLT(gram + lam2 * self._eye).solve(J).reshape(self._shape_pinv).T
         state = RobotState(
             q,
             v,
@@ -120,9 +132,10 @@ class RobotDynamics:
             Jdot_v,
             oMf.translation.copy(),
             oMf.rotation.copy(),
+            float(np.sqrt(sigma2)),
         )
-        for arr in state:  # the record is immutable: its arrays too
-            arr.flags.writeable = False
+        for arr in state[:-1]:  # the record is immutable: its arrays too
+            arr.setflags(write=False)
         return state
 
     def momentum_terms(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:

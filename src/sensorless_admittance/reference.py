@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._validation import positive_real, readonly
+from .exceptions import NotResetError
 from .task import TaskSpace
 
 
@@ -54,23 +55,34 @@ class ReferenceLimits:
         angular_velocity: Rotational axes [rad/s].
         acceleration: Translational axes [m/s²].
         angular_acceleration: Rotational axes [rad/s²].
+        lead: How far the commanded position may run ahead of the hand [m]:
+            beyond it (a reference out of reach, past a joint limit, through a
+            singularity) the reference is held back, so the hand stops at the
+            boundary.
+        angular_lead: The same for the orientation, per rotational axis [rad].
     """
 
     velocity: float = 0.25
     angular_velocity: float = 1.0
     acceleration: float = 2.5
     angular_acceleration: float = 10.0
+    lead: float = 0.02
+    angular_lead: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("velocity", "angular_velocity", "acceleration", "angular_acceleration"):
+        for name in (
+            "velocity", "angular_velocity", "acceleration", "angular_acceleration", "lead",
+            "angular_lead",
+        ):  # fmt: skip
             positive_real(getattr(self, name), name)
 
-    def per_axis(self, task: TaskSpace) -> tuple[np.ndarray, np.ndarray]:
-        """``(v_max, a_max)`` in task order."""
+    def per_axis(self, task: TaskSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(v_max, a_max, lead)`` in task order."""
         lin = task.rows < 3
         v = np.where(lin, self.velocity, self.angular_velocity)
         a = np.where(lin, self.acceleration, self.angular_acceleration)
-        return readonly(v.astype(float)), readonly(a.astype(float))
+        lead = np.where(lin, self.lead, self.angular_lead)
+        return readonly(v.astype(float)), readonly(a.astype(float)), readonly(lead.astype(float))
 
 
 class ReferenceShaper:
@@ -87,9 +99,9 @@ class ReferenceShaper:
         self._dt = positive_real(dt, "dt")
         self._limits = limits
         if limits is None:
-            self._vmax = self._amax = np.full(task.dim, math.inf)
+            self._vmax = self._amax = self._lead = np.full(task.dim, math.inf)
         else:
-            self._vmax, self._amax = limits.per_axis(task)
+            self._vmax, self._amax, self._lead = limits.per_axis(task)
         self._dv = self._amax * self._dt
         self._two_a = 2.0 * self._amax
         self._ref: TaskTarget | None = None
@@ -103,23 +115,54 @@ class ReferenceShaper:
         """Start at rest on ``start``."""
         self._ref = start
 
-    def step(self, target: TaskTarget) -> tuple[TaskTarget, bool]:
-        """The shaped reference of this period, and whether a limit held it back."""
+    def step(self, target: TaskTarget, speed_scale: float = 1.0) -> tuple[TaskTarget, bool]:
+        """The shaped reference of this period, and whether a limit held it back.
+
+        Args:
+            target: Where the reference should go.
+            speed_scale: Factor (0, 1] on the velocity limits (the controller
+                lowers it near a singularity).
+        """
         ref = self._ref
-        if ref is target or ref is None or self._limits is None:  # landed, or no shaping
+        if ref is None or self._limits is None:  # no shaping
             self._ref = target
+            return target, False
+        if ref is target and speed_scale >= 1.0:  # landed, target unchanged
             return target, False
         task, h = self._task, self._dt
         e = task.pose_error(target.position, target.rotation, ref.position, ref.rotation)
         v_land = e / h
         brake = np.sqrt(self._two_a * np.abs(e))
         v = np.clip(v_land, target.velocity - brake, target.velocity + brake)
-        v = np.clip(v, -self._vmax, self._vmax)
+        vmax = self._vmax if speed_scale >= 1.0 else speed_scale * self._vmax
+        v = np.clip(v, -vmax, vmax)
+        if speed_scale <= 0.0:  # held: stop as fast as the acceleration limit allows
+            v = np.zeros_like(v)
         v = np.clip(v, ref.velocity - self._dv, ref.velocity + self._dv)
         if np.array_equal(v, v_land):  # landed: follow the target itself
             self._ref = target
-            return target, False
+            return target, ref is not target and speed_scale < 1.0 and bool(v_land.any())
         pos, rot = task.displace(ref.position, ref.rotation, v * h)
         acc = (v - ref.velocity) / h
         self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(v), readonly(acc))
         return self._ref, True
+
+    def lead_excess(self, error: np.ndarray, scale: float = 1.0) -> np.ndarray | None:
+        """The part of a tracking error ``p − p_c`` (task order) beyond the allowed lead.
+
+        ``None`` when the command is within its lead (times ``scale``) on every axis.
+        """
+        lead = self._lead if scale >= 1.0 else scale * self._lead
+        if not (np.abs(error) > lead).any():
+            return None
+        return error - np.clip(error, -lead, lead)
+
+    def hold_back(self, correction: np.ndarray) -> TaskTarget:
+        """Move the shaped reference by ``correction`` (task order) and stop it there."""
+        ref = self._ref
+        if ref is None:
+            raise NotResetError("reference shaper")
+        pos, rot = self._task.displace(ref.position, ref.rotation, correction)
+        zeros = readonly(np.zeros(self._task.dim))
+        self._ref = TaskTarget(readonly(pos), readonly(rot), zeros, zeros)
+        return self._ref

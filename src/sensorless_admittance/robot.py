@@ -42,9 +42,6 @@ if TYPE_CHECKING:
 __all__ = ["AXIS_NAMES", "RobotModel"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-SINGULARITY_FACTOR = 10.0
-"""A task is near-singular where ``σ_min(J) < SINGULARITY_FACTOR · λ`` (see
-:attr:`RobotModel.singularity_threshold`)."""
 
 
 class RobotModel:
@@ -57,9 +54,16 @@ class RobotModel:
         ee_frame: Name of the end-effector frame.
         axes: Task axes, a sequence of names from ``x, y, z, rx, ry, rz``,
             or a comma-separated string.
-        pinv_damping: Damping ``λ`` of the task pseudo-inverse
-            ``Jᵀ (J Jᵀ + λ² I)⁻¹`` (and of ``(Jᵀ)⁺``). The bias it introduces
-            is of relative order ``λ² / σ_min(J)²``.
+        pinv_damping: Damping ``λ0`` of the task pseudo-inverse
+            ``Jᵀ (J Jᵀ + λ² I)⁻¹`` (and of ``(Jᵀ)⁺``) away from singularities.
+            The bias it introduces is of relative order ``λ² / σ_min(J)²``.
+        singularity_threshold: ``σ_min(J)`` below which the task counts as
+            near-singular [m/rad or 1]: the damping grows there (variable
+            damped least squares), the controller reports it and warns when
+            it starts there.
+        max_pinv_damping: Damping reached at the singularity itself; default
+            ``singularity_threshold`` (the pseudo-inverse's gain then stays
+            below ``1 / (2 λ)``).
         source: Where the model came from (for messages and the viewer).
     """
 
@@ -70,6 +74,8 @@ class RobotModel:
         axes: str | Iterable[str] = AXIS_NAMES,
         *,
         pinv_damping: float = 1e-3,
+        singularity_threshold: float = 0.05,
+        max_pinv_damping: float | None = None,
         source: Mapping[str, Any] | None = None,
     ):
         self._model = pin.Model(model)
@@ -80,6 +86,10 @@ class RobotModel:
         self._fid = int(self._model.getFrameId(ee_frame))
         self._task = TaskSpace(axes)
         self._damping = positive_real(pinv_damping, "pinv_damping")
+        self._sigma_thr = positive_real(singularity_threshold, "singularity_threshold")
+        self._max_damping = positive_real(
+            self._sigma_thr if max_pinv_damping is None else max_pinv_damping, "max_pinv_damping"
+        )
         self._source = dict(source or {})
         self._limits = {
             name: readonly(np.array(getattr(self._model, attr), dtype=float))
@@ -255,13 +265,28 @@ class RobotModel:
 
     @property
     def singularity_threshold(self) -> float:
-        """``σ_min(J)`` below which the task counts as near-singular: ``10 λ``.
+        """``σ_min(J)`` below which the task counts as near-singular.
 
-        There the damped pseudo-inverse's relative bias ``λ²/σ²`` exceeds 1 %.
-        The controller warns (:class:`~sensorless_admittance.SingularityWarning`)
-        when it starts below it.
+        Below it the pseudo-inverse damping grows, from ``pinv_damping`` to
+        ``max_pinv_damping`` at ``σ = 0``; the controller flags each such step
+        (``Status.NEAR_SINGULAR``) and warns
+        (:class:`~sensorless_admittance.SingularityWarning`) when it starts there.
         """
-        return SINGULARITY_FACTOR * self._damping
+        return self._sigma_thr
+
+    @property
+    def max_pinv_damping(self) -> float:
+        """Damping of the task pseudo-inverse at a singularity."""
+        return self._max_damping
+
+    def pinv_damping_at(self, sigma_min: float) -> float:
+        """The damping ``λ`` used where ``σ_min(J) = sigma_min``.
+
+        ``λ² = λ0² + (1 − (σ/σ_t)²) λ_max²`` below the threshold ``σ_t``,
+        ``λ0²`` above it (Nakamura and Hanafusa's variable damping).
+        """
+        ratio = min(sigma_min / self._sigma_thr, 1.0)
+        return float(np.sqrt(self._damping**2 + (1.0 - ratio * ratio) * self._max_damping**2))
 
     @property
     def joint_names(self) -> list[str]:
@@ -326,7 +351,13 @@ class RobotModel:
     def with_axes(self, axes: str | Iterable[str]) -> RobotModel:
         """The same robot with other task axes."""
         return RobotModel(
-            self._model, self._ee_frame, axes, pinv_damping=self._damping, source=self._source
+            self._model,
+            self._ee_frame,
+            axes,
+            pinv_damping=self._damping,
+            singularity_threshold=self._sigma_thr,
+            max_pinv_damping=self._max_damping,
+            source=self._source,
         )
 
     def copy(self) -> RobotModel:

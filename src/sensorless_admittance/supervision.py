@@ -98,10 +98,11 @@ class MeasurementSupervisor:
     ) -> tuple[np.ndarray, bool]:
         """The sample to use (``q`` or the prediction) and whether ``q`` was rejected."""
         q_hat = self.prediction(estimate, accel)
-        if (
-            np.all(np.abs(q - q_hat) <= self._jump)
-            and np.all(q >= self._lower)
-            and np.all(q <= self._upper)
+        # method forms: half the overhead of np.all in the control step
+        if not (
+            (np.abs(q - q_hat) > self._jump).any()
+            or (q < self._lower).any()
+            or (q > self._upper).any()
         ):
             self._rejections = 0
             return q, False

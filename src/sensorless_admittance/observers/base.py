@@ -189,7 +189,7 @@ class Observer(ABC):
         if torque is None:
             torque = state.M @ disturbance
         est = np.concatenate((torque, state.J_pinv.T @ torque))
-        est.flags.writeable = False
+        est.setflags(write=False)
         n = self._n
         if disturbance.flags.writeable:
             disturbance = readonly(disturbance)
@@ -276,6 +276,6 @@ class LinearObserver(Observer):
         buf[k + 2] = accel
         buf[:k] = self._gain @ buf
         out = self._out @ buf
-        out.flags.writeable = False  # its rows, x̂2 and d̂, become read-only views
+        out.setflags(write=False)  # its rows, x̂2 and d̂, become read-only views
         buf[k] = q
         return self._make_estimate(self._dynamics.compute(q, out[0]), out[1])

@@ -44,9 +44,11 @@ def main(argv: list[str] | None = None) -> int:
     observer = sa.make_observer(args.observer, robot, **params)
     K = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])  # stiffness [N/m, N·m/rad]
     M = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])  # mass [kg, kg·m²]
+    zeta = np.array([2.0, 2.0, 2.0, 1.0, 1.0, 1.0])  # damping ratios: no limit cycle on walls
+    C = 2 * zeta * np.sqrt(K * M)  # damping [N·s/m, N·m·s/rad]
     ctrl = sa.AdmittanceController(
-        robot, observer, mass=M, damping=2 * np.sqrt(K * M), stiffness=K, k1=100, k2=100, dt=dt
-    )
+        robot, observer, mass=M, damping=C, stiffness=K, k1=100, k2=100, dt=dt
+    )  # torque limits (URDF) and a 1000 N·m/s rate limit are on by default
 
     # The world: a table, a side push and a reference path; a simulated Panda in it.
     demo = scenarios.contact_demo(ctrl, scenarios.PANDA_Q0, duration=args.duration)

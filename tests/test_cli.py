@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -195,3 +196,112 @@ def test_panda_example_live_mode_plays_and_stops_its_server(tmp_path):
     assert "live viewer: http://127.0.0.1:" in out
     assert "displacement p_c - p_d along the normal" in out
     assert meshcat_servers() == before
+
+
+PLANAR_ARGS = [
+    "simulate", "--urdf", str(sa.planar_2dof_urdf()), "--ee-frame", "ee", "--axes", "x,z",
+    "--q0", "0.95,-1.27",
+]  # fmt: skip
+
+
+def test_bad_arguments_are_refused_before_anything_runs(tmp_path, capsys):
+    for bad in (["--duration", "0"], ["--duration", "nan"], ["--dt=-1e-3"], ["--delay=-1"]):
+        with pytest.raises(SystemExit) as info:
+            cli.main([*PLANAR_ARGS, "--out", str(tmp_path), *bad])
+        assert info.value.code == 2
+        assert "must be" in capsys.readouterr().err
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    t0 = time.monotonic()
+    code = cli.main([*PLANAR_ARGS, "--out", str(blocker / "out"), "--duration", "30"])
+    assert code == 2 and time.monotonic() - t0 < 5  # refused before a 30 s run
+    assert "--out must be a folder that can be written" in capsys.readouterr().err
+
+
+def test_the_top_level_help_shows_the_common_options(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    text = capsys.readouterr().out
+    for option in ("--observer", "--duration", "--out", "--live", "--delay", "130 interrupted"):
+        assert option in text
+
+
+def test_singular_start_suggests_a_start_for_this_robot(tmp_path, capsys):
+    code = cli.main([*PLANAR_ARGS[:-2], "--out", str(tmp_path), "--no-replay"])  # q0 = 0
+    err = capsys.readouterr().err
+    assert code == 2
+    suggested = re.search(r"try --q0 ([-\d.]+(?:,[-\d.]+)*)", err).group(1)
+    q = np.array([float(x) for x in suggested.split(",")])
+    robot = sa.RobotModel.from_urdf(sa.planar_2dof_urdf(), "ee", axes=("x", "z"))
+    assert robot.compute(q, np.zeros(2)).sigma_min > robot.singularity_threshold
+    assert robot.within_limits(q)
+
+
+def test_a_diverged_run_exits_3_with_the_message_and_keeps_the_log(tmp_path, capsys):
+    # the ESMO does not survive two periods of actuation delay (docs/robustness.md)
+    code = cli.main([*PLANAR_ARGS, "--out", str(tmp_path), "--no-replay", "--no-plots",
+                     "--observer", "esmo", "--delay", "2", "--duration", "2"])  # fmt: skip
+    captured = capsys.readouterr()
+    assert code == 3, captured.out + captured.err
+    assert "simulation diverged at t = " in captured.err and "lower --k" in captured.err
+    assert sa.SimulationLog.load(tmp_path / "log.npz").t[-1] > 0.1
+
+
+def test_ctrl_c_saves_what_ran_and_exits_130(tmp_path):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sensorless_admittance.app.cli", *PLANAR_ARGS,
+         "--duration", "20", "--out", str(tmp_path), "--live"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        line = ""
+        while "live viewer" not in line:
+            line = proc.stdout.readline()
+            assert line, proc.stderr.read()
+        time.sleep(1.0)  # it is playing now
+        proc.send_signal(signal.SIGINT)  # Ctrl-C
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert "interrupted at t = " in err
+    log = sa.SimulationLog.load(tmp_path / "log.npz")
+    assert 0.1 < log.t[-1] < 20.0
+
+
+def test_missing_meshes_fail_before_the_run(tmp_path, capsys):
+    text = (
+        sa.planar_2dof_urdf()
+        .read_text()
+        .replace(
+            '<geometry><cylinder radius="0.025" length="0.3"/></geometry>',
+            '<geometry><mesh filename="package://nowhere/link.stl"/></geometry>',
+            1,
+        )
+    )
+    urdf = tmp_path / "meshes.urdf"
+    urdf.write_text(text)
+    t0 = time.monotonic()
+    args = ["simulate", "--urdf", str(urdf), "--ee-frame", "ee", "--axes", "x,z",
+            "--q0", "0.95,-1.27", "--duration", "30", "--out", str(tmp_path / "o")]  # fmt: skip
+    assert cli.main(args) == 2
+    assert time.monotonic() - t0 < 5
+    assert "package_dirs" in capsys.readouterr().err
+
+
+def test_zero_effort_limits_give_no_inf_and_no_warning(tmp_path, capsys):
+    text = sa.planar_2dof_urdf().read_text().replace('effort="200"', 'effort="0"')
+    urdf = tmp_path / "free.urdf"
+    urdf.write_text(text)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no division by zero
+        code = cli.main(["simulate", "--urdf", str(urdf), "--ee-frame", "ee", "--axes", "x,z",
+                         "--q0", "0.95,-1.27", "--duration", "1", "--out", str(tmp_path / "o"),
+                         "--no-replay", "--no-plots"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "inf" not in out and "n/a (no effort limits)" in out

@@ -16,7 +16,7 @@ T_STEP = 0.2  # [s]
 @pytest.fixture(scope="module")
 def run():
     sc = scenarios.panda_push("proposed", force=(PUSH, 0.0, 0.0), t_step=T_STEP)
-    return sc, sc.run(0.8)
+    return sc, sc.run(1.5)  # the presets (damping ratio 2) settle in about 1 s
 
 
 def test_model_is_the_arm(run):
@@ -62,7 +62,7 @@ def test_orientation_holds_and_limits_respected(run):
 @pytest.mark.parametrize("observer", ["eso", "esmo", "momentum"])
 def test_every_observer_holds_the_panda(observer):
     sc = scenarios.panda_push(observer, force=(0.0, PUSH, 0.0), t_step=T_STEP)
-    log = sc.run(0.8)
+    log = sc.run(1.5)
     tail = log.t > log.t[-1] - 0.1
     np.testing.assert_allclose(log.wrench_est[tail, 1], PUSH, rtol=0.02)
     expected = PUSH / scenarios.PANDA_STIFFNESS[1]

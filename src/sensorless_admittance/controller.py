@@ -134,7 +134,9 @@ class AdmittanceController:
         self._shaper = ReferenceShaper(self._task, reference_limits, self._dt)
         self._supervisor = MeasurementSupervisor(robot, self._dt, max_jump, max_rejections)
         self._joint_guard = (
-            None if joint_limit_margin is None else JointLimitGuard(robot, joint_limit_margin)
+            None
+            if joint_limit_margin is None
+            else JointLimitGuard(robot, joint_limit_margin, dt=self._dt)
         )
         self._target: TaskTarget | None = None  # what set_reference asked for
         self._ref: TaskTarget | None = None  # the shaped reference of the last step

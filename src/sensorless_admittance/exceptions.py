@@ -193,6 +193,20 @@ class LogFileError(SensorlessAdmittanceError, ValueError):
         super().__init__(f"log file {path}: {problem}")
 
 
+class SimulationInterrupted(SensorlessAdmittanceError, KeyboardInterrupt):
+    """A simulation was interrupted (Ctrl-C); still a ``KeyboardInterrupt``.
+
+    Attributes:
+        time: Simulated time reached [s].
+        log: The run up to then (a ``SimulationLog``).
+    """
+
+    def __init__(self, time: float, log: object):
+        self.time = time
+        self.log = log
+        super().__init__(f"simulation interrupted at t = {time:.3f} s")
+
+
 class SensorlessAdmittanceWarning(UserWarning):
     """Non-fatal issues noticed by the library."""
 

@@ -37,15 +37,23 @@ class JointLimitGuard:
             limits are not guarded).
         margin: Distance kept from each limit [rad or m].
         braking: Deceleration ``a_b`` used to stop before the margin [rad/s²].
-        gain: Gain ``g`` of the velocity-curve tracking [1/s].
+        gain: Gain ``g`` of the velocity-curve tracking [1/s]; default half the
+            control rate, so the bound reaches the braking curve in about two periods
+            and stays far above any acceleration the task asks away from the limits.
+        dt: Control period [s] (for the default gain).
     """
 
     def __init__(
-        self, robot: RobotModel, margin: float = 0.05, braking: float = 2.0, gain: float = 20.0
+        self,
+        robot: RobotModel,
+        margin: float = 0.05,
+        braking: float = 2.0,
+        gain: float | None = None,
+        dt: float = 1e-3,
     ):
         self._margin = positive_real(margin, "joint_limit_margin", allow_zero=True)
         self._braking = positive_real(braking, "braking")
-        self._gain = positive_real(gain, "gain")
+        self._gain = positive_real(0.5 / dt if gain is None else gain, "gain")
         lower, upper = robot.lower_limits, robot.upper_limits
         finite = np.isfinite(lower) & np.isfinite(upper)
         self._upper = readonly(np.where(finite, upper - self._margin, np.inf))

@@ -66,8 +66,8 @@ class ReferenceLimits:
     angular_velocity: float = 1.0
     acceleration: float = 2.5
     angular_acceleration: float = 10.0
-    lead: float = 0.02
-    angular_lead: float = 0.1
+    lead: float = 0.01
+    angular_lead: float = 0.03
 
     def __post_init__(self) -> None:
         for name in (

@@ -23,11 +23,46 @@ from ..exceptions import (
     OptionalDependencyError,
     ParameterError,
     SensorlessAdmittanceError,
+    SimulationInterrupted,
 )
 from ..observers import available_observers
 from ..robot import RobotModel
+from ..simulation import SimulationLog
 from . import metrics, outputs, scenarios
 from .progress import ProgressBar
+
+
+def _positive(text: str) -> float:
+    """A finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    """A finite number >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (np.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text}")
+    return value
+
+
+def _periods(text: str) -> int:
+    """A whole number >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
 
 
 def _floats(text: str) -> list[float]:
@@ -46,18 +81,18 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         default="proposed",
         help="force/velocity observer (default: proposed, the paper's eq. 5)",
     )
-    p.add_argument("--duration", type=float, default=6.0, help="simulated time [s] (default 6)")
-    p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 0.001)")
+    p.add_argument("--duration", type=_positive, default=6.0, help="simulated time [s] (default 6)")
+    p.add_argument("--dt", type=_positive, default=1e-3, help="control period [s] (default 0.001)")
     p.add_argument(
         "--omega",
-        type=float,
+        type=_positive,
         default=scenarios.PANDA_OMEGA,
         help="bandwidth of the proposed, ESO and ESMO observers [rad/s] "
         f"(default {scenarios.PANDA_OMEGA:g})",
     )
     p.add_argument(
         "--momentum-gain",
-        type=float,
+        type=_positive,
         default=scenarios.MOMENTUM_GAIN,
         help="residual gain K of the momentum observer [1/s] "
         f"(default {scenarios.MOMENTUM_GAIN:g})",
@@ -74,26 +109,26 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
     )
     p.add_argument(
         "--encoder-noise",
-        type=float,
+        type=_non_negative,
         default=0.0,
         help="standard deviation of the joint-position noise [rad] (default 0)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise (default 0)")
     p.add_argument(
         "--stiffness",
-        type=float,
+        type=_non_negative,
         default=float(scenarios.PANDA_STIFFNESS[0]),
         help="translational K_d [N/m] (default 1000)",
     )
     p.add_argument(
         "--rot-stiffness",
-        type=float,
+        type=_non_negative,
         default=float(scenarios.PANDA_STIFFNESS[3]),
         help="rotational K_d [N m/rad] (default 100)",
     )
     p.add_argument(
         "--k",
-        type=float,
+        type=_positive,
         default=scenarios.PANDA_K,
         help="inner-loop gains k1 = k2 [1/s] (default 300)",
     )
@@ -104,13 +139,31 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
     )
     p.add_argument(
         "--torque-rate-limit",
-        type=float,
+        type=_non_negative,
         default=1000.0,
         help="largest torque change [N m/s] (default 1000, as libfranka; 0 to switch off)",
     )
-    p.add_argument("--push", type=float, default=10.0, help="peak side push [N] (default 10)")
     p.add_argument(
-        "--table-stiffness", type=float, default=5000.0, help="table stiffness [N/m] (default 5000)"
+        "--push", type=_non_negative, default=10.0, help="peak side push [N] (default 10)"
+    )
+    p.add_argument(
+        "--table-stiffness",
+        type=_positive,
+        default=5000.0,
+        help="table stiffness [N/m] (default 5000)",
+    )
+    p.add_argument(
+        "--damping-ratio",
+        type=_positive,
+        default=scenarios.PANDA_DAMPING_RATIO,
+        help="damping ratio of the translational admittance axes (default "
+        f"{scenarios.PANDA_DAMPING_RATIO:g}: no limit cycle on stiff walls)",
+    )
+    p.add_argument(
+        "--delay",
+        type=_periods,
+        default=0,
+        help="actuation delay of the simulated arm [control periods] (default 0)",
     )
 
 
@@ -121,6 +174,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Force-sensorless admittance control: run the contact demo "
         "(free motion, table contact, side push, release) and write a meshcat replay, "
         "plots and a log.",
+        epilog="common options of both commands: --observer {"
+        + ",".join(available_observers())
+        + "}, --duration S, --out DIR, --live, --no-plots, --no-replay, --encoder-noise RAD, "
+        "--delay N, --k K, --omega W, --no-torque-limits (see "
+        "'sensorless-admittance panda --help'). Exit codes: 0 done, 2 bad input, "
+        "3 diverged, 130 interrupted.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser(
@@ -169,14 +229,43 @@ def _robot_and_start(args: argparse.Namespace) -> tuple[RobotModel, np.ndarray, 
     q0 = robot.neutral() if args.q0 is None else robot.check_q(args.q0, "--q0")
     sigma = robot.compute(q0, np.zeros(robot.nv)).smallest_singular_value()
     if sigma < robot.singularity_threshold:  # where the controller would warn, refuse
+        suggestion = ",".join(f"{x:.2f}" for x in _regular_configuration(robot, q0))
         raise ParameterError(
             "--q0",
             q0.tolist(),
             f"a configuration where the task Jacobian is not singular (smallest singular value "
-            f"{sigma:.1e} < {robot.singularity_threshold:g} there); for "
-            "robots/planar_2dof.urdf: --q0 0.95,-1.27",
+            f"{sigma:.1e} < {robot.singularity_threshold:g} there); for this robot, try "
+            f"--q0 {suggestion}",
         )
     return robot, q0, Path(args.urdf).name
+
+
+def _regular_configuration(robot: RobotModel, near: np.ndarray) -> np.ndarray:
+    """A configuration near ``near``, within the limits, far from singularities (seeded)."""
+    rng = np.random.default_rng(0)
+    lo = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -np.pi)
+    hi = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, np.pi)
+    best, best_sigma = near, -1.0
+    for scale in (0.3, 0.6, 1.0):
+        for _ in range(30):
+            q = np.clip(near + scale * rng.uniform(-1, 1, robot.nq) * (hi - lo) / 2, lo, hi)
+            sigma = robot.compute(q, np.zeros(robot.nv)).smallest_singular_value()
+            if sigma > best_sigma:
+                best, best_sigma = q, sigma
+        if best_sigma > 3 * robot.singularity_threshold:
+            break
+    return best
+
+
+def _check_output_folder(out: Path) -> None:
+    """Refuse an output folder that cannot be written, before anything runs."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ParameterError("--out", str(out), f"a folder that can be written ({exc})") from exc
 
 
 def _setup(args: argparse.Namespace) -> tuple[RobotModel, AdmittanceController, np.ndarray, str]:
@@ -192,13 +281,19 @@ def _setup(args: argparse.Namespace) -> tuple[RobotModel, AdmittanceController, 
         momentum_gain=args.momentum_gain,
         torque_limits=None if args.no_torque_limits else "urdf",
         torque_rate_limit=args.torque_rate_limit or None,
+        damping_ratio=args.damping_ratio,
     )
     return robot, ctrl, q0, name
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo for parsed arguments."""
+    _check_output_folder(args.out)
     robot, ctrl, q0, name = _setup(args)
+    if args.live or not args.no_replay:
+        from ..visualization import visual_model
+
+        visual_model(robot)  # missing meshes fail now, not after the run
     scenario = scenarios.contact_demo(
         ctrl,
         q0,
@@ -207,6 +302,7 @@ def run(args: argparse.Namespace) -> int:
         table_stiffness=args.table_stiffness,
         encoder_noise=args.encoder_noise,
         seed=args.seed,
+        delay=args.delay,
     )
     gain = (
         f"K {args.momentum_gain:g} 1/s"
@@ -230,10 +326,21 @@ def run(args: argparse.Namespace) -> int:
             input("open it in a browser, then press Enter to start ")
         callback = outputs.live_callback(viewer)
     try:
-        log = scenario.run(callback=callback, progress=None if args.live else ProgressBar())
+        try:
+            log = scenario.run(callback=callback, progress=None if args.live else ProgressBar())
+        except (DivergenceError, SimulationInterrupted) as exc:
+            partial = exc.log
+            if isinstance(partial, SimulationLog) and len(partial.t):
+                saved = partial.save(args.out / "log.npz")
+                print(f"\nthe run so far (to t = {partial.t[-1]:.3f} s) is in {saved}")
+            raise
         summary = metrics.contact_summary(scenario, log)
         print()
         print(summary.table())
+        counts = log.status_counts()
+        if counts:
+            steps = ", ".join(f"{name.replace('_', ' ')} {n}" for name, n in counts.items())
+            print(f"safety flags (steps of {len(log.t)}): {steps}")
         written = outputs.write_outputs(
             scenario,
             log,
@@ -272,10 +379,16 @@ def main(argv: list[str] | None = None) -> int:
     except OptionalDependencyError as exc:
         print(f"error: {exc}\n(or pass --no-replay to skip the meshcat replay)", file=sys.stderr)
         return 2
+    except SimulationInterrupted as exc:
+        print(f"interrupted at t = {exc.time:.3f} s", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
     except DivergenceError as exc:
         print(
-            f"error: {exc}. The closed loop is unstable with these gains: lower --k, raise "
-            "--omega, or for the momentum observer lower --momentum-gain (docs/tuning.md).",
+            f"error: {exc}. On the command line: lower --k, raise --omega, or for the "
+            "momentum observer lower --momentum-gain.",
             file=sys.stderr,
         )
         return 3

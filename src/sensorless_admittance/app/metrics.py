@@ -22,6 +22,14 @@ def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(values**2))) if values.size else float("nan")
 
 
+def _effort_ratio(tau: np.ndarray, effort: np.ndarray) -> float:
+    """Largest ``|τ_j| / effort_j`` over the joints with a positive limit (``nan``: none)."""
+    limited = effort > 0
+    if not limited.any():
+        return float("nan")
+    return float((np.abs(tau[:, limited]) / effort[limited]).max())
+
+
 def format_column(rows: Sequence[tuple[str, str]]) -> str:
     """Two aligned text columns: label, value."""
     width = max(len(label) for label, _ in rows)
@@ -151,7 +159,8 @@ class ContactSummary:
         expected_push_displacement: ``F_push / K_d`` [m].
         orientation_error: Largest angle between actual and reference orientation [rad].
         peak_torque: Largest ``|u|`` [N·m].
-        effort_ratio: Largest ``|u_j| / effort limit_j`` over joints and time [-].
+        effort_ratio: Largest ``|u_j| / effort limit_j`` over time and the joints that
+            have a limit [-] (``nan`` when none has).
         limit_margin: Smallest distance of any joint to its position limits [rad].
         step_time: Median controller step [s].
     """
@@ -196,7 +205,12 @@ class ContactSummary:
             ),
             ("orientation error (max)", f"{self.orientation_error * 1e3:.3f} mrad"),
             ("peak |torque|", f"{self.peak_torque:.2f} N·m"),
-            ("  largest fraction of a joint's effort limit", f"{100 * self.effort_ratio:.1f} %"),
+            (
+                "  largest fraction of a joint's effort limit",
+                "n/a (no effort limits)"
+                if np.isnan(self.effort_ratio)
+                else f"{100 * self.effort_ratio:.1f} %",
+            ),
             ("closest approach to a joint position limit", f"{self.limit_margin:.3f} rad"),
             ("compute time per control step (median)", f"{self.step_time * 1e6:.1f} us"),
         ]
@@ -242,7 +256,7 @@ def contact_summary(scenario: Scenario, log: SimulationLog) -> ContactSummary:
         expected_push_displacement=f_push / stiff[s_ax] if s_ax is not None else float("nan"),
         orientation_error=float(log.orientation_error().max()),
         peak_torque=float(np.abs(log.tau).max()),
-        effort_ratio=float((np.abs(log.tau) / robot.effort_limits).max()),
+        effort_ratio=_effort_ratio(log.tau, robot.effort_limits),
         limit_margin=float(
             np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()
         ),

@@ -63,7 +63,13 @@ PANDA_Q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 
 PANDA_STIFFNESS = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])  # [N/m, N·m/rad]
 PANDA_MASS = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])  # [kg, kg·m²]
-PANDA_DAMPING = 2.0 * np.sqrt(PANDA_STIFFNESS * PANDA_MASS)  # critical [N·s/m, N·m·s/rad]
+PANDA_DAMPING_RATIO = 2.0
+"""Translational damping ratio of the Panda presets: at 1 (critical) the hand pressed on a
+wall of 1e5 N/m limit-cycles at 30 N peak to peak, 1e6 N/m at 92 N; at 2 neither does
+(benchmarks/margins.py). The price: the hand yields more slowly in free space."""
+PANDA_DAMPING = np.where(np.arange(6) < 3, 2.0 * PANDA_DAMPING_RATIO, 2.0) * np.sqrt(
+    PANDA_STIFFNESS * PANDA_MASS
+)  # [N·s/m, N·m·s/rad]: ratio 2 on translation, critical on rotation
 PANDA_OMEGA = 250.0  # [rad/s]
 PANDA_K = 100.0  # k1 = k2 [1/s]; 150 and more limit-cycle against the 1000 N·m/s rate limit
 
@@ -194,6 +200,7 @@ def default_controller(
     momentum_gain: float = MOMENTUM_GAIN,
     torque_limits: ArrayLike | str | None = "urdf",
     torque_rate_limit: ArrayLike | None = 1000.0,
+    damping_ratio: float = 1.0,
 ) -> AdmittanceController:
     """An admittance controller for any robot with critically damped task axes.
 
@@ -210,15 +217,19 @@ def default_controller(
         momentum_gain: Residual gain of the momentum observer [1/s].
         torque_limits: See :class:`~sensorless_admittance.AdmittanceController`.
         torque_rate_limit: See :class:`~sensorless_admittance.AdmittanceController` [N·m/s].
+        damping_ratio: Damping ratio of the translational axes (rotational ones
+            are critically damped).
     """
     rows = robot.task.rows
-    K = np.where(rows < 3, stiffness, rot_stiffness).astype(float)
-    M = np.where(rows < 3, mass, rot_mass).astype(float)
+    lin = rows < 3
+    K = np.where(lin, stiffness, rot_stiffness).astype(float)
+    M = np.where(lin, mass, rot_mass).astype(float)
+    zeta = np.where(lin, damping_ratio, 1.0)
     return AdmittanceController(
         robot,
         scenario_observer(observer, robot, omega, momentum_gain),
         mass=M,
-        damping=2.0 * np.sqrt(K * M),
+        damping=2.0 * zeta * np.sqrt(K * M),
         stiffness=K,
         k1=k,
         k2=k,
@@ -254,7 +265,9 @@ def panda_controller(
     momentum_gain: float = MOMENTUM_GAIN,
 ) -> AdmittanceController:
     """A Panda admittance controller with the library's tuned Panda gains."""
-    return default_controller(robot, observer, dt, omega, momentum_gain=momentum_gain)
+    return default_controller(
+        robot, observer, dt, omega, momentum_gain=momentum_gain, damping_ratio=PANDA_DAMPING_RATIO
+    )
 
 
 # --------------------------------------------------------------------- scenarios

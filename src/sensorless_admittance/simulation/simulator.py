@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import positive_real
 from ..controller import AdmittanceController
-from ..exceptions import DivergenceError, ParameterError
+from ..exceptions import DivergenceError, ParameterError, SimulationInterrupted
 from ..robot import RobotModel
 from .divergence import DivergenceMonitor
 from .environments import Environment
@@ -121,6 +121,7 @@ class Simulator:
         Raises:
             DivergenceError: The run diverged (see :class:`DivergenceMonitor`); its
                 ``log`` attribute holds the run up to then.
+            SimulationInterrupted: Ctrl-C (a ``KeyboardInterrupt``), with the run so far.
         """
         ctrl, robot, plant = self.controller, self.controller.robot, self.plant
         duration = positive_real(duration, "duration")
@@ -138,51 +139,55 @@ class Simulator:
         every = max(1, n_steps // 100)
         pending: deque[np.ndarray] = deque()  # torques computed, not yet applied
         saturated_since: float | None = None
-        for k in range(n_steps):
-            t = k * dt
-            q_meas = self.measure(q)
-            if k == 0:
-                t0 = time.perf_counter()
-                ctrl.reset(q_meas)
-                if reference is not None:
-                    ctrl.set_reference(**reference(t))
-                elapsed = time.perf_counter() - t0
-            else:
-                if reference is not None:
-                    ctrl.set_reference(**reference(t))
-                t0 = time.perf_counter()
-                ctrl.step(q_meas)
-                elapsed = time.perf_counter() - t0
-            motion = plant.ee_motion(q, v)
-            wrench = plant.environment.wrench(t, *motion)
-            log.record(k, t, q, v, q_meas, motion, wrench, ctrl, elapsed)
-            if self.divergence is not None:
-                try:
-                    saturated_since = self.divergence.check(
-                        t, q, v, motion.position, motion.rotation, ctrl, saturated_since
+        k = 0
+        try:
+            for k in range(n_steps):
+                t = k * dt
+                q_meas = self.measure(q)
+                if k == 0:
+                    t0 = time.perf_counter()
+                    ctrl.reset(q_meas)
+                    if reference is not None:
+                        ctrl.set_reference(**reference(t))
+                    elapsed = time.perf_counter() - t0
+                else:
+                    if reference is not None:
+                        ctrl.set_reference(**reference(t))
+                    t0 = time.perf_counter()
+                    ctrl.step(q_meas)
+                    elapsed = time.perf_counter() - t0
+                motion = plant.ee_motion(q, v)
+                wrench = plant.environment.wrench(t, *motion)
+                log.record(k, t, q, v, q_meas, motion, wrench, ctrl, elapsed)
+                if self.divergence is not None:
+                    try:
+                        saturated_since = self.divergence.check(
+                            t, q, v, motion.position, motion.rotation, ctrl, saturated_since
+                        )
+                    except DivergenceError as exc:
+                        exc.log = log.head(k + 1)
+                        raise
+                if callback is not None:
+                    callback(t, q, log.wrench[k], ctrl)
+                if progress is not None and k % every == 0:
+                    progress(k / n_steps)
+                if k == n_steps - 1:
+                    break
+                pending.append(ctrl.tau)
+                if k == 0:  # the drives hold the first torque until the delayed ones arrive
+                    pending.extend([ctrl.tau] * self.delay)
+                tau = pending.popleft()
+                q, v = plant.integrate(t, q, v, tau, self.plant_dt, self.substeps)
+                if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                    error = DivergenceError(
+                        f"simulation diverged at t = {t:.4f} s (non-finite joint state)",
+                        t,
+                        "joint state",
                     )
-                except DivergenceError as exc:
-                    exc.log = log.head(k + 1)
-                    raise
-            if callback is not None:
-                callback(t, q, log.wrench[k], ctrl)
-            if progress is not None and k % every == 0:
-                progress(k / n_steps)
-            if k == n_steps - 1:
-                break
-            pending.append(ctrl.tau)
-            if k == 0:  # the drives hold the first torque until the delayed ones arrive
-                pending.extend([ctrl.tau] * self.delay)
-            tau = pending.popleft()
-            q, v = plant.integrate(t, q, v, tau, self.plant_dt, self.substeps)
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-                error = DivergenceError(
-                    f"simulation diverged at t = {t:.4f} s (non-finite joint state)",
-                    t,
-                    "joint state",
-                )
-                error.log = log.head(k + 1)
-                raise error
+                    error.log = log.head(k + 1)
+                    raise error
+        except KeyboardInterrupt:
+            raise SimulationInterrupted(k * dt, log.head(k)) from None  # rows < k are whole
         if progress is not None:
             progress(1.0)
         return log

@@ -1,0 +1,144 @@
+"""Stability margins of the Panda presets, per observer: delay, encoders, payload, walls.
+
+Each cell is one closed-loop run of the Panda with the library's presets
+(``app.scenarios.panda_controller``) and the default safety settings:
+
+- actuation delay of 0-3 control periods, a 10 N push: the steady force estimate;
+- encoders of 16-24 bits per turn, with and without 1e-5 rad Gaussian noise, holding
+  still: the standard deviation of the force estimate and of the torque;
+- an unknown payload of 0-3 kg, 10 cm past the TCP: the force estimate (its weight);
+- the hand pressed 5 mm into a wall of 1e3-1e6 N/m: the contact force peak to peak
+  over the last 0.5 s (a limit cycle shows as a large one).
+
+A run the divergence monitor stops is printed ``diverged@t`` (the time [s]).
+
+    python benchmarks/margins.py [--observers proposed,eso] [--markdown]
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+import sensorless_admittance as sa
+from sensorless_admittance.app import scenarios
+
+Q0 = scenarios.PANDA_Q0
+
+
+def with_payload(robot: sa.RobotModel, mass: float, offset: float = 0.1) -> sa.RobotModel:
+    """``robot`` with a point mass ``offset`` past its end-effector frame (along its z)."""
+    model = pin.Model(robot.model)
+    frame = model.frames[robot.ee_frame_id]
+    com = frame.placement.act(np.array([0.0, 0.0, offset]))
+    model.inertias[frame.parentJoint] += pin.Inertia(mass, com, np.eye(3) * 1e-6)
+    return sa.RobotModel(model, robot.ee_frame, robot.axes, source=robot.source)
+
+
+def guarded(fn: Callable[[], str]) -> str:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return fn()
+    except sa.DivergenceError as exc:
+        return f"diverged@{exc.time:.2f}"
+
+
+def delay_cell(observer: str, periods: int) -> str:
+    def run() -> str:
+        ctrl = scenarios.panda_controller(scenarios.panda_robot(), observer)
+        sim = sa.Simulator(ctrl, sa.StepForce([10.0, 0, 0], 0.2), delay=periods)
+        log = sim.run(1.0, Q0)
+        return f"{log.wrench_est[-1, 0]:.2f} N"
+
+    return guarded(run)
+
+
+def encoder_cell(observer: str, bits: int, noise: float) -> str:
+    def run() -> str:
+        ctrl = scenarios.panda_controller(scenarios.panda_robot(), observer)
+        sim = sa.Simulator(
+            ctrl, encoder_resolution=2 * np.pi / 2**bits, encoder_noise=noise, seed=1
+        )
+        log = sim.run(0.8, Q0)
+        tail = log.t > 0.3
+        f_std = log.wrench_est[tail, :3].std(axis=0).max()
+        t_std = log.tau[tail].std(axis=0).max()
+        return f"{f_std:.3g} N / {t_std:.3g} N·m"
+
+    return guarded(run)
+
+
+def payload_cell(observer: str, mass: float) -> str:
+    def run() -> str:
+        robot = scenarios.panda_robot()
+        ctrl = scenarios.panda_controller(robot, observer)
+        plant = with_payload(robot, mass) if mass > 0 else None
+        log = sa.Simulator(ctrl, plant=plant).run(1.5, Q0)
+        return f"{log.wrench_est[-1, 2]:.2f} N"
+
+    return guarded(run)
+
+
+def wall_cell(observer: str, stiffness: float) -> str:
+    def run() -> str:
+        robot = scenarios.panda_robot()
+        ctrl = scenarios.panda_controller(robot, observer)
+        p0 = robot.compute(Q0, np.zeros(7)).position
+        # a table whose surface is 5 mm above the hand: it starts pressed into it
+        wall = sa.SpringDamperPlane(p0 + [0, 0, 0.005], [0, 0, 1.0], stiffness=stiffness)
+        log = sa.Simulator(ctrl, wall).run(1.5, Q0)
+        tail = log.t > 1.0
+        return f"{np.ptp(log.wrench[tail, 2]):.3g} N (mean {log.wrench[tail, 2].mean():.3g})"
+
+    return guarded(run)
+
+
+ROWS: list[tuple[str, Callable[[str], str]]] = [
+    *[(f"delay {d} periods: F_est of 10 N", lambda o, d=d: delay_cell(o, d)) for d in range(4)],
+    *[
+        (
+            f"{b}-bit encoders{' + 1e-5 rad' if n else ''}: F / tau std",
+            lambda o, b=b, n=n: encoder_cell(o, b, n),
+        )
+        for b in (16, 20, 24)
+        for n in (0.0, 1e-5)
+    ],  # fmt: skip
+    *[(f"payload {m:g} kg: F_est z", lambda o, m=m: payload_cell(o, m)) for m in (0, 1, 2, 3)],
+    *[
+        (f"wall {k:.0e} N/m: F peak to peak", lambda o, k=k: wall_cell(o, k))
+        for k in (1e3, 1e4, 1e5, 1e6)
+    ],
+]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the margins table."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--observers", default=",".join(sa.available_observers()))
+    parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    parser.add_argument("--only", help="only the rows whose label contains this text")
+    args = parser.parse_args(argv)
+    observers = [o for o in args.observers.split(",") if o]
+    if args.markdown:
+        print("| case | " + " | ".join(observers) + " |")
+        print("|---" * (len(observers) + 1) + "|")
+    else:
+        print(f"{'case':<40}" + "".join(f"{o:>26}" for o in observers))
+    for label, cell in ROWS:
+        if args.only and args.only not in label:
+            continue
+        values = [cell(o) for o in observers]
+        if args.markdown:
+            print(f"| {label} | " + " | ".join(values) + " |", flush=True)
+        else:
+            print(f"{label:<40}" + "".join(f"{v:>26}" for v in values), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     demo = scenarios.contact_demo(ctrl, scenarios.PANDA_Q0, duration=args.duration)
     plant = sa.Plant(robot, demo.environment)
     n = round(args.duration / dt) + 1
-    log = sa.SimulationLog.allocate(n, robot.nq, robot.nv, robot.axes, {"observer": args.observer})
+    log = sa.SimulationLog.for_robot(n, robot, {"observer": args.observer})
     viewer = Viewer(robot) if args.live else None
     show = outputs.live_callback(viewer) if viewer else None  # draws frames at real-time pace
     if viewer:

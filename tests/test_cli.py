@@ -50,7 +50,8 @@ def test_simulate_on_the_planar_urdf(tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 0, out
     assert "displacement p_c - p_d along the normal" in out
-    for name in ("log.npz", "forces.png", "positions.png", "torques.png", "velocity_error.png"):
+    for name in ("log.npz", "forces.png", "positions.png", "torques.png", "velocity_error.png",
+                 "status.png"):  # fmt: skip
         assert (tmp_path / name).stat().st_size > 0
     log = sa.SimulationLog.load(tmp_path / "log.npz")
     assert log.axes == ("x", "z")
@@ -305,3 +306,40 @@ def test_zero_effort_limits_give_no_inf_and_no_warning(tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 0
     assert "inf" not in out and "n/a (no effort limits)" in out
+
+
+def test_plots_read_at_a_glance(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from sensorless_admittance.app import plotting
+
+    robot = sa.RobotModel.from_urdf(sa.planar_2dof_urdf(), "ee", axes=("x", "z"))
+    scenario = scenarios.contact_demo(scenarios.default_controller(robot),
+                                      scenarios.planar_ik(0.46, 0.15), duration=0.5)  # fmt: skip
+    log = scenario.run()
+    assert log.info["joint_names"] == "joint1,joint2"
+    figures = []
+    original = plotting._save  # noqa: SLF001 - look at the figure before it is closed
+
+    def keep(fig, path):
+        figures.append(fig)
+        fig.savefig(path)
+        return path
+
+    plotting._save = keep  # noqa: SLF001
+    try:
+        plotting.plot_positions({"run": log}, tmp_path / "p.png", scenario.phases)
+        plotting.plot_torques({"run": log}, tmp_path / "t.png", scenario.phases)
+    finally:
+        plotting._save = original  # noqa: SLF001
+    for fig in figures:
+        fig.canvas.draw()
+        for ax in fig.axes:
+            assert ax.yaxis.get_offset_text().get_text() == ""  # no "1e-5+3.07e-1"
+    labels = [ax.get_ylabel() for ax in figures[1].axes]
+    assert labels[0].startswith("joint1") and labels[1].startswith("joint2")
+    texts = [t.get_text() for ax in figures[1].axes for t in ax.texts]
+    assert "limit ±200" in texts
+    phase_labels = [t.get_text() for t in figures[0].axes[0].texts]
+    assert "push" in phase_labels and "contact" in phase_labels
+    plt.close("all")

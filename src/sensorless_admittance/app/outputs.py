@@ -35,11 +35,12 @@ def write_outputs(
     if plots:
         from . import plotting
 
-        logs = {label: log}
-        written.append(plotting.plot_forces(logs, out / "forces.png"))
-        written.append(plotting.plot_positions(logs, out / "positions.png"))
-        written.append(plotting.plot_torques(logs, out / "torques.png"))
+        logs, phases = {label: log}, scenario.phases
+        written.append(plotting.plot_forces(logs, out / "forces.png", phases))
+        written.append(plotting.plot_positions(logs, out / "positions.png", phases))
+        written.append(plotting.plot_torques(logs, out / "torques.png", phases))
         written.append(plotting.plot_velocity_error(logs, out / "velocity_error.png"))
+        written.append(plotting.plot_status(log, out / "status.png", phases))
     if replay:
         try:
             viewer = Viewer(scenario.robot)

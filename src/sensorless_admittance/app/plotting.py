@@ -14,6 +14,7 @@ import numpy as np
 
 from ..exceptions import OptionalDependencyError
 from ..simulation import SimulationLog
+from ..status import Status
 
 
 def _plt() -> ModuleType:
@@ -31,13 +32,51 @@ _UNITS = {"x": "N", "y": "N", "z": "N", "rx": "N·m", "ry": "N·m", "rz": "N·m"
 _POS_UNITS = {"x": "m", "y": "m", "z": "m"}
 
 
-def _finish(fig: Any, axs: Any, title: str, legend_size: int = 8, ncol: int = 1) -> None:
-    """Grid on every axis, legend on the first, time label on the last, title."""
+Phases = Mapping[str, tuple[float, float]]
+"""Named time intervals ``(t0, t1)`` [s] of a scenario, shaded on the plots."""
+
+
+def _finish(
+    fig: Any,
+    axs: Any,
+    title: str,
+    legend_size: int = 8,
+    ncol: int = 1,
+    phases: Phases | None = None,
+) -> None:
+    """Grid, plain tick labels (no offset), phases shaded, legend, time label, title."""
+    from matplotlib.ticker import ScalarFormatter
+
     for ax in axs[:, 0]:
         ax.grid(alpha=0.3)
+        if isinstance(ax.yaxis.get_major_formatter(), ScalarFormatter):
+            ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+    if phases:
+        for i, (name, (t0, t1)) in enumerate(phases.items()):
+            for ax in axs[:, 0]:
+                ax.axvspan(t0, t1, color="0.5", alpha=0.08 if i % 2 else 0.0, lw=0)
+            axs[0, 0].text(
+                (t0 + t1) / 2, 1.02, name, transform=axs[0, 0].get_xaxis_transform(),
+                ha="center", va="bottom", fontsize=6, color="0.35",
+            )  # fmt: skip
     axs[0, 0].legend(loc="best", fontsize=legend_size, ncol=ncol)
     axs[-1, 0].set_xlabel("t [s]")
     fig.suptitle(title)
+
+
+def _joint_names(log: SimulationLog) -> list[str]:
+    names = str(log.info.get("joint_names", "")).split(",")
+    n = log.tau.shape[1]
+    return names if len(names) == n and all(names) else [f"joint {j + 1}" for j in range(n)]
+
+
+def _effort_limits(log: SimulationLog) -> np.ndarray | None:
+    text = str(log.info.get("effort_limits", ""))
+    try:
+        values = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        return None
+    return values if values.shape == (log.tau.shape[1],) else None
 
 
 def _save(fig: Any, path: Path) -> Path:
@@ -47,23 +86,33 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
-def plot_forces(logs: Mapping[str, SimulationLog], path: str | Path) -> Path:
-    """True vs estimated task wrench per axis, one line per run."""
+def plot_forces(
+    logs: Mapping[str, SimulationLog], path: str | Path, phases: Phases | None = None
+) -> Path:
+    """True vs estimated task wrench per axis, one line per run, and the estimate's error."""
     plt = _plt()
     first = next(iter(logs.values()))
     m = len(first.axes)
-    fig, axs = plt.subplots(m, 1, figsize=(8, 2.2 * m), sharex=True, squeeze=False)
+    fig, axs = plt.subplots(m + 1, 1, figsize=(8, 2.2 * (m + 1)), sharex=True, squeeze=False)
     for i, ax_name in enumerate(first.axes):
         ax = axs[i, 0]
         ax.plot(first.t, first.wrench_task[:, i], "k--", lw=2, label="true")
         for label, log in logs.items():
             ax.plot(log.t, log.wrench_est[:, i], lw=1.2, label=label)
         ax.set_ylabel(f"F_{ax_name} [{_UNITS[ax_name]}]")
-    _finish(fig, axs, "Contact force: true vs estimated")
+    ax = axs[m, 0]
+    for label, log in logs.items():
+        ax.plot(
+            log.t, np.linalg.norm(log.wrench_est - log.wrench_task, axis=1), lw=1.0, label=label
+        )
+    ax.set_ylabel("|F̂ − F|")
+    _finish(fig, axs, "Contact force: true vs estimated, and the error", phases=phases)
     return _save(fig, Path(path))
 
 
-def plot_positions(logs: Mapping[str, SimulationLog], path: str | Path) -> Path:
+def plot_positions(
+    logs: Mapping[str, SimulationLog], path: str | Path, phases: Phases | None = None
+) -> Path:
     """End-effector position vs commanded and reference, linear task axes."""
     plt = _plt()
     first = next(iter(logs.values()))
@@ -83,21 +132,51 @@ def plot_positions(logs: Mapping[str, SimulationLog], path: str | Path) -> Path:
                 label=f"p_c ({label})",
             )
         ax.set_ylabel(f"{a} [m]")
-    _finish(fig, axs, "End-effector position: actual (solid) and commanded (dashed)", 7, 2)
+    _finish(fig, axs, "End-effector position: actual (solid) and commanded (dashed)", 7, 2, phases)
     return _save(fig, Path(path))
 
 
-def plot_torques(logs: Mapping[str, SimulationLog], path: str | Path) -> Path:
-    """Joint torques per joint, one line per run."""
+def plot_torques(
+    logs: Mapping[str, SimulationLog], path: str | Path, phases: Phases | None = None
+) -> Path:
+    """Joint torques per joint, one line per run, with the effort limits when known."""
     plt = _plt()
     first = next(iter(logs.values()))
     n = first.tau.shape[1]
+    names, effort = _joint_names(first), _effort_limits(first)
     fig, axs = plt.subplots(n, 1, figsize=(8, max(3.0, 1.6 * n)), sharex=True, squeeze=False)
     for j in range(n):
+        ax = axs[j, 0]
         for label, log in logs.items():
-            axs[j, 0].plot(log.t, log.tau[:, j], lw=1.0, label=label)
-        axs[j, 0].set_ylabel(f"u{j + 1} [N·m]")
-    _finish(fig, axs, "Control torques")
+            ax.plot(log.t, log.tau[:, j], lw=1.0, label=label)
+        if effort is not None and effort[j] > 0:
+            peak = max(float(np.abs(log.tau[:, j]).max()) for log in logs.values())
+            if peak > 0.5 * effort[j]:  # draw the limit where it is within sight
+                for sign in (1, -1):
+                    ax.axhline(sign * effort[j], color="r", lw=0.8, ls=":", label=None)
+            ax.text(1.0, 1.0, f"limit ±{effort[j]:g}", transform=ax.transAxes, ha="right",
+                    va="top", fontsize=6, color="r")  # fmt: skip
+        ax.set_ylabel(f"{names[j]}\n[N·m]", fontsize=7)
+    _finish(fig, axs, "Control torques", phases=phases)
+    return _save(fig, Path(path))
+
+
+def plot_status(log: SimulationLog, path: str | Path, phases: Phases | None = None) -> Path:
+    """The controller's safety flags on a time line, one row per flag."""
+    plt = _plt()
+    flags = [f for f in Status if f.name]
+    fig, axs = plt.subplots(1, 1, figsize=(8, 0.35 * len(flags) + 1.2), squeeze=False)
+    ax = axs[0, 0]
+    for row, flag in enumerate(flags):
+        on = log.flagged(flag)
+        ax.fill_between(log.t, row + 0.1, row + 0.9, where=on, step="post", color="C3", lw=0)
+    ax.set_yticks(np.arange(len(flags)) + 0.5)
+    ax.set_yticklabels([str(f.name).lower().replace("_", " ") for f in flags], fontsize=7)
+    ax.set_ylim(0, len(flags))
+    ax.plot([], [], color="C3", lw=6, label="flag set")
+    counts = log.status_counts()
+    title = "Safety flags" + (": none set" if not counts else "")
+    _finish(fig, axs, title, phases=phases)
     return _save(fig, Path(path))
 
 

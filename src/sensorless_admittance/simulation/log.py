@@ -15,6 +15,7 @@ from ..task import TaskSpace
 
 if TYPE_CHECKING:
     from ..controller import AdmittanceController
+    from ..robot import RobotModel
     from .plant import EndEffectorMotion
 
 __all__ = ["SimulationLog"]
@@ -88,6 +89,19 @@ class SimulationLog:
             if "shape" in f.metadata
         }
         return cls(**arrays, axes=tuple(axes), info=dict(info or {}))
+
+    @classmethod
+    def for_robot(
+        cls, n: int, robot: RobotModel, info: dict[str, Any] | None = None
+    ) -> SimulationLog:
+        """:meth:`allocate` for ``robot``, its joint names and effort limits in ``info``."""
+        meta = {
+            "robot": repr(robot),
+            "joint_names": ",".join(robot.joint_names),
+            "effort_limits": ",".join(f"{x:g}" for x in robot.effort_limits),
+            **(info or {}),
+        }
+        return cls.allocate(n, robot.nq, robot.nv, robot.axes, meta)
 
     def record(
         self,

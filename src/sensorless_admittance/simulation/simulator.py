@@ -133,9 +133,8 @@ class Simulator:
             "observer": type(ctrl.observer).__name__,
             "dt": dt,
             "plant_dt": self.plant_dt,
-            "robot": repr(robot),
         }
-        log = SimulationLog.allocate(n_steps, robot.nq, robot.nv, robot.axes, info)
+        log = SimulationLog.for_robot(n_steps, robot, info)
         every = max(1, n_steps // 100)
         pending: deque[np.ndarray] = deque()  # torques computed, not yet applied
         saturated_since: float | None = None

@@ -7,8 +7,8 @@ Each cell is one closed-loop run of the Panda with the library's presets
 - encoders of 16-24 bits per turn, with and without 1e-5 rad Gaussian noise, holding
   still: the standard deviation of the force estimate and of the torque;
 - an unknown payload of 0-3 kg, 10 cm past the TCP: the force estimate (its weight);
-- the hand pressed 5 mm into a wall of 1e3-1e6 N/m: the contact force peak to peak
-  over the last 0.5 s (a limit cycle shows as a large one).
+- a table of 1e3-1e6 N/m touching the hand, the reference 5 mm into it: the contact
+  force peak to peak over the last 0.5 s (a limit cycle shows as a large one).
 
 A run the divergence monitor stops is printed ``diverged@t`` (the time [s]).
 
@@ -89,9 +89,10 @@ def wall_cell(observer: str, stiffness: float) -> str:
         robot = scenarios.panda_robot()
         ctrl = scenarios.panda_controller(robot, observer)
         p0 = robot.compute(Q0, np.zeros(7)).position
-        # a table whose surface is 5 mm above the hand: it starts pressed into it
-        wall = sa.SpringDamperPlane(p0 + [0, 0, 0.005], [0, 0, 1.0], stiffness=stiffness)
-        log = sa.Simulator(ctrl, wall).run(1.5, Q0)
+        # a table touching the hand; the reference goes 5 mm into it (shaped, as any)
+        wall = sa.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=stiffness)
+        press = {"position": p0 - [0, 0, 0.005]}
+        log = sa.Simulator(ctrl, wall).run(1.5, Q0, reference=lambda t: press)
         tail = log.t > 1.0
         return f"{np.ptp(log.wrench[tail, 2]):.3g} N (mean {log.wrench[tail, 2].mean():.3g})"
 

@@ -106,3 +106,20 @@ def test_presets_hold_an_unknown_2_kg_payload():
     np.testing.assert_allclose(log.wrench_est[-1, 2], -weight, rtol=0.02)
     drop = log.position[0, 2] - log.position[-1, 2]
     np.testing.assert_allclose(drop, weight / scenarios.PANDA_STIFFNESS[2], rtol=0.02)  # [m]
+
+
+def test_presets_press_a_stiff_wall_without_a_limit_cycle():
+    # with critical damping the hand limit-cycled on walls of 1e5 N/m (30 N peak to peak)
+    robot = scenarios.panda_robot()
+    p0 = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position
+    wall = sa.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=1e5)  # touching the hand
+    press = {"position": p0 - [0, 0, 0.005]}  # the reference 5 mm into it
+    log = sa.Simulator(scenarios.panda_controller(robot), wall).run(
+        1.5, scenarios.PANDA_Q0, reference=lambda t: press
+    )
+    tail = log.t > 1.0
+    assert np.ptp(log.wrench[tail, 2]) < 0.01  # [N], no limit cycle
+    # at rest K_d and the wall share the 5 mm: F = k_w K_d / (k_w + K_d) * 5 mm
+    k_w, k_d = 1e5, scenarios.PANDA_STIFFNESS[2]
+    np.testing.assert_allclose(log.wrench[-1, 2], k_w * k_d / (k_w + k_d) * 0.005, rtol=1e-3)
+    np.testing.assert_allclose(log.wrench_est[-1, 2], log.wrench[-1, 2], rtol=0.01)

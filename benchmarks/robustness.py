@@ -187,14 +187,13 @@ def noise(bits: int, extra: float) -> Callable[[], str]:
 
 def wall(stiffness: float) -> Callable[[], str]:
     def case() -> str:
-        robot = scenarios.planar_robot()
-        gains = dict(scenarios.PAPER_GAINS, damping=100.0)
-        ctrl = sa.AdmittanceController(robot, sa.NonlinearObserver(robot, 100.0), dt=1e-3, **gains)
-        env = sa.SpringDamperPlane([0.465, 0, 0], [-1, 0, 0], stiffness=stiffness)
-        ref = {"position": [0.47, 0.0, 0.15]}
-        log = sa.Simulator(ctrl, env).run(1.5, Q0_2DOF, reference=lambda t: ref)
+        ctrl = panda_ctrl()
+        p0 = ctrl.robot.compute(Q0_PANDA, np.zeros(7)).position
+        env = sa.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=stiffness)  # touching
+        ref = {"position": p0 - [0.0, 0.0, 0.005]}  # pressed 5 mm into it
+        log = sa.Simulator(ctrl, env).run(1.5, Q0_PANDA, reference=lambda t: ref)
         tail = log.t > 1.0
-        p2p = np.ptp(log.wrench[tail, 0])
+        p2p = np.ptp(log.wrench[tail, 2])
         return f"contact force peak-to-peak over the last 0.5 s {p2p:.3g} N"
 
     return case
@@ -264,9 +263,9 @@ CASES: dict[str, Callable[[], str]] = {
     "2 periods of delay (Panda)": delay(2),
     "20-bit encoders (Panda)": noise(20, 0.0),
     "20-bit + 1e-5 rad noise (Panda)": noise(20, 1e-5),
-    "wall 1e4 N/m, C_d 100 (2-DOF)": wall(1e4),
-    "wall 1e5 N/m, C_d 100 (2-DOF)": wall(1e5),
-    "wall 1e6 N/m, C_d 100 (2-DOF)": wall(1e6),
+    "wall 1e4 N/m (Panda presets)": wall(1e4),
+    "wall 1e5 N/m (Panda presets)": wall(1e5),
+    "wall 1e6 N/m (Panda presets)": wall(1e6),
     "stiffness 0 on x (2-DOF)": zero_stiffness,
     "ESMO eps = 1e-7": esmo_tiny_eps,
     "one observer, two controllers": shared_observer,

@@ -20,6 +20,8 @@ joint slows down smoothly, the task gives way and the controller reports
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._validation import positive_real, readonly
@@ -82,12 +84,17 @@ class JointLimitGuard:
         q, v = state.q, state.v
         if not ((q > self._watch_upper).any() or (q < self._watch_lower).any()):
             return out, False  # every joint far from its limits
+        actual = out.acceleration + disturbance  # what the arm will do under this torque
         d_up, d_low = self._upper - q, q - self._lower
+        nearest = min(float(d_up.min()), float(d_low.min()))
+        if nearest > 0.0:  # no bound can bind: the loosest check first (it is the common case)
+            slack = self._gain * (math.sqrt(self._two_ab * nearest) - float(np.abs(v).max()))
+            if float(np.abs(actual).max()) < slack:
+                return out, False
         v_up = np.sign(d_up) * np.sqrt(self._two_ab * np.abs(d_up))
         v_low = np.sign(d_low) * np.sqrt(self._two_ab * np.abs(d_low))
         a_hi = self._gain * (v_up - v)
         a_lo = -self._gain * (v_low + v)
-        actual = out.acceleration + disturbance  # what the arm will do under this torque
         bounded = np.clip(actual, a_lo, np.maximum(a_hi, a_lo))
         if np.array_equal(bounded, actual):
             return out, False

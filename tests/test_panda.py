@@ -123,3 +123,16 @@ def test_presets_press_a_stiff_wall_without_a_limit_cycle():
     k_w, k_d = 1e5, scenarios.PANDA_STIFFNESS[2]
     np.testing.assert_allclose(log.wrench[-1, 2], k_w * k_d / (k_w + k_d) * 0.005, rtol=1e-3)
     np.testing.assert_allclose(log.wrench_est[-1, 2], log.wrench[-1, 2], rtol=0.01)
+
+
+def test_a_reference_far_down_keeps_every_joint_inside_its_limits():
+    # before: a reference 0.6 m down took a joint 0.055 rad past its limit (then diverged)
+    robot = scenarios.panda_robot()
+    target = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position - [0.0, 0.0, 0.6]
+    log = sa.Simulator(scenarios.panda_controller(robot)).run(
+        3.0, scenarios.PANDA_Q0, reference=lambda t: {"position": target}
+    )
+    inside = np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()
+    assert inside > 0.025  # [rad], at least half the 0.05 rad margin
+    assert np.all(np.abs(log.tau) <= robot.effort_limits)
+    np.testing.assert_allclose(log.position[-1], target, atol=1e-3)  # it is reachable [m]

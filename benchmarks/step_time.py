@@ -181,6 +181,7 @@ def breakdown(ctrl, qs, n: int = 3000) -> dict[str, float]:
     st, est, cmd = obs.state, ctrl.estimate, ctrl.commanded
     dynamics = RobotDynamics(robot)
     accel = st.acceleration(ctrl.tau)
+    z1 = task.pose_error(st.position, st.rotation, cmd.position, cmd.rotation)
     parts = {
         "check q": lambda: robot.check_q(q),
         "pinocchio calls": None,
@@ -190,7 +191,7 @@ def breakdown(ctrl, qs, n: int = 3000) -> dict[str, float]:
         "commanded pose": lambda: task.displace(cmd.position, cmd.rotation, adm.displacement),
         "task error": lambda: task.pose_error(st.position, st.rotation, cmd.position, cmd.rotation),
         "inner loop": lambda: ctrl.inner_loop.torque(
-            st, est.disturbance, est.wrench, cmd.velocity, cmd.acceleration
+            st, est.disturbance, z1, cmd.velocity, cmd.acceleration
         ),
     }
     out = {}

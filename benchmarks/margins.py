@@ -22,21 +22,11 @@ import warnings
 from collections.abc import Callable
 
 import numpy as np
-import pinocchio as pin
 
 import sensorless_admittance as sa
 from sensorless_admittance.app import scenarios
 
 Q0 = scenarios.PANDA_Q0
-
-
-def with_payload(robot: sa.RobotModel, mass: float, offset: float = 0.1) -> sa.RobotModel:
-    """``robot`` with a point mass ``offset`` past its end-effector frame (along its z)."""
-    model = pin.Model(robot.model)
-    frame = model.frames[robot.ee_frame_id]
-    com = frame.placement.act(np.array([0.0, 0.0, offset]))
-    model.inertias[frame.parentJoint] += pin.Inertia(mass, com, np.eye(3) * 1e-6)
-    return sa.RobotModel(model, robot.ee_frame, robot.axes, source=robot.source)
 
 
 def guarded(fn: Callable[[], str]) -> str:
@@ -77,7 +67,7 @@ def payload_cell(observer: str, mass: float) -> str:
     def run() -> str:
         robot = scenarios.panda_robot()
         ctrl = scenarios.panda_controller(robot, observer)
-        plant = with_payload(robot, mass) if mass > 0 else None
+        plant = scenarios.with_payload(robot, mass) if mass > 0 else None
         log = sa.Simulator(ctrl, plant=plant).run(1.5, Q0)
         return f"{log.wrench_est[-1, 2]:.2f} N"
 

@@ -18,7 +18,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 import sensorless_admittance as sa
 from sensorless_admittance.app import scenarios
@@ -143,19 +142,11 @@ def big_push(robot_name: str) -> Callable[[], str]:
     return case
 
 
-def with_payload(mass: float = 2.0, offset: float = 0.1) -> sa.RobotModel:
-    """The Panda with a point mass ``offset`` past the TCP along its z axis."""
-    robot = scenarios.panda_robot()
-    model = pin.Model(robot.model)
-    frame = model.frames[robot.ee_frame_id]
-    com = frame.placement.act(np.array([0.0, 0.0, offset]))
-    model.inertias[frame.parentJoint] += pin.Inertia(mass, com, np.eye(3) * 1e-6)
-    return sa.RobotModel(model, robot.ee_frame, robot.axes, source=robot.source)
-
-
 def payload() -> str:
     ctrl = panda_ctrl()
-    log = sa.Simulator(ctrl, plant=with_payload()).run(2.0, Q0_PANDA)
+    log = sa.Simulator(ctrl, plant=scenarios.with_payload(scenarios.panda_robot(), 2.0)).run(
+        2.0, Q0_PANDA
+    )
     drop = np.linalg.norm(log.position[-1] - log.position[0])
     return f"{torque_figure(log, ctrl.robot)}, hand moved {drop * 1e3:.1f} mm"
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import sensorless_admittance as sa
@@ -92,14 +91,8 @@ def test_presets_hold_two_periods_of_actuation_delay():
 
 def test_presets_hold_an_unknown_2_kg_payload():
     # the unknown payload is seen as a 19.6 N downward force: the hand yields F/K, stably
-    from sensorless_admittance import RobotModel
-
     robot = scenarios.panda_robot()
-    model = pin.Model(robot.model)
-    frame = model.frames[robot.ee_frame_id]
-    com = frame.placement.act(np.array([0.0, 0.0, 0.1]))  # 10 cm past the TCP
-    model.inertias[frame.parentJoint] += pin.Inertia(2.0, com, np.eye(3) * 1e-6)
-    heavy = RobotModel(model, robot.ee_frame, robot.axes)
+    heavy = scenarios.with_payload(robot, 2.0, offset=0.1)  # 10 cm past the TCP
     log = sa.Simulator(scenarios.panda_controller(robot), plant=heavy).run(1.5, scenarios.PANDA_Q0)
     assert np.all(np.abs(log.tau) <= robot.effort_limits)
     weight = 2.0 * 9.81  # [N]

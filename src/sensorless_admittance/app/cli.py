@@ -32,26 +32,27 @@ from . import metrics, outputs, scenarios
 from .progress import ProgressBar
 
 
-def _positive(text: str) -> float:
-    """A finite number > 0."""
+def _finite(text: str, *, allow_zero: bool) -> float:
+    """A finite number > 0 (or >= 0 with ``allow_zero``)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (np.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    if not (np.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
+        raise argparse.ArgumentTypeError(
+            f"must be finite and {'>=' if allow_zero else '>'} 0, got {text}"
+        )
     return value
+
+
+def _positive(text: str) -> float:
+    """A finite number > 0."""
+    return _finite(text, allow_zero=False)
 
 
 def _non_negative(text: str) -> float:
     """A finite number >= 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (np.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text}")
-    return value
+    return _finite(text, allow_zero=True)
 
 
 def _periods(text: str) -> int:

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..controller import AdmittanceController
@@ -178,6 +179,19 @@ def planar_ik(x: float, z: float, l1: float = 0.3, l2: float = 0.3) -> np.ndarra
 def planar_robot() -> RobotModel:
     """The paper's 2-DOF arm, task axes x and z at ``ee``."""
     return RobotModel.from_urdf(planar_2dof_urdf(), "ee", axes=("x", "z"))
+
+
+def with_payload(robot: RobotModel, mass: float, offset: float = 0.1) -> RobotModel:
+    """``robot`` with a point mass ``mass`` [kg] ``offset`` [m] past its end effector.
+
+    The mass sits on the end-effector frame's z axis: a plant for model-error
+    studies, while the controller keeps the robot without it.
+    """
+    model = pin.Model(robot.model)
+    frame = model.frames[robot.ee_frame_id]
+    com = frame.placement.act(np.array([0.0, 0.0, offset]))
+    model.inertias[frame.parentJoint] += pin.Inertia(mass, com, np.eye(3) * 1e-6)
+    return RobotModel(model, robot.ee_frame, robot.axes, source=robot.source)
 
 
 def panda_robot(axes: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")) -> RobotModel:

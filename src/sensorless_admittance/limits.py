@@ -71,6 +71,7 @@ class JointLimitGuard:
         self._watch_upper = readonly(np.where(finite, upper - watch, np.inf))
         self._watch_lower = readonly(np.where(finite, lower + watch, -np.inf))
         self._two_ab = 2.0 * self._braking
+        self._robot = robot
 
     @property
     def margin(self) -> float:
@@ -95,8 +96,39 @@ class JointLimitGuard:
         v_low = np.sign(d_low) * np.sqrt(self._two_ab * np.abs(d_low))
         a_hi = self._gain * (v_up - v)
         a_lo = -self._gain * (v_low + v)
-        bounded = np.clip(actual, a_lo, np.maximum(a_hi, a_lo))
-        if np.array_equal(bounded, actual):
+        a_hi = np.maximum(a_hi, a_lo)
+        if not ((actual > a_hi).any() or (actual < a_lo).any()):
             return out, False
+        bounded = self._saturate_in_task(actual, a_lo, a_hi, state)
         accel = bounded - disturbance
         return InnerLoopOutput(state.nle + state.M @ accel, accel), True
+
+    def _saturate_in_task(
+        self, a: np.ndarray, a_lo: np.ndarray, a_hi: np.ndarray, state: RobotState
+    ) -> np.ndarray:
+        """Bound the joint accelerations, handing what a bound removes to the free joints.
+
+        Saturation in the null space (after Flacco, De Luca & Khatib): a joint at a
+        bound keeps it, and the task acceleration it can no longer give,
+        ``J_S (a_S − bound)``, is re-solved over the free joints with a damped
+        least-squares step, repeated while new joints hit their bounds.
+        """
+        J = state.J
+        lam = self._robot.pinv_damping_at(state.sigma_min)
+        eye = np.eye(J.shape[0])
+        a = a.copy()
+        saturated = np.zeros(a.shape, dtype=bool)
+        for _ in range(a.size):
+            target = np.clip(a, a_lo, a_hi)
+            new = (target != a) & ~saturated
+            if not new.any():
+                break
+            lost = J[:, new] @ (a[new] - target[new])  # task acceleration the bound takes
+            a[new] = target[new]
+            saturated |= new
+            free = ~saturated
+            if not free.any():
+                break
+            J_free = J[:, free]
+            a[free] += J_free.T @ np.linalg.solve(J_free @ J_free.T + lam * lam * eye, lost)
+        return np.clip(a, a_lo, a_hi)

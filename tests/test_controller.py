@@ -407,3 +407,31 @@ def test_joints_stay_inside_their_limits_with_a_margin(panda):
     assert log.flagged(sa.Status.JOINT_LIMIT).any()
     assert np.all(np.abs(log.tau) <= panda.effort_limits)
     assert np.abs(log.v[-200:, 6]).max() < 0.05  # the last joint stopped there [rad/s]
+
+
+@pytest.mark.parametrize("axis", [[0.0, 0.0, 1.0], [0.3, -0.2, 1.0]])
+def test_a_large_rotation_is_shaped_stably_onto_its_target(axis):
+    # before: turning the reference 2.5 rad about z, the shaper's per-axis steps did not
+    # commute with the rotation error; its x, y components grew from rounding (1e-19) to
+    # 6e-4 rad in 0.2 s and the Panda reference diverged (stopped by the monitor at 1.15 s)
+    task = sa.TaskSpace(("x", "y", "z", "rx", "ry", "rz"))
+    limits = sa.ReferenceLimits()
+    shaper = sa.ReferenceShaper(task, limits, 1e-3)
+    zeros = np.zeros(6)
+    r0 = pin.exp3(np.array([2.9, 0.4, -0.3]))  # rounding seeds every component
+    start = sa.TaskTarget(np.zeros(3), r0, zeros, zeros)
+    axis = np.asarray(axis) / np.linalg.norm(axis)
+    target = sa.TaskTarget(np.zeros(3), pin.exp3(2.5 * axis) @ r0, zeros, zeros)
+    shaper.reset(start)
+    previous, remaining = start, np.inf
+    for _ in range(4000):
+        ref, _ = shaper.step(target)
+        error = pin.log3(target.rotation @ ref.rotation.T)  # still to turn [rad]
+        assert np.linalg.norm(error) <= remaining + 1e-12  # never turns away from it
+        remaining = np.linalg.norm(error)
+        if axis[0] == 0.0:  # about z: exactly about z, x and y stay at rounding level
+            assert np.abs(pin.log3(ref.rotation @ r0.T)[:2]).max() < 1e-9  # [rad]
+        omega = pin.log3(ref.rotation @ previous.rotation.T) / 1e-3  # [rad/s]
+        assert np.linalg.norm(omega) <= np.sqrt(3) * limits.angular_velocity * (1 + 1e-9)
+        previous = ref
+    assert ref is target  # landed

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import sensorless_admittance as sa
@@ -129,3 +130,18 @@ def test_a_reference_far_down_keeps_every_joint_inside_its_limits():
     assert inside > 0.025  # [rad], at least half the 0.05 rad margin
     assert np.all(np.abs(log.tau) <= robot.effort_limits)
     np.testing.assert_allclose(log.position[-1], target, atol=1e-3)  # it is reachable [m]
+
+
+def test_a_reference_turned_far_about_z_is_followed():
+    # before: a reference turned 2.5 rad about z went unstable in the reference shaper and
+    # the divergence monitor stopped the run at 1.15 s (tracking error)
+    robot = scenarios.panda_robot()
+    start = robot.compute(scenarios.PANDA_Q0, np.zeros(7))
+    turned = pin.exp3(np.array([0.0, 0.0, 2.5])) @ start.rotation
+    log = sa.Simulator(scenarios.panda_controller(robot)).run(
+        3.0, scenarios.PANDA_Q0, reference=lambda t: {"rotation": turned}
+    )
+    final = log.rotation[-1].reshape(3, 3)
+    assert np.linalg.norm(pin.log3(turned @ final.T)) < 1e-3  # [rad]
+    assert np.all(np.abs(log.tau) <= robot.effort_limits)
+    np.testing.assert_allclose(log.position[-1], start.position, atol=1e-3)  # [m]

@@ -142,7 +142,9 @@ class AdmittanceController:
         self._ref: TaskTarget | None = None  # the shaped reference of the last step
         self._cmd: TaskTarget | None = None
         self._applied: InnerLoopOutput | None = None  # torque of the last step, as applied
-        self._sigma_prev = np.inf  # σ_min(J) of the last step
+        self._sigma_anchor = np.inf  # σ_min(J) where its trend last changed
+        self._sigma_falling = False  # σ_min(J) has been falling since then
+        self._sigma_band = 1e-3 * robot.singularity_threshold
 
     @staticmethod
     def _torque_limits(robot: RobotModel, limits: ArrayLike | str | None) -> np.ndarray | None:
@@ -296,7 +298,7 @@ class AdmittanceController:
         self._cmd = self._ref
         z1 = self._task.pose_error(st.position, st.rotation, st.position, st.rotation)
         self._status = Status(0)
-        self._sigma_prev = st.sigma_min
+        self._sigma_anchor, self._sigma_falling = st.sigma_min, False
         out = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
         self._applied = self._apply(out, st, None)
         return self._applied.torque
@@ -365,8 +367,14 @@ class AdmittanceController:
         # (σ/σ_t)² (joint speeds then fall as σ does: no coasting through the singular
         # pose), and it stops while σ keeps falling; it can always move back out
         scale = max((st.sigma_min / threshold) ** 2, 0.01) if near_singular else 1.0
-        approaching = near_singular and st.sigma_min < self._sigma_prev
-        self._sigma_prev = st.sigma_min
+        # whether σ is falling, with a hysteresis of 0.1 % of the threshold: σ's own ripple
+        # must not start and stop the reference every period (each start is a step in the
+        # feedforward acceleration, amplified by 1/σ there)
+        if st.sigma_min < self._sigma_anchor - self._sigma_band:
+            self._sigma_falling, self._sigma_anchor = True, st.sigma_min
+        elif st.sigma_min > self._sigma_anchor + self._sigma_band:
+            self._sigma_falling, self._sigma_anchor = False, st.sigma_min
+        approaching = near_singular and self._sigma_falling
         ref, held = self._shaper.step(target, 0.0 if approaching else scale)
         if held:
             self._status |= Status.REFERENCE_SATURATED

@@ -114,7 +114,6 @@ class JointLimitGuard:
         least-squares step, repeated while new joints hit their bounds.
         """
         J = state.J
-        lam = self._robot.pinv_damping_at(state.sigma_min)
         eye = np.eye(J.shape[0])
         a = a.copy()
         saturated = np.zeros(a.shape, dtype=bool)
@@ -130,5 +129,10 @@ class JointLimitGuard:
             if not free.any():
                 break
             J_free = J[:, free]
-            a[free] += J_free.T @ np.linalg.solve(J_free @ J_free.T + lam * lam * eye, lost)
+            gram = J_free @ J_free.T
+            # damped for the free joints' own distance to singularity: with a joint held,
+            # the rest can be singular where the arm is not (the stretched elbow at its limit)
+            sigma = math.sqrt(max(float(np.linalg.eigvalsh(gram)[0]), 0.0))
+            lam = self._robot.pinv_damping_at(sigma)
+            a[free] += J_free.T @ np.linalg.solve(gram + lam * lam * eye, lost)
         return np.clip(a, a_lo, a_hi)

@@ -6,12 +6,21 @@ path whose task velocity and acceleration stay within limits, per task axis:
 .. math::
 
     v_k = \operatorname{clip}\Big(\operatorname{clip}\big(\tfrac{e_k}{h},\,
-          v^*_k \pm \sqrt{2 a_{max} |e_k|}\big),\ \pm v_{max},\
-          v_{k-1} \pm a_{max} h\Big), \qquad x_k = x_{k-1} \oplus v_k h
+          v^*_k \pm \bar v(e_k)\big),\ \pm v_{max},\
+          v_{k-1} \pm a_{max} h\Big), \qquad x_k = x^* \oplus (v_k h - e_k)
 
-with ``e_k`` the task error from the shaped reference to the target, ``v*``
-the target's own velocity and ``h`` the period: it lands on the target in one
-period when it can, brakes so as to stop on it, and never exceeds the limits.
+with ``e_k`` the task error from the shaped reference to the target
+(``log(R* R_{k-1}ᵀ)`` for rotations), ``v*`` the target's own velocity, ``h``
+the period and ``v̄(e) = a h (√(1/4 + 2|e|/(a h²)) − 1/2)`` the speed from which
+braking by ``a_max h`` per period stops exactly on the target: it lands on the
+target in one period when it can, brakes so as to stop on it, never overshoots
+a fixed target and never exceeds the limits. The step is taken in the error
+coordinates (``R_k = exp(v_k h − e_k) R*``), so what is left to turn shrinks
+per axis exactly as a position error does (a turn about one axis stays about
+that axis); the rotational velocity is the rate of those coordinates: the
+angular velocity itself for a turn about one axis, and never below the angular
+speed.
+
 While no limit acts the shaped reference *is* the target, with the target's
 own velocity and acceleration (a smooth path within the limits passes through
 unchanged).
@@ -103,7 +112,7 @@ class ReferenceShaper:
         else:
             self._vmax, self._amax, self._lead = limits.per_axis(task)
         self._dv = self._amax * self._dt
-        self._two_a = 2.0 * self._amax
+        self._two_over_ah2 = 2.0 / (self._amax * self._dt**2)
         self._ref: TaskTarget | None = None
 
     @property
@@ -120,8 +129,8 @@ class ReferenceShaper:
 
         Args:
             target: Where the reference should go.
-            speed_scale: Factor (0, 1] on the velocity limits (the controller
-                lowers it near a singularity).
+            speed_scale: Factor [0, 1] on the velocity limits (the controller
+                lowers it near a singularity; 0 stops the reference).
         """
         ref = self._ref
         if ref is None or self._limits is None:  # no shaping
@@ -132,7 +141,10 @@ class ReferenceShaper:
         task, h = self._task, self._dt
         e = task.pose_error(target.position, target.rotation, ref.position, ref.rotation)
         v_land = e / h
-        brake = np.sqrt(self._two_a * np.abs(e))
+        # the speed from which braking by a·h per period stops exactly on the target
+        # (√(1/4 + x) − 1/2 written as x / (√(1/4 + x) + 1/2): no cancellation near landing)
+        x = self._two_over_ah2 * np.abs(e)
+        brake = self._dv * x / (np.sqrt(0.25 + x) + 0.5)
         v = np.clip(v_land, target.velocity - brake, target.velocity + brake)
         vmax = self._vmax if speed_scale >= 1.0 else speed_scale * self._vmax
         v = np.clip(v, -vmax, vmax)
@@ -142,7 +154,10 @@ class ReferenceShaper:
         if np.array_equal(v, v_land):  # landed: follow the target itself
             self._ref = target
             return target, ref is not target and speed_scale < 1.0 and bool(v_land.any())
-        pos, rot = task.displace(ref.position, ref.rotation, v * h)
+        # step in the error coordinates, x_k = x* ⊕ (v h − e): a rotation stepped as
+        # exp(v h) R would not commute with the remaining rotation, and per-axis steps then
+        # feed one axis into the others (unstable beyond about 1.9 rad still to turn)
+        pos, rot = task.displace(target.position, target.rotation, v * h - e)
         acc = (v - ref.velocity) / h
         self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(v), readonly(acc))
         return self._ref, True

@@ -43,6 +43,13 @@ from .exceptions import (
     UnsupportedJointError,
     ViewerError,
 )
+from .friction import (
+    Friction,
+    SigmoidFriction,
+    ViscousCoulomb,
+    friction_from_dict,
+    panda_friction,
+)
 from .observers import (
     OBSERVERS,
     ExtendedSlidingModeObserver,
@@ -133,4 +140,9 @@ __all__ = [
     "available_observers",
     "make_observer",
     "planar_2dof_urdf",
+    "Friction",
+    "SigmoidFriction",
+    "ViscousCoulomb",
+    "friction_from_dict",
+    "panda_friction",
 ]

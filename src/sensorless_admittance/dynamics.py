@@ -31,7 +31,8 @@ class RobotState(NamedTuple):
         q: Joint positions [rad or m].
         v: Joint velocities used for the velocity-dependent terms [rad/s].
         M: Joint-space inertia matrix ``M(q)`` (n x n) [kg·m²].
-        nle: Non-linear effects ``C(q, v) v + G(q)`` (n,) [N·m].
+        nle: The model term ``C(q, v) v + G(q) + τ_f(v)`` (n,) [N·m]
+            (``τ_f``: the robot's joint friction, if it has one).
         J: Task Jacobian, selected rows (m x n).
         J_pinv: Damped pseudo-inverse ``Jᵀ (J Jᵀ + λ² I)⁻¹`` (n x m).
         Jdot_v: ``J̇(q, v) v`` for the selected rows (m,) [m/s², rad/s²].
@@ -58,7 +59,7 @@ class RobotState(NamedTuple):
         return np.asarray(eigenpy.LLT(self.M).solve(x)).reshape(-1)
 
     def acceleration(self, tau: np.ndarray) -> np.ndarray:
-        """Joint acceleration ``M⁻¹ (τ − C v − G)`` under torque ``tau`` and no contact."""
+        """Joint acceleration ``M⁻¹ (τ − C v − G − τ_f)`` under torque ``tau`` and no contact."""
         return self.solve_mass(tau - self.nle)
 
     def smallest_singular_value(self) -> float:
@@ -91,6 +92,7 @@ class RobotDynamics:
         # eigenpy returns a one-column (or one-row) matrix as a 1-D array: reshape
         self._shape_J6 = (6, robot.nv)
         self._shape_pinv = (robot.task_dim, robot.nv)
+        self._friction = robot.friction
 
     @property
     def robot(self) -> RobotModel:
@@ -122,11 +124,12 @@ class RobotDynamics:
             lam2 += (1.0 - sigma2 / self._sigma2_thr) * self._lam2_max
         # SPD solve, less overhead than numpy's
         J_pinv = eigenpy.LLT(gram + lam2 * self._eye).solve(J).reshape(self._shape_pinv).T
+        nle = data.nle.copy() if self._friction is None else data.nle + self._friction.torque(v)
         state = RobotState(
             q,
             v,
             data.M.copy(),
-            data.nle.copy(),
+            nle,
             J,
             J_pinv,
             Jdot_v,
@@ -139,10 +142,11 @@ class RobotDynamics:
         return state
 
     def momentum_terms(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """``C(q, v)ᵀ v − G(q)`` [N·m], the momentum observer's drift (inputs not checked)."""
+        """``Cᵀ(q, v) v − G(q) − τ_f(v)`` [N·m], the momentum drift (inputs not checked)."""
         model, data = self._model, self._data
         C = pin.computeCoriolisMatrix(model, data, q, v)
-        return C.T @ v - pin.computeGeneralizedGravity(model, data, q)
+        beta = C.T @ v - pin.computeGeneralizedGravity(model, data, q)
+        return beta if self._friction is None else beta - self._friction.torque(v)
 
     # ------------------------------------------------------- single quantities
     def mass_matrix(self, q: ArrayLike) -> np.ndarray:
@@ -169,11 +173,16 @@ class RobotDynamics:
         )
 
     def nonlinear_effects(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
-        """``C(q, v) v + G(q)`` [N·m]."""
+        """The model term ``C(q, v) v + G(q) + τ_f(v)`` [N·m] (friction, if the robot has it)."""
         robot = self._robot
-        return np.array(
-            pin.nonLinearEffects(self._model, self._data, robot.check_q(q), robot.check_v(v))
-        )
+        q_, v_ = robot.check_q(q), robot.check_v(v)
+        nle = np.array(pin.nonLinearEffects(self._model, self._data, q_, v_))
+        return nle if self._friction is None else nle + self._friction.torque(v_)
+
+    def friction_torque(self, v: ArrayLike) -> np.ndarray:
+        """Joint friction ``τ_f(v)`` [N·m] (zeros when the robot has none)."""
+        v_ = self._robot.check_v(v)
+        return np.zeros_like(v_) if self._friction is None else self._friction.torque(v_)
 
     def frame_jacobian(self, q: ArrayLike) -> np.ndarray:
         """Full 6 x n world-aligned end-effector Jacobian."""
@@ -202,7 +211,7 @@ class RobotDynamics:
     ) -> np.ndarray:
         r"""Joint acceleration under torque ``tau`` and an end-effector wrench.
 
-        .. math:: \ddot q = M^{-1}\,(\tau + J_6^T w - C \dot q - G)
+        .. math:: \ddot q = M^{-1}\,(\tau + J_6^T w - C \dot q - G - \tau_f(\dot q))
 
         Args:
             q: Joint positions.
@@ -217,4 +226,6 @@ class RobotDynamics:
         if wrench is not None:
             J6 = pin.computeFrameJacobian(self._model, self._data, q_, self._fid, _LWA)
             tau_ = tau_ + J6.reshape(self._shape_J6).T @ as_vector(wrench, 6, "wrench")
+        if self._friction is not None:
+            tau_ = tau_ - self._friction.torque(v_)
         return np.array(pin.aba(self._model, self._data, q_, v_, tau_))

@@ -33,7 +33,15 @@ from numpy.typing import ArrayLike
 
 from . import robot_data
 from ._validation import as_vector, positive_real, readonly
-from .exceptions import FrameNotFoundError, ModelLoadError, UnsupportedJointError
+from .exceptions import (
+    FrameNotFoundError,
+    InvalidArgumentError,
+    ModelLoadError,
+    ParameterError,
+    ShapeError,
+    UnsupportedJointError,
+)
+from .friction import Friction
 from .task import AXIS_NAMES, TaskSpace
 
 if TYPE_CHECKING:
@@ -65,6 +73,9 @@ class RobotModel:
             ``singularity_threshold`` (the pseudo-inverse's gain then stays
             below ``1 / (2 λ)``).
         source: Where the model came from (for messages and the viewer).
+        friction: Joint friction ``τ_f(q̇)``
+            (:mod:`~sensorless_admittance.friction`), part of the model term
+            everywhere (observers, inner loop, plant); ``None``: none.
     """
 
     def __init__(
@@ -77,6 +88,7 @@ class RobotModel:
         singularity_threshold: float = 0.05,
         max_pinv_damping: float | None = None,
         source: Mapping[str, Any] | None = None,
+        friction: Friction | None = None,
     ):
         self._model = pin.Model(model)
         self._check_joints()
@@ -91,6 +103,12 @@ class RobotModel:
             self._sigma_thr if max_pinv_damping is None else max_pinv_damping, "max_pinv_damping"
         )
         self._source = dict(source or {})
+        if friction is not None:
+            if not isinstance(friction, Friction):
+                raise InvalidArgumentError("friction", "a Friction model or None", friction)
+            if friction.nv != self._model.nv:
+                raise ShapeError("friction", (self._model.nv,), (friction.nv,))
+        self._friction = friction
         self._limits = {
             name: readonly(np.array(getattr(self._model, attr), dtype=float))
             for name, attr in (
@@ -348,17 +366,82 @@ class RobotModel:
             np.all(q >= self.lower_limits + margin) and np.all(q <= self.upper_limits - margin)
         )
 
-    def with_axes(self, axes: str | Iterable[str]) -> RobotModel:
-        """The same robot with other task axes."""
+    def _rebuilt(
+        self,
+        model: pin.Model | None = None,
+        axes: str | Iterable[str] | None = None,
+        friction: Friction | None | str = "same",
+    ) -> RobotModel:
+        """This robot with some parts replaced, every other setting kept."""
         return RobotModel(
-            self._model,
+            self._model if model is None else model,
             self._ee_frame,
-            axes,
+            self.axes if axes is None else axes,
             pinv_damping=self._damping,
             singularity_threshold=self._sigma_thr,
             max_pinv_damping=self._max_damping,
             source=self._source,
+            friction=self._friction if isinstance(friction, str) else friction,
         )
+
+    def with_axes(self, axes: str | Iterable[str]) -> RobotModel:
+        """The same robot with other task axes."""
+        return self._rebuilt(axes=axes)
+
+    @property
+    def friction(self) -> Friction | None:
+        """The joint friction model (``None``: the model has none)."""
+        return self._friction
+
+    def with_friction(self, friction: Friction | None) -> RobotModel:
+        """The same robot with joint friction ``friction`` (``None`` removes it).
+
+        Raises:
+            ShapeError: ``friction`` is for another number of joints.
+        """
+        return self._rebuilt(friction=friction)
+
+    def with_payload(
+        self,
+        mass: float,
+        com: ArrayLike,
+        inertia: ArrayLike | None = None,
+        frame: str | None = None,
+    ) -> RobotModel:
+        """The same robot carrying a rigid payload on a frame.
+
+        Args:
+            mass: Payload mass [kg] (positive).
+            com: Its centre of mass in ``frame`` (3,) [m].
+            inertia: Its rotational inertia about the centre of mass, in
+                ``frame`` axes (3 x 3, symmetric positive semidefinite)
+                [kg·m²]; default none (a point mass).
+            frame: The frame it is fixed to; default the end-effector frame.
+
+        Raises:
+            FrameNotFoundError: ``frame`` is not in the model.
+            ParameterError: A non-positive mass or an invalid inertia.
+        """
+        mass = positive_real(mass, "mass")
+        com_ = as_vector(com, 3, "com")
+        if inertia is None:
+            inertia_ = np.zeros((3, 3))
+        else:
+            inertia_ = np.array(inertia, dtype=float)
+            if inertia_.shape != (3, 3):
+                raise ShapeError("inertia", (3, 3), inertia_.shape)
+            if not np.all(np.isfinite(inertia_)) or not np.allclose(inertia_, inertia_.T):
+                raise ParameterError("inertia", inertia, "a finite symmetric 3 x 3 matrix")
+            if np.linalg.eigvalsh(inertia_).min() < -1e-12:
+                raise ParameterError("inertia", inertia, "positive semidefinite")
+        name = self._ee_frame if frame is None else frame
+        if not self._model.existFrame(name):
+            raise FrameNotFoundError("frame", name, [f.name for f in self._model.frames])
+        model = pin.Model(self._model)
+        placement = model.frames[model.getFrameId(name)].placement  # joint from frame
+        local = pin.Inertia(mass, com_, inertia_)
+        model.inertias[model.frames[model.getFrameId(name)].parentJoint] += placement.act(local)
+        return self._rebuilt(model=model)
 
     def copy(self) -> RobotModel:
         """An equal, independent model (same frame, axes and damping)."""

@@ -56,6 +56,22 @@ KNOWN_ROBOTS: dict[str, RobotDescription] = {
 """Robots with curated defaults; others resolve as ``<name>_description/urdf/<name>.urdf``."""
 
 
+def shipped_file(name: str) -> Path:
+    """Path of a file the package ships in its ``robots`` folder (URDFs, parameter data).
+
+    Raises:
+        ModelLoadError: The file is missing from the installed package.
+    """
+    path = Path(str(importlib.resources.files("sensorless_admittance") / "robots" / name))
+    if not path.is_file():
+        raise ModelLoadError(
+            f"{name} is missing from the installed package (looked at {path}); "
+            "reinstall sensorless-admittance",
+            str(path),
+        )
+    return path
+
+
 def planar_2dof_urdf() -> Path:
     """Path of the paper's 2-DOF planar arm, ``planar_2dof.urdf``, shipped with the package.
 
@@ -66,16 +82,7 @@ def planar_2dof_urdf() -> Path:
     Raises:
         ModelLoadError: The file is missing from the installed package.
     """
-    path = Path(
-        str(importlib.resources.files("sensorless_admittance") / "robots" / "planar_2dof.urdf")
-    )
-    if not path.is_file():
-        raise ModelLoadError(
-            f"planar_2dof.urdf is missing from the installed package (looked at {path}); "
-            "reinstall sensorless-admittance",
-            str(path),
-        )
-    return path
+    return shipped_file("planar_2dof.urdf")
 
 
 def robots_dir() -> Path:

@@ -2,7 +2,7 @@ r"""The simulated arm and its encoders.
 
 The plant integrates
 
-.. math:: M(q)\ddot q + C(q,\dot q)\dot q + G(q) = u + J_6(q)^T w_{env}
+.. math:: M(q)\ddot q + C(q,\dot q)\dot q + G(q) + \tau_f(\dot q) = u + J_6(q)^T w_{env}
 
 with classical fixed-step RK4, the environment wrench evaluated at every
 stage, the torque held over the step. The encoders report the true position
@@ -58,6 +58,7 @@ class Plant:
         self._data = robot.model.createData()
         self._fid = robot.ee_frame_id
         self._shape_J6 = (6, robot.nv)  # eigenpy gives a 6 x 1 Jacobian as a 1-D array
+        self._friction = robot.friction
 
     def ee_motion(self, q: np.ndarray, v: np.ndarray) -> EndEffectorMotion:
         """End-effector pose and twist at ``(q, v)`` (inputs not checked)."""
@@ -75,9 +76,10 @@ class Plant:
         """``q̈`` under ``tau`` and the environment wrench at time ``t``."""
         w = self.wrench(t, q, v)
         J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
-        return np.array(
-            pin.aba(self._model, self._data, q, v, tau + J6.reshape(self._shape_J6).T @ w)
-        )
+        u = tau + J6.reshape(self._shape_J6).T @ w
+        if self._friction is not None:
+            u = u - self._friction.torque(v)
+        return np.array(pin.aba(self._model, self._data, q, v, u))
 
     def step(
         self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float

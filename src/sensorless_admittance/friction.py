@@ -1,0 +1,261 @@
+r"""Joint friction models: the torque each joint loses to its own motion.
+
+A robot model may carry one (:meth:`RobotModel.with_friction
+<sensorless_admittance.RobotModel.with_friction>`); the dynamics then read
+
+.. math:: M(q)\,\ddot q + C(q, \dot q)\,\dot q + G(q) + \tau_f(\dot q) = u + J^T F_c
+
+everywhere the model term is used: every observer (evaluated at the
+*estimated* velocity), the inner loop's feed-forward and the plant. Each model
+is per joint, smooth (so observers and RK4 integrate it) and immutable.
+
+- :class:`ViscousCoulomb`: ``τ_f = b q̇ + c tanh(q̇ / v_s) + o``.
+- :class:`SigmoidFriction`: Gaz, Cognetti, Oliva, Robuffo Giordano and De Luca,
+  "Dynamic identification of the Franka Emika Panda robot with retrieval of
+  feasible parameters using penalty-based optimization", RA-L 2019:
+  ``τ_f = φ1 / (1 + exp(−φ2 (q̇ + φ3))) − φ1 / (1 + exp(−φ2 φ3))`` (zero at rest).
+
+:func:`panda_friction` returns the Panda's published sigmoid parameters
+(shipped as data, ``robots/panda_friction.json``).
+"""
+
+from __future__ import annotations
+
+import json
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from . import robot_data
+from ._validation import readonly
+from .exceptions import ParameterError, ShapeError
+
+__all__ = ["Friction", "SigmoidFriction", "ViscousCoulomb", "friction_from_dict", "panda_friction"]
+
+
+def _per_joint(value: ArrayLike, n: int | None, name: str, *, positive: bool) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim > 1:
+        raise ShapeError(name, (n if n is not None else -1,), arr.shape)
+    if n is not None:
+        if arr.ndim == 1 and arr.size != n:
+            raise ShapeError(name, (n,), arr.shape)
+        arr = np.broadcast_to(arr, (n,))
+    arr = np.array(np.atleast_1d(arr))
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(name, value, "finite")
+    if positive and np.any(arr < 0):
+        raise ParameterError(name, value, "non-negative")
+    return readonly(arr)
+
+
+class Friction(ABC):
+    """A per-joint friction torque ``τ_f(q̇)`` [N·m], opposing the motion."""
+
+    @property
+    @abstractmethod
+    def nv(self) -> int:
+        """Number of joints."""
+
+    @abstractmethod
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """``τ_f`` at joint velocities ``v`` (n,) [N·m] (inputs not checked)."""
+
+    @abstractmethod
+    def derivative(self, v: np.ndarray) -> np.ndarray:
+        """``∂τ_f/∂q̇`` per joint at ``v`` (n,) [N·m·s/rad] (its local viscous damping)."""
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as plain lists (JSON), with ``"model"`` naming the type."""
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, Friction)
+            and type(other) is type(self)
+            and self.to_dict() == other.to_dict()
+        )
+
+    def __hash__(self) -> int:
+        return hash(json.dumps(self.to_dict(), sort_keys=True))
+
+
+class ViscousCoulomb(Friction):
+    """Viscous, smooth Coulomb and offset friction, per joint.
+
+    ``τ_f = b q̇ + c tanh(q̇ / v_s) + o``.
+
+    Args:
+        viscous: ``b`` [N·m·s/rad], scalar or per joint.
+        coulomb: ``c`` [N·m], scalar or per joint.
+        offset: ``o`` [N·m] (a constant torque, e.g. a cable or a sensor bias).
+        velocity_scale: ``v_s`` [rad/s]: the Coulomb term reaches 76 % of ``c``
+            at ``q̇ = v_s``; smaller is closer to a sign, stiffer to integrate.
+        nv: Number of joints (needed when every parameter is a scalar).
+    """
+
+    def __init__(
+        self,
+        viscous: ArrayLike = 0.0,
+        coulomb: ArrayLike = 0.0,
+        offset: ArrayLike = 0.0,
+        velocity_scale: float = 0.01,
+        nv: int | None = None,
+    ):
+        if nv is None:  # the first parameter given per joint sets the count
+            sizes = [np.size(p) for p in (viscous, coulomb, offset) if np.ndim(p) == 1]
+            if not sizes:
+                raise ParameterError("nv", nv, "given when every parameter is a scalar")
+            nv = int(sizes[0])
+        self._b = _per_joint(viscous, nv, "viscous", positive=True)
+        self._c = _per_joint(coulomb, nv, "coulomb", positive=True)
+        self._o = _per_joint(offset, nv, "offset", positive=False)
+        vs = float(velocity_scale)
+        if not np.isfinite(vs) or vs <= 0:
+            raise ParameterError("velocity_scale", velocity_scale, "positive [rad/s]")
+        self._vs = vs
+        self._inv_vs = 1.0 / vs
+
+    @property
+    def nv(self) -> int:
+        """Number of joints."""
+        return int(self._b.size)
+
+    @property
+    def viscous(self) -> np.ndarray:
+        """``b`` per joint [N·m·s/rad]."""
+        return self._b
+
+    @property
+    def coulomb(self) -> np.ndarray:
+        """``c`` per joint [N·m]."""
+        return self._c
+
+    @property
+    def offset(self) -> np.ndarray:
+        """``o`` per joint [N·m]."""
+        return self._o
+
+    @property
+    def velocity_scale(self) -> float:
+        """``v_s`` [rad/s]."""
+        return self._vs
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """``b q̇ + c tanh(q̇ / v_s) + o`` [N·m]."""
+        return self._b * v + self._c * np.tanh(v * self._inv_vs) + self._o
+
+    def derivative(self, v: np.ndarray) -> np.ndarray:
+        """``b + (c / v_s) (1 − tanh²(q̇ / v_s))`` [N·m·s/rad]."""
+        t = np.tanh(v * self._inv_vs)
+        return self._b + self._c * self._inv_vs * (1.0 - t * t)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as plain lists."""
+        return {
+            "model": "viscous_coulomb",
+            "viscous": self._b.tolist(),
+            "coulomb": self._c.tolist(),
+            "offset": self._o.tolist(),
+            "velocity_scale": self._vs,
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"ViscousCoulomb(viscous={self._b.tolist()}, coulomb={self._c.tolist()}, "
+            f"offset={self._o.tolist()}, velocity_scale={self._vs:g})"
+        )
+
+
+class SigmoidFriction(Friction):
+    """The sigmoid friction model of Gaz et al. (RA-L 2019), per joint.
+
+    ``τ_f = φ1 / (1 + exp(−φ2 (q̇ + φ3))) − φ1 / (1 + exp(−φ2 φ3))``: a smooth
+    Coulomb-like step of height ``φ1`` and slope ``φ2``, centred at
+    ``q̇ = −φ3``; the constant term makes it zero at rest (the paper's
+    offset, ``φ1 / (1 + exp(−φ2 φ3))``, is then folded into gravity).
+
+    Args:
+        phi1: ``φ1`` [N·m], per joint.
+        phi2: ``φ2`` [s/rad], per joint.
+        phi3: ``φ3`` [rad/s], per joint.
+    """
+
+    def __init__(self, phi1: ArrayLike, phi2: ArrayLike, phi3: ArrayLike):
+        n = int(np.size(phi1))
+        self._p1 = _per_joint(phi1, n, "phi1", positive=True)
+        self._p2 = _per_joint(phi2, n, "phi2", positive=True)
+        self._p3 = _per_joint(phi3, n, "phi3", positive=False)
+        self._rest = readonly(self._p1 / (1.0 + np.exp(-self._p2 * self._p3)))
+
+    @property
+    def nv(self) -> int:
+        """Number of joints."""
+        return int(self._p1.size)
+
+    @property
+    def phi1(self) -> np.ndarray:
+        """``φ1`` per joint [N·m]."""
+        return self._p1
+
+    @property
+    def phi2(self) -> np.ndarray:
+        """``φ2`` per joint [s/rad]."""
+        return self._p2
+
+    @property
+    def phi3(self) -> np.ndarray:
+        """``φ3`` per joint [rad/s]."""
+        return self._p3
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """``φ1 / (1 + exp(−φ2 (q̇ + φ3))) − φ1 / (1 + exp(−φ2 φ3))`` [N·m]."""
+        return self._p1 / (1.0 + np.exp(-self._p2 * (v + self._p3))) - self._rest
+
+    def derivative(self, v: np.ndarray) -> np.ndarray:
+        """``φ1 φ2 s (1 − s)`` with ``s`` the sigmoid at ``q̇`` [N·m·s/rad]."""
+        s = 1.0 / (1.0 + np.exp(-self._p2 * (v + self._p3)))
+        return self._p1 * self._p2 * s * (1.0 - s)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as plain lists."""
+        return {
+            "model": "sigmoid",
+            "phi1": self._p1.tolist(),
+            "phi2": self._p2.tolist(),
+            "phi3": self._p3.tolist(),
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"SigmoidFriction(phi1={self._p1.tolist()}, phi2={self._p2.tolist()}, "
+            f"phi3={self._p3.tolist()})"
+        )
+
+
+def friction_from_dict(params: dict[str, Any]) -> Friction:
+    """The friction model a :meth:`Friction.to_dict` describes."""
+    if not isinstance(params, dict) or "model" not in params:
+        raise ParameterError("friction", params, 'a dict with a "model" key')
+    kind = params["model"]
+    args = {k: v for k, v in params.items() if k != "model"}
+    try:
+        if kind == "viscous_coulomb":
+            return ViscousCoulomb(**args, nv=len(args["viscous"]))
+        if kind == "sigmoid":
+            return SigmoidFriction(**args)
+    except (TypeError, KeyError) as exc:
+        raise ParameterError("friction", params, f"the parameters of {kind!r}: {exc}") from exc
+    raise ParameterError("friction model", kind, '"viscous_coulomb" or "sigmoid"')
+
+
+def panda_friction() -> SigmoidFriction:
+    """The Panda's joint friction as identified by Gaz et al. (RA-L 2019, supplementary Table I)."""
+    path = robot_data.shipped_file("panda_friction.json")
+    with path.open(encoding="utf-8") as fh:
+        data = json.load(fh)
+    friction = friction_from_dict(data["friction"])
+    assert isinstance(friction, SigmoidFriction)
+    return friction

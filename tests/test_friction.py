@@ -1,0 +1,152 @@
+"""Joint friction and payload in the model: values, the dynamics, the closed loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import sensorless_admittance as sa
+from sensorless_admittance.app import scenarios
+
+GAZ_PHI1 = [0.54615, 0.87224, 0.64068, 1.2794, 0.83904, 0.30301, 0.56489]  # [N·m]
+GAZ_PHI2 = [5.1181, 9.0657, 10.136, 5.5903, 8.3469, 17.133, 10.336]  # [s/rad]
+GAZ_PHI3 = [0.039533, 0.025882, -0.04607, 0.036194, 0.026226, -0.021047, 0.0035526]  # [rad/s]
+
+
+def test_viscous_coulomb_against_hand_computed_values():
+    f = sa.ViscousCoulomb(viscous=[0.5, 0.0], coulomb=[0.3, 1.0], offset=[0.1, 0.0],
+                          velocity_scale=0.02)  # fmt: skip
+    # joint 1 at 0.01 rad/s: 0.5 * 0.01 + 0.3 * tanh(0.5) + 0.1 = 0.2436351472 N·m
+    # joint 2 at -1 rad/s: 1.0 * tanh(-50), -1 to double precision
+    np.testing.assert_allclose(f.torque(np.array([0.01, -1.0])), [0.2436351472, -1.0], atol=1e-10)
+    np.testing.assert_array_equal(f.torque(np.zeros(2)), [0.1, 0.0])  # the offset at rest
+
+
+def test_sigmoid_friction_is_gaz_et_al_and_zero_at_rest():
+    f = sa.panda_friction()
+    np.testing.assert_array_equal(f.phi1, GAZ_PHI1)
+    np.testing.assert_array_equal(f.phi2, GAZ_PHI2)
+    np.testing.assert_array_equal(f.phi3, GAZ_PHI3)
+    v = np.zeros(7)
+    np.testing.assert_allclose(f.torque(v), 0.0, atol=1e-15)
+    # joint 1 at +0.5 and -0.2 rad/s, by hand:
+    # 0.54615 / (1 + exp(-5.1181 (0.5 + 0.039533))) - 0.54615 / (1 + exp(-5.1181 * 0.039533))
+    v[0] = 0.5
+    assert f.torque(v)[0] == pytest.approx(0.2130757587, abs=1e-9)
+    v[0] = -0.2
+    assert f.torque(v)[0] == pytest.approx(-0.1337635398, abs=1e-9)
+    # fast: saturates at phi1 minus the value at rest (both directions)
+    fast = f.torque(np.full(7, 5.0)) - f.torque(np.full(7, -5.0))
+    np.testing.assert_allclose(fast, GAZ_PHI1, rtol=1e-3)
+
+
+@pytest.mark.parametrize(
+    "friction",
+    [sa.ViscousCoulomb(0.3, 0.5, 0.05, velocity_scale=0.05, nv=7), sa.panda_friction()],
+    ids=["viscous_coulomb", "sigmoid"],
+)
+def test_friction_derivative_and_round_trip(friction):
+    v = np.linspace(-1.0, 1.0, 7)
+    h = 1e-6
+    fd = (friction.torque(v + h) - friction.torque(v - h)) / (2 * h)
+    np.testing.assert_allclose(friction.derivative(v), fd, rtol=1e-6, atol=1e-8)
+    again = sa.friction_from_dict(friction.to_dict())
+    assert again == friction
+    np.testing.assert_array_equal(again.torque(v), friction.torque(v))
+
+
+def test_friction_errors():
+    with pytest.raises(sa.ParameterError):
+        sa.ViscousCoulomb(viscous=-1.0, nv=2)  # friction does not push
+    with pytest.raises(sa.ParameterError):
+        sa.ViscousCoulomb(viscous=0.1)  # how many joints?
+    with pytest.raises(sa.ShapeError):
+        sa.ViscousCoulomb(viscous=[0.1, 0.2], coulomb=[0.1, 0.2, 0.3])
+    with pytest.raises(sa.ParameterError):
+        sa.ViscousCoulomb(coulomb=0.1, velocity_scale=0.0, nv=2)
+    with pytest.raises(sa.ParameterError):
+        sa.friction_from_dict({"model": "lugre"})
+
+
+def test_a_robot_carries_its_friction(panda, planar):
+    rough = panda.with_friction(sa.panda_friction())
+    assert rough.friction == sa.panda_friction() and panda.friction is None
+    assert rough.with_axes(("z",)).friction == rough.friction  # kept by every copy
+    assert rough.singularity_threshold == panda.singularity_threshold
+    with pytest.raises(sa.ShapeError):
+        planar.with_friction(sa.panda_friction())
+    q, v = scenarios.PANDA_Q0, np.linspace(-0.5, 0.5, 7)
+    tau_f = sa.panda_friction().torque(v)
+    # the model term everywhere: the step's state, the single quantity, the plant
+    np.testing.assert_allclose(rough.compute(q, v).nle, panda.compute(q, v).nle + tau_f,
+                               atol=1e-12)  # fmt: skip
+    dyn, plain = rough.dynamics(), panda.dynamics()
+    np.testing.assert_allclose(dyn.nonlinear_effects(q, v),
+                               plain.nonlinear_effects(q, v) + tau_f, atol=1e-12)  # fmt: skip
+    tau = np.full(7, 2.0)
+    np.testing.assert_allclose(dyn.forward_dynamics(q, v, tau),
+                               plain.forward_dynamics(q, v, tau - tau_f), atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(sa.Plant(rough).acceleration(0.0, q, v, tau),
+                               plain.forward_dynamics(q, v, tau - tau_f), atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(dyn.momentum_terms(q, v), plain.momentum_terms(q, v) - tau_f,
+                               atol=1e-12)  # fmt: skip
+
+
+def test_a_payload_weighs_its_mass_at_its_centre_of_mass(panda):
+    mass, com = 0.5, np.array([0.02, -0.01, 0.1])  # in the TCP frame [kg, m]
+    loaded = panda.with_payload(mass, com)
+    q = scenarios.PANDA_Q0 + 0.1
+    # closed form: G_payload - G = J_p^T (m g e_z), J_p the Jacobian of the payload's point
+    st = panda.compute(q, np.zeros(7))
+    r = st.rotation @ com  # TCP to the centre of mass, world axes
+    J6 = panda.dynamics().frame_jacobian(q)
+    J_p = J6[:3] - pin.skew(r) @ J6[3:]
+    expected = J_p.T @ np.array([0.0, 0.0, mass * 9.81])
+    np.testing.assert_allclose(loaded.gravity(q) - panda.gravity(q), expected, atol=1e-10)
+    # the same payload on the hand's parent frame, expressed there, is the same model
+    hand = panda.model.frames[panda.ee_frame_id]
+    parent = panda.model.frames[hand.parentFrame]
+    in_parent = parent.placement.inverse() * hand.placement  # both placements in the joint
+    via_parent = panda.with_payload(mass, in_parent.act(com), frame=parent.name)
+    np.testing.assert_allclose(via_parent.gravity(q), loaded.gravity(q), atol=1e-10)
+    # an inertia adds to M, not to G
+    spun = panda.with_payload(mass, com, inertia=np.diag([0.01, 0.02, 0.03]))
+    np.testing.assert_allclose(spun.gravity(q), loaded.gravity(q), atol=1e-12)
+    assert np.linalg.norm(spun.mass_matrix(q) - loaded.mass_matrix(q)) > 1e-3
+    with pytest.raises(sa.ParameterError):
+        panda.with_payload(-1.0, com)
+    with pytest.raises(sa.FrameNotFoundError):
+        panda.with_payload(mass, com, frame="no_such_frame")
+    with pytest.raises(sa.ParameterError):
+        panda.with_payload(mass, com, inertia=-np.eye(3))
+
+
+def _free_motion_force_error(controller_robot, plant_robot, duration=2.0):
+    """RMS of the force estimate in a free-motion run (the true force is zero) [N]."""
+    ctrl = scenarios.panda_controller(controller_robot)
+    start = controller_robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position
+
+    def reference(t):
+        w = 2 * np.pi * 0.5  # a 0.5 Hz circle of 5 cm radius in the x-y plane
+        s = 1.0 - np.exp(-t / 0.2)  # faded in
+        return {
+            "position": start + s * 0.05 * np.array([np.sin(w * t), 1.0 - np.cos(w * t), 0.0]),
+        }
+
+    log = sa.Simulator(ctrl, plant=plant_robot).run(duration, scenarios.PANDA_Q0,
+                                                    reference=reference)  # fmt: skip
+    tail = log.t > 0.5
+    return float(np.sqrt(np.mean(np.sum(log.wrench_est[tail, :3] ** 2, axis=1))))
+
+
+def test_a_model_with_the_plant_friction_removes_its_force_error(panda):
+    rough = panda.with_friction(sa.panda_friction())
+    blind = _free_motion_force_error(panda, rough)
+    told = _free_motion_force_error(rough, rough)
+    ideal = _free_motion_force_error(panda, panda)
+    # measured: 2.19 N RMS when the controller does not know the friction, 0.030 N when it
+    # does, 0.026 N for an arm without friction (the estimate's lag while moving)
+    assert blind > 1.0  # [N] the friction shows up as a contact force
+    assert told < 0.05  # [N]
+    assert told < 1.5 * ideal  # what is left is the observer's own error, not friction

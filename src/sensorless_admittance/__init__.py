@@ -18,7 +18,7 @@ command line, and is not loaded by ``import sensorless_admittance``.
 import logging
 
 from .admittance import AdmittanceFilter, AdmittanceState
-from .backstepping import BacksteppingLoop, InnerLoopOutput
+from .backstepping import BacksteppingLoop, InnerLoopOutput, InnerLoopTerms
 from .controller import AdmittanceController
 from .dynamics import RobotDynamics, RobotState
 from .exceptions import (
@@ -100,6 +100,7 @@ __all__ = [
     "ExtendedStateObserver",
     "FrameNotFoundError",
     "InnerLoopOutput",
+    "InnerLoopTerms",
     "InvalidArgumentError",
     "InvalidAxisError",
     "LogFileError",

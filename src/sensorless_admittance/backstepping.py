@@ -28,6 +28,21 @@ class InnerLoopOutput(NamedTuple):
     acceleration: np.ndarray
 
 
+class InnerLoopTerms(NamedTuple):
+    """The parts of the inner loop's joint acceleration (for the joint-limit guard).
+
+    The arm's acceleration, the disturbance cancelled, is
+    ``J⁺ (task − J posture) + posture``.
+
+    Attributes:
+        task: What the task asks of ``J q̈``, ``α̇1 − J̇ x̂2 − k2 ẑ2`` (m,).
+        posture: The posture term ``q̈0`` (n,), zero where it is not used.
+    """
+
+    task: np.ndarray
+    posture: np.ndarray
+
+
 class BacksteppingLoop:
     r"""Makes the end effector follow the commanded trajectory (paper eq. 14).
 
@@ -92,6 +107,8 @@ class BacksteppingLoop:
         self._k_sum = np.diag(self._k1) + np.diag(self._k2)
         self._k_prod = np.diag(self._k1) * np.diag(self._k2)
         self._posture = robot.neutral()
+        self._zeros = np.zeros(n)
+        self._zeros.setflags(write=False)
 
     @property
     def k1(self) -> np.ndarray:
@@ -122,7 +139,20 @@ class BacksteppingLoop:
     ) -> InnerLoopOutput:
         """Joint torque of eq. (14) at ``state`` (computed at ``q`` and ``x̂2``).
 
-        Returns the torque and the joint acceleration it commands.
+        Returns the torque and the joint acceleration it commands (arguments
+        as for :meth:`command`).
+        """
+        return self.command(state, disturbance, z1, xc_dot, xc_ddot)[0]
+
+    def command(
+        self,
+        state: RobotState,
+        disturbance: np.ndarray,
+        z1: np.ndarray,
+        xc_dot: np.ndarray,
+        xc_ddot: np.ndarray,
+    ) -> tuple[InnerLoopOutput, InnerLoopTerms]:
+        """The torque of eq. (14) with the terms it is made of.
 
         Args:
             state: Robot state at the measured ``q`` and the velocity estimate.
@@ -147,5 +177,6 @@ class BacksteppingLoop:
             qdd0 = -self._kn * (state.q - self._posture) - self._dn * state.v
             qdd = state.J_pinv @ (rhs - J @ qdd0) + qdd0 - disturbance
         else:
+            qdd0 = self._zeros
             qdd = state.J_pinv @ rhs - disturbance
-        return InnerLoopOutput(state.nle + state.M @ qdd, qdd)
+        return InnerLoopOutput(state.nle + state.M @ qdd, qdd), InnerLoopTerms(rhs, qdd0)

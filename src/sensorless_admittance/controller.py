@@ -375,7 +375,7 @@ class AdmittanceController:
         elif st.sigma_min > self._sigma_anchor + self._sigma_band:
             self._sigma_falling, self._sigma_anchor = False, st.sigma_min
         approaching = near_singular and self._sigma_falling
-        ref, held = self._shaper.step(target, 0.0 if approaching else scale)
+        ref, held = self._shaper.step(target, 0.0 if approaching else scale, scale)
         if held:
             self._status |= Status.REFERENCE_SATURATED
         self._ref = ref
@@ -395,9 +395,9 @@ class AdmittanceController:
         self._cmd = cmd
         if near_singular:
             self._status |= Status.NEAR_SINGULAR
-        out = self._inner.torque(st, est.disturbance, z1, cmd.velocity, cmd.acceleration)
+        out, terms = self._inner.command(st, est.disturbance, z1, cmd.velocity, cmd.acceleration)
         if self._joint_guard is not None:
-            out, active = self._joint_guard.apply(out, st, est.disturbance)
+            out, active = self._joint_guard.apply(out, st, est.disturbance, terms)
             if active:
                 self._status |= Status.JOINT_LIMIT
         self._applied = self._apply(out, st, applied.torque)

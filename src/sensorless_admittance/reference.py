@@ -124,19 +124,23 @@ class ReferenceShaper:
         """Start at rest on ``start``."""
         self._ref = start
 
-    def step(self, target: TaskTarget, speed_scale: float = 1.0) -> tuple[TaskTarget, bool]:
+    def step(
+        self, target: TaskTarget, speed_scale: float = 1.0, accel_scale: float = 1.0
+    ) -> tuple[TaskTarget, bool]:
         """The shaped reference of this period, and whether a limit held it back.
 
         Args:
             target: Where the reference should go.
             speed_scale: Factor [0, 1] on the velocity limits (the controller
                 lowers it near a singularity; 0 stops the reference).
+            accel_scale: Factor (0, 1] on the acceleration limits (near a
+                singularity a task acceleration costs joint accelerations as ``1/σ``).
         """
         ref = self._ref
         if ref is None or self._limits is None:  # no shaping
             self._ref = target
             return target, False
-        if ref is target and speed_scale >= 1.0:  # landed, target unchanged
+        if ref is target and speed_scale >= 1.0 and accel_scale >= 1.0:  # landed, unchanged
             return target, False
         task, h = self._task, self._dt
         e = task.pose_error(target.position, target.rotation, ref.position, ref.rotation)
@@ -145,12 +149,16 @@ class ReferenceShaper:
         # (√(1/4 + x) − 1/2 written as x / (√(1/4 + x) + 1/2): no cancellation near landing)
         x = self._two_over_ah2 * np.abs(e)
         brake = self._dv * x / (np.sqrt(0.25 + x) + 0.5)
+        if accel_scale < 1.0:  # the braking curve of the lower acceleration
+            x = x / accel_scale
+            brake = accel_scale * self._dv * x / (np.sqrt(0.25 + x) + 0.5)
         v = np.clip(v_land, target.velocity - brake, target.velocity + brake)
         vmax = self._vmax if speed_scale >= 1.0 else speed_scale * self._vmax
         v = np.clip(v, -vmax, vmax)
         if speed_scale <= 0.0:  # held: stop as fast as the acceleration limit allows
             v = np.zeros_like(v)
-        v = np.clip(v, ref.velocity - self._dv, ref.velocity + self._dv)
+        dv = self._dv if accel_scale >= 1.0 else accel_scale * self._dv
+        v = np.clip(v, ref.velocity - dv, ref.velocity + dv)
         if np.array_equal(v, v_land):  # landed: follow the target itself
             self._ref = target
             return target, ref is not target and speed_scale < 1.0 and bool(v_land.any())

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 import sensorless_admittance as sa
 from sensorless_admittance.app import scenarios
@@ -128,6 +129,44 @@ def joint_limits() -> str:
     log = sa.Simulator(ctrl).run(2.0, Q0_PANDA, reference=lambda t: {"position": target})
     over = np.maximum(log.q - robot.upper_limits, robot.lower_limits - log.q).max()
     return f"largest excursion past a joint limit {over:.4f} rad ({torque_figure(log, robot)})"
+
+
+def panda_out_of_reach(offset: list[float]) -> Callable[[], str]:
+    def case() -> str:
+        ctrl = panda_ctrl()
+        robot = ctrl.robot
+        target = robot.compute(Q0_PANDA, np.zeros(7)).position + offset
+        log = sa.Simulator(ctrl).run(3.5, Q0_PANDA, reference=lambda t: {"position": target})
+        short = np.linalg.norm(log.position[-1] - target)
+        still = np.abs(log.v[log.t > 3.0]).max()
+        return f"{torque_figure(log, robot)}, {short * 1e3:.0f} mm short, |v| {still:.1e} rad/s"
+
+    return case
+
+
+def panda_turn() -> str:
+    ctrl = panda_ctrl()
+    robot = ctrl.robot
+    start = robot.compute(Q0_PANDA, np.zeros(7)).rotation
+    turned = pin.exp3(np.array([0.0, 0.0, 2.5])) @ start
+    log = sa.Simulator(ctrl).run(3.0, Q0_PANDA, reference=lambda t: {"rotation": turned})
+    left = np.linalg.norm(pin.log3(turned @ log.rotation[-1].reshape(3, 3).T))
+    return f"{torque_figure(log, robot)}, {left * 1e3:.2f} mrad from the target"
+
+
+def twist_into_joint_limit() -> str:
+    robot = scenarios.panda_robot()
+    K = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 0.0])
+    M = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])
+    C = np.where(K > 0, 2 * np.sqrt(K * M), 1.0)
+    ctrl = sa.AdmittanceController(
+        robot, sa.NonlinearObserver(robot, 250.0), mass=M, damping=C, stiffness=K,
+        k1=100.0, k2=100.0, dt=1e-3,
+    )  # fmt: skip
+    twist = sa.StepForce([0, 0, 0, 0, 0, 1.0], time=0.1)
+    log = sa.Simulator(ctrl, twist).run(8.0, Q0_PANDA)
+    inside = np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()
+    return f"{torque_figure(log, robot)}, closest to a limit {inside:.4f} rad over 8 s"
 
 
 def big_push(robot_name: str) -> Callable[[], str]:
@@ -248,6 +287,10 @@ CASES: dict[str, Callable[[], str]] = {
     "reference out of reach (2-DOF)": out_of_reach,
     "reference to the stretched pose (2-DOF)": through_singularity,
     "reference 0.6 m down (Panda)": joint_limits,
+    "reference 0.5 m out, out of reach (Panda)": panda_out_of_reach([0.5, 0.0, 0.0]),
+    "reference 0.6 m aside, 0.3 m up (Panda)": panda_out_of_reach([0.0, 0.6, 0.3]),
+    "reference turned 2.5 rad about z (Panda)": panda_turn,
+    "hand-guiding twist into a joint limit, 8 s": twist_into_joint_limit,
     "1 kN push (Panda)": big_push("panda"),
     "10 kN push (2-DOF)": big_push("2dof"),
     "2 kg payload 10 cm past the TCP (Panda)": payload,

@@ -398,15 +398,15 @@ def test_joints_stay_inside_their_limits_with_a_margin(panda):
         k1=100.0, k2=100.0, dt=1e-3,
     )  # fmt: skip
     twist = sa.StepForce([0, 0, 0, 0, 0, 1.0], time=0.1)  # moment about world z [N·m]
-    # (measured: the joint stops at 4.9 s and holds 0.05 rad from its limit; pushed on for
-    # more than 0.4 s, the held-back reference, the guard and the saturated wrist start an
-    # oscillation the divergence monitor stops at 5.6 s: open, see docs/robustness.md)
-    log = sa.Simulator(ctrl, twist).run(5.3, scenarios.PANDA_Q0)
+    # the joint stops at 4.9 s and holds 0.05 rad from its limit while the twist goes on
+    # (before: past 5.3 s the held-back reference, the guard and the saturated wrist started
+    # an oscillation the divergence monitor stopped at 5.6 s)
+    log = sa.Simulator(ctrl, twist).run(8.0, scenarios.PANDA_Q0)
     margin = np.minimum(log.q - panda.lower_limits, panda.upper_limits - log.q).min()
     assert margin > 0.5 * 0.05  # never closer than half the 0.05 rad margin [rad]
     assert log.flagged(sa.Status.JOINT_LIMIT).any()
     assert np.all(np.abs(log.tau) <= panda.effort_limits)
-    assert np.abs(log.v[-200:, 6]).max() < 0.05  # the last joint stopped there [rad/s]
+    assert np.abs(log.v[-2000:, 6]).max() < 0.05  # the last joint stays stopped [rad/s]
 
 
 @pytest.mark.parametrize("axis", [[0.0, 0.0, 1.0], [0.3, -0.2, 1.0]])

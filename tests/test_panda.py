@@ -145,3 +145,24 @@ def test_a_reference_turned_far_about_z_is_followed():
     assert np.linalg.norm(pin.log3(turned @ final.T)) < 1e-3  # [rad]
     assert np.all(np.abs(log.tau) <= robot.effort_limits)
     np.testing.assert_allclose(log.position[-1], start.position, atol=1e-3)  # [m]
+
+
+@pytest.mark.parametrize("offset", [[0.5, 0.0, 0.0], [0.0, 0.6, 0.3]], ids=["out", "aside_up"])
+def test_a_reference_out_of_reach_stops_the_hand_short_and_holds(offset):
+    # before: towards the stretched arm the reference stopped and restarted with velocity
+    # steps and the joint guard re-solved the task into the wrist; with the 1000 N·m/s
+    # rate limit the arm then oscillated and the run was stopped (out: 1.9 s, aside_up: 1.6 s)
+    robot = scenarios.panda_robot()
+    target = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position + offset
+    log = sa.Simulator(scenarios.panda_controller(robot)).run(
+        3.5, scenarios.PANDA_Q0, reference=lambda t: {"position": target}
+    )
+    assert log.flagged(sa.Status.REFERENCE_SATURATED)[-1]  # it is out of reach
+    assert log.flagged(sa.Status.NEAR_SINGULAR).any()
+    assert np.all(np.abs(log.tau) <= robot.effort_limits)
+    assert np.all(np.abs(log.v) <= robot.velocity_limits)  # the guard holds 90 % of them
+    inside = np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()
+    assert inside > 0.025  # [rad]
+    tail = log.t > 3.0
+    assert np.abs(log.v[tail]).max() < 1e-3  # it holds still, no limit cycle [rad/s]
+    assert not log.flagged(sa.Status.RATE_LIMITED)[tail].any()

@@ -145,6 +145,7 @@ class AdmittanceController:
         self._sigma_anchor = np.inf  # σ_min(J) where its trend last changed
         self._sigma_falling = False  # σ_min(J) has been falling since then
         self._sigma_band = 1e-3 * robot.singularity_threshold
+        self._held_back = False  # the reference was held back by the lead last period
 
     @staticmethod
     def _torque_limits(robot: RobotModel, limits: ArrayLike | str | None) -> np.ndarray | None:
@@ -299,6 +300,7 @@ class AdmittanceController:
         z1 = self._task.pose_error(st.position, st.rotation, st.position, st.rotation)
         self._status = Status(0)
         self._sigma_anchor, self._sigma_falling = st.sigma_min, False
+        self._held_back = False
         out = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
         self._applied = self._apply(out, st, None)
         return self._applied.torque
@@ -375,7 +377,9 @@ class AdmittanceController:
         elif st.sigma_min > self._sigma_anchor + self._sigma_band:
             self._sigma_falling, self._sigma_anchor = False, st.sigma_min
         approaching = near_singular and self._sigma_falling
-        ref, held = self._shaper.step(target, 0.0 if approaching else scale, scale)
+        # held back (out of reach): it stops, until the hand is within half its lead again
+        stop = approaching or self._held_back
+        ref, held = self._shaper.step(target, 0.0 if stop else scale)
         if held:
             self._status |= Status.REFERENCE_SATURATED
         self._ref = ref
@@ -386,10 +390,19 @@ class AdmittanceController:
         )
         z1 = self._task.pose_error(st.position, st.rotation, pos_c, rot_c)
         excess = self._shaper.lead_excess(z1, scale)
+        if excess is None and self._held_back:  # held until the hand is back within half
+            self._held_back = self._shaper.lead_ratio(z1, scale) > 0.5
+        else:
+            self._held_back = excess is not None
         if excess is not None:  # out of reach: hold the reference back, the hand stops
-            self._ref = self._shaper.hold_back(excess)
+            self._ref = held_ref = self._shaper.hold_back(excess)
             pos_c, rot_c = self._task.displace(pos_c, rot_c, excess)
-            cmd = TaskTarget(pos_c, rot_c, adm.velocity, adm.acceleration)
+            cmd = TaskTarget(
+                pos_c,
+                rot_c,
+                held_ref.velocity + adm.velocity,
+                held_ref.acceleration + adm.acceleration,
+            )
             z1 = z1 - excess
             self._status |= Status.REFERENCE_SATURATED
         self._cmd = cmd

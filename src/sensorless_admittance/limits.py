@@ -35,16 +35,18 @@ from .robot import RobotModel
 
 
 class JointLimitGuard:
-    """Bounds the commanded joint accelerations near the position limits.
+    """Bounds the commanded joint accelerations near the position and velocity limits.
 
     Args:
         robot: The robot model (its position limits; joints without finite
             limits are not guarded).
         margin: Distance kept from each limit [rad or m].
         braking: Deceleration ``a_b`` used to stop before the margin [rad/s²].
-        gain: Gain ``g`` of the velocity-curve tracking [1/s]; default half the
-            control rate, so the bound reaches the braking curve in about two periods
-            and stays far above any acceleration the task asks away from the limits.
+        gain: Gain ``g`` of the velocity-curve tracking [1/s]; default a tenth
+            of the control rate (100 /s at 1 kHz): the bound reaches the braking
+            curve in about 10 ms. Half the rate (500 /s) asked for torque changes
+            the 1000 N·m/s rate limit could not give, and a hand pushed into a
+            joint limit for seconds then oscillated.
         dt: Control period [s] (for the default gain).
         velocity_fraction: Fraction of the URDF velocity limits the joints are
             held to (a real arm faults at its limits); joints without a positive
@@ -62,7 +64,7 @@ class JointLimitGuard:
     ):
         self._margin = positive_real(margin, "joint_limit_margin", allow_zero=True)
         self._braking = positive_real(braking, "braking")
-        self._gain = positive_real(0.5 / dt if gain is None else gain, "gain")
+        self._gain = positive_real(0.1 / dt if gain is None else gain, "gain")
         lower, upper = robot.lower_limits, robot.upper_limits
         finite = np.isfinite(lower) & np.isfinite(upper)
         self._upper = readonly(np.where(finite, upper - self._margin, np.inf))

@@ -124,23 +124,19 @@ class ReferenceShaper:
         """Start at rest on ``start``."""
         self._ref = start
 
-    def step(
-        self, target: TaskTarget, speed_scale: float = 1.0, accel_scale: float = 1.0
-    ) -> tuple[TaskTarget, bool]:
+    def step(self, target: TaskTarget, speed_scale: float = 1.0) -> tuple[TaskTarget, bool]:
         """The shaped reference of this period, and whether a limit held it back.
 
         Args:
             target: Where the reference should go.
             speed_scale: Factor [0, 1] on the velocity limits (the controller
                 lowers it near a singularity; 0 stops the reference).
-            accel_scale: Factor (0, 1] on the acceleration limits (near a
-                singularity a task acceleration costs joint accelerations as ``1/σ``).
         """
         ref = self._ref
         if ref is None or self._limits is None:  # no shaping
             self._ref = target
             return target, False
-        if ref is target and speed_scale >= 1.0 and accel_scale >= 1.0:  # landed, unchanged
+        if ref is target and speed_scale >= 1.0:  # landed, target unchanged
             return target, False
         task, h = self._task, self._dt
         e = task.pose_error(target.position, target.rotation, ref.position, ref.rotation)
@@ -149,16 +145,12 @@ class ReferenceShaper:
         # (√(1/4 + x) − 1/2 written as x / (√(1/4 + x) + 1/2): no cancellation near landing)
         x = self._two_over_ah2 * np.abs(e)
         brake = self._dv * x / (np.sqrt(0.25 + x) + 0.5)
-        if accel_scale < 1.0:  # the braking curve of the lower acceleration
-            x = x / accel_scale
-            brake = accel_scale * self._dv * x / (np.sqrt(0.25 + x) + 0.5)
         v = np.clip(v_land, target.velocity - brake, target.velocity + brake)
         vmax = self._vmax if speed_scale >= 1.0 else speed_scale * self._vmax
         v = np.clip(v, -vmax, vmax)
         if speed_scale <= 0.0:  # held: stop as fast as the acceleration limit allows
             v = np.zeros_like(v)
-        dv = self._dv if accel_scale >= 1.0 else accel_scale * self._dv
-        v = np.clip(v, ref.velocity - dv, ref.velocity + dv)
+        v = np.clip(v, ref.velocity - self._dv, ref.velocity + self._dv)
         if np.array_equal(v, v_land):  # landed: follow the target itself
             self._ref = target
             return target, ref is not target and speed_scale < 1.0 and bool(v_land.any())
@@ -169,6 +161,11 @@ class ReferenceShaper:
         acc = (v - ref.velocity) / h
         self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(v), readonly(acc))
         return self._ref, True
+
+    def lead_ratio(self, error: np.ndarray, scale: float = 1.0) -> float:
+        """How much of its lead (times ``scale``) a tracking error uses, ``max |e| / lead``."""
+        lead = self._lead if scale >= 1.0 else scale * self._lead
+        return float(np.max(np.abs(error) / lead))
 
     def lead_excess(self, error: np.ndarray, scale: float = 1.0) -> np.ndarray | None:
         """The part of a tracking error ``p − p_c`` (task order) beyond the allowed lead.
@@ -181,11 +178,18 @@ class ReferenceShaper:
         return error - np.clip(error, -lead, lead)
 
     def hold_back(self, correction: np.ndarray) -> TaskTarget:
-        """Move the shaped reference by ``correction`` (task order) and stop it there."""
+        """Move the shaped reference by ``correction`` (task order); it brakes on those axes.
+
+        The caller stops it (``speed_scale = 0``) while it is held back.
+        """
         ref = self._ref
         if ref is None:
             raise NotResetError("reference shaper")
         pos, rot = self._task.displace(ref.position, ref.rotation, correction)
-        zeros = readonly(np.zeros(self._task.dim))
-        self._ref = TaskTarget(readonly(pos), readonly(rot), zeros, zeros)
+        # it brakes within the acceleration limit, on the axes held back: a velocity step
+        # would be a step in the inner loop's damping term (k1 + k2) ẋ_c
+        held = correction != 0.0
+        v = np.where(held, ref.velocity - np.clip(ref.velocity, -self._dv, self._dv), ref.velocity)
+        acc = (v - ref.velocity) / self._dt
+        self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(v), readonly(acc))
         return self._ref

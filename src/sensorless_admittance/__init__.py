@@ -50,6 +50,16 @@ from .friction import (
     friction_from_dict,
     panda_friction,
 )
+from .identification import (
+    ExcitationRecord,
+    ExcitationTrajectory,
+    IdentificationResult,
+    IdentifiedPayload,
+    ValidationReport,
+    excitation_trajectory,
+    identify,
+    record_excitation,
+)
 from .observers import (
     OBSERVERS,
     ExtendedSlidingModeObserver,
@@ -146,4 +156,12 @@ __all__ = [
     "ViscousCoulomb",
     "friction_from_dict",
     "panda_friction",
+    "ExcitationRecord",
+    "ExcitationTrajectory",
+    "IdentificationResult",
+    "IdentifiedPayload",
+    "ValidationReport",
+    "excitation_trajectory",
+    "identify",
+    "record_excitation",
 ]

@@ -1,0 +1,97 @@
+"""Force-estimate error on a Panda the model does not match, before and after identification.
+
+The plant has the Panda's published joint friction (Gaz et al. 2019) and a 0.5 kg
+payload 8 cm past the TCP, offset by 2 and -1 cm; every joint position is
+quantised as by a 20-bit encoder. The controller sees joint positions only. The
+script excites the arm for 30 s, identifies friction and payload, and prints,
+per observer, the force-estimate error of three runs (3 s each):
+
+- free motion: the hand draws a 5 cm circle at 0.5 Hz (no contact): RMS of |F̂|;
+- at rest: the hand holds still: |mean F̂| over the last 0.5 s (the bias);
+- push: a 10 N push down from 1 s, at rest: |mean (F̂ − F)| over the last 0.5 s;
+
+for the URDF model (blind), the identified model and the plant's own model.
+
+    python benchmarks/identification.py [--duration 30] [--observers proposed,eso]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import sensorless_admittance as sa
+from sensorless_admittance.app import scenarios
+
+TWENTY_BITS = 2 * np.pi / 2**20
+PAYLOAD_MASS = 0.5  # [kg]
+PAYLOAD_COM = np.array([0.02, -0.01, 0.08])  # in the TCP frame [m]
+
+
+def runs(model: sa.RobotModel, plant: sa.RobotModel, observer: str, omega: float) -> list[float]:
+    """Free-motion RMS, rest bias and push error [N] for a controller built on ``model``."""
+    start = model.compute(scenarios.PANDA_Q0, np.zeros(7)).position
+    out = []
+    for case in ("free", "rest", "push"):
+        ctrl = scenarios.panda_controller(model, observer, omega=omega)
+
+        def circle(t: float) -> dict[str, np.ndarray]:
+            w, s = 2 * np.pi * 0.5, 1.0 - np.exp(-t / 0.2)
+            return {"position": start + s * 0.05 * np.array([np.sin(w * t), 1 - np.cos(w * t), 0])}
+
+        env = sa.StepForce([0.0, 0.0, -10.0], time=1.0) if case == "push" else None
+        sim = sa.Simulator(ctrl, env, plant=plant, encoder_resolution=TWENTY_BITS)
+        log = sim.run(3.0, scenarios.PANDA_Q0, reference=circle if case == "free" else None)
+        err = log.wrench_est[:, :3] - log.wrench[:, :3]
+        if case == "free":
+            out.append(float(np.sqrt(np.mean(np.sum(err[log.t > 0.5] ** 2, axis=1)))))
+        else:
+            out.append(float(np.linalg.norm(err[log.t > 2.5].mean(axis=0))))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--duration", type=float, default=30.0, help="excitation [s]")
+    parser.add_argument("--observers", default="proposed@250,proposed@150,eso,esmo,momentum")
+    args = parser.parse_args(argv)
+    robot = scenarios.panda_robot()
+    plant = robot.with_friction(sa.panda_friction()).with_payload(PAYLOAD_MASS, PAYLOAD_COM)
+
+    t0 = time.perf_counter()
+    traj = sa.excitation_trajectory(robot, args.duration, seed=0)
+    record = sa.record_excitation(plant, robot, traj, encoder=sa.Encoder(resolution=TWENTY_BITS))
+    t1 = time.perf_counter()
+    result = sa.identify(robot, record.t, record.q, record.tau, friction="sigmoid",
+                         payload_frame=robot.ee_frame)  # fmt: skip
+    t2 = time.perf_counter()
+    identified = result.apply(robot)
+    p = result.payload
+    assert p is not None
+    print(f"excitation {args.duration:g} s (simulated in {t1 - t0:.1f} s), fit in {t2 - t1:.1f} s, "
+          f"regressor condition number {result.report.condition_number:.1f}")  # fmt: skip
+    off = 100 * (p.mass / PAYLOAD_MASS - 1)
+    print(f"payload mass {p.mass:.4f} kg (true {PAYLOAD_MASS}, {off:+.2f} %), "
+          f"centre of mass {np.round(p.com * 1e3, 2)} mm "
+          f"(error {np.linalg.norm(p.com - PAYLOAD_COM) * 1e3:.2f} mm)")  # fmt: skip
+    print("held-out torque RMS per joint [N·m]: before", np.round(result.report.rms_before, 3),
+          "after", np.round(result.report.rms_per_joint, 4))  # fmt: skip
+    print()
+    cols = ("free RMS [N]", "rest bias [N]", "push err [N]")
+    print(f"{'observer':16s} {'model':11s} " + " ".join(f"{c:>14s}" for c in cols))
+    for spec in args.observers.split(","):
+        name, _, om = spec.partition("@")
+        omega = float(om) if om else scenarios.PANDA_OMEGA
+        for label, model in (("URDF", robot), ("identified", identified), ("plant's", plant)):
+            try:
+                free, rest, push = runs(model, plant, name, omega)
+                print(f"{spec:16s} {label:11s} {free:14.3f} {rest:14.3f} {push:14.3f}")
+            except sa.DivergenceError as exc:
+                print(f"{spec:16s} {label:11s} diverged at {exc.time:.2f} s ({exc.quantity})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,26 @@
+"""Identification of what the model lacks (joint friction, a payload) from a log.
+
+From joint positions and applied torques only: :func:`excitation_trajectory`
+makes a trajectory that excites every joint, :func:`record_excitation` follows
+it on a simulated arm, :func:`identify` fits the parameters and validates them
+on held-out samples.
+"""
+
+from .excitation import (
+    ExcitationRecord,
+    ExcitationTrajectory,
+    excitation_trajectory,
+    record_excitation,
+)
+from .fit import IdentificationResult, IdentifiedPayload, ValidationReport, identify
+
+__all__ = [
+    "ExcitationRecord",
+    "ExcitationTrajectory",
+    "IdentificationResult",
+    "IdentifiedPayload",
+    "ValidationReport",
+    "excitation_trajectory",
+    "identify",
+    "record_excitation",
+]

@@ -1,0 +1,366 @@
+r"""Identification from joint positions and applied torques only.
+
+The arm's torque is the model's rigid-body torque plus what the model lacks:
+
+.. math:: \tau = \mathrm{RNEA}_{model}(q, \dot q, \ddot q) + Y_p(q, \dot q, \ddot q)\,\pi_p
+          + \tau_f(\dot q;\,\theta_f)
+
+with ``π_p`` the payload's ten inertial parameters in its parent joint's frame
+(mass, first moment ``m c``, rotational inertia about the joint origin, as
+Pinocchio orders them; ``Y_p`` the matching columns of
+``computeJointTorqueRegressor``) and ``θ_f`` the friction parameters. All ten are
+needed even for a point mass: about the joint, a mass ``m`` at ``c`` has the
+inertia ``m [c]ₓᵀ[c]ₓ``, and leaving it out biased the centre of mass by 16 mm.
+``q̇`` and ``q̈`` come from the encoder readings by zero-phase low-pass filtering
+(a Butterworth filter run forwards and backwards, ``scipy.signal.filtfilt``) and
+central differences; the torques go through the same filter, so both sides keep
+the same phase. Viscous + Coulomb friction is linear in its parameters: one
+least-squares solve. The sigmoid model (Gaz et al. 2019) is not: a bounded
+nonlinear least-squares fit (``scipy.optimize.least_squares``) starting from the
+linear one. The last ``holdout`` share of the samples is kept out of the fit and
+used to validate it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+from scipy import signal
+from scipy.optimize import least_squares
+
+from .._validation import positive_real
+from ..exceptions import FrameNotFoundError, ParameterError
+from ..friction import Friction, SigmoidFriction, ViscousCoulomb
+from ..robot import RobotModel
+
+__all__ = ["IdentificationResult", "IdentifiedPayload", "ValidationReport", "identify"]
+
+_FRICTION_MODELS = ("sigmoid", "viscous_coulomb")
+_PAYLOAD_NAMES = [
+    f"payload_{s}" for s in ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+]
+
+
+def _payload_joint(robot: RobotModel, frame: str) -> tuple[int, pin.SE3]:
+    model = robot.model
+    if not model.existFrame(frame):
+        raise FrameNotFoundError("frame", frame, [f.name for f in model.frames])
+    f = model.frames[model.getFrameId(frame)]
+    return int(f.parentJoint), pin.SE3(f.placement)
+
+
+def _payload_columns(
+    robot: RobotModel, q: np.ndarray, v: np.ndarray, a: np.ndarray, joint: int
+) -> np.ndarray:
+    """``Y_p`` for the ten inertial parameters in ``joint``'s frame: (k, n, 10)."""
+    model = robot.model
+    data = model.createData()
+    cols = slice(10 * (joint - 1), 10 * joint)
+    out = np.empty((q.shape[0], robot.nv, 10))
+    for i in range(q.shape[0]):
+        out[i] = pin.computeJointTorqueRegressor(model, data, q[i], v[i], a[i])[:, cols]
+    return out
+
+
+def _friction_columns(v: np.ndarray, velocity_scale: float) -> np.ndarray:
+    """Per joint ``[q̇, tanh(q̇ / v_s), 1]``, on that joint's rows only: (k, n, 3 n)."""
+    k, n = v.shape
+    out = np.zeros((k, n, 3 * n))
+    idx = np.arange(n)
+    out[:, idx, 3 * idx] = v
+    out[:, idx, 3 * idx + 1] = np.tanh(v / velocity_scale)
+    out[:, idx, 3 * idx + 2] = 1.0
+    return out
+
+
+def _regressor(
+    robot: RobotModel,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    payload_frame: str | None,
+    velocity_scale: float = 0.01,
+) -> np.ndarray:
+    """The linear identification regressor (payload and viscous-Coulomb friction), rows stacked."""
+    parts = [_friction_columns(v, velocity_scale)]
+    frame = robot.ee_frame if payload_frame is None else payload_frame
+    joint, _ = _payload_joint(robot, frame)
+    parts.insert(0, _payload_columns(robot, q, v, a, joint))
+    Y = np.concatenate(parts, axis=2)
+    return Y.reshape(-1, Y.shape[2])
+
+
+def _normalised_condition(Y: np.ndarray) -> float:
+    norms = np.linalg.norm(Y, axis=0)
+    used = norms > 0
+    return float(np.linalg.cond(Y[:, used] / norms[used]))
+
+
+@dataclass(frozen=True)
+class IdentifiedPayload:
+    """A payload found by identification.
+
+    Attributes:
+        mass: Mass [kg].
+        com: Centre of mass in ``frame`` (3,) [m].
+        frame: The frame it is on.
+        inertia: Rotational inertia about the centre of mass, ``frame`` axes
+            (3 x 3) [kg·m²] (the least well determined part: check
+            ``report.standard_errors``).
+    """
+
+    mass: float
+    com: np.ndarray
+    frame: str
+    inertia: np.ndarray
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    """How well the identified model predicts torques it was not fitted on.
+
+    Attributes:
+        rms_per_joint: Torque-prediction RMS error per joint on the held-out
+            samples, identified model (n,) [N·m].
+        rms_before: The same for the model before identification (n,) [N·m].
+        standard_errors: Standard error of each fitted parameter, by name.
+        condition_number: Condition number of the column-normalised linear
+            regressor (scale-free; the regressor itself mixes units).
+        samples: Samples fitted on and held out.
+    """
+
+    rms_per_joint: np.ndarray
+    rms_before: np.ndarray
+    standard_errors: dict[str, float]
+    condition_number: float
+    samples: tuple[int, int]
+
+
+@dataclass(frozen=True)
+class IdentificationResult:
+    """What :func:`identify` found.
+
+    Attributes:
+        friction: The joint friction model.
+        payload: The payload, or ``None`` when none was identified.
+        report: Validation on held-out samples.
+        parameters: Every fitted parameter, by name.
+    """
+
+    friction: Friction
+    payload: IdentifiedPayload | None
+    report: ValidationReport
+    parameters: dict[str, float]
+
+    def apply(self, robot: RobotModel) -> RobotModel:
+        """``robot`` with the identified friction and payload."""
+        out = robot.with_friction(self.friction)
+        p = self.payload
+        if p is not None and p.mass > 0:
+            sym = 0.5 * (p.inertia + p.inertia.T)
+            physical = bool(np.linalg.eigvalsh(sym).min() >= 0.0)
+            # a non-physical inertia (noise on a small one) is left out: the point mass stays
+            out = out.with_payload(p.mass, p.com, sym if physical else None, frame=p.frame)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """Parameters and report as plain data (JSON)."""
+        payload = None
+        if self.payload is not None:
+            payload = {
+                "mass": self.payload.mass,
+                "com": self.payload.com.tolist(),
+                "frame": self.payload.frame,
+                "inertia": self.payload.inertia.tolist(),
+            }
+        rep = self.report
+        return {
+            "friction": self.friction.to_dict(),
+            "payload": payload,
+            "report": {
+                "rms_per_joint": rep.rms_per_joint.tolist(),
+                "rms_before": rep.rms_before.tolist(),
+                "standard_errors": rep.standard_errors,
+                "condition_number": rep.condition_number,
+                "samples": list(rep.samples),
+            },
+        }
+
+
+def _derivatives(
+    t: np.ndarray, q: np.ndarray, tau: np.ndarray, cutoff: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    dt = float(np.median(np.diff(t)))
+    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-9):
+        raise ParameterError("t", "uneven", "evenly sampled (one sample per control period)")
+    nyquist = 0.5 / dt
+    if not 0 < cutoff < nyquist:
+        raise ParameterError("cutoff", cutoff, f"between 0 and {nyquist:g} Hz")
+    b, a = signal.butter(4, cutoff, fs=1.0 / dt)
+    qf = signal.filtfilt(b, a, q, axis=0)
+    tauf = signal.filtfilt(b, a, tau, axis=0)
+    v = np.gradient(qf, dt, axis=0)
+    acc = np.gradient(v, dt, axis=0)
+    return qf, v, acc, tauf
+
+
+def identify(
+    robot: RobotModel,
+    t: ArrayLike,
+    q: ArrayLike,
+    tau: ArrayLike,
+    friction: str = "sigmoid",
+    payload_frame: str | None = None,
+    *,
+    cutoff: float = 8.0,
+    velocity_scale: float = 0.01,
+    holdout: float = 0.2,
+    trim: float = 0.25,
+) -> IdentificationResult:
+    """Fit joint friction (and a payload) to a log of joint positions and applied torques.
+
+    Args:
+        robot: The model as known (its rigid-body torque is subtracted).
+        t: Sample times (k,) [s], evenly spaced (the control period).
+        q: Joint positions as measured (k, n) [rad].
+        tau: Applied joint torques (k, n) [N·m].
+        friction: ``"sigmoid"`` (Gaz et al.) or ``"viscous_coulomb"``.
+        payload_frame: Frame carrying an unknown payload whose mass and centre
+            of mass are fitted; ``None`` fits no payload.
+        cutoff: Low-pass cut-off for ``q`` and ``τ`` [Hz] (keep it above the
+            excitation's highest harmonic and below where encoder noise dominates).
+        velocity_scale: ``v_s`` of the viscous-Coulomb model [rad/s].
+        holdout: Share of the samples, at the end, kept for validation.
+        trim: Time dropped at both ends (the filter's edges) [s].
+
+    Raises:
+        ParameterError: Inconsistent shapes, too few samples, an unknown model.
+        FrameNotFoundError: ``payload_frame`` is not in the model.
+    """
+    if friction not in _FRICTION_MODELS:
+        raise ParameterError("friction", friction, " or ".join(repr(f) for f in _FRICTION_MODELS))
+    t_ = np.asarray(t, dtype=float)
+    q_, tau_ = np.asarray(q, dtype=float), np.asarray(tau, dtype=float)
+    n = robot.nv
+    if t_.ndim != 1 or q_.shape != (t_.size, n) or tau_.shape != q_.shape:
+        raise ParameterError("q, tau", (q_.shape, tau_.shape), f"(len(t), {n}) each")
+    if not (np.all(np.isfinite(q_)) and np.all(np.isfinite(tau_)) and np.all(np.isfinite(t_))):
+        raise ParameterError("log", "non-finite", "finite numbers")
+    vs = positive_real(velocity_scale, "velocity_scale")
+    if not 0.0 < holdout < 0.9:
+        raise ParameterError("holdout", holdout, "in (0, 0.9)")
+    qf, v, acc, tauf = _derivatives(t_, q_, tau_, positive_real(cutoff, "cutoff"))
+    keep = (t_ >= t_[0] + trim) & (t_ <= t_[-1] - trim)
+    idx = np.flatnonzero(keep)
+    if idx.size < 100:
+        raise ParameterError("t", t_.size, "a log longer than its trimmed ends (>= 100 samples)")
+    split = idx[int((1.0 - holdout) * idx.size)]
+    fit_idx, val_idx = idx[idx < split], idx[idx >= split]
+
+    model, data = robot.model, robot.model.createData()
+    rigid = np.array([pin.rnea(model, data, qf[i], v[i], acc[i]) for i in idx])
+    residual = {i: r for i, r in zip(idx, tauf[idx] - rigid, strict=True)}
+    frame = payload_frame
+    joint, placement = (0, pin.SE3.Identity()) if frame is None else _payload_joint(robot, frame)
+    Yp_all = None if frame is None else _payload_columns(robot, qf[idx], v[idx], acc[idx], joint)
+    pos = {i: k for k, i in enumerate(idx)}
+
+    def rows(sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r = np.stack([residual[i] for i in sel])  # (k, n)
+        yp = None if Yp_all is None else Yp_all[[pos[i] for i in sel]]
+        return r, v[sel], (np.zeros((sel.size, n, 0)) if yp is None else yp)
+
+    r_fit, v_fit, yp_fit = rows(fit_idx)
+    n_p = yp_fit.shape[2]
+    Yf = _friction_columns(v_fit, vs)
+    Y = np.concatenate((yp_fit, Yf), axis=2).reshape(-1, n_p + 3 * n)
+    y = r_fit.reshape(-1)
+    theta, *_ = np.linalg.lstsq(Y, y, rcond=None)
+    names = _PAYLOAD_NAMES[:n_p]
+    names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("viscous", "coulomb", "offset")]
+    dof = max(y.size - theta.size, 1)
+    sigma2 = float(np.sum((y - Y @ theta) ** 2)) / dof
+    cov = sigma2 * np.linalg.pinv(Y.T @ Y)
+    cond = _normalised_condition(Y)
+    pi_p = theta[:n_p]
+    fric_lin = theta[n_p:].reshape(n, 3)
+    model_f: Friction = ViscousCoulomb(
+        np.maximum(fric_lin[:, 0], 0.0), np.maximum(fric_lin[:, 1], 0.0), fric_lin[:, 2],
+        velocity_scale=vs,
+    )  # fmt: skip
+    params = dict(zip(names, theta.tolist(), strict=True))
+    errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True))
+
+    if friction == "sigmoid":
+        # unknowns: payload, then per joint φ1, φ2, φ3 (zero at rest by construction)
+        phi1 = np.maximum(2.0 * fric_lin[:, 1], 1e-3)
+        x0 = np.concatenate((pi_p, np.column_stack((phi1, np.full(n, 10.0), np.zeros(n))).ravel()))
+        lower = np.concatenate((np.full(n_p, -np.inf), np.tile([0.0, 0.1, -1.0], n)))
+        upper = np.concatenate((np.full(n_p, np.inf), np.tile([np.inf, 1e3, 1.0], n)))
+        yp_flat = yp_fit.reshape(-1, n_p)
+
+        def sig(x: np.ndarray) -> tuple[np.ndarray, ...]:
+            p = x[n_p:].reshape(n, 3)
+            s = 1.0 / (1.0 + np.exp(-p[:, 1] * (v_fit + p[:, 2])))
+            s0 = 1.0 / (1.0 + np.exp(-p[:, 1] * p[:, 2]))
+            return p, s, s0
+
+        def res(x: np.ndarray) -> np.ndarray:
+            p, s, s0 = sig(x)
+            pred = (yp_flat @ x[:n_p]).reshape(-1, n) + p[:, 0] * (s - s0)
+            return (pred - r_fit).reshape(-1)
+
+        def jac(x: np.ndarray) -> np.ndarray:
+            p, s, s0 = sig(x)
+            k = v_fit.shape[0]
+            J = np.zeros((k, n, n_p + 3 * n))
+            J[:, :, :n_p] = yp_fit
+            jj = np.arange(n)
+            J[:, jj, n_p + 3 * jj] = s - s0
+            J[:, jj, n_p + 3 * jj + 1] = p[:, 0] * (
+                s * (1 - s) * (v_fit + p[:, 2]) - s0 * (1 - s0) * p[:, 2]
+            )
+            J[:, jj, n_p + 3 * jj + 2] = p[:, 0] * p[:, 1] * (s * (1 - s) - s0 * (1 - s0))
+            return J.reshape(-1, n_p + 3 * n)
+
+        sol = least_squares(res, np.clip(x0, lower, upper), jac=jac, bounds=(lower, upper),
+                            x_scale="jac", max_nfev=200)  # fmt: skip
+        x = sol.x
+        pi_p = x[:n_p]
+        p = x[n_p:].reshape(n, 3)
+        model_f = SigmoidFriction(p[:, 0], p[:, 1], p[:, 2])
+        names = _PAYLOAD_NAMES[:n_p]
+        names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("phi1", "phi2", "phi3")]
+        Jx = sol.jac
+        dof = max(sol.fun.size - x.size, 1)
+        cov = float(np.sum(sol.fun**2)) / dof * np.linalg.pinv(Jx.T @ Jx)
+        params = dict(zip(names, x.tolist(), strict=True))
+        errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True))
+
+    payload = None
+    if frame is not None:
+        mass = float(pi_p[0])
+        if mass <= 1e-9:
+            payload = IdentifiedPayload(max(mass, 0.0), np.zeros(3), frame, np.zeros((3, 3)))
+        else:
+            # about the centre of mass, in the payload frame's axes
+            inertia = pin.Inertia.FromDynamicParameters(pi_p)  # in the joint frame
+            local = placement.actInv(inertia)
+            payload = IdentifiedPayload(mass, local.lever.copy(), frame, local.inertia.copy())
+
+    # validation on the held-out samples: the identified model against the one before
+    r_val, v_val, yp_val = rows(val_idx)
+    pred = model_f.torque(v_val)
+    if n_p:
+        pred = pred + (yp_val.reshape(-1, n_p) @ pi_p).reshape(-1, n)
+    rms_after = np.sqrt(np.mean((r_val - pred) ** 2, axis=0))
+    rms_before = np.sqrt(np.mean(r_val**2, axis=0))
+    report = ValidationReport(rms_after, rms_before, errors, cond, (fit_idx.size, val_idx.size))
+    if not math.isfinite(cond):
+        raise ParameterError("log", "degenerate", "a log that excites every joint")
+    return IdentificationResult(model_f, payload, report, params)

@@ -150,3 +150,39 @@ def test_a_model_with_the_plant_friction_removes_its_force_error(panda):
     assert blind > 1.0  # [N] the friction shows up as a contact force
     assert told < 0.05  # [N]
     assert told < 1.5 * ideal  # what is left is the observer's own error, not friction
+
+
+def test_tare_zeroes_an_unknown_payload_and_a_push_still_reads_right(panda):
+    # an unknown 0.5 kg payload reads as a 4.9 N push down and the hand sags 4.9 mm
+    plant = sa.Plant(panda.with_payload(0.5, [0.0, 0.0, 0.1]))
+    ctrl = scenarios.panda_controller(panda)
+    q, v = scenarios.PANDA_Q0.copy(), np.zeros(7)
+    tau = ctrl.reset(q)
+    home = ctrl.reference.position.copy()
+
+    def run(seconds, push=0.0):
+        nonlocal q, v, tau
+        plant.environment = sa.StepForce([0.0, 0.0, push], time=0.0)
+        for _ in range(int(seconds / 1e-3)):
+            q, v = plant.integrate(0.0, q, v, tau, 1e-4, 10)
+            tau = ctrl.step(q)
+
+    run(1.0)
+    assert ctrl.wrench[2] == pytest.approx(-0.5 * 9.81, abs=0.02)  # [N]
+    assert ctrl.estimate.state.position[2] - home[2] == pytest.approx(-4.9e-3, abs=2e-4)  # [m]
+    bias = ctrl.tare()
+    assert np.linalg.norm(bias) > 0.5 and ctrl.tare_torque is bias  # [N·m]
+    run(1.0)
+    assert np.abs(ctrl.wrench).max() < 0.05  # [N] the payload no longer reads as a force
+    np.testing.assert_allclose(ctrl.estimate.state.position, home, atol=2e-4)  # back [m]
+    run(1.0, push=-10.0)
+    assert ctrl.wrench[2] == pytest.approx(-10.0, abs=0.2)  # a push still reads right [N]
+    ctrl.untare()
+    assert ctrl.tare_torque is None
+    v = np.full(7, 0.3)  # knocked: moving at 0.3 rad/s, no tare
+    run(0.02)
+    assert np.abs(ctrl.estimate.velocity).max() > 0.01
+    with pytest.raises(sa.NotAtRestError):
+        ctrl.tare()
+    with pytest.raises(sa.NotResetError):
+        scenarios.panda_controller(panda).tare()

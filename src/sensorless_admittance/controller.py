@@ -15,6 +15,7 @@ from .dynamics import RobotState
 from .exceptions import (
     InvalidArgumentError,
     ModelMismatchError,
+    NotAtRestError,
     NotResetError,
     ParameterError,
     ParameterWarning,
@@ -81,6 +82,9 @@ class AdmittanceController:
     step which limit acted.
     """
 
+    _TARE_WINDOW = 0.05  # time constant of the residual's mean that tare() takes [s]
+    _REST_SPEED = 0.01  # joint speed below which the arm counts as at rest [rad/s]
+
     def __init__(
         self,
         robot: RobotModel,
@@ -146,6 +150,10 @@ class AdmittanceController:
         self._sigma_falling = False  # σ_min(J) has been falling since then
         self._sigma_band = 1e-3 * robot.singularity_threshold
         self._held_back = False  # the reference was held back by the lead last period
+        self._tare: np.ndarray | None = None  # joint-space zero of the estimate
+        self._torque_mean = np.zeros(robot.nv)  # short-time mean of the residual τ̂_ext
+        self._mean_gain = self._dt / (self._TARE_WINDOW + self._dt)
+        self._wrench = np.zeros(robot.task_dim)  # what the admittance was given last
 
     @staticmethod
     def _torque_limits(robot: RobotModel, limits: ArrayLike | str | None) -> np.ndarray | None:
@@ -301,9 +309,49 @@ class AdmittanceController:
         self._status = Status(0)
         self._sigma_anchor, self._sigma_falling = st.sigma_min, False
         self._held_back = False
+        self._torque_mean = np.array(est.torque, dtype=float)
+        self._wrench = np.zeros(self._task.dim)
         out = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
         self._applied = self._apply(out, st, None)
         return self._applied.torque
+
+    def tare(self) -> np.ndarray:
+        """Take the present residual as the zero of the force estimate; return it [N·m].
+
+        The joint-space residual ``τ̂_ext`` (its mean over about the last
+        50 ms) becomes the estimate's zero: what the model still lacks at rest
+        (an unknown payload, a bias) no longer moves the arm. The inner loop
+        still cancels the whole estimate, so the arm holds the payload. The
+        zero is a joint torque: away from where it was taken, a payload's
+        weight changes in joint space and the tare is no longer exact; tare
+        again, or identify the payload (:func:`~sensorless_admittance.identify`).
+        It stays through :meth:`reset` until :meth:`untare`.
+
+        Raises:
+            NotResetError: Before :meth:`reset`.
+            NotAtRestError: The arm is moving (a joint faster than 0.01 rad/s).
+        """
+        if self._applied is None:
+            raise NotResetError("controller")
+        speed = float(np.abs(self._observer.estimate.velocity).max())
+        if speed > self._REST_SPEED:
+            raise NotAtRestError(speed, self._REST_SPEED)
+        self._tare = readonly(self._torque_mean.copy())
+        return self._tare
+
+    def untare(self) -> None:
+        """Forget the zero set by :meth:`tare`."""
+        self._tare = None
+
+    @property
+    def tare_torque(self) -> np.ndarray | None:
+        """The joint-space zero set by :meth:`tare` [N·m], or ``None``."""
+        return self._tare
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """The wrench the admittance was given in the last step: the estimate, tared."""
+        return readonly(self._wrench.copy())
 
     def set_reference(
         self,
@@ -383,7 +431,11 @@ class AdmittanceController:
         if held:
             self._status |= Status.REFERENCE_SATURATED
         self._ref = ref
-        adm = self._admittance.step(est.wrench, self._dt)
+        # the residual's short-time mean, for tare(); the tared wrench drives the admittance
+        self._torque_mean += self._mean_gain * (est.torque - self._torque_mean)
+        wrench = est.wrench if self._tare is None else est.wrench - st.J_pinv.T @ self._tare
+        self._wrench = wrench
+        adm = self._admittance.step(wrench, self._dt)
         pos_c, rot_c = self._task.displace(ref.position, ref.rotation, adm.displacement)
         cmd = TaskTarget(
             pos_c, rot_c, ref.velocity + adm.velocity, ref.acceleration + adm.acceleration

@@ -163,6 +163,22 @@ class NotResetError(SensorlessAdmittanceError, RuntimeError):
         super().__init__(f"{part} not reset: call reset(q0) first")
 
 
+class NotAtRestError(SensorlessAdmittanceError, RuntimeError):
+    """An operation that needs the arm at rest (a tare) was asked while it moves.
+
+    Attributes:
+        speed: The largest joint speed estimate [rad/s].
+        bound: The speed below which the arm counts as at rest [rad/s].
+    """
+
+    def __init__(self, speed: float, bound: float):
+        self.speed = speed
+        self.bound = bound
+        super().__init__(
+            f"the arm is moving (joint speed {speed:.3g} rad/s > {bound:g}): tare at rest"
+        )
+
+
 class DivergenceError(SensorlessAdmittanceError, FloatingPointError):
     """A closed loop diverged.
 

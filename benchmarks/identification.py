@@ -90,7 +90,30 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{spec:16s} {label:11s} {free:14.3f} {rest:14.3f} {push:14.3f}")
             except sa.DivergenceError as exc:
                 print(f"{spec:16s} {label:11s} diverged at {exc.time:.2f} s ({exc.quantity})")
+    dry_friction(robot)
     return 0
+
+
+def dry_friction(robot: sa.RobotModel) -> None:
+    """At rest, dry friction hides whatever torque it can hold: the least error there is."""
+    dry = sa.DryFriction(0.3, nv=robot.nv)
+    plant = robot.with_friction(dry)
+    st = robot.compute(scenarios.PANDA_Q0, np.zeros(robot.nv))
+    # any joint torque within ±0.3 N·m is held without motion, so it cannot be seen:
+    # per task axis the largest force it can hide is 0.3 Σ_j |(J⁺ᵀ)_ij|
+    bound = 0.3 * np.abs(st.J_pinv.T).sum(axis=1)
+    print()
+    print("dry friction 0.3 N·m per joint (holds at rest), 10 N push down from 1 s, at rest:")
+    print("  the force it can hide, per axis x, y, z [N]:", np.round(bound[:3], 2))
+    for label, model in (("URDF", robot), ("smooth dry model", plant)):
+        ctrl = scenarios.panda_controller(model)
+        env = sa.StepForce([0.0, 0.0, -10.0], time=1.0)
+        sim = sa.Simulator(ctrl, env, plant=plant, encoder_resolution=TWENTY_BITS)
+        log = sim.run(3.0, scenarios.PANDA_Q0)
+        err = (log.wrench_est[:, :3] - log.wrench[:, :3])[log.t > 2.5].mean(axis=0)
+        sag = (log.position[-1, 2] - log.position[0, 2]) * 1e3
+        print(f"  {label:17s} estimate error {np.round(err, 3)} N, the hand yields {sag:.2f} mm "
+              f"(F/K = {-10.0 / scenarios.PANDA_STIFFNESS[2] * 1e3:.2f} mm)")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -186,3 +186,30 @@ def test_tare_zeroes_an_unknown_payload_and_a_push_still_reads_right(panda):
         ctrl.tare()
     with pytest.raises(sa.NotResetError):
         scenarios.panda_controller(panda).tare()
+
+
+def test_dry_friction_holds_a_joint_below_its_static_level_and_slides_above(panda):
+    dry = sa.DryFriction(static=0.3, coulomb=0.2, nv=7)
+    plant = sa.Plant(panda.with_friction(dry))
+    q0 = scenarios.PANDA_Q0.copy()
+
+    def push_first_joint(extra, seconds=0.5):
+        q, v = q0.copy(), np.zeros(7)
+        for _ in range(int(seconds / 1e-3)):
+            tau = panda.gravity(q)
+            tau[0] += extra
+            q, v = plant.integrate(0.0, q, v, tau, 1e-4, 10)
+        return q, v
+
+    q, v = push_first_joint(0.29)  # below the 0.3 N·m static level: it holds
+    assert np.abs(q - q0).max() < 1e-9 and np.abs(v).max() < 1e-9
+    q, v = push_first_joint(0.4)  # above: it slides against the 0.2 N·m Coulomb level
+    assert v[0] > 0.01
+    # sliding, joint 1 alone moves: M11 q̈1 ≈ 0.4 − 0.2 at the start (the others held)
+    M11 = panda.mass_matrix(q0)[0, 0]
+    a0 = plant.acceleration(0.0, q0, np.array([1e-2, 0, 0, 0, 0, 0, 0]), panda.gravity(q0)
+                            + np.array([0.4, 0, 0, 0, 0, 0, 0]))  # fmt: skip
+    assert a0[0] == pytest.approx((0.4 - 0.2) / M11, rel=1e-3)
+    assert sa.friction_from_dict(dry.to_dict()) == dry
+    # as a model term it is smooth: the most a function of the velocity can say
+    np.testing.assert_allclose(dry.torque(np.array([1.0] * 7)), 0.2, rtol=1e-6)

@@ -45,6 +45,7 @@ from .exceptions import (
     ViewerError,
 )
 from .friction import (
+    DryFriction,
     Friction,
     SigmoidFriction,
     ViscousCoulomb,
@@ -153,6 +154,7 @@ __all__ = [
     "available_observers",
     "make_observer",
     "planar_2dof_urdf",
+    "DryFriction",
     "Friction",
     "SigmoidFriction",
     "ViscousCoulomb",

@@ -10,6 +10,8 @@ everywhere the model term is used: every observer (evaluated at the
 is per joint, smooth (so observers and RK4 integrate it) and immutable.
 
 - :class:`ViscousCoulomb`: ``τ_f = b q̇ + c tanh(q̇ / v_s) + o``.
+- :class:`DryFriction`: static friction that holds a joint at rest, for plants
+  (the plant integrates the stick-slip exactly; as a model term it is smooth).
 - :class:`SigmoidFriction`: Gaz, Cognetti, Oliva, Robuffo Giordano and De Luca,
   "Dynamic identification of the Franka Emika Panda robot with retrieval of
   feasible parameters using penalty-based optimization", RA-L 2019:
@@ -32,7 +34,14 @@ from . import robot_data
 from ._validation import readonly
 from .exceptions import ParameterError, ShapeError
 
-__all__ = ["Friction", "SigmoidFriction", "ViscousCoulomb", "friction_from_dict", "panda_friction"]
+__all__ = [
+    "DryFriction",
+    "Friction",
+    "SigmoidFriction",
+    "ViscousCoulomb",
+    "friction_from_dict",
+    "panda_friction",
+]
 
 
 def _per_joint(value: ArrayLike, n: int | None, name: str, *, positive: bool) -> np.ndarray:
@@ -235,6 +244,103 @@ class SigmoidFriction(Friction):
         )
 
 
+class DryFriction(Friction):
+    """Dry friction that holds a joint at rest (stiction), then slides: for plants.
+
+    A joint at rest stays at rest while the torque needed to hold it is below
+    its static level ``τ_s``; once moving it loses ``τ_c sign(q̇) + b q̇``. The
+    :class:`~sensorless_admittance.Plant` integrates that exactly (Karnopp's
+    model: the joints inside the stick window have their velocity held at zero,
+    the friction is whatever that takes, up to ``τ_s``). As a *model* term
+    (:meth:`torque`, for an observer or the inner loop) it is the smooth
+    ``τ_c tanh(q̇ / v_s) + b q̇``, the most a function of the velocity can say:
+    at rest the friction torque is not a function of the velocity at all.
+
+    Args:
+        static: ``τ_s`` [N·m], per joint or scalar (with ``nv``).
+        coulomb: ``τ_c`` [N·m]; default ``static``.
+        viscous: ``b`` [N·m·s/rad].
+        stick_velocity: Speed below which a joint may stick [rad/s].
+        velocity_scale: ``v_s`` of the smooth model term [rad/s].
+        nv: Number of joints when every parameter is a scalar.
+    """
+
+    def __init__(
+        self,
+        static: ArrayLike,
+        coulomb: ArrayLike | None = None,
+        viscous: ArrayLike = 0.0,
+        stick_velocity: float = 1e-3,
+        velocity_scale: float = 0.01,
+        nv: int | None = None,
+    ):
+        if nv is None:
+            sizes = [np.size(p) for p in (static, coulomb, viscous) if np.ndim(p) == 1]
+            if not sizes:
+                raise ParameterError("nv", nv, "given when every parameter is a scalar")
+            nv = int(sizes[0])
+        self._s = _per_joint(static, nv, "static", positive=True)
+        self._c = self._s if coulomb is None else _per_joint(coulomb, nv, "coulomb", positive=True)
+        self._b = _per_joint(viscous, nv, "viscous", positive=True)
+        for name, value in (("stick_velocity", stick_velocity), ("velocity_scale", velocity_scale)):
+            if not np.isfinite(float(value)) or float(value) <= 0:
+                raise ParameterError(name, value, "positive [rad/s]")
+        self._v_stick = float(stick_velocity)
+        self._vs = float(velocity_scale)
+
+    @property
+    def nv(self) -> int:
+        """Number of joints."""
+        return int(self._s.size)
+
+    @property
+    def static(self) -> np.ndarray:
+        """``τ_s`` per joint [N·m]."""
+        return self._s
+
+    @property
+    def coulomb(self) -> np.ndarray:
+        """``τ_c`` per joint [N·m]."""
+        return self._c
+
+    @property
+    def viscous(self) -> np.ndarray:
+        """``b`` per joint [N·m·s/rad]."""
+        return self._b
+
+    @property
+    def stick_velocity(self) -> float:
+        """Speed below which a joint may stick [rad/s]."""
+        return self._v_stick
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """The smooth model term ``τ_c tanh(q̇ / v_s) + b q̇`` [N·m]."""
+        return self._c * np.tanh(v / self._vs) + self._b * v
+
+    def derivative(self, v: np.ndarray) -> np.ndarray:
+        """Of the smooth model term [N·m·s/rad]."""
+        t = np.tanh(v / self._vs)
+        return self._c / self._vs * (1.0 - t * t) + self._b
+
+    def sliding(self, v: np.ndarray) -> np.ndarray:
+        """The friction of joints sliding at ``v``: ``τ_c sign(q̇) + b q̇`` [N·m]."""
+        return self._c * np.sign(v) + self._b * v
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as plain lists."""
+        return {
+            "model": "dry",
+            "static": self._s.tolist(),
+            "coulomb": self._c.tolist(),
+            "viscous": self._b.tolist(),
+            "stick_velocity": self._v_stick,
+            "velocity_scale": self._vs,
+        }
+
+    def __repr__(self) -> str:
+        return f"DryFriction(static={self._s.tolist()}, coulomb={self._c.tolist()})"
+
+
 def friction_from_dict(params: dict[str, Any]) -> Friction:
     """The friction model a :meth:`Friction.to_dict` describes."""
     if not isinstance(params, dict) or "model" not in params:
@@ -246,9 +352,11 @@ def friction_from_dict(params: dict[str, Any]) -> Friction:
             return ViscousCoulomb(**args, nv=len(args["viscous"]))
         if kind == "sigmoid":
             return SigmoidFriction(**args)
+        if kind == "dry":
+            return DryFriction(**args, nv=len(args["static"]))
     except (TypeError, KeyError) as exc:
         raise ParameterError("friction", params, f"the parameters of {kind!r}: {exc}") from exc
-    raise ParameterError("friction model", kind, '"viscous_coulomb" or "sigmoid"')
+    raise ParameterError("friction model", kind, '"viscous_coulomb", "sigmoid" or "dry"')
 
 
 def panda_friction() -> SigmoidFriction:

@@ -5,8 +5,12 @@ The plant integrates
 .. math:: M(q)\ddot q + C(q,\dot q)\dot q + G(q) + \tau_f(\dot q) = u + J_6(q)^T w_{env}
 
 with classical fixed-step RK4, the environment wrench evaluated at every
-stage, the torque held over the step. The encoders report the true position
-plus optional seeded Gaussian noise, quantised to their resolution.
+stage, the torque held over the step. A robot with :class:`DryFriction` sticks
+and slips (Karnopp): a joint slower than the stick velocity is held (its
+velocity driven to zero within a millisecond) while the torque that takes stays
+below its static friction; beyond, it slides against its Coulomb level. The
+encoders report the true position plus optional seeded Gaussian noise,
+quantised to their resolution.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validation import positive_real
+from ..friction import DryFriction
 from ..robot import RobotModel
 from .environments import Environment, NoContact
 
@@ -77,9 +82,43 @@ class Plant:
         w = self.wrench(t, q, v)
         J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
         u = tau + J6.reshape(self._shape_J6).T @ w
-        if self._friction is not None:
-            u = u - self._friction.torque(v)
+        friction = self._friction
+        if isinstance(friction, DryFriction):
+            return self._stick_slip(q, v, u, friction)
+        if friction is not None:
+            u = u - friction.torque(v)
         return np.array(pin.aba(self._model, self._data, q, v, u))
+
+    _STICK_TIME = 1e-3  # time over which a stuck joint's residual velocity is driven to zero [s]
+
+    def _stick_slip(
+        self, q: np.ndarray, v: np.ndarray, u: np.ndarray, friction: DryFriction
+    ) -> np.ndarray:
+        """``q̈`` with the joints in the stick window held while their static friction can."""
+        model, data = self._model, self._data
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        b = u - pin.nonLinearEffects(model, data, q, v)
+        stuck = np.abs(v) < friction.stick_velocity
+        f = friction.sliding(v)
+        a = np.zeros_like(v)
+        for _ in range(v.size + 1):
+            free = ~stuck
+            a[:] = 0.0
+            a[stuck] = -v[stuck] / self._STICK_TIME
+            if free.any():
+                rhs = b[free] - f[free] - M[np.ix_(free, stuck)] @ a[stuck]
+                a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs)
+            if not stuck.any():
+                break
+            held = b[stuck] - M[stuck] @ a  # the friction it takes to hold them
+            ratio = np.abs(held) / np.maximum(friction.static[stuck], 1e-12)
+            if ratio.max() <= 1.0:
+                break
+            k = int(np.flatnonzero(stuck)[int(np.argmax(ratio))])  # the first to break free
+            stuck[k] = False
+            f[k] = friction.coulomb[k] * np.sign(held[int(np.argmax(ratio))])
+        return a
 
     def step(
         self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float

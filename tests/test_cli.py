@@ -27,7 +27,7 @@ def run_script(*args, timeout=300):
 
 
 def test_help_explains_every_option(capsys):
-    for sub in ("panda", "simulate"):
+    for sub in ("panda", "simulate", "identify"):
         with pytest.raises(SystemExit) as info:
             cli.main([sub, "--help"])
         assert info.value.code == 0
@@ -343,3 +343,20 @@ def test_plots_read_at_a_glance(tmp_path):
     phase_labels = [t.get_text() for t in figures[0].axes[0].texts]
     assert "push" in phase_labels and "contact" in phase_labels
     plt.close("all")
+
+
+def test_identify_on_a_simulated_panda_then_on_its_log(tmp_path, capsys):
+    out = tmp_path / "id"
+    assert cli.main(["identify", "--duration", "12", "--out", str(out), "--no-plots"]) == 0
+    params = __import__("json").loads((out / "parameters.json").read_text())
+    assert params["payload"]["mass"] == pytest.approx(0.5, rel=0.03)  # [kg]
+    assert params["friction"]["model"] == "sigmoid"
+    assert "held-out samples" in capsys.readouterr().out
+    again = tmp_path / "again"
+    log = str(out / "excitation.npz")
+    args = ["identify", "--log", log, "--friction", "viscous_coulomb", "--out", str(again)]
+    assert cli.main([*args, "--no-plots"]) == 0
+    refit = __import__("json").loads((again / "parameters.json").read_text())
+    assert refit["friction"]["model"] == "viscous_coulomb"
+    assert cli.main(["identify", "--log", str(tmp_path / "missing.npz"), "--out", str(again)]) == 2
+    assert "log file" in capsys.readouterr().err

@@ -275,7 +275,8 @@ class DryFriction(Friction):
         nv: int | None = None,
     ):
         if nv is None:
-            sizes = [np.size(p) for p in (static, coulomb, viscous) if np.ndim(p) == 1]
+            given = [p for p in (static, coulomb, viscous) if p is not None]
+            sizes = [np.size(p) for p in given if np.ndim(p) == 1]
             if not sizes:
                 raise ParameterError("nv", nv, "given when every parameter is a scalar")
             nv = int(sizes[0])

@@ -2,6 +2,7 @@
 
     sensorless-admittance panda [options]
     sensorless-admittance simulate --urdf PATH --ee-frame NAME [--axes x,z] [options]
+    sensorless-admittance identify [--log PATH] [--duration S] [--friction MODEL]
 
 Both write ``replay.html``, PNG plots and ``log.npz`` into ``--out`` and
 print a summary table; ``--live`` also plays the run in a meshcat viewer.
@@ -28,7 +29,7 @@ from ..exceptions import (
 from ..observers import available_observers
 from ..robot import RobotModel
 from ..simulation import SimulationLog
-from . import metrics, outputs, scenarios
+from . import identify_cmd, metrics, outputs, scenarios
 from .progress import ProgressBar
 
 
@@ -63,6 +64,14 @@ def _periods(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _bits(text: str) -> int:
+    """An encoder resolution in bits, 8 to 32."""
+    value = _periods(text)
+    if not 8 <= value <= 32:
+        raise argparse.ArgumentTypeError(f"must be between 8 and 32 bits, got {text}")
     return value
 
 
@@ -217,6 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="start configuration, comma-separated [rad] (default: the neutral configuration)",
     )
     _common(s, "out/simulate")
+    identify_cmd.add_parser(sub, _positive, _bits)
     return parser
 
 
@@ -290,6 +300,8 @@ def _setup(args: argparse.Namespace) -> tuple[RobotModel, AdmittanceController, 
 def run(args: argparse.Namespace) -> int:
     """Run the demo for parsed arguments."""
     _check_output_folder(args.out)
+    if args.command == "identify":
+        return identify_cmd.run(args)
     robot, ctrl, q0, name = _setup(args)
     if args.live or not args.no_replay:
         from ..visualization import visual_model

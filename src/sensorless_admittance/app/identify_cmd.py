@@ -1,0 +1,162 @@
+"""``sensorless-admittance identify``: excite, record, fit, validate, write the parameters.
+
+On a simulated Panda (default) the plant carries what the URDF lacks, the
+published joint friction (Gaz et al. 2019) and a payload, and the encoders
+quantise to ``--encoder-bits``; with ``--log PATH`` the procedure fits a
+recorded ``.npz`` (``t``, ``q``, ``tau``, as ``ExcitationRecord.save`` writes).
+It writes ``parameters.json`` (friction, payload, validation report),
+``excitation.npz`` (when simulated) and ``identification.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..friction import panda_friction
+from ..identification import (
+    ExcitationRecord,
+    IdentificationResult,
+    excitation_trajectory,
+    identify,
+    record_excitation,
+)
+from ..robot import RobotModel
+from ..simulation import Encoder
+from . import scenarios
+
+PAYLOAD_COM = (0.02, -0.01, 0.08)  # the simulated payload's centre of mass, TCP frame [m]
+
+
+def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str], int]) -> None:
+    """Add the ``identify`` command to the CLI's sub-parsers."""
+    p = sub.add_parser(
+        "identify",
+        help="identify joint friction and a payload from joint positions and torques",
+        description=__doc__.split("\n\n")[1].replace("\n", " "),
+    )
+    p.add_argument("--log", type=Path, default=None, help="fit this recorded .npz instead")
+    p.add_argument(
+        "--duration", type=positive, default=30.0, help="excitation length [s] (default 30)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the excitation (default 0)")
+    p.add_argument(
+        "--friction",
+        choices=("sigmoid", "viscous_coulomb"),
+        default="sigmoid",
+        help="friction model fitted (default sigmoid, Gaz et al.)",
+    )
+    p.add_argument(
+        "--payload-frame",
+        default="panda_hand_tcp",
+        help="frame of the payload to identify (default panda_hand_tcp); 'none' for none",
+    )
+    p.add_argument(
+        "--plant-payload",
+        type=float,
+        default=0.5,
+        help=f"mass of the simulated payload [kg] at {PAYLOAD_COM} m in the TCP frame "
+        "(default 0.5)",
+    )
+    p.add_argument(
+        "--encoder-bits", type=bits, default=20, help="simulated encoder resolution (default 20)"
+    )
+    p.add_argument("--out", type=Path, default=Path("out/identify"), help="output folder")
+    p.add_argument("--no-plots", action="store_true", help="skip identification.png")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the identification for parsed arguments; print the report."""
+    robot = scenarios.panda_robot()
+    frame = None if args.payload_frame.lower() == "none" else args.payload_frame
+    args.out.mkdir(parents=True, exist_ok=True)
+    truth = None
+    if args.log is None:
+        plant = robot.with_friction(panda_friction())
+        if args.plant_payload > 0:
+            plant = plant.with_payload(args.plant_payload, PAYLOAD_COM)
+        truth = plant
+        traj = excitation_trajectory(robot, args.duration, seed=args.seed, payload_frame=frame)
+        print(
+            f"exciting a simulated Panda (Gaz friction, {args.plant_payload:g} kg payload, "
+            f"{args.encoder_bits}-bit encoders) for {args.duration:g} s, "
+            f"regressor condition number {traj.condition_number:.1f}"
+        )
+        enc = Encoder(resolution=2 * np.pi / 2**args.encoder_bits)
+        record = record_excitation(plant, robot, traj, encoder=enc)
+        print(f"  recorded {record.t.size} samples: {record.save(args.out / 'excitation.npz')}")
+    else:
+        record = ExcitationRecord.load(args.log)
+        print(f"fitting {args.log} ({record.t.size} samples)")
+    result = identify(robot, record.t, record.q, record.tau, friction=args.friction,
+                      payload_frame=frame)  # fmt: skip
+    print(report(result, truth, args.plant_payload if truth is not None else None))
+    path = args.out / "parameters.json"
+    path.write_text(json.dumps(result.to_dict(), indent=2) + "\n", encoding="utf-8")
+    print(f"\nwrote:\n  {path}")
+    if not args.no_plots:
+        print(f"  {plot(result, robot, truth, args.out / 'identification.png')}")
+    return 0
+
+
+def report(result: IdentificationResult, truth: RobotModel | None, mass: float | None) -> str:
+    """The fitted parameters and the validation, as text."""
+    rep = result.report
+    lines = [f"friction ({result.friction.to_dict()['model']}):"]
+    for key, value in result.friction.to_dict().items():
+        if isinstance(value, list):
+            lines.append(f"  {key:15s} " + " ".join(f"{v:8.4f}" for v in value))
+    if result.payload is not None:
+        p = result.payload
+        line = f"payload on {p.frame}: mass {p.mass:.4f} kg, com {np.round(p.com * 1e3, 2)} mm"
+        if mass:
+            err = np.linalg.norm(p.com - np.asarray(PAYLOAD_COM)) * 1e3
+            line += f" (true {mass:g} kg, {100 * (p.mass / mass - 1):+.2f} %; com off {err:.2f} mm)"
+        lines.append(line)
+    lines.append(f"held-out samples {rep.samples[1]}, fitted on {rep.samples[0]}")
+    lines.append("  torque RMS before [N·m] " + " ".join(f"{v:7.4f}" for v in rep.rms_before))
+    lines.append("  torque RMS after  [N·m] " + " ".join(f"{v:7.4f}" for v in rep.rms_per_joint))
+    lines.append(f"regressor condition number (columns normalised) {rep.condition_number:.1f}")
+    return "\n".join(lines)
+
+
+def plot(result: IdentificationResult, robot: RobotModel, truth: RobotModel | None,
+         path: Path) -> Path:  # fmt: skip
+    """Friction curves per joint (identified, and the truth when simulated), RMS bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = robot.nv
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), constrained_layout=True)
+    v = np.linspace(-1.0, 1.0, 401)
+    vv = v[:, None] * np.ones(n)
+    fitted = result.friction.torque(vv)
+    for j in range(n):
+        (line,) = axes[0].plot(v, fitted[:, j], label=robot.joint_names[j])
+        if truth is not None and truth.friction is not None:
+            axes[0].plot(v, truth.friction.torque(vv)[:, j], ":", color=line.get_color())
+    axes[0].set_xlabel("joint velocity [rad/s]")
+    axes[0].set_ylabel("friction torque [N·m]")
+    title = "identified friction (solid)" + (", plant's (dotted)" if truth is not None else "")
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=7, ncol=4)
+    axes[0].grid(True, alpha=0.3)
+    x = np.arange(n)
+    rep = result.report
+    axes[1].bar(x - 0.2, rep.rms_before, 0.4, label="URDF model")
+    axes[1].bar(x + 0.2, rep.rms_per_joint, 0.4, label="identified")
+    axes[1].set_yscale("log")
+    axes[1].set_xticks(x, robot.joint_names, fontsize=7)
+    axes[1].set_ylabel("held-out torque RMS error [N·m]")
+    axes[1].legend()
+    axes[1].grid(True, axis="y", alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -269,7 +269,11 @@ def test_a_reference_step_is_shaped_not_a_torque_step(planar):
 
 
 def test_a_smooth_path_within_the_limits_passes_unshaped(planar):
-    ctrl = planar_controller(planar)
+    # the measurement stays at q0 while the reference moves: the estimate reads the lag as
+    # a force (21 N at the end) and collision detection would stop the motion; it is off
+    obs = sa.NonlinearObserver(planar, 100.0)
+    ctrl = sa.AdmittanceController(planar, obs, dt=1e-3, collision_thresholds=None,
+                                   **scenarios.PAPER_GAINS)  # fmt: skip
     q0 = scenarios.planar_ik(0.46, 0.15)
     ctrl.reset(q0)
     p0 = ctrl.reference.position.copy()

@@ -20,6 +20,7 @@ import logging
 from .admittance import AdmittanceFilter, AdmittanceState
 from .backstepping import BacksteppingLoop, InnerLoopOutput, InnerLoopTerms
 from .controller import AdmittanceController
+from .detection import FRANKA_JOINT_THRESHOLDS, CollisionDetector, CollisionThresholds
 from .dynamics import RobotDynamics, RobotState
 from .exceptions import (
     DivergenceError,
@@ -100,6 +101,9 @@ __all__ = [
     "AXIS_NAMES",
     "OBSERVERS",
     "AdmittanceController",
+    "CollisionDetector",
+    "CollisionThresholds",
+    "FRANKA_JOINT_THRESHOLDS",
     "AdmittanceFilter",
     "AdmittanceState",
     "BacksteppingLoop",

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike
 from ._validation import as_vector, positive_real, readonly
 from .admittance import AdmittanceFilter
 from .backstepping import BacksteppingLoop, InnerLoopOutput
+from .detection import CollisionDetector, CollisionThresholds
 from .dynamics import RobotState
 from .exceptions import (
     InvalidArgumentError,
@@ -76,6 +77,13 @@ class AdmittanceController:
             [rad]; joints slow down smoothly before it
             (:class:`~sensorless_admittance.limits.JointLimitGuard`). ``None``
             switches the guard off.
+        collision_thresholds: Contact (flag) and collision (reflex) levels on
+            the force estimate (:class:`~sensorless_admittance.CollisionThresholds`,
+            Franka's by default); ``None`` switches detection off. A collision
+            stops the admittance motion and holds the arm until :meth:`resume`.
+        deadband: Per task axis [N, N·m]: what is below it in the force
+            estimate does not move the arm (the rest passes, less the band);
+            default none.
 
     Whatever the limits change, the observer is told the torque actually
     applied, so its estimates stay consistent. :attr:`status` says after each
@@ -84,6 +92,7 @@ class AdmittanceController:
 
     _TARE_WINDOW = 0.05  # time constant of the residual's mean that tare() takes [s]
     _REST_SPEED = 0.01  # joint speed below which the arm counts as at rest [rad/s]
+    _REFLEX_LEAD = 0.03  # share of the lead the command keeps from the hand in the reflex
 
     def __init__(
         self,
@@ -104,6 +113,8 @@ class AdmittanceController:
         max_jump: ArrayLike | None = None,
         max_rejections: int = 5,
         joint_limit_margin: float | None = 0.05,
+        collision_thresholds: CollisionThresholds | None = CollisionThresholds(),  # noqa: B008
+        deadband: ArrayLike | None = None,
     ):
         if not isinstance(observer, Observer):
             raise InvalidArgumentError("observer", "an Observer", observer)
@@ -151,6 +162,23 @@ class AdmittanceController:
         self._sigma_band = 1e-3 * robot.singularity_threshold
         self._held_back = False  # the reference was held back by the lead last period
         self._tare: np.ndarray | None = None  # joint-space zero of the estimate
+        if collision_thresholds is not None and not isinstance(
+            collision_thresholds, CollisionThresholds
+        ):
+            raise InvalidArgumentError(
+                "collision_thresholds", "a CollisionThresholds or None", collision_thresholds
+            )
+        self._detector = (
+            None if collision_thresholds is None else CollisionDetector(robot, collision_thresholds)
+        )
+        self._reflex = False  # the collision reflex holds the arm
+        self._zero_task = readonly(np.zeros(robot.task_dim))
+        self._deadband = None
+        if deadband is not None:
+            band = np.array(np.broadcast_to(np.asarray(deadband, float), (robot.task_dim,)))
+            if np.any(~np.isfinite(band)) or np.any(band < 0):
+                raise ParameterError("deadband", deadband, "finite and >= 0 per task axis")
+            self._deadband = readonly(band)
         self._torque_mean = np.zeros(robot.nv)  # short-time mean of the residual τ̂_ext
         self._mean_gain = self._dt / (self._TARE_WINDOW + self._dt)
         self._wrench = np.zeros(robot.task_dim)  # what the admittance was given last
@@ -311,6 +339,7 @@ class AdmittanceController:
         self._held_back = False
         self._torque_mean = np.array(est.torque, dtype=float)
         self._wrench = np.zeros(self._task.dim)
+        self._reflex = False
         out = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
         self._applied = self._apply(out, st, None)
         return self._applied.torque
@@ -411,6 +440,7 @@ class AdmittanceController:
                 return applied.torque
         est = self._observer.advance(q_used, applied.torque, applied.acceleration, self._dt)
         st = est.state
+        wrench = self._admittance_input(est)
         threshold = self._robot.singularity_threshold
         near_singular = st.sigma_min < threshold
         # near a singularity the reference slows down and may lead the hand less, as
@@ -427,23 +457,26 @@ class AdmittanceController:
         approaching = near_singular and self._sigma_falling
         # held back (out of reach): it stops, until the hand is within half its lead again
         stop = approaching or self._held_back
+        if self._reflex and self._ref is not None:  # it brakes to rest where it is
+            stop, last = True, self._ref
+            target = self._target = TaskTarget(
+                last.position, last.rotation, self._zero_task, self._zero_task
+            )
         ref, held = self._shaper.step(target, 0.0 if stop else scale)
         if held:
             self._status |= Status.REFERENCE_SATURATED
         self._ref = ref
-        # the residual's short-time mean, for tare(); the tared wrench drives the admittance
-        self._torque_mean += self._mean_gain * (est.torque - self._torque_mean)
-        wrench = est.wrench if self._tare is None else est.wrench - st.J_pinv.T @ self._tare
-        self._wrench = wrench
         adm = self._admittance.step(wrench, self._dt)
         pos_c, rot_c = self._task.displace(ref.position, ref.rotation, adm.displacement)
         cmd = TaskTarget(
             pos_c, rot_c, ref.velocity + adm.velocity, ref.acceleration + adm.acceleration
         )
         z1 = self._task.pose_error(st.position, st.rotation, pos_c, rot_c)
-        excess = self._shaper.lead_excess(z1, scale)
+        # in the collision reflex the reference follows the hand closely while it stops
+        lead_scale = scale * self._REFLEX_LEAD if self._reflex else scale
+        excess = self._shaper.lead_excess(z1, lead_scale)
         if excess is None and self._held_back:  # held until the hand is back within half
-            self._held_back = self._shaper.lead_ratio(z1, scale) > 0.5
+            self._held_back = self._shaper.lead_ratio(z1, lead_scale) > 0.5
         else:
             self._held_back = excess is not None
         if excess is not None:  # out of reach: hold the reference back, the hand stops
@@ -467,6 +500,63 @@ class AdmittanceController:
                 self._status |= Status.JOINT_LIMIT
         self._applied = self._apply(out, st, applied.torque)
         return self._applied.torque
+
+    def _admittance_input(self, est: ObserverEstimate) -> np.ndarray:
+        """The wrench the admittance is given: tared, checked for contact, deadbanded."""
+        # the residual's short-time mean, for tare()
+        self._torque_mean += self._mean_gain * (est.torque - self._torque_mean)
+        if self._tare is None:
+            torque, wrench = est.torque, est.wrench
+        else:
+            torque = est.torque - self._tare
+            wrench = est.wrench - est.state.J_pinv.T @ self._tare
+        if self._detector is not None:
+            contact, collision = self._detector.check(torque, wrench)
+            if contact:
+                self._status |= Status.CONTACT
+            if collision and not self._reflex:
+                self._enter_reflex(est.state)
+        if self._reflex:  # the admittance stays still until resume()
+            self._status |= Status.COLLISION
+            wrench = self._zero_task
+        elif self._deadband is not None:
+            wrench = np.sign(wrench) * np.maximum(np.abs(wrench) - self._deadband, 0.0)
+        self._wrench = wrench
+        return wrench
+
+    def _enter_reflex(self, state: RobotState) -> None:
+        """Stop the admittance motion: the reference brakes to rest and the arm holds there.
+
+        The reference starts where the hand is, at its speed (an impact moves
+        the hand before the estimate sees it: holding the last command instead
+        pulled the Panda back against a 60 N step with more torque than it
+        has), and brakes within the reference's acceleration limits; the
+        admittance starts again from rest after :meth:`resume`.
+        """
+        hand_velocity = readonly(state.J @ state.v)
+        moving = TaskTarget(state.position, state.rotation, hand_velocity, self._zero_task)
+        self._ref = moving
+        self._shaper.reset(moving)
+        self._admittance.reset()
+        self._reflex = True
+
+    def resume(self) -> None:
+        """Leave the collision reflex: the admittance follows the force estimate again.
+
+        The arm keeps holding the pose where the reflex stopped it (the
+        reference is there); set a new one with :meth:`set_reference`.
+        """
+        self._reflex = False
+
+    @property
+    def in_collision(self) -> bool:
+        """Whether the collision reflex holds the arm (until :meth:`resume`)."""
+        return self._reflex
+
+    @property
+    def collision_detector(self) -> CollisionDetector | None:
+        """The contact and collision detector (``None``: off)."""
+        return self._detector
 
     def _apply(
         self, out: InnerLoopOutput, state: RobotState, previous: np.ndarray | None

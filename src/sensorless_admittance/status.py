@@ -27,6 +27,11 @@ class Status(enum.IntFlag):
     """The reference was held back: shaped (velocity or acceleration limit) or out of reach."""
     FAULT = 64
     """The controller is in a fault state: it holds its last safe torque until ``reset``."""
+    CONTACT = 128
+    """The external-force estimate is past a contact threshold (flagged only)."""
+    COLLISION = 256
+    """A collision threshold was crossed: the admittance stopped and the arm holds, until
+    ``resume()``."""
 
     def names(self) -> list[str]:
         """Names of the flags that are set."""

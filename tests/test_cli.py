@@ -360,3 +360,17 @@ def test_identify_on_a_simulated_panda_then_on_its_log(tmp_path, capsys):
     assert refit["friction"]["model"] == "viscous_coulomb"
     assert cli.main(["identify", "--log", str(tmp_path / "missing.npz"), "--out", str(again)]) == 2
     assert "log file" in capsys.readouterr().err
+
+
+def test_panda_realistic_identifies_then_runs_on_the_identified_model(tmp_path, capsys):
+    out = tmp_path / "real"
+    args = ["panda", "--realistic", "--excitation", "12", "--out", str(out)]
+    assert cli.main([*args, "--no-replay", "--no-plots"]) == 0
+    text = capsys.readouterr().out
+    assert "payload on panda_hand_tcp: mass 0.50" in text
+    row = re.search(r"whole run \(RMS\)\s+([\d.]+) N\s+([\d.]+) N", text)
+    assert row, text
+    before, after = float(row.group(1)), float(row.group(2))
+    # measured (6 s demo, 30 s excitation): 4.83 N on the URDF model, 0.51 N identified;
+    # what is left is the 20-bit quantisation seen by the observer at omega = 250 rad/s
+    assert before > 3.0 and after < before / 4

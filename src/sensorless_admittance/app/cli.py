@@ -199,6 +199,20 @@ def build_parser() -> argparse.ArgumentParser:
         description="The Franka Panda demo (fingers locked, six axes at panda_hand_tcp).",
     )
     _common(p, "out/panda")
+    p.add_argument(
+        "--realistic",
+        action="store_true",
+        help="a plant the model does not match: the Panda's friction (Gaz et al.) and a "
+        "0.5 kg payload the controller is not told about, 20-bit encoders; the run excites "
+        "the arm, identifies both, then runs the demo on the identified model and prints "
+        "the force error before and after",
+    )
+    p.add_argument(
+        "--excitation",
+        type=_positive,
+        default=30.0,
+        help="excitation length for --realistic [s] (default 30)",
+    )
     s = sub.add_parser(
         "simulate", help="any fixed-base URDF", description="Run the contact demo on your own URDF."
     )
@@ -281,7 +295,11 @@ def _check_output_folder(out: Path) -> None:
 
 def _setup(args: argparse.Namespace) -> tuple[RobotModel, AdmittanceController, np.ndarray, str]:
     robot, q0, name = _robot_and_start(args)
-    ctrl = scenarios.default_controller(
+    return robot, _controller(args, robot), q0, name
+
+
+def _controller(args: argparse.Namespace, robot: RobotModel) -> AdmittanceController:
+    return scenarios.default_controller(
         robot,
         args.observer,
         args.dt,
@@ -294,7 +312,6 @@ def _setup(args: argparse.Namespace) -> tuple[RobotModel, AdmittanceController, 
         torque_rate_limit=args.torque_rate_limit or None,
         damping_ratio=args.damping_ratio,
     )
-    return robot, ctrl, q0, name
 
 
 def run(args: argparse.Namespace) -> int:
@@ -307,16 +324,24 @@ def run(args: argparse.Namespace) -> int:
         from ..visualization import visual_model
 
         visual_model(robot)  # missing meshes fail now, not after the run
-    scenario = scenarios.contact_demo(
-        ctrl,
-        q0,
-        duration=args.duration,
-        push_force=args.push,
-        table_stiffness=args.table_stiffness,
-        encoder_noise=args.encoder_noise,
-        seed=args.seed,
-        delay=args.delay,
-    )
+    demo = {
+        "duration": args.duration,
+        "push_force": args.push,
+        "table_stiffness": args.table_stiffness,
+        "encoder_noise": args.encoder_noise,
+        "seed": args.seed,
+        "delay": args.delay,
+    }
+    before = None
+    if getattr(args, "realistic", False):
+        plant, identified = identify_cmd.realistic(robot, args.excitation, args.seed)
+        demo.update(plant=plant, encoder_resolution=identify_cmd.TWENTY_BITS)
+        blind = scenarios.contact_demo(_controller(args, robot), q0, **demo)
+        print("the demo on the URDF model (the plant has friction and a payload) ...")
+        before = blind.run()
+        ctrl = _controller(args, identified)
+        name += " (realistic plant, identified model)"
+    scenario = scenarios.contact_demo(ctrl, q0, **demo)
     gain = (
         f"K {args.momentum_gain:g} 1/s"
         if args.observer == "momentum"
@@ -350,6 +375,8 @@ def run(args: argparse.Namespace) -> int:
         summary = metrics.contact_summary(scenario, log)
         print()
         print(summary.table())
+        if before is not None:
+            print(identify_cmd.before_after(before, log))
         counts = log.status_counts()
         if counts:
             steps = ", ".join(f"{name.replace('_', ' ')} {n}" for name, n in counts.items())

@@ -31,6 +31,8 @@ from ..simulation import Encoder
 from . import scenarios
 
 PAYLOAD_COM = (0.02, -0.01, 0.08)  # the simulated payload's centre of mass, TCP frame [m]
+PAYLOAD_MASS = 0.5  # [kg]
+TWENTY_BITS = 2 * np.pi / 2**20  # encoder resolution [rad]
 
 
 def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str], int]) -> None:
@@ -102,6 +104,39 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_plots:
         print(f"  {plot(result, robot, truth, args.out / 'identification.png')}")
     return 0
+
+
+def realistic(robot: RobotModel, duration: float, seed: int) -> tuple[RobotModel, RobotModel]:
+    """A plant with Gaz friction and a 0.5 kg payload, and the model identified on it.
+
+    Excites the plant for ``duration`` seconds (20-bit encoders), identifies
+    sigmoid friction and the payload at the TCP, prints the report; returns
+    ``(plant, identified model)``.
+    """
+    plant = robot.with_friction(panda_friction()).with_payload(PAYLOAD_MASS, PAYLOAD_COM)
+    traj = excitation_trajectory(robot, duration, seed=seed)
+    print(f"exciting the arm for {duration:g} s to identify its friction and payload ...")
+    record = record_excitation(plant, robot, traj, encoder=Encoder(resolution=TWENTY_BITS))
+    result = identify(robot, record.t, record.q, record.tau, payload_frame=robot.ee_frame)
+    print(report(result, plant, PAYLOAD_MASS))
+    return plant, result.apply(robot)
+
+
+def before_after(before: Any, after: Any) -> str:
+    """Force-estimate error of the demo on the URDF model and on the identified one."""
+
+    def rms(log: Any, moving: bool) -> float:
+        err = log.wrench_est[:, :3] - log.wrench[:, :3]
+        sel = np.ones(len(log.t), dtype=bool) if moving else np.abs(log.wrench[:, 2]) > 0.5
+        return float(np.sqrt(np.mean(np.sum(err[sel] ** 2, axis=1))))
+
+    rows = [
+        ("force-estimate error, whole run (RMS)", rms(before, True), rms(after, True)),
+        ("force-estimate error, in contact (RMS)", rms(before, False), rms(after, False)),
+    ]
+    lines = ["", f"{'':40s} {'URDF model':>12s} {'identified':>12s}"]
+    lines += [f"{name:40s} {a:10.3f} N {b:10.3f} N" for name, a, b in rows]
+    return "\n".join(lines)
 
 
 def report(result: IdentificationResult, truth: RobotModel | None, mass: float | None) -> str:

@@ -213,3 +213,12 @@ def test_dry_friction_holds_a_joint_below_its_static_level_and_slides_above(pand
     assert sa.friction_from_dict(dry.to_dict()) == dry
     # as a model term it is smooth: the most a function of the velocity can say
     np.testing.assert_allclose(dry.torque(np.array([1.0] * 7)), 0.2, rtol=1e-6)
+
+
+def test_scaled_masses_scale_gravity_and_inertia(panda):
+    heavy = panda.with_scaled_masses(1.1)
+    q = scenarios.PANDA_Q0
+    np.testing.assert_allclose(heavy.gravity(q), 1.1 * panda.gravity(q), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(heavy.mass_matrix(q), 1.1 * panda.mass_matrix(q), rtol=1e-12)
+    with pytest.raises(sa.ParameterError):
+        panda.with_scaled_masses(0.0)

@@ -401,6 +401,24 @@ class RobotModel:
         """
         return self._rebuilt(friction=friction)
 
+    def with_scaled_masses(self, factor: float) -> RobotModel:
+        """The same robot with every link's mass and rotational inertia times ``factor``.
+
+        For model-error studies: a plant whose links are heavier (``factor > 1``)
+        or lighter than the model says.
+
+        Raises:
+            ParameterError: ``factor`` is not positive.
+        """
+        factor = positive_real(factor, "factor")
+        model = pin.Model(self._model)
+        for j in range(1, model.njoints):
+            inertia = model.inertias[j]
+            model.inertias[j] = pin.Inertia(
+                inertia.mass * factor, inertia.lever, inertia.inertia * factor
+            )
+        return self._rebuilt(model=model)
+
     def with_payload(
         self,
         mass: float,

@@ -352,6 +352,7 @@ def test_identify_on_a_simulated_panda_then_on_its_log(tmp_path, capsys):
     assert params["payload"]["mass"] == pytest.approx(0.5, rel=0.03)  # [kg]
     assert params["friction"]["model"] == "sigmoid"
     assert "held-out samples" in capsys.readouterr().out
+    assert "torque RMS after" in (out / "report.txt").read_text()
     again = tmp_path / "again"
     log = str(out / "excitation.npz")
     args = ["identify", "--log", log, "--friction", "viscous_coulomb", "--out", str(again)]

@@ -222,3 +222,60 @@ def test_scaled_masses_scale_gravity_and_inertia(panda):
     np.testing.assert_allclose(heavy.mass_matrix(q), 1.1 * panda.mass_matrix(q), rtol=1e-12)
     with pytest.raises(sa.ParameterError):
         panda.with_scaled_masses(0.0)
+
+
+@pytest.mark.parametrize("observer", ["proposed", "eso", "esmo", "momentum"])
+def test_set_payload_takes_the_weight_off_the_estimate_without_a_torque_bump(panda, observer):
+    com = [0.0, 0.0, 0.1]
+    plant = sa.Plant(panda.with_payload(0.5, com))
+    ctrl = scenarios.panda_controller(panda, observer)
+    q, v = scenarios.PANDA_Q0.copy(), np.zeros(7)
+    tau = ctrl.reset(q)
+    taus = []
+    for k in range(1500):
+        if k == 1000:  # at rest, the payload read as a 4.9 N push: now the model has it
+            assert ctrl.wrench[2] == pytest.approx(-4.905, abs=0.05)
+            model = ctrl.set_payload(0.5, com)
+            assert ctrl.robot is model and model.gravity(q)[3] != panda.gravity(q)[3]
+        q, v = plant.integrate(0.0, q, v, tau, 1e-4, 10)
+        tau = ctrl.step(q)
+        taus.append(tau.copy())
+    jump = np.abs(np.diff(taus, axis=0))[995:1005].max()
+    steady = np.abs(np.diff(taus, axis=0))[900:995].max()
+    assert jump < max(10 * steady, 0.02)  # [N·m] per step: no bump at the switch
+    assert np.abs(ctrl.wrench[:3]).max() < 0.05  # the weight no longer reads as a force [N]
+    assert ctrl.set_payload(0.0) is panda  # removed: back to the model it was built on
+
+
+def test_set_payload_after_a_tare_leaves_the_admittance_input_alone(panda):
+    plant = sa.Plant(panda.with_payload(0.5, [0.0, 0.0, 0.1]))
+    ctrl = scenarios.panda_controller(panda)
+    q, v = scenarios.PANDA_Q0.copy(), np.zeros(7)
+    tau = ctrl.reset(q)
+    wrenches = []
+    for k in range(1800):
+        if k == 1000:
+            ctrl.tare()
+        if k == 1500:
+            ctrl.set_payload(0.5, [0.0, 0.0, 0.1])
+            assert np.abs(ctrl.tare_torque).max() < 0.02  # the model explains it now [N·m]
+        q, v = plant.integrate(0.0, q, v, tau, 1e-4, 10)
+        tau = ctrl.step(q)
+        wrenches.append(ctrl.wrench[:3].copy())
+    step = np.abs(np.diff(wrenches, axis=0))[1490:1510].max()
+    assert step < 0.005  # [N per period] the admittance input does not jump at the switch
+    assert np.abs(wrenches[1500:]).max() < 0.05  # [N]
+
+
+def test_rebase_refuses_another_arm(panda, planar):
+    obs = sa.NonlinearObserver(panda, 250.0)
+    with pytest.raises(sa.NotResetError):
+        obs.rebase(panda.with_payload(1.0, [0, 0, 0.1]), np.zeros(7))
+    obs.reset(scenarios.PANDA_Q0)
+    with pytest.raises(sa.ModelMismatchError):
+        obs.rebase(planar, np.zeros(2))
+    with pytest.raises(sa.ModelMismatchError):
+        obs.rebase(panda.with_axes(("z",)), np.zeros(7))
+    est = obs.rebase(panda.with_payload(1.0, [0, 0, 0.1]), panda.gravity(scenarios.PANDA_Q0))
+    # at rest under the URDF's gravity torque, the heavier model sees the missing weight
+    assert est.wrench[2] == pytest.approx(9.81, abs=0.01)  # [N] pushing up, as it were

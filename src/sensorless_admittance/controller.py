@@ -93,6 +93,7 @@ class AdmittanceController:
     _TARE_WINDOW = 0.05  # time constant of the residual's mean that tare() takes [s]
     _REST_SPEED = 0.01  # joint speed below which the arm counts as at rest [rad/s]
     _REFLEX_LEAD = 0.03  # share of the lead the command keeps from the hand in the reflex
+    _HANDOVER = 0.5  # time over which a model change reaches the admittance [s]
 
     def __init__(
         self,
@@ -123,6 +124,7 @@ class AdmittanceController:
                 "observer was built on a different RobotModel: build both on the same one"
             )
         self._robot = robot
+        self._base_robot = robot  # the model before any set_payload
         self._task = robot.task
         self._dt = positive_real(dt, "dt")
         observer.claim(self)
@@ -172,6 +174,8 @@ class AdmittanceController:
             None if collision_thresholds is None else CollisionDetector(robot, collision_thresholds)
         )
         self._reflex = False  # the collision reflex holds the arm
+        self._handover = np.zeros(robot.nv)  # estimate change of a set_payload, fading in
+        self._handover_left = 0.0
         self._zero_task = readonly(np.zeros(robot.task_dim))
         self._deadband = None
         if deadband is not None:
@@ -340,9 +344,50 @@ class AdmittanceController:
         self._torque_mean = np.array(est.torque, dtype=float)
         self._wrench = np.zeros(self._task.dim)
         self._reflex = False
+        self._handover_left = 0.0
         out = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
         self._applied = self._apply(out, st, None)
         return self._applied.torque
+
+    def set_payload(
+        self,
+        mass: float,
+        com: ArrayLike = (0.0, 0.0, 0.0),
+        inertia: ArrayLike | None = None,
+        frame: str | None = None,
+    ) -> RobotModel:
+        """Tell the controller about a payload now, without a torque bump; return the model.
+
+        The model becomes the one the controller was built on with this
+        payload (``mass = 0`` removes it; see :meth:`RobotModel.with_payload`).
+        The observer takes the new model with :meth:`Observer.rebase
+        <sensorless_admittance.observers.Observer.rebase>`: the disturbance
+        estimate gives up what the model now explains, so the torque stays
+        continuous and the payload's weight stops reading as a force (a tare
+        taken before is corrected by the same amount).
+
+        Raises:
+            NotResetError: Before :meth:`reset`.
+        """
+        applied = self._applied
+        if applied is None:
+            raise NotResetError("controller")
+        base = self._base_robot
+        robot = base if mass == 0 else base.with_payload(mass, com, inertia, frame)
+        before = self._observer.estimate.torque
+        est = self._observer.rebase(robot, applied.torque)
+        self._robot = robot
+        # the observer's model term for the coming period, on the new model
+        self._applied = InnerLoopOutput(applied.torque, est.state.acceleration(applied.torque))
+        change = before - est.torque  # what the estimate gave up to the model
+        if self._tare is not None:  # the tare held it: it gives it up instead, no change
+            self._tare = readonly(self._tare - change)
+        else:
+            # the admittance sees the change fade in over _HANDOVER seconds: a step in its
+            # input would step its acceleration (ΔF / M_d), and the torque with it
+            self._handover = change
+            self._handover_left = self._HANDOVER
+        return robot
 
     def tare(self) -> np.ndarray:
         """Take the present residual as the zero of the force estimate; return it [N·m].
@@ -505,11 +550,16 @@ class AdmittanceController:
         """The wrench the admittance is given: tared, checked for contact, deadbanded."""
         # the residual's short-time mean, for tare()
         self._torque_mean += self._mean_gain * (est.torque - self._torque_mean)
-        if self._tare is None:
+        offset = self._tare
+        if self._handover_left > 0.0:  # a model change fading in (set_payload)
+            self._handover_left = max(self._handover_left - self._dt, 0.0)
+            fading = -self._handover * (self._handover_left / self._HANDOVER)
+            offset = fading if offset is None else offset + fading
+        if offset is None:
             torque, wrench = est.torque, est.wrench
         else:
-            torque = est.torque - self._tare
-            wrench = est.wrench - est.state.J_pinv.T @ self._tare
+            torque = est.torque - offset
+            wrench = est.wrench - est.state.J_pinv.T @ offset
         if self._detector is not None:
             contact, collision = self._detector.check(torque, wrench)
             if contact:

@@ -5,7 +5,7 @@ published joint friction (Gaz et al. 2019) and a payload, and the encoders
 quantise to ``--encoder-bits``; with ``--log PATH`` the procedure fits a
 recorded ``.npz`` (``t``, ``q``, ``tau``, as ``ExcitationRecord.save`` writes).
 It writes ``parameters.json`` (friction, payload, validation report),
-``excitation.npz`` (when simulated) and ``identification.png``.
+``report.txt``, ``excitation.npz`` (when simulated) and ``identification.png``.
 """
 
 from __future__ import annotations
@@ -97,10 +97,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"fitting {args.log} ({record.t.size} samples)")
     result = identify(robot, record.t, record.q, record.tau, friction=args.friction,
                       payload_frame=frame)  # fmt: skip
-    print(report(result, truth, args.plant_payload if truth is not None else None))
+    text = report(result, truth, args.plant_payload if truth is not None else None)
+    print(text)
     path = args.out / "parameters.json"
     path.write_text(json.dumps(result.to_dict(), indent=2) + "\n", encoding="utf-8")
-    print(f"\nwrote:\n  {path}")
+    (args.out / "report.txt").write_text(text + "\n", encoding="utf-8")
+    print(f"\nwrote:\n  {path}\n  {args.out / 'report.txt'}")
     if not args.no_plots:
         print(f"  {plot(result, robot, truth, args.out / 'identification.png')}")
     return 0

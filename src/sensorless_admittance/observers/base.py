@@ -13,7 +13,13 @@ from numpy.typing import ArrayLike
 from .._discrete import foh_zoh
 from .._validation import as_vector, positive_real, readonly
 from ..dynamics import RobotDynamics, RobotState
-from ..exceptions import InvalidArgumentError, NotResetError, OwnershipError, ParameterWarning
+from ..exceptions import (
+    InvalidArgumentError,
+    ModelMismatchError,
+    NotResetError,
+    OwnershipError,
+    ParameterWarning,
+)
 from ..robot import RobotModel
 
 
@@ -182,6 +188,47 @@ class Observer(ABC):
         self._owner = weakref.ref(owner)
 
     # -------------------------------------------------------- for subclasses
+    def rebase(self, robot: RobotModel, tau: ArrayLike) -> ObserverEstimate:
+        """Switch to another model of the same arm without a jump in what it predicts.
+
+        A payload now in the model, or friction identified: the model term
+        changes, and the disturbance estimate takes what the model now explains,
+        so that the joint acceleration predicted under ``tau`` (the torque being
+        applied) stays the same: ``d̂' = d̂ + M⁻¹(τ − n) − M'⁻¹(τ − n')``. The
+        velocity estimate is kept.
+
+        Args:
+            robot: The new model (same joints, same task).
+            tau: The torque applied over the present period [N·m].
+
+        Raises:
+            NotResetError: Before :meth:`reset`.
+            ModelMismatchError: ``robot`` has other joints or another task.
+        """
+        est = self.estimate
+        if not isinstance(robot, RobotModel):
+            raise InvalidArgumentError("robot", "a RobotModel", robot)
+        old = self._robot
+        if robot.nq != old.nq or robot.nv != old.nv or robot.task != old.task:
+            raise ModelMismatchError(
+                "rebase needs a model of the same arm: same joints and task axes"
+            )
+        tau_ = as_vector(tau, self._n, "tau")
+        st = est.state
+        total = est.disturbance + st.acceleration(tau_)  # what the old model predicts
+        dynamics = RobotDynamics(robot)
+        new = dynamics.compute(np.array(st.q), np.array(st.v))
+        disturbance = total - new.acceleration(tau_)
+        self._robot, self._dynamics = robot, dynamics
+        self._estimate = self._rebased(new, disturbance - est.disturbance, disturbance)
+        return self._estimate
+
+    def _rebased(
+        self, state: RobotState, shift: np.ndarray, disturbance: np.ndarray
+    ) -> ObserverEstimate:
+        """Move the internal disturbance state by ``shift`` [rad/s²]; the new estimate."""
+        raise NotImplementedError(f"{type(self).__name__} cannot change its model on line")
+
     def _make_estimate(
         self, state: RobotState, disturbance: np.ndarray, torque: np.ndarray | None = None
     ) -> ObserverEstimate:
@@ -269,6 +316,15 @@ class LinearObserver(Observer):
         self._gain[:, k + 2] = g_a
         self._out[:, :k] = self._h[:, :k]
         self._out[:, k + 1] = self._h[:, k]
+
+    def _rebased(
+        self, state: RobotState, shift: np.ndarray, disturbance: np.ndarray
+    ) -> ObserverEstimate:
+        # the state change that moves d̂ by the shift and leaves x̂2 alone (least norm):
+        # for the paper's observer (k = 2) it is unique, for the ESO it is the x̂3 state
+        c = np.linalg.pinv(self._h[:, : self._k]) @ np.array([0.0, 1.0])
+        self._buf[: self._k] += np.outer(c, shift)
+        return self._make_estimate(state, disturbance)
 
     def _update(self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray) -> ObserverEstimate:
         buf, k = self._buf, self._k

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from .._validation import positive_real
+from ..dynamics import RobotState
 from ..exceptions import ParameterError
 from ..robot import RobotModel
 from .base import Observer, ObserverEstimate
@@ -88,6 +89,12 @@ class ExtendedSlidingModeObserver(Observer):
     def substeps(self) -> int:
         """Sub-steps per period used for the last period length."""
         return self._substeps
+
+    def _rebased(
+        self, state: RobotState, shift: np.ndarray, disturbance: np.ndarray
+    ) -> ObserverEstimate:
+        self._x[2] += shift  # d̂ is a state of its own
+        return self._make_estimate(state, disturbance)
 
     def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
         self._x[0] = q0

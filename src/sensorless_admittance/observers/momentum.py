@@ -79,6 +79,14 @@ class MomentumObserver(Observer):
         self._filt = math.exp(-self._cutoff * dt)
         self._lag = math.exp(-self._gain * dt)
 
+    def _rebased(
+        self, state: RobotState, shift: np.ndarray, disturbance: np.ndarray
+    ) -> ObserverEstimate:
+        # the residual is τ̂_ext itself; momentum and drift restart on the new model
+        self._r = state.M @ disturbance
+        self._p_prev, self._beta_prev = self._momentum_terms(state)
+        return self._make_estimate(state, disturbance, self._r.copy())
+
     def _momentum_terms(self, st: RobotState) -> tuple[np.ndarray, np.ndarray]:
         """Momentum ``p = M v`` and drift ``β = Cᵀv − G`` at a state."""
         return st.M @ st.v, self._dynamics.momentum_terms(st.q, st.v)

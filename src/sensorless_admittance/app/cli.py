@@ -175,6 +175,13 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         default=0,
         help="actuation delay of the simulated arm [control periods] (default 0)",
     )
+    p.add_argument(
+        "--plant",
+        choices=("pinocchio", "mujoco"),
+        default="pinocchio",
+        help="what integrates the simulated arm: the library's RK4 on Pinocchio (default) "
+        "or MuJoCo (needs the mujoco extra; the environments act as end-effector wrenches)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -331,6 +338,7 @@ def run(args: argparse.Namespace) -> int:
         "encoder_noise": args.encoder_noise,
         "seed": args.seed,
         "delay": args.delay,
+        "engine": args.plant,
     }
     before = None
     if getattr(args, "realistic", False):

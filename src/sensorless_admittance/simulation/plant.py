@@ -73,6 +73,11 @@ class Plant:
         twist = pin.getFrameVelocity(model, data, self._fid, _LWA).vector
         return EndEffectorMotion(oMf.translation.copy(), oMf.rotation.copy(), twist.copy())
 
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """The end-effector frame Jacobian at ``q``, world-aligned (6 x n; inputs not checked)."""
+        J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
+        return np.array(J6).reshape(self._shape_J6)
+
     def wrench(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Environment wrench (6,) at time ``t`` and state ``(q, v)`` [N, N·m]."""
         return self.environment.wrench(t, *self.ee_motion(q, v))

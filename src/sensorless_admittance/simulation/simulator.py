@@ -24,6 +24,7 @@ from ..robot import RobotModel
 from .divergence import DivergenceMonitor
 from .environments import Environment
 from .log import SimulationLog
+from .mujoco_plant import MujocoPlant
 from .plant import Encoder, Plant
 
 __all__ = ["ReferenceFn", "Simulator", "StepCallback"]
@@ -52,6 +53,9 @@ class Simulator:
             know; real drives and field buses add one to three periods).
         divergence: When a run counts as diverged (:class:`DivergenceMonitor`);
             ``None`` stops only on non-finite numbers.
+        engine: ``"pinocchio"`` (the library's RK4 plant, default) or
+            ``"mujoco"`` (:class:`~sensorless_admittance.simulation.mujoco_plant.MujocoPlant`:
+            the same robot integrated by MuJoCo; needs the ``mujoco`` extra).
     """
 
     def __init__(
@@ -66,13 +70,13 @@ class Simulator:
         plant: RobotModel | None = None,
         delay: int = 0,
         divergence: DivergenceMonitor | None = DivergenceMonitor(),  # noqa: B008 - frozen
+        engine: str = "pinocchio",
     ):
         self.controller = controller
         robot = controller.robot
         plant_robot = plant if plant is not None else robot
         if plant_robot.nv != robot.nv:
             raise ParameterError("plant", plant_robot, f"a model with nv={robot.nv}")
-        self.plant = Plant(plant_robot, environment)
         dt = controller.dt
         plant_dt = dt / 10 if plant_dt is None else positive_real(plant_dt, "plant_dt")
         ratio = dt / plant_dt
@@ -80,6 +84,13 @@ class Simulator:
         if self.substeps < 1 or abs(ratio - self.substeps) > 1e-9 * ratio:
             raise ParameterError("plant_dt", plant_dt, f"a divisor of the control period {dt}")
         self.plant_dt = dt / self.substeps
+        if engine == "pinocchio":
+            self.plant: Plant | MujocoPlant = Plant(plant_robot, environment)
+        elif engine == "mujoco":
+            self.plant = MujocoPlant(plant_robot, environment, timestep=self.plant_dt)
+        else:
+            raise ParameterError("engine", engine, '"pinocchio" or "mujoco"')
+        self.engine = engine
         self.encoder = Encoder(encoder_noise, encoder_resolution, seed)
         if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
             raise ParameterError("delay", delay, "a whole number of periods >= 0")

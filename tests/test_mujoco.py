@@ -73,3 +73,27 @@ def test_cli_runs_the_demo_on_mujoco(tmp_path, capsys):
     assert cli.main([*args, "--no-replay", "--no-plots"]) == 0
     assert "contact force at rest (true)" in capsys.readouterr().out
     assert (out / "log.npz").is_file()
+
+
+@pytest.mark.parametrize("time_constant", [0.02, 0.01, 0.005])  # MuJoCo's default, stiffer
+def test_the_panda_rests_on_a_mujoco_table(time_constant):
+    # real contact between the URDF's collision meshes and a box, MuJoCo's constraint solver
+    from sensorless_admittance.simulation.mujoco_plant import MujocoTable
+
+    robot = scenarios.panda_robot()
+    p0 = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position
+    table = MujocoTable(height=p0[2] - 0.03, center=(p0[0], p0[1]), half_size=(0.1, 0.1),
+                        solref=(time_constant, 1.0))  # fmt: skip
+    plant = MujocoPlant(robot, table=table)
+    ctrl = scenarios.panda_controller(robot)
+    down = lambda t: {"position": p0 - [0.0, 0.0, min(0.04, 0.02 * t)]}  # noqa: E731
+    log = sa.Simulator(ctrl, engine=plant).run(3.0, scenarios.PANDA_Q0, reference=down)
+    force = log.wrench[:, 2]  # MuJoCo's contact force on the hand [N]
+    touch = np.flatnonzero(force > 0.5)[0]
+    assert np.all(force[touch + 50 :] > 0.5)  # contact is not lost after touch-down
+    tail = log.t > 2.5
+    assert np.ptp(force[tail]) < 0.1  # no limit cycle [N]
+    # measured: 19.48-19.50 N, the estimate equal to 0.01 N
+    assert log.wrench_est[tail, 2].mean() == pytest.approx(force[tail].mean(), rel=0.03)
+    e = (log.commanded_position - log.reference_position)[tail, 2].mean()
+    assert e == pytest.approx(force[tail].mean() / scenarios.PANDA_STIFFNESS[2], rel=0.05)

@@ -53,9 +53,10 @@ class Simulator:
             know; real drives and field buses add one to three periods).
         divergence: When a run counts as diverged (:class:`DivergenceMonitor`);
             ``None`` stops only on non-finite numbers.
-        engine: ``"pinocchio"`` (the library's RK4 plant, default) or
+        engine: ``"pinocchio"`` (the library's RK4 plant, default),
             ``"mujoco"`` (:class:`~sensorless_admittance.simulation.mujoco_plant.MujocoPlant`:
-            the same robot integrated by MuJoCo; needs the ``mujoco`` extra).
+            the same robot integrated by MuJoCo; needs the ``mujoco`` extra), or
+            a ``MujocoPlant`` set up by the caller (with a table to touch).
     """
 
     def __init__(
@@ -70,7 +71,7 @@ class Simulator:
         plant: RobotModel | None = None,
         delay: int = 0,
         divergence: DivergenceMonitor | None = DivergenceMonitor(),  # noqa: B008 - frozen
-        engine: str = "pinocchio",
+        engine: str | MujocoPlant = "pinocchio",
     ):
         self.controller = controller
         robot = controller.robot
@@ -88,9 +89,15 @@ class Simulator:
             self.plant: Plant | MujocoPlant = Plant(plant_robot, environment)
         elif engine == "mujoco":
             self.plant = MujocoPlant(plant_robot, environment, timestep=self.plant_dt)
+        elif isinstance(engine, MujocoPlant):  # a MuJoCo plant set up by the caller (a table)
+            if abs(engine.timestep - self.plant_dt) > 1e-12 * self.plant_dt:
+                raise ParameterError("plant_dt", plant_dt, f"the MuJoCo plant's {engine.timestep}")
+            if environment is not None:
+                engine.environment = environment
+            self.plant = engine
         else:
-            raise ParameterError("engine", engine, '"pinocchio" or "mujoco"')
-        self.engine = engine
+            raise ParameterError("engine", engine, '"pinocchio", "mujoco" or a MujocoPlant')
+        self.engine = engine if isinstance(engine, str) else "mujoco"
         self.encoder = Encoder(encoder_noise, encoder_resolution, seed)
         if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
             raise ParameterError("delay", delay, "a whole number of periods >= 0")
@@ -167,7 +174,7 @@ class Simulator:
                     ctrl.step(q_meas)
                     elapsed = time.perf_counter() - t0
                 motion = plant.ee_motion(q, v)
-                wrench = plant.environment.wrench(t, *motion)
+                wrench = plant.wrench(t, q, v)  # the true one (MuJoCo: its contacts too)
                 log.record(k, t, q, v, q_meas, motion, wrench, ctrl, elapsed)
                 if self.divergence is not None:
                     try:

@@ -401,6 +401,40 @@ class RobotModel:
         """
         return self._rebuilt(friction=friction)
 
+    def geometry_model(self, kind: str = "visual") -> pin.GeometryModel:
+        """The robot's visual or collision geometry from its URDF, reduced like the robot.
+
+        Args:
+            kind: ``"visual"`` or ``"collision"``.
+
+        Raises:
+            ModelLoadError: The robot was not loaded from a URDF, or its meshes are missing.
+        """
+        types = {"visual": pin.GeometryType.VISUAL, "collision": pin.GeometryType.COLLISION}
+        if kind not in types:
+            raise ParameterError("kind", kind, '"visual" or "collision"')
+        src = self._source
+        if "urdf" not in src:
+            raise ModelLoadError(f"the robot was not loaded from a URDF: no {kind} geometry", "")
+        full = pin.buildModelFromUrdf(src["urdf"])
+        try:
+            geom = pin.buildGeomFromUrdf(
+                full, src["urdf"], types[kind], package_dirs=src["package_dirs"]
+            )
+        except (RuntimeError, ValueError) as exc:
+            raise ModelLoadError(
+                f"could not load the {kind} meshes of {src['urdf']}: {exc}. Pass the folders "
+                "that resolve its package:// URIs (package_dirs=..., or --package-dir on the "
+                "command line)",
+                src["urdf"],
+            ) from exc
+        locked = [full.getJointId(n) for n in src.get("locked_joints", [])]
+        if locked:
+            q_ref = np.array(src["locked_configuration"])
+            _, geoms = pin.buildReducedModel(full, [geom], locked, q_ref)
+            geom = geoms[0]
+        return geom
+
     def with_scaled_masses(self, factor: float) -> RobotModel:
         """The same robot with every link's mass and rotational inertia times ``factor``.
 

@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validation import positive_real
-from ..exceptions import ModelLoadError, OptionalDependencyError, UnsupportedJointError
+from ..exceptions import OptionalDependencyError, UnsupportedJointError
 from ..friction import DryFriction
 from ..robot import RobotModel
 from .environments import Environment, NoContact
@@ -91,22 +91,7 @@ def collision_model(robot: RobotModel) -> pin.GeometryModel:
     Raises:
         ModelLoadError: The robot was not loaded from a URDF, or its meshes are missing.
     """
-    src = robot.source
-    if "urdf" not in src:
-        raise ModelLoadError("the robot was not loaded from a URDF: no collision geometry", "")
-    full = pin.buildModelFromUrdf(src["urdf"])
-    try:
-        geom = pin.buildGeomFromUrdf(
-            full, src["urdf"], pin.GeometryType.COLLISION, package_dirs=src["package_dirs"]
-        )
-    except (RuntimeError, ValueError) as exc:
-        raise ModelLoadError(f"could not load the collision meshes: {exc}", src["urdf"]) from exc
-    locked = [full.getJointId(n) for n in src.get("locked_joints", [])]
-    if locked:
-        q_ref = np.array(src["locked_configuration"])
-        _, geoms = pin.buildReducedModel(full, [geom], locked, q_ref)
-        geom = geoms[0]
-    return geom
+    return robot.geometry_model("collision")
 
 
 def _geoms(geometry: pin.GeometryModel, solref: str) -> tuple[dict[int, list[str]], list[str]]:

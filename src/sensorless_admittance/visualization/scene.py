@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ..exceptions import ModelLoadError, OptionalDependencyError, ViewerError
+from ..exceptions import OptionalDependencyError, ViewerError
 from ..robot import RobotModel
 from ..simulation.environments import CompositeEnvironment, Environment, SpringDamperPlane
 
@@ -92,26 +92,7 @@ def visual_model(robot: RobotModel) -> pin.GeometryModel:
     Raises:
         ModelLoadError: The robot was not loaded from a URDF, or its meshes are missing.
     """
-    src = robot.source
-    if "urdf" not in src:
-        raise ModelLoadError("the robot was not loaded from a URDF: no visual geometry", "")
-    full = pin.buildModelFromUrdf(src["urdf"])
-    try:
-        geom = pin.buildGeomFromUrdf(
-            full, src["urdf"], pin.GeometryType.VISUAL, package_dirs=src["package_dirs"]
-        )
-    except (RuntimeError, ValueError) as exc:
-        raise ModelLoadError(
-            f"could not load the visual meshes of {src['urdf']}: {exc}. Pass the folders that "
-            "resolve its package:// URIs (package_dirs=..., or --package-dir on the command line)",
-            src["urdf"],
-        ) from exc
-    locked = [full.getJointId(n) for n in src.get("locked_joints", [])]
-    if locked:
-        q_ref = np.array(src["locked_configuration"])
-        _, geoms = pin.buildReducedModel(full, [geom], locked, q_ref)
-        geom = geoms[0]
-    return geom
+    return robot.geometry_model("visual")
 
 
 class Viewer:

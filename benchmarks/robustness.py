@@ -156,13 +156,7 @@ def panda_turn() -> str:
 
 def twist_into_joint_limit() -> str:
     robot = scenarios.panda_robot()
-    K = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 0.0])
-    M = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])
-    C = np.where(K > 0, 2 * np.sqrt(K * M), 1.0)
-    ctrl = sa.AdmittanceController(
-        robot, sa.NonlinearObserver(robot, 250.0), mass=M, damping=C, stiffness=K,
-        k1=100.0, k2=100.0, dt=1e-3,
-    )  # fmt: skip
+    ctrl = scenarios.hand_guiding_controller(robot, "rz")
     twist = sa.StepForce([0, 0, 0, 0, 0, 1.0], time=0.1)
     log = sa.Simulator(ctrl, twist).run(8.0, Q0_PANDA)
     inside = np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()

@@ -394,13 +394,7 @@ def test_passing_near_the_stretched_pose_stays_bounded(planar):
 def test_joints_stay_inside_their_limits_with_a_margin(panda):
     # hand guiding about z (no stiffness, 1 N·m·s/rad of damping) under a 1 N·m twist turns
     # the hand at 1 rad/s until the last joint (limit -2.897 rad) reaches its limit
-    K = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 0.0])
-    M = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])
-    C = np.where(K > 0, 2 * np.sqrt(K * M), 1.0)
-    ctrl = sa.AdmittanceController(
-        panda, sa.NonlinearObserver(panda, 250.0), mass=M, damping=C, stiffness=K,
-        k1=100.0, k2=100.0, dt=1e-3,
-    )  # fmt: skip
+    ctrl = scenarios.hand_guiding_controller(panda, "rz")
     twist = sa.StepForce([0, 0, 0, 0, 0, 1.0], time=0.1)  # moment about world z [N·m]
     # the joint stops at 4.9 s and holds 0.05 rad from its limit while the twist goes on
     # (before: past 5.3 s the held-back reference, the guard and the saturated wrist started

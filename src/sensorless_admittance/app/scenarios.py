@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike
 
 from ..controller import AdmittanceController
 from ..exceptions import ParameterError
-from ..observers import Observer, make_observer
+from ..observers import NonlinearObserver, Observer, make_observer
 from ..robot import RobotModel
 from ..robot_data import planar_2dof_urdf
 from ..simulation import (
@@ -282,6 +282,26 @@ def panda_controller(
     return default_controller(
         robot, observer, dt, omega, momentum_gain=momentum_gain, damping_ratio=PANDA_DAMPING_RATIO
     )
+
+
+def hand_guiding_controller(robot: RobotModel, free_axis: str = "rz") -> AdmittanceController:
+    """A Panda-gain controller that lets the hand turn freely about one task axis.
+
+    Zero stiffness and 1 N·m·s/rad (or N·s/m) of damping on ``free_axis``;
+    1000 N/m and 100 N·m/rad, critically damped, on the others; the proposed
+    observer at ω = 250, k1 = k2 = 100. A constant moment ``F`` about the free
+    axis turns the hand at ``F / 1`` rad/s.
+    """
+    lin = robot.task.rows < 3
+    K = np.where(lin, 1000.0, 100.0)
+    M = np.where(lin, 2.0, 0.1)
+    free = np.array([a == free_axis for a in robot.axes])
+    K = np.where(free, 0.0, K)
+    C = np.where(free, 1.0, 2.0 * np.sqrt(K * M))
+    return AdmittanceController(
+        robot, NonlinearObserver(robot, PANDA_OMEGA), mass=M, damping=C, stiffness=K,
+        k1=PANDA_K, k2=PANDA_K, dt=1e-3,
+    )  # fmt: skip
 
 
 # --------------------------------------------------------------------- scenarios

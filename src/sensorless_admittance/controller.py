@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import numpy as np
@@ -27,6 +28,7 @@ from .limits import JointLimitGuard
 from .observers.base import Observer, ObserverEstimate
 from .reference import ReferenceLimits, ReferenceShaper, TaskTarget
 from .robot import RobotModel
+from .compiled import CompiledStep, unsupported
 from .stability import ContactStability, ContactStabilizer
 from .status import Status
 from .supervision import MeasurementSupervisor
@@ -91,6 +93,16 @@ class AdmittanceController:
             estimate oscillates in contact, and holds it until the contact
             ends (:class:`~sensorless_admittance.ContactStability`; on by
             default); ``None`` keeps the damping as given.
+        compiled: ``True`` steps with the compiled kernels
+            (:class:`~sensorless_admittance.compiled.CompiledStep`, numba:
+            the same numbers, several times faster), compiled here, never
+            inside a step; ``False`` with the numpy step, the readable
+            reference; ``None`` (default) compiled where numba is installed
+            and the controller's parts have kernels (every observer and
+            friction model of the library), numpy otherwise, or as the
+            environment variable ``SENSORLESS_ADMITTANCE_STEP`` says
+            (``numpy`` or ``compiled``), to compare the two on a program
+            unchanged.
 
     Whatever the limits change, the observer is told the torque actually
     applied, so its estimates stay consistent. :attr:`status` says after each
@@ -124,6 +136,7 @@ class AdmittanceController:
         collision_thresholds: CollisionThresholds | None = CollisionThresholds(),  # noqa: B008
         deadband: ArrayLike | None = None,
         contact_stability: ContactStability | None = ContactStability(),  # noqa: B008 - frozen
+        compiled: bool | None = None,
     ):
         if not isinstance(observer, Observer):
             raise InvalidArgumentError("observer", "an Observer", observer)
@@ -205,6 +218,19 @@ class AdmittanceController:
         self._torque_mean = np.zeros(robot.nv)  # short-time mean of the residual τ̂_ext
         self._mean_gain = self._dt / (self._TARE_WINDOW + self._dt)
         self._wrench = np.zeros(robot.task_dim)  # what the admittance was given last
+        # the compiled step: its buffers hold the state while it steps (see compiled.py)
+        self._engine: CompiledStep | None = None
+        self._engine_ahead = False  # the buffers are newer than the Python objects
+        self._python_ahead = True  # the Python objects are newer than the buffers
+        if compiled is None:
+            chosen = os.environ.get("SENSORLESS_ADMITTANCE_STEP", "")
+            if chosen not in ("", "numpy", "compiled"):
+                raise ParameterError(
+                    "SENSORLESS_ADMITTANCE_STEP", chosen, '"numpy", "compiled" or unset'
+                )
+            compiled = chosen == "compiled" or (chosen == "" and unsupported(self) is None)
+        if compiled:
+            self._engine = CompiledStep(self)
 
     @staticmethod
     def _torque_limits(robot: RobotModel, limits: ArrayLike | str | None) -> np.ndarray | None:
@@ -248,28 +274,49 @@ class AdmittanceController:
         return self._rate_limit
 
     @property
+    def compiled(self) -> bool:
+        """Whether the controller steps with the compiled kernels (see ``compiled``)."""
+        return self._engine is not None
+
+    def _python_state(self) -> None:
+        """Bring the Python objects up to date with the compiled step's buffers."""
+        if self._engine is not None and self._engine_ahead:
+            self._engine_ahead = False
+            self._engine.store(self)
+
+    def _python_changes(self) -> None:
+        """Up to date, and to be changed through the Python objects: the next step reads them."""
+        self._python_state()
+        self._python_ahead = True
+
+    @property
     def status(self) -> Status:
         """What the limits did in the last ``reset`` or ``step`` (see :class:`Status`)."""
+        if self._engine is not None and self._engine_ahead:
+            return self._engine.status
         return self._status
 
     @property
     def saturated(self) -> bool:
         """Whether the last torque was clipped to the torque limits."""
-        return bool(self._status & Status.TORQUE_SATURATED)
+        return bool(self.status & Status.TORQUE_SATURATED)
 
     @property
     def observer(self) -> Observer:
-        """The observer."""
+        """The observer (up to date; what is changed on it counts from the next step)."""
+        self._python_changes()
         return self._observer
 
     @property
     def admittance(self) -> AdmittanceFilter:
-        """The outer admittance filter."""
+        """The outer admittance filter (up to date, as :attr:`observer`)."""
+        self._python_changes()
         return self._admittance
 
     @property
     def inner_loop(self) -> BacksteppingLoop:
-        """The inner backstepping loop."""
+        """The inner backstepping loop (up to date, as :attr:`observer`)."""
+        self._python_changes()
         return self._inner
 
     @property
@@ -280,11 +327,13 @@ class AdmittanceController:
     @property
     def estimate(self) -> ObserverEstimate:
         """Latest observer estimate (``.velocity``, ``.wrench`` in axis order, ``.state``)."""
+        self._python_state()
         return self._observer.estimate
 
     @property
     def reference(self) -> TaskTarget:
         """The reference ``x_d`` used by the last step (the target, shaped)."""
+        self._python_state()
         if self._ref is None:
             raise NotResetError("controller")
         return self._ref
@@ -292,6 +341,8 @@ class AdmittanceController:
     @property
     def target(self) -> TaskTarget:
         """The reference last asked for with :meth:`set_reference`."""
+        if self._engine is not None and self._engine_ahead:
+            return self._engine.target()  # no whole sync: set_reference reads it every step
         if self._target is None:
             raise NotResetError("controller")
         return self._target
@@ -299,12 +350,13 @@ class AdmittanceController:
     @property
     def supervisor(self) -> MeasurementSupervisor:
         """The measurement supervisor (bounds, rejections so far)."""
+        self._python_changes()
         return self._supervisor
 
     @property
     def faulted(self) -> bool:
         """Whether the controller is in its fault state (until :meth:`reset`)."""
-        return bool(self._status & Status.FAULT)
+        return bool(self.status & Status.FAULT)
 
     @property
     def reference_limits(self) -> ReferenceLimits | None:
@@ -314,6 +366,7 @@ class AdmittanceController:
     @property
     def commanded(self) -> TaskTarget:
         """The commanded ``x_c`` produced by the last step."""
+        self._python_state()
         if self._cmd is None:
             raise NotResetError("controller")
         return self._cmd
@@ -321,6 +374,8 @@ class AdmittanceController:
     @property
     def tau(self) -> np.ndarray:
         """The torque returned by the last step (to be applied over the next period)."""
+        if self._engine is not None and self._engine_ahead:
+            return self._engine.tau
         if self._applied is None:
             raise NotResetError("controller")
         return self._applied.torque
@@ -335,6 +390,7 @@ class AdmittanceController:
         Warns:
             SingularityWarning: The task Jacobian is near-singular at ``q0``.
         """
+        self._python_changes()
         est = self._observer.reset(q0, v0)
         st = est.state
         sigma_min = st.smallest_singular_value()
@@ -392,6 +448,7 @@ class AdmittanceController:
         Raises:
             NotResetError: Before :meth:`reset`.
         """
+        self._python_changes()
         applied = self._applied
         if applied is None:
             raise NotResetError("controller")
@@ -410,6 +467,8 @@ class AdmittanceController:
             # input would step its acceleration (ΔF / M_d), and the torque with it
             self._handover = change
             self._handover_left = self._HANDOVER
+        if self._engine is not None:  # the model's numbers are settings of the kernels
+            self._engine = CompiledStep(self)
         return robot
 
     def tare(self) -> np.ndarray:
@@ -428,6 +487,7 @@ class AdmittanceController:
             NotResetError: Before :meth:`reset`.
             NotAtRestError: The arm is moving (a joint faster than 0.01 rad/s).
         """
+        self._python_changes()
         if self._applied is None:
             raise NotResetError("controller")
         speed = float(np.abs(self._observer.estimate.velocity).max())
@@ -438,6 +498,7 @@ class AdmittanceController:
 
     def untare(self) -> None:
         """Forget the zero set by :meth:`tare`."""
+        self._python_changes()
         self._tare = None
 
     @property
@@ -448,6 +509,7 @@ class AdmittanceController:
     @property
     def wrench(self) -> np.ndarray:
         """The wrench the admittance was given in the last step: the estimate, tared."""
+        self._python_state()
         return readonly(self._wrench.copy())
 
     def set_reference(
@@ -488,12 +550,21 @@ class AdmittanceController:
         vel = np.zeros(m) if velocity is None else as_vector(velocity, m, "velocity")
         acc = np.zeros(m) if acceleration is None else as_vector(acceleration, m, "acceleration")
         self._target = TaskTarget(readonly(pos), readonly(rot), readonly(vel), readonly(acc))
+        if self._engine is not None and not self._python_ahead:
+            self._engine.set_target(self._target)  # and the buffers, without a whole sync
 
     def step(self, q: ArrayLike) -> np.ndarray:
         """One control period: measured ``q`` in, joint torque out [N·m]."""
         applied, target = self._applied, self._target
         if applied is None or target is None:
             raise NotResetError("controller")
+        engine = self._engine
+        if engine is not None:
+            if self._python_ahead:
+                engine.load(self)
+                self._python_ahead = False
+            self._engine_ahead = True
+            return engine.step(q)
         q_meas = self._robot.check_q(q)
         if self._status & Status.FAULT:  # hold the last safe torque until reset
             return applied.torque
@@ -645,16 +716,19 @@ class AdmittanceController:
         The reference is at the pose where the reflex caught the hand; the
         target stays there until a new :meth:`set_reference`.
         """
+        self._python_changes()
         self._reflex = False
 
     @property
     def in_collision(self) -> bool:
         """Whether the collision reflex holds the task (until :meth:`resume`)."""
+        self._python_state()
         return self._reflex
 
     @property
     def contact_stabilizer(self) -> ContactStabilizer | None:
         """The contact-stability mechanism (``None``: off); its ``factor`` is the damping's."""
+        self._python_changes()
         return self._stabilizer
 
     @property

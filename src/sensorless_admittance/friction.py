@@ -80,6 +80,16 @@ class Friction(ABC):
     def to_dict(self) -> dict[str, Any]:
         """The parameters as plain lists (JSON), with ``"model"`` naming the type."""
 
+    def compiled_form(self) -> tuple[int, np.ndarray] | None:
+        """The form the compiled control step evaluates, or ``None`` if it has none.
+
+        ``(1, [b, c, 1/v_s, o])`` for ``b q̇ + c tanh(q̇ / v_s) + o`` and
+        ``(2, [φ1, φ2, φ3, r])`` for ``φ1 / (1 + exp(−φ2 (q̇ + φ3))) − r``, each
+        row per joint (4 x n). A model of another form keeps a controller on
+        the numpy step.
+        """
+        return None
+
     def __eq__(self, other: object) -> bool:
         return (
             isinstance(other, Friction)
@@ -161,6 +171,11 @@ class ViscousCoulomb(Friction):
         t = np.tanh(v * self._inv_vs)
         return self._b + self._c * self._inv_vs * (1.0 - t * t)
 
+    def compiled_form(self) -> tuple[int, np.ndarray]:
+        """``(1, [b, c, 1/v_s, o])`` (see :meth:`Friction.compiled_form`)."""
+        inv = np.full(self.nv, self._inv_vs)
+        return 1, np.vstack((self._b, self._c, inv, self._o))
+
     def to_dict(self) -> dict[str, Any]:
         """The parameters as plain lists."""
         return {
@@ -227,6 +242,10 @@ class SigmoidFriction(Friction):
         """``φ1 φ2 s (1 − s)`` with ``s`` the sigmoid at ``q̇`` [N·m·s/rad]."""
         s = 1.0 / (1.0 + np.exp(-self._p2 * (v + self._p3)))
         return self._p1 * self._p2 * s * (1.0 - s)
+
+    def compiled_form(self) -> tuple[int, np.ndarray]:
+        """``(2, [φ1, φ2, φ3, r])`` (see :meth:`Friction.compiled_form`)."""
+        return 2, np.vstack((self._p1, self._p2, self._p3, self._rest))
 
     def to_dict(self) -> dict[str, Any]:
         """The parameters as plain lists."""
@@ -322,6 +341,11 @@ class DryFriction(Friction):
         """Of the smooth model term [N·m·s/rad]."""
         t = np.tanh(v / self._vs)
         return self._c / self._vs * (1.0 - t * t) + self._b
+
+    def compiled_form(self) -> tuple[int, np.ndarray]:
+        """``(1, [b, τ_c, 1/v_s, 0])``: the smooth model term (see :meth:`Friction.compiled_form`)."""
+        n = self.nv
+        return 1, np.vstack((self._b, self._c, np.full(n, 1.0 / self._vs), np.zeros(n)))
 
     def sliding(self, v: np.ndarray) -> np.ndarray:
         """The friction of joints sliding at ``v``: ``τ_c sign(q̇) + b q̇`` [N·m]."""

@@ -232,6 +232,7 @@ def default_controller(
     torque_rate_limit: ArrayLike | None = 1000.0,
     damping_ratio: float = 1.0,
     contact_stability: ContactStability | None = ContactStability(),  # noqa: B008 - frozen
+    compiled: bool | None = None,
 ) -> AdmittanceController:
     """An admittance controller for any robot with critically damped task axes.
 
@@ -251,6 +252,7 @@ def default_controller(
         damping_ratio: Damping ratio of the translational axes (rotational ones
             are critically damped).
         contact_stability: See :class:`~sensorless_admittance.AdmittanceController`.
+        compiled: See :class:`~sensorless_admittance.AdmittanceController`.
     """
     rows = robot.task.rows
     lin = rows < 3
@@ -269,6 +271,7 @@ def default_controller(
         torque_limits=torque_limits,
         torque_rate_limit=torque_rate_limit,
         contact_stability=contact_stability,
+        compiled=compiled,
     )
 
 
@@ -305,13 +308,16 @@ def panda_controller(
     )
 
 
-def hand_guiding_controller(robot: RobotModel, free_axis: str = "rz") -> AdmittanceController:
+def hand_guiding_controller(
+    robot: RobotModel, free_axis: str = "rz", *, compiled: bool | None = None
+) -> AdmittanceController:
     """A Panda-gain controller that lets the hand turn freely about one task axis.
 
     Zero stiffness and 1 N·m·s/rad (or N·s/m) of damping on ``free_axis``;
     1000 N/m and 100 N·m/rad, critically damped, on the others; the proposed
     observer at ω = 250, k1 = k2 = 100. A constant moment ``F`` about the free
-    axis turns the hand at ``F / 1`` rad/s.
+    axis turns the hand at ``F / 1`` rad/s. ``compiled``: see
+    :class:`~sensorless_admittance.AdmittanceController`.
     """
     lin = robot.task.rows < 3
     K = np.where(lin, 1000.0, 100.0)
@@ -321,7 +327,7 @@ def hand_guiding_controller(robot: RobotModel, free_axis: str = "rz") -> Admitta
     C = np.where(free, 1.0, 2.0 * np.sqrt(K * M))
     return AdmittanceController(
         robot, NonlinearObserver(robot, PANDA_OMEGA), mass=M, damping=C, stiffness=K,
-        k1=PANDA_K, k2=PANDA_K, dt=1e-3,
+        k1=PANDA_K, k2=PANDA_K, dt=1e-3, compiled=compiled,
     )  # fmt: skip
 
 

@@ -372,6 +372,9 @@ def test_log3_and_exp3_are_pinocchios():
             kern.log3(R, w)
             # θ/sin θ scales the rounding of R's antisymmetric part; near π both use the
             # diagonal, whose precision is only √eps (as Pinocchio's source says)
+            if angle > np.pi - 1e-5:  # ±w are the same turn there: compare the rotations
+                assert np.abs(pin.exp3(w) - R).max() < 1e-7
+                continue
             cond = angle / np.sin(angle) if angle > 0 else 1.0
             tol = 1e-13 * cond if angle < np.pi - 1e-2 else 1e-8
             assert np.abs(w - pin.log3(R)).max() < tol

@@ -537,11 +537,26 @@ def log3(R: np.ndarray, out: np.ndarray) -> None:
         t0 = (R[0, 0] + cphi) * beta
         t1 = (R[1, 1] + cphi) * beta
         t2 = (R[2, 2] + cphi) * beta
-        out[0] = (1.0 if R[2, 1] > R[1, 2] else -1.0) * (math.sqrt(t0) if t0 > 0.0 else 0.0)
-        out[1] = (1.0 if R[0, 2] > R[2, 0] else -1.0) * (math.sqrt(t1) if t1 > 0.0 else 0.0)
-        out[2] = (1.0 if R[1, 0] > R[0, 1] else -1.0) * (math.sqrt(t2) if t2 > 0.0 else 0.0)
+        out[0] = math.sqrt(t0) if t0 > 0.0 else 0.0
+        out[1] = math.sqrt(t1) if t1 > 0.0 else 0.0
+        out[2] = math.sqrt(t2) if t2 > 0.0 else 0.0
+        # the signs: the largest entry's from the antisymmetric part (which vanishes at π,
+        # where both signs are the same turn), the others' relative to it from the
+        # symmetric part, R + Rᵀ ∝ w wᵀ (a sign per entry from the antisymmetric part
+        # alone picks inconsistent ones near π)
+        big = 0
+        if out[1] > out[big]:
+            big = 1
+        if out[2] > out[big]:
+            big = 2
+        j, k = (big + 1) % 3, (big + 2) % 3
+        if R[k, j] - R[j, k] < 0.0:
+            out[big] = -out[big]
+        for other in (j, k):
+            if (R[big, other] + R[other, big]) * out[big] < 0.0:
+                out[other] = -out[other]
     else:
-        t = (theta / math.sin(theta) if theta > _TAYLOR3 else 1.0) / 2.0
+        t = (theta / math.sin(theta) if theta > _TAYLOR3 else 1.0 + theta * theta / 6.0) / 2.0
         out[0] = t * (R[2, 1] - R[1, 2])
         out[1] = t * (R[0, 2] - R[2, 0])
         out[2] = t * (R[1, 0] - R[0, 1])

@@ -3,13 +3,19 @@
 For the 2-DOF arm and the Panda (3 and 6 task axes) it records a closed-loop
 run once, then replays the measured joint positions through
 
-- the library's ``AdmittanceController.step`` (proposed observer), and
+- the library's compiled step (``AdmittanceController(compiled=True)``),
+- the library's numpy step, the reference it is checked against
+  (``compiled=False``),
 - a straightforward reference implementation of the same step, written the
-  way a user would first write it with Pinocchio and numpy (kept below),
+  way a user would first write it with Pinocchio and numpy (kept below), and
+- the rigid-body floor: the two Pinocchio calls the compiled step makes,
+  ``rnea(q, v, 0)`` and ``crba(q, WORLD)``, alone,
 
-interleaving the two so that both see the same machine load, and prints the
-median time per step of each and their ratio. Machines here are shared and
-noisy: compare the ratio, not the absolute numbers across runs.
+interleaving them so that all see the same machine load, and prints the
+median time per step of each and the ratios the speed targets are stated in.
+It also times the first build of a compiled controller in a fresh process,
+with an empty numba cache and with the cache that build left. Machines here
+are shared and noisy: compare the ratios, not the absolute numbers across runs.
 
     python benchmarks/step_time.py [--repeats 7]
 """
@@ -17,6 +23,10 @@ noisy: compare the ratio, not the absolute numbers across runs.
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -107,7 +117,7 @@ class ReferenceStep:
 
 
 def cases():
-    """(label, library controller, reference step, recorded positions)."""
+    """(label, compiled controller, numpy controller, reference step, recorded positions)."""
     out = []
     sc = scenarios.paper_2dof("proposed")
     qs = sc.run(0.6).q_measured
@@ -122,10 +132,10 @@ def cases():
         g["k2"],
         1e-3,
     )
-    out.append(("2-DOF, 2 axes", scenarios.paper_2dof("proposed").controller, ref, qs))
+    fast, plain = (scenarios.paper_controller(sc.robot, compiled=c) for c in (True, False))
+    out.append(("2-DOF, 2 axes", fast, plain, ref, qs))
     for axes in (("x", "y", "z"), ("x", "y", "z", "rx", "ry", "rz")):
         robot = scenarios.panda_robot(axes)
-        ctrl = scenarios.panda_controller(robot)
         sc = scenarios.panda_push()
         qs = sc.run(0.6).q_measured
         rows = robot.task.rows
@@ -139,7 +149,8 @@ def cases():
             scenarios.PANDA_K,
             1e-3,
         )
-        out.append((f"Panda, {len(axes)} axes", ctrl, ref, qs))
+        fast, plain = (scenarios.panda_controller(robot, compiled=c) for c in (True, False))
+        out.append((f"Panda, {len(axes)} axes", fast, plain, ref, qs))
     return out
 
 
@@ -156,8 +167,25 @@ def time_replay(obj, qs) -> float:
     return float(np.median(times))
 
 
+class Floor:
+    """The Pinocchio calls of the compiled step alone: ``rnea(q, v, 0)`` and ``crba(q, WORLD)``."""
+
+    def __init__(self, robot: RobotModel):
+        self.model = robot.model
+        self.data = self.model.createData()
+        self.v = np.zeros(robot.nv)
+        self.zero = np.zeros(robot.nv)
+
+    def reset(self, q0):  # noqa: D102 - same interface as the controller
+        self.v[:] = 0.0
+
+    def step(self, q):  # noqa: D102 - same interface as the controller
+        pin.rnea(self.model, self.data, q, self.v, self.zero)
+        pin.crba(self.model, self.data, q, pin.Convention.WORLD)
+
+
 def pinocchio_floor(robot: RobotModel, q) -> float:
-    """Median time of the Pinocchio calls alone in one library step [s]."""
+    """Median time of the Pinocchio calls alone in one numpy-step of the library [s]."""
     model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
     v = np.zeros(robot.nv)
     times = []
@@ -169,6 +197,26 @@ def pinocchio_floor(robot: RobotModel, q) -> float:
         pin.getFrameClassicalAcceleration(model, data, fid, LWA)
         times.append(time.perf_counter() - t0)
     return float(np.median(times))
+
+
+_BUILD = """
+import time
+t0 = time.perf_counter()
+from sensorless_admittance.app import scenarios
+robot = scenarios.panda_robot()
+t1 = time.perf_counter()
+scenarios.panda_controller(robot, compiled=True)
+print(time.perf_counter() - t1)
+"""
+
+
+def first_build(cache: str) -> float:
+    """Seconds a fresh process takes to build its first compiled controller."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    res = subprocess.run(
+        [sys.executable, "-c", _BUILD], env=env, capture_output=True, text=True, check=True
+    )
+    return float(res.stdout.strip().splitlines()[-1])
 
 
 def breakdown(ctrl, qs, n: int = 3000) -> dict[str, float]:
@@ -217,24 +265,36 @@ def main(argv=None) -> int:
         "--repeats", type=int, default=7, help="interleaved replays per implementation"
     )
     parser.add_argument("--no-breakdown", action="store_true", help="skip the per-part timing")
+    parser.add_argument("--no-build", action="store_true", help="skip the first-build timing")
     args = parser.parse_args(argv)
+    print(f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; medians per step [us]")
     all_cases = cases()
-    head = f"{'case':<16} {'library [us]':>13} {'reference [us]':>15} {'ratio':>7}"
-    print(f"{head} {'pinocchio calls [us]':>21}")
-    for label, ctrl, ref, qs in all_cases:
-        lib_t, ref_t = [], []
+    head = f"{'case':<15} {'compiled':>9} {'numpy':>7} {'plain':>7} {'floor':>6}"
+    print(f"{head} {'compiled/plain':>15} {'compiled/floor':>15} {'numpy/compiled':>15}")
+    for label, fast, numpy_ctrl, ref, qs in all_cases:
+        floor = Floor(fast.robot)
+        times: dict[str, list[float]] = {"fast": [], "numpy": [], "ref": [], "floor": []}
         for _ in range(args.repeats):
-            lib_t.append(time_replay(ctrl, qs))
-            ref_t.append(time_replay(ref, qs))
-        lib, refm = np.median(lib_t), np.median(ref_t)
-        floor = pinocchio_floor(ctrl.robot, qs[0])
-        row = f"{label:<16} {lib * 1e6:13.1f} {refm * 1e6:15.1f} {refm / lib:6.2f}x"
-        print(f"{row} {floor * 1e6:21.1f}")
+            times["fast"].append(time_replay(fast, qs))
+            times["numpy"].append(time_replay(numpy_ctrl, qs))
+            times["ref"].append(time_replay(ref, qs))
+            times["floor"].append(time_replay(floor, qs))
+        med = {k: float(np.median(v)) * 1e6 for k, v in times.items()}
+        row = f"{label:<15} {med['fast']:9.2f} {med['numpy']:7.1f} {med['ref']:7.1f}"
+        row += f" {med['floor']:6.2f} {med['fast'] / med['ref']:15.3f}"
+        print(f"{row} {med['fast'] / med['floor']:15.2f} {med['numpy'] / med['fast']:15.1f}")
+    if not args.no_build:
+        with tempfile.TemporaryDirectory() as cache:
+            cold = first_build(cache)
+            warm = first_build(cache)
+        print(f"\nfirst compiled controller in a fresh process: {cold:.1f} s with an empty numba")
+        print(f"cache, {warm:.2f} s with the cache that build left")
     if not args.no_breakdown:
-        label, ctrl, _, qs = all_cases[-1]
-        print(f"\nwhere the time goes, {label} (each part timed alone, median) [us]:")
+        label, _, ctrl, _, qs = all_cases[-1]
+        print(f"\nwhere the numpy step's time goes, {label} (each part alone, median) [us]:")
         for name, sec in breakdown(ctrl, qs).items():
             print(f"  {name:<24} {sec * 1e6:6.1f}")
+    print(f"load after: {os.getloadavg()[0]:.2f}")
     return 0
 
 

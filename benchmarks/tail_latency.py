@@ -5,9 +5,10 @@ its measured joint positions are then replayed through a fresh controller in a
 loop paced at 1 kHz by ``loop_rate_limiters.RateLimiter``, for ``--seconds``
 (60 by default), twice: with Python's garbage collector active, and with it
 frozen and disabled for the loop (``gc.freeze(); gc.disable()``). It prints the
-median, p99, p99.9 and worst step, and how many periods overran 1 ms.
+median, p99, p99.9 and worst step, and how many periods overran 1 ms, for the
+compiled step (default) or the numpy step (``--step numpy``).
 
-    python benchmarks/tail_latency.py [--seconds 60]
+    python benchmarks/tail_latency.py [--seconds 60] [--step compiled|numpy]
 """
 
 from __future__ import annotations
@@ -30,9 +31,9 @@ def recorded_positions() -> np.ndarray:
     return demo.run().q_measured
 
 
-def paced(q: np.ndarray, seconds: float, collector: bool) -> np.ndarray:
+def paced(q: np.ndarray, seconds: float, collector: bool, compiled: bool) -> np.ndarray:
     """Step times [s] of a loop paced at 1 kHz over the recorded positions, cycled."""
-    ctrl = scenarios.panda_controller(scenarios.panda_robot())
+    ctrl = scenarios.panda_controller(scenarios.panda_robot(), compiled=compiled)
     n = int(seconds * 1000)
     times = np.empty(n)
     rate = RateLimiter(frequency=1000.0, warn=False)
@@ -61,13 +62,17 @@ def paced(q: np.ndarray, seconds: float, collector: bool) -> np.ndarray:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--step", choices=("compiled", "numpy"), default="compiled")
     args = parser.parse_args()
     q = recorded_positions()
-    print(f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; {args.seconds:g} s per run")
+    print(
+        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; {args.seconds:g} s per run, "
+        f"the {args.step} step"
+    )
     print(f"{'garbage collector':22s} {'p50':>8s} {'p99':>8s} {'p99.9':>8s} {'worst':>8s} "
           f"{'p99/p50':>8s} {'> 1 ms':>7s}")  # fmt: skip
     for collector in (True, False):
-        t = paced(q, args.seconds, collector) * 1e6
+        t = paced(q, args.seconds, collector, args.step == "compiled") * 1e6
         p50, p99, p999 = np.percentile(t, [50, 99, 99.9])
         name = "active" if collector else "frozen, disabled"
         print(f"{name:22s} {p50:7.1f}u {p99:7.1f}u {p999:7.1f}u {t.max():7.1f}u "

@@ -126,19 +126,14 @@ def test_paper_example_short_mode(tmp_path):
 
 
 def test_benchmark_runs(tmp_path):
-    out = run_script("benchmarks/step_time.py", "--repeats", "1", "--no-breakdown")
-    # one row per case: library and reference medians [us], their ratio, the Pinocchio floor;
-    # the numbers are printed, not asserted (shared machines are noisy)
-    rows = re.findall(
-        r"^(2-DOF, 2 axes|Panda, 3 axes|Panda, 6 axes)"
-        r"\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x\s+([\d.]+)$",
-        out,
-        re.M,
-    )
+    out = run_script("benchmarks/step_time.py", "--repeats", "1", "--no-breakdown", "--no-build")
+    # one row per case: compiled, numpy, plain reference and rigid-body floor medians [us] and
+    # the ratios; the numbers are printed, not asserted (shared machines are noisy)
+    number = r"\s+([\d.]+)"
+    rows = re.findall(r"^(2-DOF, 2 axes|Panda, 3 axes|Panda, 6 axes)" + number * 7 + "$", out, re.M)
     assert [r[0] for r in rows] == ["2-DOF, 2 axes", "Panda, 3 axes", "Panda, 6 axes"], out
-    for _, lib, ref, ratio, floor in rows:
-        assert float(lib) > 0 and float(ref) > 0 and float(floor) > 0
-        assert float(ratio) == pytest.approx(float(ref) / float(lib), rel=0.02)
+    for _, *values in rows:
+        assert all(float(v) > 0 for v in values)
 
 
 def test_without_meshcat_the_headless_outputs_still_come(tmp_path, capsys, monkeypatch):

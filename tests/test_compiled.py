@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -49,15 +50,11 @@ ACCELERATIONS = ("acc", "dist")  # joint accelerations: compared as the torques 
 
 def buffers_of(ctrl: sa.AdmittanceController) -> tuple[Any, np.ndarray, int]:
     """The controller's state as the compiled step's buffers hold it, and its observer kind."""
-    if ctrl.compiled:
-        engine = ctrl._engine
-        if ctrl._python_ahead:
-            engine.load(ctrl)
-            ctrl._python_ahead = False
-    else:
+    engine = ctrl.compiled_step
+    if engine is None:
         engine = CompiledStep(ctrl)
         engine.load(ctrl)
-    return engine._w, engine._I, int(engine._k[kern.K_OBSERVER])
+    return engine.views, engine.flags, engine.observer_kind
 
 
 def state_of(w: Any, kind: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -71,8 +68,11 @@ def state_of(w: Any, kind: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     out = {}
     for name in STATE:
         value = np.array(getattr(w, name), float)
-        out[name] = (M @ value, np.abs(M) @ np.abs(value)) if name in ACCELERATIONS else (
-            value, np.abs(value))
+        out[name] = (
+            (M @ value, np.abs(M) @ np.abs(value))
+            if name in ACCELERATIONS
+            else (value, np.abs(value))
+        )
     # the applied acceleration solves M a = τ − n: on the scale of τ and n too
     out["acc"] = (out["acc"][0], out["acc"][1] + np.abs(w.tau) + np.abs(w.nle))
     obs = out.pop("obs")[0]
@@ -197,51 +197,82 @@ def _cases() -> dict[str, Case]:
             # three axes: a redundant arm, rows selected, no rotation in the task
             "panda-xyz-sigmoid-friction": Case(
                 _panda("proposed", robot=friction_robot.with_axes(("x", "y", "z"))),
-                panda_q0, 0.8, _push([0.0, 8.0, -5.0]),
+                panda_q0,
+                0.8,
+                _push([0.0, 8.0, -5.0]),
             ),
             "paper-viscous-coulomb-deadband-matrix-gains": Case(
-                _paper("proposed", deadband=[1.0, 0.5],
-                       k1=[[60.0, 5.0], [5.0, 60.0]], k2=[[100.0, 10.0], [10.0, 100.0]]),
-                PAPER_Q0, 0.8, _push([10.0, 0, -5.0, 0, 0, 0], 0.3),
+                _paper(
+                    "proposed",
+                    deadband=[1.0, 0.5],
+                    k1=[[60.0, 5.0], [5.0, 60.0]],
+                    k2=[[100.0, 10.0], [10.0, 100.0]],
+                ),
+                PAPER_Q0,
+                0.8,
+                _push([10.0, 0, -5.0, 0, 0, 0], 0.3),
             ),
             "paper-esmo-norm": Case(
                 _esmo_norm(planar),
-                PAPER_Q0, 0.6, _push([8.0, 0, 3.0, 0, 0, 0], 0.2),
+                PAPER_Q0,
+                0.6,
+                _push([8.0, 0, 3.0, 0, 0, 0], 0.2),
             ),
             # the reflex: 100 N is past the 40 N collision level
             "panda-collision-reflex": Case(
-                _panda(), panda_q0, 1.0, _push([100.0, 0, 0, 0, 0, 0]),
+                _panda(),
+                panda_q0,
+                1.0,
+                _push([100.0, 0, 0, 0, 0, 0]),
                 flags=sa.Status.COLLISION | sa.Status.CONTACT,
             ),
             # tight torque limits, the rate limit, and a glitch then a fault
             "panda-limits-glitches-fault": Case(
                 _panda(torque_limits=[40, 40, 40, 22, 4, 4, 4], torque_rate_limit=200.0),
-                panda_q0, 0.9, _push([30.0, 0, -20.0, 0, 0, 0], 0.1),
+                panda_q0,
+                0.9,
+                _push([30.0, 0, -20.0, 0, 0, 0], 0.1),
                 glitches={150: np.full(7, 0.02), **{k: np.full(7, 0.05) for k in range(700, 706)}},
-                flags=sa.Status.TORQUE_SATURATED | sa.Status.RATE_LIMITED
-                | sa.Status.SAMPLE_REJECTED | sa.Status.FAULT,
+                flags=sa.Status.TORQUE_SATURATED
+                | sa.Status.RATE_LIMITED
+                | sa.Status.SAMPLE_REJECTED
+                | sa.Status.FAULT,
             ),
             # tare, a payload handed over, untare
             "paper-tare-payload": Case(
                 _paper_with(viscous),
-                PAPER_Q0, 0.9, _push([5.0, 0, 0, 0, 0, 0], 0.6),
-                events={100: lambda c: c.tare(), 200: lambda c: c.set_payload(0.3),
-                        500: lambda c: c.untare()},  # fmt: skip
+                PAPER_Q0,
+                0.9,
+                _push([5.0, 0, 0, 0, 0, 0], 0.6),
+                events={
+                    100: lambda c: c.tare(),
+                    200: lambda c: c.set_payload(0.3),
+                    500: lambda c: c.untare(),
+                },  # fmt: skip
             ),
             # a reference out of reach past the stretched pose: shaping, lead, singularity
             "paper-out-of-reach": Case(
-                _planar_reaching(planar), scenarios.planar_ik(0.46, 0.15), 1.2,
+                _planar_reaching(planar),
+                scenarios.planar_ik(0.46, 0.15),
+                1.2,
                 reference=lambda t: {"position": [0.599, 0.0, 0.0]},
                 flags=sa.Status.NEAR_SINGULAR | sa.Status.REFERENCE_SATURATED,
             ),
             # the contact demo: the table, the moving reference, the stabilizer
             "panda-contact-demo": Case(
-                _panda(), panda_q0, 3.0, environment=_demo_environment,
-                reference=_demo_reference(), flags=sa.Status.DAMPING_RAISED,
+                _panda(),
+                panda_q0,
+                3.0,
+                environment=_demo_environment,
+                reference=_demo_reference(),
+                flags=sa.Status.DAMPING_RAISED,
             ),
             # hand guiding into a joint limit: the joint-limit guard
             "panda-joint-limit": Case(
-                _hand_guiding(), panda_q0, 3.0, _push([0, 0, 0, 0, 0, 3.0], 0.1),
+                _hand_guiding(),
+                panda_q0,
+                3.0,
+                _push([0, 0, 0, 0, 0, 3.0], 0.1),
                 flags=sa.Status.JOINT_LIMIT,
             ),
         }
@@ -328,9 +359,9 @@ def test_each_step_from_the_same_state(name):
             assert ctrl.status == engine.status, f"step {k}: {ctrl.status!r} / {engine.status!r}"
             seen |= ctrl.status
             reader.load(ctrl)  # the numpy state after the step, in the same layout
-            kind = int(engine._k[kern.K_OBSERVER])
-            compiled_state = state_of(engine._w, kind)
-            for part, (value, scale) in state_of(reader._w, kind).items():
+            kind = engine.observer_kind
+            compiled_state = state_of(engine.views, kind)
+            for part, (value, scale) in state_of(reader.views, kind).items():
                 agreement.add(part, value, compiled_state[part][0], scale)
             checked += 1
         if k in case.events:  # after the step, as the simulator's callback does
@@ -383,19 +414,20 @@ def test_log3_and_exp3_are_pinocchios():
 def test_the_state_survives_a_round_trip(panda):
     # store then load gives the same buffers: nothing of the state is lost on the way
     ctrl = scenarios.default_controller(scenarios.panda_robot(sa.AXIS_NAMES), compiled=True)
-    log = sa.Simulator(ctrl, sa.StepForce([10.0, 0, 0, 0, 0, 0], time=0.1)).run(0.4,
-                                                                              scenarios.PANDA_Q0)  # fmt: skip
+    push = sa.StepForce([10.0, 0, 0, 0, 0, 0], time=0.1)
+    log = sa.Simulator(ctrl, push).run(0.4, scenarios.PANDA_Q0)
     assert log.flagged(sa.Status.DAMPING_RAISED).any()
-    engine = ctrl._engine
-    before = {name: np.array(getattr(engine._w, name)) for name in STATE}
-    flags = engine._I.copy()
+    engine = ctrl.compiled_step
+    before = {name: np.array(getattr(engine.views, name)) for name in STATE}
+    flags = engine.flags.copy()
     engine.store(ctrl)
-    engine._W[:] = 0.0
-    engine._I[:] = 0
+    for name in STATE:
+        getattr(engine.views, name)[...] = 0.0
+    engine.flags[:] = 0
     engine.load(ctrl)
     for name in STATE:
-        assert np.array_equal(before[name], getattr(engine._w, name)), name
-    assert [flags[i] for i in FLAGS] == [engine._I[i] for i in FLAGS]
+        assert np.array_equal(before[name], getattr(engine.views, name)), name
+    assert [flags[i] for i in FLAGS] == [engine.flags[i] for i in FLAGS]
 
 
 def test_compiled_is_chosen_by_default_and_by_the_environment(panda, monkeypatch):
@@ -447,3 +479,14 @@ def test_a_bad_sample_is_refused_and_changes_nothing():
     tau = a.step(list(q0))  # any sequence of numbers is a sample
     assert np.array_equal(tau, b.step(q0))  # as if the refused samples had not come
     assert not tau.flags.writeable and np.array_equal(a.tau, tau)
+
+
+def test_the_kernels_compile_where_nothing_can_be_cached():
+    # numba's cache=True raises where no cache folder is found: the kernels then compile
+    # uncached (a function without a source file stands for a read-only install)
+    namespace: dict[str, Any] = {}
+    exec("def twice(x):\n    return 2.0 * x\n", namespace)
+    with pytest.raises(RuntimeError, match="cannot cache"):
+        numba.njit(cache=True)(namespace["twice"])
+    twice = kern.jit(namespace["twice"])
+    assert twice(3.0) == 6.0

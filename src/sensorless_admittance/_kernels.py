@@ -26,15 +26,14 @@ import numpy as np
 try:  # the compiled step needs numba; the numpy step does not
     import numba
 except ImportError:  # pragma: no cover - exercised where numba is absent
-    numba = None
+    numba = None  # type: ignore[assignment]
 
 
 if numba is not None:
     from numba.core import cgutils, types
     from numba.extending import intrinsic
 
-    @intrinsic
-    def _pointer(typingctx: Any, address: Any) -> Any:
+    def _pointer_typing(typingctx: Any, address: Any) -> Any:
         """An integer address as a ``void *`` (for ``numba.carray``)."""
 
         def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
@@ -42,8 +41,10 @@ if numba is not None:
 
         return types.voidptr(address), codegen
 
+    _pointer: Any = intrinsic(_pointer_typing)
 
-def _jit(fn: Callable[..., Any], **options: Any) -> Any:
+
+def jit(fn: Callable[..., Any], **options: Any) -> Any:
     """``numba.njit`` cached on disk where a cache folder is writable, uncached otherwise."""
     try:
         return numba.njit(cache=True, **options)(fn)
@@ -356,7 +357,8 @@ def _param_views(P: np.ndarray, n: int, m: int, k: int, levels: int) -> tuple[An
     grav, o = _take(P, o, 3)
     views = Par(
         s, jump, sup_lo, sup_hi, tlim, tchange, kn, dn, g_up, g_lo, g_vlim, g_wup, g_wlo,
-        g_slow, jc, jcol, fric, chain, k_sum, k_prod, k1, k2, vmax, dv, two_ah2, lead, ac, acol, band,
+        g_slow, jc, jcol, fric, chain, k_sum, k_prod, k1, k2, vmax, dv, two_ah2, lead, ac, acol,
+        band,
         st_weight, linear, ladder, obs_gain, obs_out, R_f, p_f, grav,
     )  # fmt: skip
     return views, o
@@ -451,14 +453,14 @@ def _smallest_eigenvalue_near(A: np.ndarray, V: np.ndarray, S: np.ndarray, T: np
     for i in range(size):  # S = A V
         for j in range(size):
             acc = 0.0
-            for c in range(size):
-                acc += A[i, c] * V[c, j]
+            for col in range(size):
+                acc += A[i, col] * V[col, j]
             S[i, j] = acc
     for i in range(size):  # T = Vᵀ S
         for j in range(size):
             acc = 0.0
-            for c in range(size):
-                acc += V[c, i] * S[c, j]
+            for col in range(size):
+                acc += V[col, i] * S[col, j]
             T[i, j] = acc
     for _ in range(60):
         off = 0.0
@@ -610,7 +612,9 @@ def _displace(W: np.ndarray, k: np.ndarray, p: np.ndarray, R: np.ndarray, disp: 
 
 
 # ------------------------------------------------------------ supervision.py
-def _supervise(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray, q: np.ndarray) -> bool:
+def _supervise(
+    W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray, q: np.ndarray
+) -> bool:
     """Whether ``q`` is rejected; ``w.tn1`` is the sample to use (MeasurementSupervisor.check)."""
     w = _w(W, k)
     p = _p(P, k)
@@ -623,11 +627,11 @@ def _supervise(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray, q: np
         if abs(q[j] - q_hat) > p.jump[j] or q[j] < p.sup_lo[j] or q[j] > p.sup_hi[j]:
             rejected = True
     if not rejected:
-        I[I_REJECTIONS] = 0
+        flags[I_REJECTIONS] = 0
         for j in range(n):
             w.tn1[j] = q[j]
         return False
-    I[I_REJECTIONS] += 1
+    flags[I_REJECTIONS] += 1
     return True
 
 
@@ -705,7 +709,7 @@ def _momentum_velocity(W: np.ndarray, P: np.ndarray, k: np.ndarray, q: np.ndarra
         w.v[j] = x[1, j]
 
 
-def observe(q: np.ndarray, W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> int:
+def observe(q: np.ndarray, W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray) -> int:
     """Supervision and the observer's update of one step; ``GO`` or ``HOLD``.
 
     ``q`` is checked finite by the caller. After ``GO`` the buffer's ``q``
@@ -716,14 +720,14 @@ def observe(q: np.ndarray, W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.nd
         total += q[j]
     if not math.isfinite(total):
         return NON_FINITE
-    if I[I_STATUS] & FAULT:
+    if flags[I_STATUS] & FAULT:
         return HOLD
     w = _w(W, k)
-    I[I_STATUS] = 0
-    if _supervise(W, P, I, k, q):
-        I[I_STATUS] |= SAMPLE_REJECTED
-        if I[I_REJECTIONS] >= k[K_MAX_REJECTIONS]:
-            I[I_STATUS] |= FAULT
+    flags[I_STATUS] = 0
+    if _supervise(W, P, flags, k, q):
+        flags[I_STATUS] |= SAMPLE_REJECTED
+        if flags[I_REJECTIONS] >= k[K_MAX_REJECTIONS]:
+            flags[I_STATUS] |= FAULT
             return HOLD
     q_used = w.tn1
     kind = k[K_OBSERVER]
@@ -895,10 +899,9 @@ def _estimate(W: np.ndarray, P: np.ndarray, k: np.ndarray, Ct: np.ndarray, g: np
 
 
 # ------------------------------------------------------------- controller.py
-def _enter_reflex(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> None:
+def _enter_reflex(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray) -> None:
     """AdmittanceController._enter_reflex."""
     w = _w(W, k)
-    p = _p(P, k)
     m = k[K_M]
     for a in range(m):
         w.tm1[a] = -w.adm[a]
@@ -906,14 +909,14 @@ def _enter_reflex(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) ->
     for a in range(m):
         w.ref_vel[a] = w.hand[a] - w.adm[m + a]
         w.ref_acc[a] = 0.0
-    _new_ref(I)
+    _new_ref(flags)
     w.rfx_pos[:] = w.pos
     w.rfx_rot[:, :] = w.rot
-    I[I_REFLEX_ID] = _new_id(I)
-    I[I_REFLEX] = 1
+    flags[I_REFLEX_ID] = _new_id(flags)
+    flags[I_REFLEX] = 1
 
 
-def _admittance_input(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> None:
+def _admittance_input(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray) -> None:
     """AdmittanceController._admittance_input: the wrench the admittance gets, into w.wrench."""
     w = _w(W, k)
     p = _p(P, k)
@@ -921,7 +924,7 @@ def _admittance_input(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray
     gain = p.s[S_MEAN_GAIN]
     for j in range(n):
         w.torque_mean[j] += gain * (w.torque[j] - w.torque_mean[j])
-    offset = I[I_HAS_TARE] != 0
+    offset = flags[I_HAS_TARE] != 0
     off = w.tn2
     for j in range(n):
         off[j] = w.tare[j] if offset else 0.0
@@ -951,7 +954,7 @@ def _admittance_input(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray
             if abs(w.wrench[a]) > p.ac[a]:
                 contact = True
         if contact:
-            I[I_STATUS] |= CONTACT
+            flags[I_STATUS] |= CONTACT
             collision = False
             for j in range(n):
                 if abs(torque[j]) > p.jcol[j]:
@@ -959,10 +962,10 @@ def _admittance_input(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray
             for a in range(m):
                 if abs(w.wrench[a]) > p.acol[a]:
                     collision = True
-            if collision and not I[I_REFLEX]:
-                _enter_reflex(W, P, I, k)
-    if I[I_REFLEX]:
-        I[I_STATUS] |= COLLISION
+            if collision and not flags[I_REFLEX]:
+                _enter_reflex(W, P, flags, k)
+    if flags[I_REFLEX]:
+        flags[I_STATUS] |= COLLISION
     if k[K_DEADBAND]:
         for a in range(m):
             x = w.wrench[a]
@@ -970,15 +973,15 @@ def _admittance_input(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray
             w.wrench[a] = (1.0 if x > 0 else (-1.0 if x < 0 else 0.0)) * mag
 
 
-def _stabilizer(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> float:
+def _stabilizer(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray) -> float:
     """ContactStabilizer.update; returns the factor."""
     w = _w(W, k)
     p = _p(P, k)
     m = k[K_M]
     sc = w.st_scalars  # envelope, octaves, quiet
-    if not I[I_PRIMED]:
+    if not flags[I_PRIMED]:
         w.st_last[:] = w.wrench
-        I[I_PRIMED] = 1
+        flags[I_PRIMED] = 1
     hp, lp = p.s[S_HP], p.s[S_LP]
     envelope = 0.0
     mg = p.s[S_ST_MEAN_GAIN]
@@ -1003,13 +1006,13 @@ def _stabilizer(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> f
                     ff += w.wrench[a] * w.wrench[a]
                     fv += w.wrench[a] * w.hand[a]
             norm = math.sqrt(ff)
-            I[I_TOUCHED_DOWN] = 1 if (norm > 0.0 and -fv / norm > p.s[S_APPROACH]) else 0
+            flags[I_TOUCHED_DOWN] = 1 if (norm > 0.0 and -fv / norm > p.s[S_APPROACH]) else 0
         sc[2] = 0.0
         sc[1] = min(sc[1] + p.s[S_GROW] * math.log2(envelope), p.s[S_TOP])
     elif sc[1] > 0.0:
         if not in_contact:
-            I[I_TOUCHED_DOWN] = 0
-        if I[I_TOUCHED_DOWN]:
+            flags[I_TOUCHED_DOWN] = 0
+        if flags[I_TOUCHED_DOWN]:
             sc[2] = 0.0
         else:
             sc[2] += p.s[S_DT]
@@ -1018,15 +1021,17 @@ def _stabilizer(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> f
     return 2.0 ** sc[1]
 
 
-def _shape(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray, speed_scale: float) -> bool:
+def _shape(
+    W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray, speed_scale: float
+) -> bool:
     """ReferenceShaper.step; whether a limit held the reference back."""
     w = _w(W, k)
     p = _p(P, k)
     m = k[K_M]
     if not k[K_SHAPER]:
-        _land(W, I, k)
+        _land(W, flags, k)
         return False
-    landed = I[I_REF_ID] == I[I_TARGET_ID]
+    landed = flags[I_REF_ID] == flags[I_TARGET_ID]
     if landed and speed_scale >= 1.0:
         return False
     h = p.s[S_DT]
@@ -1051,7 +1056,7 @@ def _shape(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray, speed_sca
         if v_land != 0.0:
             any_land = True
     if same:
-        _land(W, I, k)
+        _land(W, flags, k)
         return (not landed) and speed_scale < 1.0 and any_land
     for a in range(m):
         e[a] = v[a] * h - e[a]
@@ -1059,29 +1064,29 @@ def _shape(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray, speed_sca
     for a in range(m):
         w.ref_acc[a] = (v[a] - w.ref_vel[a]) / h
         w.ref_vel[a] = v[a]
-    _new_ref(I)
+    _new_ref(flags)
     return True
 
 
-def _land(W: np.ndarray, I: np.ndarray, k: np.ndarray) -> None:
+def _land(W: np.ndarray, flags: np.ndarray, k: np.ndarray) -> None:
     """The shaped reference becomes the target itself."""
     w = _w(W, k)
     w.ref_pos[:] = w.tgt_pos
     w.ref_rot[:, :] = w.tgt_rot
     w.ref_vel[:] = w.tgt_vel
     w.ref_acc[:] = w.tgt_acc
-    I[I_REF_ID] = I[I_TARGET_ID]
+    flags[I_REF_ID] = flags[I_TARGET_ID]
 
 
-def _new_id(I: np.ndarray) -> int:
+def _new_id(flags: np.ndarray) -> int:
     """A new TaskTarget's identity."""
-    I[I_NEXT_ID] += 1
-    return I[I_NEXT_ID]
+    flags[I_NEXT_ID] += 1
+    return flags[I_NEXT_ID]
 
 
-def _new_ref(I: np.ndarray) -> None:
+def _new_ref(flags: np.ndarray) -> None:
     """The shaped reference is a new TaskTarget."""
-    I[I_REF_ID] = _new_id(I)
+    flags[I_REF_ID] = _new_id(flags)
 
 
 def _lead_ratio(W: np.ndarray, P: np.ndarray, k: np.ndarray, scale: float) -> float:
@@ -1113,7 +1118,7 @@ def _lead_excess(W: np.ndarray, P: np.ndarray, k: np.ndarray, scale: float) -> b
     return out
 
 
-def _hold_back(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> None:
+def _hold_back(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray) -> None:
     """ReferenceShaper.hold_back by ``w.excess``."""
     w = _w(W, k)
     p = _p(P, k)
@@ -1127,7 +1132,7 @@ def _hold_back(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> No
             v = rv
         w.ref_acc[a] = (v - rv) / dt
         w.ref_vel[a] = v
-    _new_ref(I)
+    _new_ref(flags)
 
 
 def _inner(W: np.ndarray, P: np.ndarray, k: np.ndarray) -> None:
@@ -1140,9 +1145,7 @@ def _inner(W: np.ndarray, P: np.ndarray, k: np.ndarray) -> None:
         dx[a] = w.hand[a] - w.cmd_vel[a]
     if k[K_DIAGONAL]:
         for a in range(m):
-            w.rhs[a] = (
-                w.cmd_acc[a] - p.k_sum[a] * dx[a] - p.k_prod[a] * w.z1[a] - w.jdot_v[a]
-            )
+            w.rhs[a] = w.cmd_acc[a] - p.k_sum[a] * dx[a] - p.k_prod[a] * w.z1[a] - w.jdot_v[a]
     else:
         for a in range(m):  # tm2 ← dx + k1 z1
             s = 0.0
@@ -1200,7 +1203,6 @@ def _pinv_damping_at(P: np.ndarray, k: np.ndarray, sigma: float) -> float:
 def _saturate(W: np.ndarray, P: np.ndarray, k: np.ndarray) -> None:
     """JointLimitGuard._saturate_in_null_space into ``w.best``."""
     w = _w(W, k)
-    p = _p(P, k)
     n, m = k[K_N], k[K_M]
     J, free, held, b, a0, pv = w.J, w.free, w.held, w.bvec, w.a0, w.pvec
     a_lo, a_hi, best = w.a_lo, w.a_hi, w.best
@@ -1348,7 +1350,7 @@ def _guard(W: np.ndarray, P: np.ndarray, k: np.ndarray) -> bool:
     return True
 
 
-def _apply(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> None:
+def _apply(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray) -> None:
     """AdmittanceController._apply: the torque ``w.tn1`` within the limits into ``w.tau``."""
     w = _w(W, k)
     p = _p(P, k)
@@ -1363,7 +1365,7 @@ def _apply(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> None:
         if over:
             for j in range(n):
                 tau[j] = min(max(tau[j], -p.tlim[j]), p.tlim[j])
-            I[I_STATUS] |= TORQUE_SATURATED
+            flags[I_STATUS] |= TORQUE_SATURATED
             clipped = True
     if k[K_RATE_LIMIT]:
         over = False
@@ -1373,7 +1375,7 @@ def _apply(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> None:
         if over:
             for j in range(n):
                 tau[j] = min(max(tau[j], w.tau[j] - p.tchange[j]), w.tau[j] + p.tchange[j])
-            I[I_STATUS] |= RATE_LIMITED
+            flags[I_STATUS] |= RATE_LIMITED
             clipped = True
     for j in range(n):
         w.tau[j] = tau[j]
@@ -1386,11 +1388,11 @@ def _apply(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray) -> None:
 
 
 def _read(address: int, rows: int, cols: int) -> np.ndarray:
-    """A view of Pinocchio's memory at ``address`` (a column-major matrix reads as its transpose)."""
+    """A view of Pinocchio's memory at ``address`` (column-major: it reads as the transpose)."""
     return numba.carray(_pointer(address), (rows, cols), np.float64)
 
 
-def control(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray, A: np.ndarray,
+def control(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray, A: np.ndarray,
             out: np.ndarray) -> None:  # fmt: skip
     """The rest of the step after Pinocchio (AdmittanceController.step); torque into ``out``.
 
@@ -1411,43 +1413,45 @@ def control(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray, A: np.nd
         for j in range(n):
             s += w.J[a, j] * w.v[j]
         w.hand[a] = s
-    _admittance_input(W, P, I, k)
+    _admittance_input(W, P, flags, k)
     if k[K_STABILIZER]:
-        factor = _stabilizer(W, P, I, k)
+        factor = _stabilizer(W, P, flags, k)
         if factor != w.damping_asked[0]:
             w.damping_asked[0] = factor
-            I[I_LEVEL] = round(8.0 * math.log2(factor))
-            if 2.0 ** (I[I_LEVEL] / 8) > 1.0:
-                I[I_STATUS] |= DAMPING_RAISED
-        elif 2.0 ** (I[I_LEVEL] / 8) > 1.0:
-            I[I_STATUS] |= DAMPING_RAISED
+            flags[I_LEVEL] = round(8.0 * math.log2(factor))
+            if 2.0 ** (flags[I_LEVEL] / 8) > 1.0:
+                flags[I_STATUS] |= DAMPING_RAISED
+        elif 2.0 ** (flags[I_LEVEL] / 8) > 1.0:
+            flags[I_STATUS] |= DAMPING_RAISED
     sigma, threshold = w.sigma[0], p.s[S_SIGMA_THR]
     near = sigma < threshold
     scale = max((sigma / threshold) ** 2, 0.01) if near else 1.0
     band = p.s[S_SIGMA_BAND]
     if sigma < w.sigma_anchor[0] - band:
-        I[I_SIGMA_FALLING] = 1
+        flags[I_SIGMA_FALLING] = 1
         w.sigma_anchor[0] = sigma
     elif sigma > w.sigma_anchor[0] + band:
-        I[I_SIGMA_FALLING] = 0
+        flags[I_SIGMA_FALLING] = 0
         w.sigma_anchor[0] = sigma
-    stop = (near and I[I_SIGMA_FALLING] != 0) or I[I_HELD_BACK] != 0
-    if I[I_REFLEX] and I[I_TARGET_ID] != I[I_REFLEX_ID]:  # the target: where it was caught
+    stop = (near and flags[I_SIGMA_FALLING] != 0) or flags[I_HELD_BACK] != 0
+    if (
+        flags[I_REFLEX] and flags[I_TARGET_ID] != flags[I_REFLEX_ID]
+    ):  # the target: where it was caught
         w.tgt_pos[:] = w.rfx_pos
         w.tgt_rot[:, :] = w.rfx_rot
         for a in range(m):
             w.tgt_vel[a] = 0.0
             w.tgt_acc[a] = 0.0
-        I[I_TARGET_ID] = I[I_REFLEX_ID]
-    if _shape(W, P, I, k, 0.0 if stop else scale):
-        I[I_STATUS] |= REFERENCE_SATURATED
+        flags[I_TARGET_ID] = flags[I_REFLEX_ID]
+    if _shape(W, P, flags, k, 0.0 if stop else scale):
+        flags[I_STATUS] |= REFERENCE_SATURATED
     # the admittance: [e, ė, ë] ← step @ [e, ė, F]
     adm, x = w.adm, w.adm_in
     for a in range(2 * m):
         x[a] = adm[a]
     for a in range(m):
         x[2 * m + a] = w.wrench[a]
-    step = p.ladder[I[I_LEVEL]]
+    step = p.ladder[flags[I_LEVEL]]
     for r in range(3 * m):
         s = 0.0
         for c in range(3 * m):
@@ -1458,26 +1462,26 @@ def control(W: np.ndarray, P: np.ndarray, I: np.ndarray, k: np.ndarray, A: np.nd
         w.cmd_vel[a] = w.ref_vel[a] + adm[m + a]
         w.cmd_acc[a] = w.ref_acc[a] + adm[2 * m + a]
     _pose_error(W, k, w.pos, w.rot, w.cmd_pos, w.cmd_rot, w.z1)
-    lead_scale = scale * p.s[S_REFLEX_LEAD] if I[I_REFLEX] else scale
+    lead_scale = scale * p.s[S_REFLEX_LEAD] if flags[I_REFLEX] else scale
     excess = _lead_excess(W, P, k, lead_scale)
-    if not excess and I[I_HELD_BACK]:
-        I[I_HELD_BACK] = 1 if _lead_ratio(W, P, k, lead_scale) > 0.5 else 0
+    if not excess and flags[I_HELD_BACK]:
+        flags[I_HELD_BACK] = 1 if _lead_ratio(W, P, k, lead_scale) > 0.5 else 0
     else:
-        I[I_HELD_BACK] = 1 if excess else 0
+        flags[I_HELD_BACK] = 1 if excess else 0
     if excess:
-        _hold_back(W, P, I, k)
+        _hold_back(W, P, flags, k)
         _displace(W, k, w.cmd_pos, w.cmd_rot, w.excess, w.cmd_pos, w.cmd_rot)
         for a in range(m):
             w.cmd_vel[a] = w.ref_vel[a] + adm[m + a]
             w.cmd_acc[a] = w.ref_acc[a] + adm[2 * m + a]
             w.z1[a] -= w.excess[a]
-        I[I_STATUS] |= REFERENCE_SATURATED
+        flags[I_STATUS] |= REFERENCE_SATURATED
     if near:
-        I[I_STATUS] |= NEAR_SINGULAR
+        flags[I_STATUS] |= NEAR_SINGULAR
     _inner(W, P, k)
     if k[K_GUARD] and _guard(W, P, k):
-        I[I_STATUS] |= JOINT_LIMIT
-    _apply(W, P, I, k)
+        flags[I_STATUS] |= JOINT_LIMIT
+    _apply(W, P, flags, k)
     out[:] = w.tau
 
 
@@ -1485,20 +1489,20 @@ if numba is not None:
     _take = numba.njit(inline="always")(_take)
     _take2 = numba.njit(inline="always")(_take2)
     for _name in (
-        "_cholesky", "_chol_solve", "_smallest_eigenvalue", "_smallest_eigenvalue_near", "exp3", "log3", "_matmul3",
-        "_pose_error", "_displace", "_supervise", "_linear_update", "_esmo_update",
-        "_momentum_velocity", "_friction", "_dynamics", "_solve_mass", "_estimate",
-        "_enter_reflex", "_admittance_input", "_stabilizer", "_shape", "_land", "_lead_ratio",
-        "_lead_excess", "_hold_back", "_new_id", "_new_ref", "_inner", "_torque_of", "_pinv_damping_at", "_saturate",
-        "_guard", "_apply",
+        "_cholesky", "_chol_solve", "_smallest_eigenvalue", "_smallest_eigenvalue_near", "exp3",
+        "log3", "_matmul3", "_pose_error", "_displace", "_supervise", "_linear_update",
+        "_esmo_update", "_momentum_velocity", "_friction", "_dynamics", "_solve_mass",
+        "_estimate", "_enter_reflex", "_admittance_input", "_stabilizer", "_shape", "_land",
+        "_lead_ratio", "_lead_excess", "_hold_back", "_new_id", "_new_ref", "_inner",
+        "_torque_of", "_pinv_damping_at", "_saturate", "_guard", "_apply",
     ):  # fmt: skip
-        globals()[_name] = _jit(globals()[_name])
+        globals()[_name] = jit(globals()[_name])
     # inlined by LLVM, which then makes only the views a function uses: passing all of
     # them to each function (some 900 numbers) cost about 0.7 µs a call
-    work_views = _jit(_work_views, forceinline=True)
-    param_views = _jit(_param_views, forceinline=True)
-    _w = _jit(_w, forceinline=True)
-    _read = _jit(_read, forceinline=True)
-    _p = _jit(_p, forceinline=True)
-    observe = _jit(observe)
-    control = _jit(control)
+    work_views = jit(_work_views, forceinline=True)
+    param_views = jit(_param_views, forceinline=True)
+    _w = jit(_w, forceinline=True)
+    _read = jit(_read, forceinline=True)
+    _p = jit(_p, forceinline=True)
+    observe = jit(observe)
+    control = jit(control)

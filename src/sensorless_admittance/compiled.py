@@ -50,10 +50,6 @@ __all__ = ["CompiledStep", "numba_available", "unsupported"]
 
 _WORLD = pin.Convention.WORLD
 _FLOAT = np.dtype(np.float64)
-_rnea, _crba = pin.rnea, pin.crba
-_observe: Any = None  # the kernels, bound when the first CompiledStep imports them
-_control: Any = None
-_NON_FINITE = -1
 
 
 def numba_available() -> bool:
@@ -105,15 +101,13 @@ class CompiledStep:
     def __init__(self, controller: AdmittanceController):
         from . import _kernels as kern
 
-        global _observe, _control, _NON_FINITE
-        _observe, _control, _NON_FINITE = kern.observe, kern.control, kern.NON_FINITE
-
         reason = unsupported(controller)
         if reason is not None:
             from .exceptions import ParameterError
 
             raise ParameterError("compiled", True, f"possible here: {reason}")
         self._kern = kern
+        self._observe, self._control = kern.observe, kern.control
         robot = controller.robot
         self._robot = robot
         n, m = robot.nv, robot.task_dim
@@ -254,6 +248,7 @@ class CompiledStep:
             s[kern.S_SUB_H], k[kern.K_SUBSTEPS] = obs._h, obs.substeps
             k[kern.K_NORM_MODE] = obs._mode == "norm"
         else:
+            assert isinstance(obs, MomentumObserver)
             if obs._dt != dt:
                 obs.set_period(dt)
             s[kern.S_FILT], s[kern.S_LAG] = obs._filt, obs._lag
@@ -276,10 +271,10 @@ class CompiledStep:
     def _compile(self) -> None:
         """Run both kernels once on scratch copies: the first step then runs compiled code."""
         started = time.perf_counter()
-        W, I = self._W.copy(), self._I.copy()
+        W, flags = self._W.copy(), self._I.copy()
         q = pin.neutral(self._model)
-        self._kern.observe(q, W, self._P, I, self._k)
-        self._kern.control(W, self._P, I, self._k, self._addresses, self._held.copy())
+        self._kern.observe(q, W, self._P, flags, self._k)
+        self._kern.control(W, self._P, flags, self._k, self._addresses, self._held.copy())
         if CompiledStep.first_compile_time is None:
             CompiledStep.first_compile_time = time.perf_counter() - started
 
@@ -288,22 +283,37 @@ class CompiledStep:
         """The torque for the measured ``q`` (the controller checked it was reset)."""
         if not (type(q) is np.ndarray and q.shape == self._shape and q.dtype == _FLOAT):
             q = self._robot.check_q(q)
-        W, P, I, k = self._W, self._P, self._I, self._k
-        code = _observe(q, W, P, I, k)
+        W, P, flags, k = self._W, self._P, self._I, self._k
+        code = self._observe(q, W, P, flags, k)
         if code:  # not GO
-            if code == _NON_FINITE:
+            if code == self._kern.NON_FINITE:
                 raise NonFiniteError("q")
             return readonly(self._w.tau.copy())
         model, data, qq, v = self._model, self._data, self._q, self._v
         if self._momentum:  # before rnea: these overwrite the kinematics it leaves
             pin.computeCoriolisMatrix(model, data, qq, v)
             pin.computeGeneralizedGravity(model, data, qq)
-        _rnea(model, data, qq, v, self._zero)
-        _crba(model, data, qq, _WORLD)
+        pin.rnea(model, data, qq, v, self._zero)
+        pin.crba(model, data, qq, _WORLD)
         out = np.empty(self._nv)
-        _control(W, P, I, k, self._addresses, out)
+        self._control(W, P, flags, k, self._addresses, out)
         out.setflags(write=False)
         return out
+
+    @property
+    def views(self) -> Any:
+        """Named views of the state buffer (``_kernels.Work``), for inspection and tests."""
+        return self._w
+
+    @property
+    def flags(self) -> np.ndarray:
+        """The integer state (``_kernels.I_*`` index it)."""
+        return self._I
+
+    @property
+    def observer_kind(self) -> int:
+        """Which observer kernel runs (``_kernels.OBS_*``)."""
+        return int(self._k[self._kern.K_OBSERVER])
 
     @property
     def status(self) -> Status:
@@ -339,24 +349,28 @@ class CompiledStep:
 
     def set_target(self, target: TaskTarget) -> None:
         """A new target (``set_reference``), a new object."""
-        w, kern, I = self._w, self._kern, self._I
+        w, kern, flags = self._w, self._kern, self._I
         w.tgt_pos[:], w.tgt_rot[:] = target.position, target.rotation
         w.tgt_vel[:], w.tgt_acc[:] = target.velocity, target.acceleration
-        I[kern.I_NEXT_ID] += 1
-        I[kern.I_TARGET_ID] = I[kern.I_NEXT_ID]
+        flags[kern.I_NEXT_ID] += 1
+        flags[kern.I_TARGET_ID] = flags[kern.I_NEXT_ID]
         self._objects = {
             i: o for i, o in self._objects.items() if i in self._live_ids()
         }  # forget what is gone
-        self._objects[int(I[kern.I_TARGET_ID])] = target
+        self._objects[int(flags[kern.I_TARGET_ID])] = target
 
     def _live_ids(self) -> set[int]:
-        kern, I = self._kern, self._I
-        return {int(I[kern.I_TARGET_ID]), int(I[kern.I_REF_ID]), int(I[kern.I_REFLEX_ID])}
+        kern, flags = self._kern, self._I
+        return {
+            int(flags[kern.I_TARGET_ID]),
+            int(flags[kern.I_REF_ID]),
+            int(flags[kern.I_REFLEX_ID]),
+        }
 
     # ---------------------------------------------------------- state sync
     def load(self, ctrl: AdmittanceController) -> None:
         """Copy the controller's state (its Python objects) into the buffers."""
-        kern, w, I = self._kern, self._w, self._I
+        kern, w, flags = self._kern, self._w, self._I
         obs = ctrl._observer
         est = obs.estimate
         st = est.state
@@ -379,17 +393,17 @@ class CompiledStep:
         assert applied is not None
         w.tau[:], w.acc[:] = applied.torque, applied.acceleration
         w.torque_mean[:] = ctrl._torque_mean
-        I[kern.I_HAS_TARE] = ctrl._tare is not None
+        flags[kern.I_HAS_TARE] = ctrl._tare is not None
         w.tare[:] = 0.0 if ctrl._tare is None else ctrl._tare
         w.handover[:], w.handover_left[0] = ctrl._handover, ctrl._handover_left
         w.wrench[:], w.damping_asked[0] = ctrl._wrench, ctrl._damping_asked
         w.sigma_anchor[0] = ctrl._sigma_anchor
         w.posture[:] = ctrl._inner._posture
-        I[kern.I_STATUS] = int(ctrl._status)
-        I[kern.I_REJECTIONS] = ctrl._supervisor.rejections
-        I[kern.I_REFLEX] = ctrl._reflex
-        I[kern.I_HELD_BACK] = ctrl._held_back
-        I[kern.I_SIGMA_FALLING] = ctrl._sigma_falling
+        flags[kern.I_STATUS] = int(ctrl._status)
+        flags[kern.I_REJECTIONS] = ctrl._supervisor.rejections
+        flags[kern.I_REFLEX] = ctrl._reflex
+        flags[kern.I_HELD_BACK] = ctrl._held_back
+        flags[kern.I_SIGMA_FALLING] = ctrl._sigma_falling
         # the TaskTargets, and which are the same object
         target, ref, cmd, rfx = ctrl._target, ctrl._ref, ctrl._cmd, ctrl._reflex_target
         assert target is not None and ref is not None and cmd is not None
@@ -397,16 +411,21 @@ class CompiledStep:
         for obj in (target, ref, rfx):
             if obj is not None and id(obj) not in ids:
                 ids[id(obj)] = len(ids) + 1
-        I[kern.I_TARGET_ID], I[kern.I_REF_ID] = ids[id(target)], ids[id(ref)]
-        I[kern.I_REFLEX_ID] = 0 if rfx is None else ids[id(rfx)]
-        I[kern.I_NEXT_ID] = len(ids)
+        flags[kern.I_TARGET_ID], flags[kern.I_REF_ID] = ids[id(target)], ids[id(ref)]
+        flags[kern.I_REFLEX_ID] = 0 if rfx is None else ids[id(rfx)]
+        flags[kern.I_NEXT_ID] = len(ids)
         self._objects = {ids[id(o)]: o for o in (target, ref, rfx) if o is not None}
         for obj, (pos, rot, vel, acc) in (
             (target, (w.tgt_pos, w.tgt_rot, w.tgt_vel, w.tgt_acc)),
             (ref, (w.ref_pos, w.ref_rot, w.ref_vel, w.ref_acc)),
             (cmd, (w.cmd_pos, w.cmd_rot, w.cmd_vel, w.cmd_acc)),
         ):
-            pos[:], rot[:], vel[:], acc[:] = obj.position, obj.rotation, obj.velocity, obj.acceleration
+            pos[:], rot[:], vel[:], acc[:] = (
+                obj.position,
+                obj.rotation,
+                obj.velocity,
+                obj.acceleration,
+            )
         if rfx is not None:
             w.rfx_pos[:], w.rfx_rot[:] = rfx.position, rfx.rotation
         adm = ctrl._admittance
@@ -418,17 +437,17 @@ class CompiledStep:
         w.adm[:m], w.adm[m : 2 * m], w.adm[2 * m :] = (
             state.displacement, state.velocity, state.acceleration,
         )  # fmt: skip
-        I[kern.I_LEVEL] = adm._level
+        flags[kern.I_LEVEL] = adm._level
         stab = ctrl._stabilizer
         if stab is not None:
             w.st_last[:], w.st_high[:], w.st_band[:] = stab._last, stab._high, stab._band
             w.st_mean[:] = stab._mean
             w.st_scalars[:] = stab.envelope, stab.octaves, stab._quiet
-            I[kern.I_TOUCHED_DOWN], I[kern.I_PRIMED] = stab.touched_down, stab._primed
+            flags[kern.I_TOUCHED_DOWN], flags[kern.I_PRIMED] = stab.touched_down, stab._primed
 
     def store(self, ctrl: AdmittanceController) -> None:
         """Copy the buffers' state into the controller's Python objects."""
-        kern, w, I = self._kern, self._w, self._I
+        kern, w, flags = self._kern, self._w, self._I
         n, m = w.q.size, w.adm.size // 3
         state = RobotState(
             readonly(w.q.copy()),
@@ -443,9 +462,7 @@ class CompiledStep:
             float(w.sigma[0]),
         )
         both = readonly(np.concatenate((w.torque, w.est_wrench)))
-        estimate = ObserverEstimate(
-            state.v, readonly(w.dist.copy()), both[:n], both[n:], state
-        )
+        estimate = ObserverEstimate(state.v, readonly(w.dist.copy()), both[:n], both[n:], state)
         obs = ctrl._observer
         obs._estimate = estimate
         if isinstance(obs, LinearObserver):
@@ -463,16 +480,16 @@ class CompiledStep:
         ctrl._wrench = w.wrench.copy()
         ctrl._damping_asked = float(w.damping_asked[0])
         ctrl._sigma_anchor = float(w.sigma_anchor[0])
-        ctrl._status = Status(int(I[kern.I_STATUS]))
-        ctrl._supervisor._rejections = int(I[kern.I_REJECTIONS])
-        ctrl._reflex = bool(I[kern.I_REFLEX])
-        ctrl._held_back = bool(I[kern.I_HELD_BACK])
-        ctrl._sigma_falling = bool(I[kern.I_SIGMA_FALLING])
-        rfx_id = int(I[kern.I_REFLEX_ID])
+        ctrl._status = Status(int(flags[kern.I_STATUS]))
+        ctrl._supervisor._rejections = int(flags[kern.I_REJECTIONS])
+        ctrl._reflex = bool(flags[kern.I_REFLEX])
+        ctrl._held_back = bool(flags[kern.I_HELD_BACK])
+        ctrl._sigma_falling = bool(flags[kern.I_SIGMA_FALLING])
+        rfx_id = int(flags[kern.I_REFLEX_ID])
         if rfx_id:
             ctrl._reflex_target = self._target_of(rfx_id, w.rfx_pos, w.rfx_rot, w.rfx_vel, None)
         ctrl._target = self.target()
-        ref = self._target_of(int(I[kern.I_REF_ID]), w.ref_pos, w.ref_rot, w.ref_vel, w.ref_acc)
+        ref = self._target_of(int(flags[kern.I_REF_ID]), w.ref_pos, w.ref_rot, w.ref_vel, w.ref_acc)
         ctrl._ref = ref
         ctrl._shaper._ref = ref
         ctrl._cmd = TaskTarget(
@@ -485,15 +502,13 @@ class CompiledStep:
         out = readonly(w.adm.copy())
         adm._ev = out[: 2 * m]
         adm._state = AdmittanceState(out[:m], out[m : 2 * m], out[2 * m :])
-        adm._level = int(I[kern.I_LEVEL])
+        adm._level = int(flags[kern.I_LEVEL])
         stab = ctrl._stabilizer
         if stab is not None:
             stab._last[:], stab._high[:], stab._band[:] = w.st_last, w.st_high, w.st_band
             stab._mean[:] = w.st_mean
             stab.envelope, stab.octaves = float(w.st_scalars[0]), float(w.st_scalars[1])
             stab._quiet = float(w.st_scalars[2])
-            stab.touched_down = bool(I[kern.I_TOUCHED_DOWN])
-            stab._primed = bool(I[kern.I_PRIMED])
-        self._objects = {
-            i: o for i, o in self._objects.items() if i in self._live_ids()
-        }
+            stab.touched_down = bool(flags[kern.I_TOUCHED_DOWN])
+            stab._primed = bool(flags[kern.I_PRIMED])
+        self._objects = {i: o for i, o in self._objects.items() if i in self._live_ids()}

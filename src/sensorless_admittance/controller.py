@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike
 from ._validation import as_vector, positive_real, readonly
 from .admittance import AdmittanceFilter
 from .backstepping import BacksteppingLoop, InnerLoopOutput
+from .compiled import CompiledStep, unsupported
 from .detection import CollisionDetector, CollisionThresholds
 from .dynamics import RobotState
 from .exceptions import (
@@ -28,7 +29,6 @@ from .limits import JointLimitGuard
 from .observers.base import Observer, ObserverEstimate
 from .reference import ReferenceLimits, ReferenceShaper, TaskTarget
 from .robot import RobotModel
-from .compiled import CompiledStep, unsupported
 from .stability import ContactStability, ContactStabilizer
 from .status import Status
 from .supervision import MeasurementSupervisor
@@ -277,6 +277,15 @@ class AdmittanceController:
     def compiled(self) -> bool:
         """Whether the controller steps with the compiled kernels (see ``compiled``)."""
         return self._engine is not None
+
+    @property
+    def compiled_step(self) -> CompiledStep | None:
+        """The compiled step, its buffers up to date (``None`` on the numpy step)."""
+        engine = self._engine
+        if engine is not None and self._python_ahead:
+            engine.load(self)
+            self._python_ahead = False
+        return engine
 
     def _python_state(self) -> None:
         """Bring the Python objects up to date with the compiled step's buffers."""

@@ -343,7 +343,7 @@ class DryFriction(Friction):
         return self._c / self._vs * (1.0 - t * t) + self._b
 
     def compiled_form(self) -> tuple[int, np.ndarray]:
-        """``(1, [b, τ_c, 1/v_s, 0])``: the smooth model term (see :meth:`Friction.compiled_form`)."""
+        """``(1, [b, τ_c, 1/v_s, 0])``, the smooth model term (:meth:`Friction.compiled_form`)."""
         n = self.nv
         return 1, np.vstack((self._b, self._c, np.full(n, 1.0 / self._vs), np.zeros(n)))
 

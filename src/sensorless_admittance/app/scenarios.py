@@ -276,13 +276,19 @@ def default_controller(
 
 
 def paper_controller(
-    robot: RobotModel, observer: str = "proposed", dt: float = 1e-3, omega: float = PAPER_OMEGA
+    robot: RobotModel,
+    observer: str = "proposed",
+    dt: float = 1e-3,
+    omega: float = PAPER_OMEGA,
+    *,
+    compiled: bool | None = None,
 ) -> AdmittanceController:
     """The paper's controller (Section IV gains) on ``robot``, without torque or rate limits.
 
     The paper's study has none; its momentum-observer run changes the torque
     by up to 1586 N·m/s, beyond the default rate limit. Nor has it the
     contact-stability mechanism: its step force would raise the damping.
+    ``compiled``: see :class:`~sensorless_admittance.AdmittanceController`.
     """
     return AdmittanceController(
         robot,
@@ -291,6 +297,7 @@ def paper_controller(
         torque_limits=None,
         torque_rate_limit=None,
         contact_stability=None,
+        compiled=compiled,
         **PAPER_GAINS,
     )
 
@@ -301,10 +308,21 @@ def panda_controller(
     dt: float = 1e-3,
     omega: float = PANDA_OMEGA,
     momentum_gain: float = MOMENTUM_GAIN,
+    *,
+    compiled: bool | None = None,
 ) -> AdmittanceController:
-    """A Panda admittance controller with the library's tuned Panda gains."""
+    """A Panda admittance controller with the library's tuned Panda gains.
+
+    ``compiled``: see :class:`~sensorless_admittance.AdmittanceController`.
+    """
     return default_controller(
-        robot, observer, dt, omega, momentum_gain=momentum_gain, damping_ratio=PANDA_DAMPING_RATIO
+        robot,
+        observer,
+        dt,
+        omega,
+        momentum_gain=momentum_gain,
+        damping_ratio=PANDA_DAMPING_RATIO,
+        compiled=compiled,
     )
 
 

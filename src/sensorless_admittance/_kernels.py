@@ -44,12 +44,16 @@ if numba is not None:
     _pointer: Any = intrinsic(_pointer_typing)
 
 
-def jit(fn: Callable[..., Any], **options: Any) -> Any:
-    """``numba.njit`` cached on disk where a cache folder is writable, uncached otherwise."""
+def jit(fn: Callable[..., Any], *signature: str, **options: Any) -> Any:
+    """``numba.njit`` cached on disk where a cache folder is writable, uncached otherwise.
+
+    With a ``signature`` the function is compiled now, for those types only.
+    """
+    njit: Any = numba.njit
     try:
-        return numba.njit(cache=True, **options)(fn)
+        return njit(*signature, cache=True, **options)(fn)
     except RuntimeError:  # no cache locator: no writable __pycache__, no NUMBA_CACHE_DIR
-        return numba.njit(**options)(fn)
+        return njit(*signature, **options)(fn)
 
 
 # ------------------------------------------------------------------ int state
@@ -68,7 +72,9 @@ I_TARGET_ID = 2
 I_REF_ID = 3
 I_REFLEX_ID = 11
 I_NEXT_ID = 12
-I_SIZE = 13
+I_RELOAD = 13  # the controller's Python objects changed: the buffers must take them first
+I_STEPPED = 14  # a step ran since the Python objects took the buffers
+I_SIZE = 15
 
 # ------------------------------------------------------------- int settings
 K_N = 0
@@ -93,7 +99,9 @@ K_SUBSTEPS = 18  # ESMO sub-steps
 K_NORM_MODE = 19  # ESMO ν on the norm of the error
 K_OBS_ROWS = 20
 K_ROWS = 21  # six entries: the task's rows of the 6D quantities (first m used)
-K_SIZE = 27
+K_W_SIZE = 27  # the state buffer's length (the settings follow it)
+K_ADM_PER_AXIS = 28  # the admittance's step matrices couple no two axes (diagonal gains)
+K_SIZE = 29
 
 OBS_LINEAR = 0
 OBS_ESMO = 1
@@ -153,6 +161,7 @@ A_SIZE = 9
 GO = 0  # run Pinocchio and control()
 HOLD = 1  # faulted: the last torque stands
 NON_FINITE = 2  # q has a NaN or an infinity: the caller raises
+RELOAD = 3  # nothing done: the buffers are to take the controller's objects first
 
 Work = namedtuple(
     "Work",
@@ -178,7 +187,7 @@ Work = namedtuple(
         # scratch
         "J6", "gram", "chol_m", "X", "chol_n", "z1", "excess", "rhs", "e6", "tm1", "tm2",
         "tn1", "tn2", "qdd0", "qdd", "a_lo", "a_hi", "held", "bvec", "a0", "best", "pvec",
-        "sol", "free", "R1", "R2", "v3", "ytmp", "eigvec", "eig_s",
+        "sol", "free", "R1", "R2", "v3", "ytmp", "eigvec", "eig_s", "lowest", "eig_y",
     ],
 )  # fmt: skip
 
@@ -295,6 +304,8 @@ def _work_views(W: np.ndarray, n: int, m: int, orows: int) -> tuple[Any, int]:
     ytmp, o = _take(W, o, 4)
     eigvec, o = _take2(W, o, m, m)  # J Jᵀ's eigenvectors at the last step (warm start)
     eig_s, o = _take2(W, o, m, m)
+    lowest, o = _take(W, o, m)  # J Jᵀ's lowest eigenvector at the last step (warm start)
+    eig_y, o = _take(W, o, m)
     views = Work(
         q, v, M, nle, J, J_pinv, jdot_v, pos, rot, sigma,
         dist, torque, est_wrench, obs,
@@ -309,7 +320,7 @@ def _work_views(W: np.ndarray, n: int, m: int, orows: int) -> tuple[Any, int]:
         st_last, st_high, st_band, st_mean, st_scalars,
         J6, gram, chol_m, X, chol_n, z1, excess, rhs, e6, tm1, tm2,
         tn1, tn2, qdd0, qdd, a_lo, a_hi, held, bvec, a0, best, pvec,
-        sol, free, R1, R2, v3, ytmp, eigvec, eig_s,
+        sol, free, R1, R2, v3, ytmp, eigvec, eig_s, lowest, eig_y,
     )  # fmt: skip
     return views, o
 
@@ -376,13 +387,18 @@ def _p(P: np.ndarray, k: np.ndarray) -> Any:
 
 # ----------------------------------------------------------- small algebra
 def _cholesky(A: np.ndarray, L: np.ndarray, size: int) -> None:
-    """Lower Cholesky factor of the SPD ``A`` into ``L`` (upper triangle left alone)."""
+    """Lower Cholesky factor of the SPD ``A`` into ``L``, its diagonal stored inverted.
+
+    (:func:`_chol_solve` then multiplies where it would divide: a division
+    costs ten multiplications, and J⁺ takes one solve per joint.) The upper
+    triangle is left alone.
+    """
     for j in range(size):
         s = A[j, j]
         for k in range(j):
             s -= L[j, k] * L[j, k]
-        L[j, j] = math.sqrt(s)
-        inv = 1.0 / L[j, j]
+        inv = 1.0 / math.sqrt(s)
+        L[j, j] = inv
         for i in range(j + 1, size):
             s = A[i, j]
             for k in range(j):
@@ -391,17 +407,17 @@ def _cholesky(A: np.ndarray, L: np.ndarray, size: int) -> None:
 
 
 def _chol_solve(L: np.ndarray, x: np.ndarray, size: int) -> None:
-    """``x ← (L Lᵀ)⁻¹ x`` in place."""
+    """``x ← (L Lᵀ)⁻¹ x`` in place (``L`` from :func:`_cholesky`)."""
     for i in range(size):
         s = x[i]
         for k in range(i):
             s -= L[i, k] * x[k]
-        x[i] = s / L[i, i]
+        x[i] = s * L[i, i]
     for i in range(size - 1, -1, -1):
         s = x[i]
         for k in range(i + 1, size):
             s -= L[k, i] * x[k]
-        x[i] = s / L[i, i]
+        x[i] = s * L[i, i]
 
 
 def _smallest_eigenvalue(A: np.ndarray, T: np.ndarray, size: int) -> float:
@@ -416,8 +432,10 @@ def _smallest_eigenvalue(A: np.ndarray, T: np.ndarray, size: int) -> float:
             scale += T[i, i] * T[i, i]
             for j in range(i + 1, size):
                 off += T[i, j] * T[i, j]
-        # off-diagonal entries at 1e-13 of the diagonal move the eigenvalues by ~1e-26
-        if off <= 1e-26 * scale:
+        # an off-diagonal part δ (relative to the diagonal) moves the eigenvalues by about
+        # δ² ‖A‖² / gap: δ² <= 1e-20 keeps the smallest within 1e-14 of itself while it is
+        # above 1e-3 of the largest (the singular threshold's σ² is 2.5e-3 on the Panda)
+        if off <= 1e-20 * scale:
             break
         for p in range(size - 1):
             for r in range(p + 1, size):
@@ -469,7 +487,7 @@ def _smallest_eigenvalue_near(A: np.ndarray, V: np.ndarray, S: np.ndarray, T: np
             scale += T[i, i] * T[i, i]
             for j in range(i + 1, size):
                 off += T[i, j] * T[i, j]
-        if off <= 1e-26 * scale:
+        if off <= 1e-20 * scale:  # as in _smallest_eigenvalue
             break
         for p in range(size - 1):
             for r in range(p + 1, size):
@@ -495,6 +513,110 @@ def _smallest_eigenvalue_near(A: np.ndarray, V: np.ndarray, S: np.ndarray, T: np
     for i in range(1, size):
         lowest = min(lowest, T[i, i])
     return lowest
+
+
+def _shifted_solve(A: np.ndarray, mu: float, x: np.ndarray, y: np.ndarray, LU: np.ndarray,
+                   size: int) -> bool:  # fmt: skip
+    """``y ← (A − μ I)⁻¹ x`` by elimination with partial pivoting; False if exactly singular."""
+    for i in range(size):
+        for j in range(size):
+            LU[i, j] = A[i, j]
+        LU[i, i] -= mu
+        y[i] = x[i]
+    for c in range(size):
+        piv = c
+        for r in range(c + 1, size):
+            if abs(LU[r, c]) > abs(LU[piv, c]):
+                piv = r
+        if LU[piv, c] == 0.0:
+            return False
+        if piv != c:
+            for j in range(size):
+                LU[c, j], LU[piv, j] = LU[piv, j], LU[c, j]
+            y[c], y[piv] = y[piv], y[c]
+        inv = 1.0 / LU[c, c]
+        for r in range(c + 1, size):
+            f = LU[r, c] * inv
+            if f != 0.0:
+                for j in range(c + 1, size):
+                    LU[r, j] -= f * LU[c, j]
+                y[r] -= f * y[c]
+        LU[c, c] = inv
+    for i in range(size - 1, -1, -1):
+        acc = y[i]
+        for j in range(i + 1, size):
+            acc -= LU[i, j] * y[j]
+        y[i] = acc * LU[i, i]
+    return True
+
+
+def _rayleigh(A: np.ndarray, x: np.ndarray, size: int) -> float:
+    """``xᵀ A x`` for a unit ``x``."""
+    acc = 0.0
+    for i in range(size):
+        row = 0.0
+        for j in range(size):
+            row += A[i, j] * x[j]
+        acc += x[i] * row
+    return acc
+
+
+def _above(A: np.ndarray, mu: float, L: np.ndarray, size: int) -> bool:
+    """Whether every eigenvalue of the symmetric ``A`` exceeds ``μ`` (a Cholesky of A − μI)."""
+    for j in range(size):
+        acc = A[j, j] - mu
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            return False
+        inv = 1.0 / math.sqrt(acc)
+        L[j, j] = inv
+        for i in range(j + 1, size):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc * inv
+    return True
+
+
+def _lowest_eigenvalue(A: np.ndarray, x: np.ndarray, V: np.ndarray, S: np.ndarray,
+                       T: np.ndarray, y: np.ndarray, size: int) -> float:  # fmt: skip
+    """Smallest eigenvalue of the SPD ``A``, ``x`` its unit eigenvector at the last call.
+
+    Rayleigh-quotient iteration from ``x``: ``A`` changed little since, and
+    one solve, converging cubically, is mostly enough. Each quotient ``μ`` is
+    an upper bound of the smallest eigenvalue; a Cholesky of ``A − (μ − δ) I``
+    with ``δ`` = 1e-14 of the trace proves a lower one, so ``μ`` is exact to
+    ``δ``. Where no proof comes in four solves (an eigenvalue crossed, or
+    ``x`` was no eigenvector) Jacobi sweeps find them all (five times the
+    cost), and ``x`` becomes the lowest one's vector.
+    """
+    scale = 0.0
+    for i in range(size):
+        scale += A[i, i]
+    delta = 1e-14 * scale
+    mu = _rayleigh(A, x, size)
+    for _ in range(4):
+        if _shifted_solve(A, mu, x, y, T, size):
+            norm = 0.0
+            for i in range(size):
+                norm += y[i] * y[i]
+            inv = 1.0 / math.sqrt(norm)
+            for i in range(size):
+                x[i] = y[i] * inv
+            mu = _rayleigh(A, x, size)
+        if _above(A, mu - delta, T, size):
+            return mu
+    for i in range(size):  # from the identity: V's columns are the eigenvectors
+        for j in range(size):
+            V[i, j] = 1.0 if i == j else 0.0
+    mu = _smallest_eigenvalue_near(A, V, S, T, size)
+    for j in range(size):
+        if T[j, j] == mu:
+            for i in range(size):
+                x[i] = V[i, j]
+            break
+    return mu
 
 
 _TAYLOR3 = np.finfo(np.float64).eps ** 0.25  # Pinocchio's precision<3>() for doubles
@@ -709,17 +831,20 @@ def _momentum_velocity(W: np.ndarray, P: np.ndarray, k: np.ndarray, q: np.ndarra
         w.v[j] = x[1, j]
 
 
-def observe(q: np.ndarray, W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray) -> int:
-    """Supervision and the observer's update of one step; ``GO`` or ``HOLD``.
+def _observe(q: np.ndarray, W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray) -> int:
+    """Supervision and the observer's update of one step: ``GO``, or what to do instead.
 
-    ``q`` is checked finite by the caller. After ``GO`` the buffer's ``q``
-    and ``v`` are the state Pinocchio is to evaluate.
+    After ``GO`` the buffer's ``q`` and ``v`` are the state Pinocchio is to
+    evaluate.
     """
+    if flags[I_RELOAD]:
+        return RELOAD
     total = 0.0
     for j in range(q.size):
         total += q[j]
     if not math.isfinite(total):
         return NON_FINITE
+    flags[I_STEPPED] = 1
     if flags[I_STATUS] & FAULT:
         return HOLD
     w = _w(W, k)
@@ -830,7 +955,7 @@ def _dynamics(W: np.ndarray, P: np.ndarray, k: np.ndarray, Mt: np.ndarray, nle_p
                 s += J[a, j] * J[b, j]
             gram[a, b] = s
             gram[b, a] = s
-    sigma2 = max(_smallest_eigenvalue_near(gram, w.eigvec, w.eig_s, w.chol_m, m), 0.0)
+    sigma2 = max(_lowest_eigenvalue(gram, w.lowest, w.eigvec, w.eig_s, w.chol_m, w.eig_y, m), 0.0)
     lam2 = p.s[S_LAM2]
     if sigma2 < p.s[S_SIGMA2_THR]:
         lam2 += (1.0 - sigma2 / p.s[S_SIGMA2_THR]) * p.s[S_LAM2_MAX]
@@ -1392,8 +1517,8 @@ def _read(address: int, rows: int, cols: int) -> np.ndarray:
     return numba.carray(_pointer(address), (rows, cols), np.float64)
 
 
-def control(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray, A: np.ndarray,
-            out: np.ndarray) -> None:  # fmt: skip
+def _control(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray, A: np.ndarray,
+             out: np.ndarray) -> None:  # fmt: skip
     """The rest of the step after Pinocchio (AdmittanceController.step); torque into ``out``.
 
     ``A`` holds the addresses of what the kernel reads of the ``pin.Data``
@@ -1452,11 +1577,20 @@ def control(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray, A: n
     for a in range(m):
         x[2 * m + a] = w.wrench[a]
     step = p.ladder[flags[I_LEVEL]]
-    for r in range(3 * m):
-        s = 0.0
-        for c in range(3 * m):
-            s += step[r, c] * x[c]
-        adm[r] = s
+    if k[K_ADM_PER_AXIS]:  # 3 x 3 per axis: the other entries are zeros
+        for a in range(m):
+            for r in range(a, 3 * m, m):
+                adm[r] = (
+                    step[r, a] * x[a]
+                    + step[r, m + a] * x[m + a]
+                    + step[r, 2 * m + a] * x[2 * m + a]
+                )
+    else:
+        for r in range(3 * m):
+            s = 0.0
+            for c in range(3 * m):
+                s += step[r, c] * x[c]
+            adm[r] = s
     _displace(W, k, w.ref_pos, w.ref_rot, adm[:m], w.cmd_pos, w.cmd_rot)
     for a in range(m):
         w.cmd_vel[a] = w.ref_vel[a] + adm[m + a]
@@ -1485,16 +1619,45 @@ def control(W: np.ndarray, P: np.ndarray, flags: np.ndarray, k: np.ndarray, A: n
     out[:] = w.tau
 
 
+def _split(B: np.ndarray, ints: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The parts of the two buffers: state ``W``, settings ``P``, ``flags``, ``k``, ``A``.
+
+    One float and one integer buffer make two arguments a call, where five
+    made five: numba's dispatch costs about 50 ns per array.
+    """
+    base = ints.ctypes.data
+    flags = numba.carray(_pointer(base), (I_SIZE,), np.int64)
+    k = numba.carray(_pointer(base + 8 * I_SIZE), (K_SIZE,), np.int64)
+    A = numba.carray(_pointer(base + 8 * (I_SIZE + K_SIZE)), (A_SIZE,), np.int64)
+    size = k[K_W_SIZE]
+    W = numba.carray(_pointer(B.ctypes.data), (size,), np.float64)
+    P = numba.carray(_pointer(B.ctypes.data + 8 * size), (B.size - size,), np.float64)
+    return W, P, flags, k, A
+
+
+def observe(q: np.ndarray, B: np.ndarray, ints: np.ndarray) -> int:
+    """:func:`_observe` on the two buffers; the caller runs Pinocchio after ``GO``."""
+    W, P, flags, k, _ = _split(B, ints)
+    return _observe(q, W, P, flags, k)
+
+
+def control(B: np.ndarray, ints: np.ndarray, out: np.ndarray) -> None:
+    """:func:`_control` on the two buffers: the torque into ``out``."""
+    W, P, flags, k, A = _split(B, ints)
+    _control(W, P, flags, k, A, out)
+
+
 if numba is not None:
     _take = numba.njit(inline="always")(_take)
     _take2 = numba.njit(inline="always")(_take2)
     for _name in (
-        "_cholesky", "_chol_solve", "_smallest_eigenvalue", "_smallest_eigenvalue_near", "exp3",
-        "log3", "_matmul3", "_pose_error", "_displace", "_supervise", "_linear_update",
-        "_esmo_update", "_momentum_velocity", "_friction", "_dynamics", "_solve_mass",
-        "_estimate", "_enter_reflex", "_admittance_input", "_stabilizer", "_shape", "_land",
-        "_lead_ratio", "_lead_excess", "_hold_back", "_new_id", "_new_ref", "_inner",
-        "_torque_of", "_pinv_damping_at", "_saturate", "_guard", "_apply",
+        "_cholesky", "_chol_solve", "_smallest_eigenvalue", "_smallest_eigenvalue_near",
+        "_shifted_solve", "_rayleigh", "_above", "_lowest_eigenvalue", "exp3", "log3",
+        "_matmul3", "_pose_error", "_displace", "_supervise", "_linear_update", "_esmo_update",
+        "_momentum_velocity", "_friction", "_dynamics", "_solve_mass", "_estimate",
+        "_enter_reflex", "_admittance_input", "_stabilizer", "_shape", "_land", "_lead_ratio",
+        "_lead_excess", "_hold_back", "_new_id", "_new_ref", "_inner", "_torque_of",
+        "_pinv_damping_at", "_saturate", "_guard", "_apply",
     ):  # fmt: skip
         globals()[_name] = jit(globals()[_name])
     # inlined by LLVM, which then makes only the views a function uses: passing all of
@@ -1504,5 +1667,21 @@ if numba is not None:
     _w = jit(_w, forceinline=True)
     _read = jit(_read, forceinline=True)
     _p = jit(_p, forceinline=True)
-    observe = jit(observe)
-    control = jit(control)
+    _observe = jit(_observe)
+    _control = jit(_control)
+    _split = jit(_split, forceinline=True)
+    # the entry points of a step, compiled for these types only (q of any layout)
+    observe = jit(observe, "int64(float64[:], float64[::1], int64[::1])")
+    control = jit(control, "void(float64[::1], int64[::1], float64[::1])")
+
+
+def entry_point(kernel: Any) -> Callable[..., Any]:
+    """The kernel's compiled function, called without numba's type dispatch (100 ns less).
+
+    Only for arguments of the kernel's one signature, which the caller
+    guarantees; the dispatcher itself where numba does not expose it.
+    """
+    try:
+        return kernel.overloads[kernel.signatures[0]].entry_point
+    except (AttributeError, IndexError, KeyError):  # pragma: no cover - another numba
+        return kernel

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import importlib.util
 import time
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -36,7 +37,7 @@ from ._validation import readonly
 from .admittance import AdmittanceState
 from .backstepping import InnerLoopOutput
 from .dynamics import RobotState
-from .exceptions import NonFiniteError
+from .exceptions import NonFiniteError, NotResetError
 from .observers.base import LinearObserver, ObserverEstimate
 from .observers.esmo import ExtendedSlidingModeObserver
 from .observers.momentum import MomentumObserver
@@ -98,6 +99,13 @@ class CompiledStep:
     #: Seconds the first build of the kernels took in this process (None: not built yet).
     first_compile_time: float | None = None
 
+    #: ``step(q)``: the torque for the measured ``q`` (read-only). While the buffers wait for
+    #: the controller's objects (:attr:`stale`) it calls :attr:`reload` instead.
+    step: Callable[[Any], np.ndarray]
+
+    #: ``reload(q)``: what ``step`` calls while :attr:`stale` (the controller loads, steps).
+    reload: Callable[[Any], np.ndarray]
+
     def __init__(self, controller: AdmittanceController):
         from . import _kernels as kern
 
@@ -107,7 +115,11 @@ class CompiledStep:
 
             raise ParameterError("compiled", True, f"possible here: {reason}")
         self._kern = kern
-        self._observe, self._control = kern.observe, kern.control
+        # q is a float vector of nq (checked in the step), the buffers are the engine's own
+        self._observe, self._control = (
+            kern.entry_point(kern.observe),
+            kern.entry_point(kern.control),
+        )
         robot = controller.robot
         self._robot = robot
         n, m = robot.nv, robot.task_dim
@@ -119,21 +131,24 @@ class CompiledStep:
         else:
             kind, order, rows = kern.OBS_MOMENTUM, 1, 5
         self._kind = kind
-        k = np.zeros(kern.K_SIZE, dtype=np.int64)
+        # two buffers: floats [state W | settings P] and integers [flags | settings k | A]
+        self._ints = np.zeros(kern.I_SIZE + kern.K_SIZE + kern.A_SIZE, dtype=np.int64)
+        self._I = self._ints[: kern.I_SIZE]
+        k = self._ints[kern.I_SIZE : kern.I_SIZE + kern.K_SIZE]
+        self._addresses = self._ints[kern.I_SIZE + kern.K_SIZE :]
         k[kern.K_N], k[kern.K_M], k[kern.K_ORDER] = n, m, order
         k[kern.K_OBSERVER], k[kern.K_OBS_ROWS] = kind, rows
         k[kern.K_ROWS : kern.K_ROWS + m] = robot.task.rows
         k[kern.K_FULL] = robot.task.is_full
         k[kern.K_ROTATION] = robot.task.has_rotation
         self._k = k
-        self._levels = self._ladder_size(controller)
-        self._P = self._settings(controller)
         _, size = kern.work_views(np.empty(1 << 16), n, m, rows)
-        self._W = np.zeros(size)
-        self._w = _numpy_views(self._W, kern.work_views(self._W, n, m, rows)[0])
-        self._I = np.zeros(kern.I_SIZE, dtype=np.int64)
+        k[kern.K_W_SIZE] = size
+        self._B = np.zeros(0)
+        self._levels = self._ladder_size(controller)
+        self._assemble(self._settings(controller))
         self._objects: dict[int, TaskTarget] = {}  # TaskTargets by their identity in the buffers
-        self._w.eigvec[:] = np.eye(m)
+        self._w.lowest[0] = 1.0  # a unit vector to start the eigen-solver from
         # Pinocchio: its own data, and views of what the kernels read of it
         model = robot.model
         self._model, self._data = model, model.createData()
@@ -151,11 +166,13 @@ class CompiledStep:
         for view in views:  # views of the data's own memory, column-major
             assert view.flags.f_contiguous and not view.flags.owndata
         self._views = views  # they keep the addresses valid with the data
-        self._addresses = np.array([view.ctypes.data for view in views], dtype=np.int64)
+        self._addresses[:] = [view.ctypes.data for view in views]
         self._momentum = kind == kern.OBS_MOMENTUM
-        self._q, self._v = self._w.q, self._w.v  # what Pinocchio evaluates
         self._shape, self._nv = (robot.nq,), n
         self._held = np.zeros(n)  # the torque a faulted controller holds
+        self.mark_stale()  # nothing loaded yet
+        self.reload = self._unloaded
+        self._bind()
         self._compile()
 
     # ------------------------------------------------------------ settings
@@ -237,6 +254,8 @@ class CompiledStep:
         adm = ctrl._admittance
         for level in range(self._levels):
             p.ladder[level] = adm._step_matrix_for(level, dt)
+        axis = np.arange(3 * m) % m
+        k[kern.K_ADM_PER_AXIS] = not np.any(p.ladder[:, axis[:, None] != axis[None, :]])
         if isinstance(obs, LinearObserver):
             if obs._dt != dt:
                 obs.set_period(dt)
@@ -268,37 +287,81 @@ class CompiledStep:
                 p.chain[idx : idx + model.joints[j].nv] = 1.0
         return P
 
+    @staticmethod
+    def _unloaded(q: Any) -> np.ndarray:
+        raise NotResetError("compiled step")
+
+    def _assemble(self, P: np.ndarray) -> None:
+        """The float buffer ``[W | P]`` with these settings, the state kept."""
+        kern, k = self._kern, self._k
+        size = int(k[kern.K_W_SIZE])
+        B = np.zeros(size + P.size)
+        B[:size] = self._B[:size] if self._B.size else 0.0
+        B[size:] = P
+        self._B, self._W, self._P = B, B[:size], B[size:]
+        views = kern.work_views(
+            self._W, int(k[kern.K_N]), int(k[kern.K_M]), int(k[kern.K_OBS_ROWS])
+        )
+        self._w = _numpy_views(self._W, views[0])
+        self._q, self._v = self._w.q, self._w.v  # what Pinocchio evaluates
+        if hasattr(self, "_data"):  # not the first: the step's closure takes the new buffer
+            self._bind()
+
     def _compile(self) -> None:
         """Run both kernels once on scratch copies: the first step then runs compiled code."""
         started = time.perf_counter()
-        W, flags = self._W.copy(), self._I.copy()
+        B, ints = self._B.copy(), self._ints.copy()
+        ints[self._kern.I_RELOAD] = 0
         q = pin.neutral(self._model)
-        self._kern.observe(q, W, self._P, flags, self._k)
-        self._kern.control(W, self._P, flags, self._k, self._addresses, self._held.copy())
+        self._kern.observe(q, B, ints)
+        self._kern.control(B, ints, self._held.copy())
         if CompiledStep.first_compile_time is None:
             CompiledStep.first_compile_time = time.perf_counter() - started
 
     # ---------------------------------------------------------------- step
-    def step(self, q: Any) -> np.ndarray:
-        """The torque for the measured ``q`` (the controller checked it was reset)."""
-        if not (type(q) is np.ndarray and q.shape == self._shape and q.dtype == _FLOAT):
-            q = self._robot.check_q(q)
-        W, P, flags, k = self._W, self._P, self._I, self._k
-        code = self._observe(q, W, P, flags, k)
-        if code:  # not GO
-            if code == self._kern.NON_FINITE:
-                raise NonFiniteError("q")
-            return readonly(self._w.tau.copy())
-        model, data, qq, v = self._model, self._data, self._q, self._v
-        if self._momentum:  # before rnea: these overwrite the kinematics it leaves
-            pin.computeCoriolisMatrix(model, data, qq, v)
-            pin.computeGeneralizedGravity(model, data, qq)
-        pin.rnea(model, data, qq, v, self._zero)
-        pin.crba(model, data, qq, _WORLD)
-        out = np.empty(self._nv)
-        self._control(W, P, flags, k, self._addresses, out)
-        out.setflags(write=False)
-        return out
+    def _bind(self) -> None:
+        """Make :attr:`step` a closure over the buffers: no attribute lookups in the step."""
+        observe, control, kern = self._observe, self._control, self._kern
+        B, ints, w, robot = self._B, self._ints, self._w, self._robot
+        model, data, qq, v, zero = self._model, self._data, self._q, self._v, self._zero
+        shape, nv, momentum = self._shape, self._nv, self._momentum
+        rnea, crba, empty, ndarray = pin.rnea, pin.crba, np.empty, np.ndarray
+
+        def step(q: Any) -> np.ndarray:
+            if not (type(q) is ndarray and q.shape == shape and q.dtype == _FLOAT):
+                q = robot.check_q(q)
+            code = observe(q, B, ints)
+            if code:  # not GO
+                if code == kern.RELOAD:
+                    return self.reload(q)
+                if code == kern.NON_FINITE:
+                    raise NonFiniteError("q")
+                return readonly(w.tau.copy())
+            if momentum:  # before rnea: these overwrite the kinematics it leaves
+                pin.computeCoriolisMatrix(model, data, qq, v)
+                pin.computeGeneralizedGravity(model, data, qq)
+            rnea(model, data, qq, v, zero)
+            crba(model, data, qq, _WORLD)
+            out = empty(nv)
+            control(B, ints, out)
+            out.setflags(write=False)
+            return out
+
+        self.step = step
+
+    @property
+    def stale(self) -> bool:
+        """Whether the controller's objects changed since :meth:`load` (the next step loads)."""
+        return bool(self._I[self._kern.I_RELOAD])
+
+    def mark_stale(self) -> None:
+        """The controller's objects are to be changed: the next step loads them first."""
+        self._I[self._kern.I_RELOAD] = 1
+
+    @property
+    def ahead(self) -> bool:
+        """Whether a step ran since :meth:`store` or :meth:`load` (the objects are behind)."""
+        return bool(self._I[self._kern.I_STEPPED])
 
     @property
     def views(self) -> Any:
@@ -371,13 +434,15 @@ class CompiledStep:
     def load(self, ctrl: AdmittanceController) -> None:
         """Copy the controller's state (its Python objects) into the buffers."""
         kern, w, flags = self._kern, self._w, self._I
+        flags[kern.I_RELOAD] = flags[kern.I_STEPPED] = 0
         obs = ctrl._observer
         est = obs.estimate
         st = est.state
         w.q[:], w.v[:], w.M[:], w.nle[:] = st.q, st.v, st.M, st.nle
         w.J[:], w.J_pinv[:], w.jdot_v[:] = st.J, st.J_pinv, st.Jdot_v
         w.pos[:], w.rot[:], w.sigma[0] = st.position, st.rotation, st.sigma_min
-        w.eigvec[:] = np.eye(st.J.shape[0])  # the warm start of σ_min's eigen-solver
+        w.lowest[:] = 0.0  # the warm start of σ_min's eigen-solver: a unit vector
+        w.lowest[0] = 1.0
         w.dist[:], w.torque[:], w.est_wrench[:] = est.disturbance, est.torque, est.wrench
         if isinstance(obs, LinearObserver):
             w.obs[:] = obs._buf
@@ -431,7 +496,7 @@ class CompiledStep:
         adm = ctrl._admittance
         if adm._level >= self._levels:  # a damping scale set by hand, beyond the ladder
             self._levels = adm._level + 1
-            self._P = self._settings(ctrl)
+            self._assemble(self._settings(ctrl))
         state = adm.state
         m = ctrl.robot.task_dim
         w.adm[:m], w.adm[m : 2 * m], w.adm[2 * m :] = (
@@ -448,6 +513,7 @@ class CompiledStep:
     def store(self, ctrl: AdmittanceController) -> None:
         """Copy the buffers' state into the controller's Python objects."""
         kern, w, flags = self._kern, self._w, self._I
+        flags[kern.I_STEPPED] = 0
         n, m = w.q.size, w.adm.size // 3
         state = RobotState(
             readonly(w.q.copy()),

@@ -220,8 +220,6 @@ class AdmittanceController:
         self._wrench = np.zeros(robot.task_dim)  # what the admittance was given last
         # the compiled step: its buffers hold the state while it steps (see compiled.py)
         self._engine: CompiledStep | None = None
-        self._engine_ahead = False  # the buffers are newer than the Python objects
-        self._python_ahead = True  # the Python objects are newer than the buffers
         if compiled is None:
             chosen = os.environ.get("SENSORLESS_ADMITTANCE_STEP", "")
             if chosen not in ("", "numpy", "compiled"):
@@ -230,7 +228,27 @@ class AdmittanceController:
                 )
             compiled = chosen == "compiled" or (chosen == "" and unsupported(self) is None)
         if compiled:
-            self._engine = CompiledStep(self)
+            self._use_compiled_step()
+
+    def _use_compiled_step(self) -> None:
+        """Step with a :class:`CompiledStep` of the present settings and model.
+
+        The engine's ``step`` becomes this controller's: ``step`` then costs
+        no Python call of its own.
+        """
+        engine = CompiledStep(self)
+        engine.reload = self._load_and_step
+        self._engine = engine
+        self.__dict__["step"] = engine.step  # ahead of the class's step, the numpy one
+
+    def _load_and_step(self, q: ArrayLike) -> np.ndarray:
+        """The buffers take the Python objects, then the compiled step runs."""
+        engine = self._engine
+        assert engine is not None
+        if self._applied is None or self._target is None:
+            raise NotResetError("controller")
+        engine.load(self)
+        return engine.step(q)
 
     @staticmethod
     def _torque_limits(robot: RobotModel, limits: ArrayLike | str | None) -> np.ndarray | None:
@@ -282,26 +300,25 @@ class AdmittanceController:
     def compiled_step(self) -> CompiledStep | None:
         """The compiled step, its buffers up to date (``None`` on the numpy step)."""
         engine = self._engine
-        if engine is not None and self._python_ahead:
+        if engine is not None and engine.stale and self._applied is not None:
             engine.load(self)
-            self._python_ahead = False
         return engine
 
     def _python_state(self) -> None:
         """Bring the Python objects up to date with the compiled step's buffers."""
-        if self._engine is not None and self._engine_ahead:
-            self._engine_ahead = False
+        if self._engine is not None and self._engine.ahead:
             self._engine.store(self)
 
     def _python_changes(self) -> None:
         """Up to date, and to be changed through the Python objects: the next step reads them."""
         self._python_state()
-        self._python_ahead = True
+        if self._engine is not None:
+            self._engine.mark_stale()
 
     @property
     def status(self) -> Status:
         """What the limits did in the last ``reset`` or ``step`` (see :class:`Status`)."""
-        if self._engine is not None and self._engine_ahead:
+        if self._engine is not None and self._engine.ahead:
             return self._engine.status
         return self._status
 
@@ -350,7 +367,7 @@ class AdmittanceController:
     @property
     def target(self) -> TaskTarget:
         """The reference last asked for with :meth:`set_reference`."""
-        if self._engine is not None and self._engine_ahead:
+        if self._engine is not None and self._engine.ahead:
             return self._engine.target()  # no whole sync: set_reference reads it every step
         if self._target is None:
             raise NotResetError("controller")
@@ -383,7 +400,7 @@ class AdmittanceController:
     @property
     def tau(self) -> np.ndarray:
         """The torque returned by the last step (to be applied over the next period)."""
-        if self._engine is not None and self._engine_ahead:
+        if self._engine is not None and self._engine.ahead:
             return self._engine.tau
         if self._applied is None:
             raise NotResetError("controller")
@@ -477,7 +494,7 @@ class AdmittanceController:
             self._handover = change
             self._handover_left = self._HANDOVER
         if self._engine is not None:  # the model's numbers are settings of the kernels
-            self._engine = CompiledStep(self)
+            self._use_compiled_step()
         return robot
 
     def tare(self) -> np.ndarray:
@@ -559,21 +576,16 @@ class AdmittanceController:
         vel = np.zeros(m) if velocity is None else as_vector(velocity, m, "velocity")
         acc = np.zeros(m) if acceleration is None else as_vector(acceleration, m, "acceleration")
         self._target = TaskTarget(readonly(pos), readonly(rot), readonly(vel), readonly(acc))
-        if self._engine is not None and not self._python_ahead:
+        if self._engine is not None and not self._engine.stale:
             self._engine.set_target(self._target)  # and the buffers, without a whole sync
 
     def step(self, q: ArrayLike) -> np.ndarray:
         """One control period: measured ``q`` in, joint torque out [N·m]."""
+        if self._engine is not None:  # (a compiled controller's own step is the engine's)
+            return self._engine.step(q)
         applied, target = self._applied, self._target
         if applied is None or target is None:
             raise NotResetError("controller")
-        engine = self._engine
-        if engine is not None:
-            if self._python_ahead:
-                engine.load(self)
-                self._python_ahead = False
-            self._engine_ahead = True
-            return engine.step(q)
         q_meas = self._robot.check_q(q)
         if self._status & Status.FAULT:  # hold the last safe torque until reset
             return applied.torque

@@ -1,14 +1,21 @@
-"""Tail latency of the control step in a paced 1 kHz loop, with and without the GC.
+"""Tail latency of the control step in a paced 1 kHz loop, and what reduces it.
 
 The Panda contact demo (6 task axes, the presets, safety on) is recorded once;
 its measured joint positions are then replayed through a fresh controller in a
-loop paced at 1 kHz by ``loop_rate_limiters.RateLimiter``, for ``--seconds``
-(60 by default), twice: with Python's garbage collector active, and with it
-frozen and disabled for the loop (``gc.freeze(); gc.disable()``). It prints the
-median, p99, p99.9 and worst step, and how many periods overran 1 ms, for the
-compiled step (default) or the numpy step (``--step numpy``).
+loop paced at 1 kHz for ``--seconds`` (60 by default) per way of running it:
 
-    python benchmarks/tail_latency.py [--seconds 60] [--step compiled|numpy]
+- ``sleep``: ``loop_rate_limiters.RateLimiter`` sleeps out each period, with
+  Python's garbage collector active, then frozen and disabled for the loop
+  (``gc.freeze(); gc.disable()``);
+- ``spin``: the loop sleeps until ``--spin`` seconds (0.2 ms) before the next
+  period and spins on the clock for the rest, GC frozen: the core never idles;
+- ``spin, pinned``: the same on one core (``os.sched_setaffinity``) with
+  ``SCHED_FIFO`` priority where the process may take it.
+
+It prints the median, p99, p99.9 and worst step and how many periods overran
+1 ms, for the compiled step (default) or the numpy step (``--step numpy``).
+
+    python benchmarks/tail_latency.py [--seconds 60] [--step compiled|numpy] [--spin 2e-4]
 """
 
 from __future__ import annotations
@@ -23,6 +30,8 @@ from loop_rate_limiters import RateLimiter
 
 from sensorless_admittance.app import scenarios
 
+PERIOD = 1e-3
+
 
 def recorded_positions() -> np.ndarray:
     """The joint positions of one 6 s Panda contact demo, one row per period."""
@@ -31,27 +40,43 @@ def recorded_positions() -> np.ndarray:
     return demo.run().q_measured
 
 
-def paced(q: np.ndarray, seconds: float, collector: bool, compiled: bool) -> np.ndarray:
-    """Step times [s] of a loop paced at 1 kHz over the recorded positions, cycled."""
+def paced(
+    q: np.ndarray, seconds: float, compiled: bool, collector: bool, spin: float
+) -> np.ndarray:
+    """Step times [s] of a loop paced at 1 kHz over the recorded positions, cycled.
+
+    ``spin`` 0 sleeps with a ``RateLimiter``; otherwise the loop sleeps until
+    ``spin`` seconds before each period and spins the rest.
+    """
     ctrl = scenarios.panda_controller(scenarios.panda_robot(), compiled=compiled)
-    n = int(seconds * 1000)
+    n = int(seconds / PERIOD)
     times = np.empty(n)
-    rate = RateLimiter(frequency=1000.0, warn=False)
+    rate = RateLimiter(frequency=1.0 / PERIOD, warn=False)
+    clock = time.perf_counter
     if not collector:
         gc.collect()
         gc.freeze()
         gc.disable()
     try:
         k = 0
+        deadline = clock()
         for i in range(n):
             if k == 0:
                 ctrl.reset(q[0])
                 k = 1
-            t0 = time.perf_counter()
+            t0 = clock()
             ctrl.step(q[k])
-            times[i] = time.perf_counter() - t0
+            times[i] = clock() - t0
             k = (k + 1) % len(q)
-            rate.sleep()
+            if spin <= 0.0:
+                rate.sleep()
+                continue
+            deadline += PERIOD
+            rest = deadline - clock() - spin
+            if rest > 0.0:
+                time.sleep(rest)
+            while clock() < deadline:
+                pass
     finally:
         if not collector:
             gc.enable()
@@ -59,23 +84,47 @@ def paced(q: np.ndarray, seconds: float, collector: bool, compiled: bool) -> np.
     return times
 
 
+def pin_to_one_core() -> str:
+    """Run on the last core, at real-time priority where allowed; what was done."""
+    done = []
+    if hasattr(os, "sched_setaffinity"):
+        core = max(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {core})
+        done.append(f"core {core}")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+        done.append("SCHED_FIFO 50")
+    except (AttributeError, PermissionError, OSError):
+        done.append("no SCHED_FIFO (not permitted)")
+    return ", ".join(done)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--step", choices=("compiled", "numpy"), default="compiled")
+    parser.add_argument("--spin", type=float, default=2e-4, help="spun before each period [s]")
     args = parser.parse_args()
     q = recorded_positions()
+    compiled = args.step == "compiled"
     print(
         f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; {args.seconds:g} s per run, "
         f"the {args.step} step"
     )
-    print(f"{'garbage collector':22s} {'p50':>8s} {'p99':>8s} {'p99.9':>8s} {'worst':>8s} "
+    print(f"{'way':30s} {'p50':>8s} {'p99':>8s} {'p99.9':>8s} {'worst':>8s} "
           f"{'p99/p50':>8s} {'> 1 ms':>7s}")  # fmt: skip
-    for collector in (True, False):
-        t = paced(q, args.seconds, collector, args.step == "compiled") * 1e6
+    ways = [
+        ("sleep, GC active", True, 0.0),
+        ("sleep, GC frozen", False, 0.0),
+        (f"spin {args.spin * 1e3:g} ms, GC frozen", False, args.spin),
+        ("spin, pinned", False, args.spin),
+    ]
+    for name, collector, spin in ways:
+        if name == "spin, pinned":
+            print(f"  ({pin_to_one_core()})")
+        t = paced(q, args.seconds, compiled, collector, spin) * 1e6
         p50, p99, p999 = np.percentile(t, [50, 99, 99.9])
-        name = "active" if collector else "frozen, disabled"
-        print(f"{name:22s} {p50:7.1f}u {p99:7.1f}u {p999:7.1f}u {t.max():7.1f}u "
+        print(f"{name:30s} {p50:7.1f}u {p99:7.1f}u {p999:7.1f}u {t.max():7.1f}u "
               f"{p99 / p50:8.2f} {int(np.sum(t > 1000)):7d}")  # fmt: skip
     print(f"load after: {os.getloadavg()[0]:.2f}  (u = microseconds)")
     return 0

@@ -18,6 +18,7 @@ import sensorless_admittance as sa
 OUT = Path(__file__).resolve().parent / "api.md"
 MODULES = {
     "sensorless_admittance.supervision": ["MeasurementSupervisor"],
+    "sensorless_admittance.compiled": ["CompiledStep", "numba_available", "unsupported"],
     "sensorless_admittance.limits": ["JointLimitGuard"],
     "sensorless_admittance.visualization": ["Viewer", "export_replay", "animation", "visual_model"],
     "sensorless_admittance.app.scenarios": [

@@ -2,9 +2,9 @@
 
 :class:`CompiledStep` is what an
 :class:`~sensorless_admittance.AdmittanceController` built with
-``compiled=True`` steps with. It computes exactly what the numpy step
-computes (the reference; tests compare the two to 1e-10 per step and 1e-8
-over closed-loop runs), with the rigid-body algorithms reduced to
+``compiled=True`` (or by default) steps with. It computes what the numpy
+step computes (the reference; tests compare the two to 1e-10 per step and
+1e-8 over closed-loop runs), with the rigid-body algorithms reduced to
 ``rnea(q, x̂2, 0)`` and ``crba(q, WORLD)`` on its own ``pin.Data``, and the
 rest in :mod:`sensorless_admittance._kernels`, on preallocated buffers.
 
@@ -16,11 +16,12 @@ admittance, ``set_payload``, ``tare``) first brings the objects up to date
 ``step``, ``set_reference``, ``tau`` and ``status``.
 
 The kernels are compiled when the step is built (``AdmittanceController``'s
-construction), never inside a ``step``: the first build in a process takes
-seconds (printed by ``benchmarks/step_time.py``), and numba caches the
-machine code on disk where a cache folder is writable (``__pycache__`` beside
-the library, or ``NUMBA_CACHE_DIR``), so later processes load it. Where none
-is writable the kernels are compiled in every process, and nothing fails.
+construction), never inside a ``step``. The first build on a machine takes
+tens of seconds (44 s on the project's; ``benchmarks/step_time.py`` prints
+it); numba caches the machine code where a cache folder is writable
+(``__pycache__`` beside the library, or ``NUMBA_CACHE_DIR``), and later
+processes load it in a fraction of a second. Where none is writable the
+kernels are compiled in every process, and nothing fails. See docs/speed.md.
 """
 
 from __future__ import annotations

@@ -304,6 +304,7 @@ class CompiledStep:
             self._W, int(k[kern.K_N]), int(k[kern.K_M]), int(k[kern.K_OBS_ROWS])
         )
         self._w = _numpy_views(self._W, views[0])
+        self._readonly = type(self._w)(*(readonly(view.view()) for view in self._w))
         self._q, self._v = self._w.q, self._w.v  # what Pinocchio evaluates
         if hasattr(self, "_data"):  # not the first: the step's closure takes the new buffer
             self._bind()
@@ -363,6 +364,17 @@ class CompiledStep:
     def ahead(self) -> bool:
         """Whether a step ran since :meth:`store` or :meth:`load` (the objects are behind)."""
         return bool(self._I[self._kern.I_STEPPED])
+
+    def record(self) -> Any:
+        """The last step for a log (``StepRecord``), read-only views of the buffers."""
+        from .controller import StepRecord
+
+        r = self._readonly
+        level = int(self._I[self._kern.I_LEVEL])
+        return StepRecord(
+            r.v, r.est_wrench, r.torque, r.cmd_pos, r.cmd_rot, r.ref_pos, r.ref_rot,
+            r.adm[: r.adm.size // 3], float(2.0 ** (level / 8)), self.status, r.tau,
+        )  # fmt: skip
 
     @property
     def views(self) -> Any:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -32,6 +33,39 @@ from .robot import RobotModel
 from .stability import ContactStability, ContactStabilizer
 from .status import Status
 from .supervision import MeasurementSupervisor
+
+
+class StepRecord(NamedTuple):
+    """What a log keeps of one step (:meth:`AdmittanceController.step_record`).
+
+    Read-only arrays, valid until the next step (they may be views of the
+    compiled step's buffers: copy what is kept).
+
+    Attributes:
+        velocity: Joint velocity estimate ``x̂2`` (n,) [rad/s].
+        wrench: Task wrench estimate ``F̂`` (m,) [N, N·m] (untared).
+        torque: External joint torque estimate ``τ̂_ext`` (n,) [N·m].
+        commanded_position: ``x_c`` position (3,) [m].
+        commanded_rotation: ``x_c`` orientation (3 x 3).
+        reference_position: ``x_d`` position (3,) [m].
+        reference_rotation: ``x_d`` orientation (3 x 3).
+        displacement: The admittance's ``e = x_c − x_d`` (m,) [m, rad].
+        damping_scale: The factor on the admittance damping in use.
+        status: The step's :class:`Status`.
+        tau: The torque the step returned (n,) [N·m].
+    """
+
+    velocity: np.ndarray
+    wrench: np.ndarray
+    torque: np.ndarray
+    commanded_position: np.ndarray
+    commanded_rotation: np.ndarray
+    reference_position: np.ndarray
+    reference_rotation: np.ndarray
+    displacement: np.ndarray
+    damping_scale: float
+    status: Status
+    tau: np.ndarray
 
 
 class AdmittanceController:
@@ -396,6 +430,26 @@ class AdmittanceController:
         if self._cmd is None:
             raise NotResetError("controller")
         return self._cmd
+
+    def step_record(self) -> StepRecord:
+        """What a log keeps of the last step, without bringing the Python objects up to date.
+
+        A simulator calls it every step: through :attr:`estimate`,
+        :attr:`commanded` and :attr:`admittance` a compiled controller would
+        copy its whole state out and back every step.
+
+        Raises:
+            NotResetError: Before :meth:`reset`.
+        """
+        engine = self._engine
+        if engine is not None and engine.ahead:
+            return engine.record()
+        est, cmd, ref = self.estimate, self.commanded, self.reference
+        adm = self._admittance
+        return StepRecord(
+            est.velocity, est.wrench, est.torque, cmd.position, cmd.rotation, ref.position,
+            ref.rotation, adm.displacement, adm.damping_scale, self._status, self.tau,
+        )  # fmt: skip
 
     @property
     def tau(self) -> np.ndarray:

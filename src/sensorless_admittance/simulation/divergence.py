@@ -70,7 +70,8 @@ class DivergenceMonitor:
                 t,
                 "joint state",
             )
-        if controller.status & Status.TORQUE_SATURATED:
+        rec = controller.step_record()  # (no copy of a compiled controller's state)
+        if rec.status & Status.TORQUE_SATURATED:
             start = t if saturated_since is None else saturated_since
             if t - start > self.saturation_time:
                 raise DivergenceError(
@@ -82,10 +83,9 @@ class DivergenceMonitor:
                 )
         else:
             start = None
-        cmd = controller.commanded
         rows = controller.robot.task.linear
         lin = controller.robot.task.rows[rows]
-        err = float(np.linalg.norm((position - cmd.position)[lin])) if lin.size else 0.0
+        err = float(np.linalg.norm((position - rec.commanded_position)[lin])) if lin.size else 0.0
         if err > self.max_tracking_error:
             raise DivergenceError(
                 f"simulation diverged at t = {t:.4f} s: the end effector is {err:.3f} m from "
@@ -94,7 +94,7 @@ class DivergenceMonitor:
                 "tracking error",
             )
         if controller.robot.task.has_rotation:
-            rel = rotation @ cmd.rotation.T
+            rel = rotation @ rec.commanded_rotation.T
             angle = float(np.arccos(np.clip((np.trace(rel) - 1.0) / 2.0, -1.0, 1.0)))
             if angle > self.max_rotation_error:
                 raise DivergenceError(
@@ -105,7 +105,7 @@ class DivergenceMonitor:
                     "orientation error",
                 )
         effort = controller.robot.effort_limits
-        torque = controller.estimate.torque
+        torque = rec.torque
         ratio = np.abs(torque) / np.where(effort > 0, effort, np.inf)
         if np.any(ratio > self.max_torque_ratio):
             j = int(np.argmax(ratio))

@@ -119,25 +119,25 @@ class SimulationLog:
         step_time: float,
     ) -> None:
         """Fill sample ``k`` from the plant's true state and the controller's last step."""
-        est, cmd, ref = controller.estimate, controller.commanded, controller.reference
+        rec = controller.step_record()
         self.t[k] = t
         self.q[k] = q
         self.q_measured[k] = q_measured
         self.v[k] = v
-        self.v_est[k] = est.velocity
+        self.v_est[k] = rec.velocity
         self.wrench[k] = wrench
-        self.wrench_est[k] = est.wrench
-        self.tau[k] = controller.tau
+        self.wrench_est[k] = rec.wrench
+        self.tau[k] = rec.tau
         self.position[k] = motion.position
         self.rotation[k] = motion.rotation
-        self.commanded_position[k] = cmd.position
-        self.commanded_rotation[k] = cmd.rotation
-        self.reference_position[k] = ref.position
-        self.reference_rotation[k] = ref.rotation
-        self.displacement[k] = controller.admittance.displacement
-        self.damping_scale[k] = controller.admittance.damping_scale
+        self.commanded_position[k] = rec.commanded_position
+        self.commanded_rotation[k] = rec.commanded_rotation
+        self.reference_position[k] = rec.reference_position
+        self.reference_rotation[k] = rec.reference_rotation
+        self.displacement[k] = rec.displacement
+        self.damping_scale[k] = rec.damping_scale
         self.step_time[k] = step_time
-        self.status[k] = controller.status
+        self.status[k] = rec.status
 
     # ---------------------------------------------------------------- views
     @property

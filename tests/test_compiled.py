@@ -490,3 +490,19 @@ def test_the_kernels_compile_where_nothing_can_be_cached():
         numba.njit(cache=True)(namespace["twice"])
     twice = kern.jit(namespace["twice"])
     assert twice(3.0) == 6.0
+
+
+def test_a_log_reads_a_step_without_copying_the_state():
+    ctrl = scenarios.default_controller(scenarios.panda_robot(sa.AXIS_NAMES), compiled=True)
+    q0 = np.array(scenarios.PANDA_Q0, float)
+    ctrl.reset(q0)
+    tau = ctrl.step(q0 + 1e-4)
+    rec = ctrl.step_record()
+    engine = ctrl.compiled_step
+    assert engine.ahead and not engine.stale  # neither copied out nor to be copied back
+    assert not rec.velocity.flags.writeable and np.array_equal(rec.tau, tau)
+    est, cmd = ctrl.estimate, ctrl.commanded  # now copied out
+    assert not engine.ahead
+    assert np.array_equal(rec.velocity, est.velocity) and np.array_equal(rec.wrench, est.wrench)
+    assert np.array_equal(rec.commanded_rotation, cmd.rotation)
+    assert rec.status == ctrl.status and rec.damping_scale == ctrl.admittance.damping_scale

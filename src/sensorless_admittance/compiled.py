@@ -330,6 +330,7 @@ class CompiledStep:
         rnea, crba, empty, ndarray = pin.rnea, pin.crba, np.empty, np.ndarray
 
         def step(q: Any) -> np.ndarray:
+            """One control period: measured ``q`` in, joint torque out [N·m] (compiled)."""
             if not (type(q) is ndarray and q.shape == shape and q.dtype == _FLOAT):
                 q = robot.check_q(q)
             code = observe(q, B, ints)

@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from .status import Status
+
 try:  # the compiled step needs numba; the numpy step does not
     import numba
 except ImportError:  # pragma: no cover - exercised where numba is absent
@@ -139,17 +141,17 @@ S_LAM0 = 27  # λ0 (pinv_damping_at)
 S_LAM_MAX = 28
 S_SIZE = 29
 
-# Status bits (status.py)
-TORQUE_SATURATED = 1
-RATE_LIMITED = 2
-SAMPLE_REJECTED = 4
-NEAR_SINGULAR = 8
-JOINT_LIMIT = 16
-REFERENCE_SATURATED = 32
-FAULT = 64
-CONTACT = 128
-COLLISION = 256
-DAMPING_RAISED = 512
+# Status bits, as module constants numba folds in
+TORQUE_SATURATED = int(Status.TORQUE_SATURATED)
+RATE_LIMITED = int(Status.RATE_LIMITED)
+SAMPLE_REJECTED = int(Status.SAMPLE_REJECTED)
+NEAR_SINGULAR = int(Status.NEAR_SINGULAR)
+JOINT_LIMIT = int(Status.JOINT_LIMIT)
+REFERENCE_SATURATED = int(Status.REFERENCE_SATURATED)
+FAULT = int(Status.FAULT)
+CONTACT = int(Status.CONTACT)
+COLLISION = int(Status.COLLISION)
+DAMPING_RAISED = int(Status.DAMPING_RAISED)
 
 # the addresses control() reads Pinocchio's results at: data.M, data.tau (rnea's C v + G),
 # data.J (world Jacobians), the frame's parent joint's oMi rotation and translation, v and
@@ -420,49 +422,21 @@ def _chol_solve(L: np.ndarray, x: np.ndarray, size: int) -> None:
         x[i] = s * L[i, i]
 
 
-def _smallest_eigenvalue(A: np.ndarray, T: np.ndarray, size: int) -> float:
-    """Smallest eigenvalue of the symmetric ``A`` (cyclic Jacobi on the scratch ``T``)."""
+def _smallest_eigenvalue(A: np.ndarray, V: np.ndarray, S: np.ndarray, T: np.ndarray,
+                         size: int) -> float:  # fmt: skip
+    """Smallest eigenvalue of the symmetric ``A`` by cyclic Jacobi from the identity.
+
+    ``V`` becomes the eigenvectors (columns) and ``T`` diagonal; ``S`` is scratch.
+    """
     for i in range(size):
         for j in range(size):
-            T[i, j] = A[i, j]
-    for _ in range(60):
-        off = 0.0
-        scale = 0.0
-        for i in range(size):
-            scale += T[i, i] * T[i, i]
-            for j in range(i + 1, size):
-                off += T[i, j] * T[i, j]
-        # an off-diagonal part δ (relative to the diagonal) moves the eigenvalues by about
-        # δ² ‖A‖² / gap: δ² <= 1e-20 keeps the smallest within 1e-14 of itself while it is
-        # above 1e-3 of the largest (the singular threshold's σ² is 2.5e-3 on the Panda)
-        if off <= 1e-20 * scale:
-            break
-        for p in range(size - 1):
-            for r in range(p + 1, size):
-                apr = T[p, r]
-                if apr == 0.0:
-                    continue
-                theta = (T[r, r] - T[p, p]) / (2.0 * apr)
-                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                c = 1.0 / math.sqrt(t * t + 1.0)
-                s = t * c
-                for k in range(size):
-                    tkp, tkr = T[k, p], T[k, r]
-                    T[k, p] = c * tkp - s * tkr
-                    T[k, r] = s * tkp + c * tkr
-                for k in range(size):
-                    tpk, trk = T[p, k], T[r, k]
-                    T[p, k] = c * tpk - s * trk
-                    T[r, k] = s * tpk + c * trk
-    lowest = T[0, 0]
-    for i in range(1, size):
-        lowest = min(lowest, T[i, i])
-    return lowest
+            V[i, j] = 1.0 if i == j else 0.0
+    return _smallest_eigenvalue_near(A, V, S, T, size)
 
 
 def _smallest_eigenvalue_near(A: np.ndarray, V: np.ndarray, S: np.ndarray, T: np.ndarray,
                               size: int) -> float:  # fmt: skip
-    """:func:`_smallest_eigenvalue` started from the orthogonal ``V`` (updated to A's eigenvectors).
+    """Smallest eigenvalue by cyclic Jacobi from the orthogonal ``V`` (updated to A's eigenvectors).
 
     ``Vᵀ A V`` is near diagonal when ``A`` changed little since ``V`` was
     found (one control period): a sweep or two then converge, where a cold
@@ -487,7 +461,10 @@ def _smallest_eigenvalue_near(A: np.ndarray, V: np.ndarray, S: np.ndarray, T: np
             scale += T[i, i] * T[i, i]
             for j in range(i + 1, size):
                 off += T[i, j] * T[i, j]
-        if off <= 1e-20 * scale:  # as in _smallest_eigenvalue
+        # an off-diagonal part δ (relative to the diagonal) moves the eigenvalues by about
+        # δ² ‖A‖² / gap: δ² <= 1e-20 keeps the smallest within 1e-14 of itself while it is
+        # above 1e-3 of the largest (the singular threshold's σ² is 2.5e-3 on the Panda)
+        if off <= 1e-20 * scale:
             break
         for p in range(size - 1):
             for r in range(p + 1, size):
@@ -607,10 +584,7 @@ def _lowest_eigenvalue(A: np.ndarray, x: np.ndarray, V: np.ndarray, S: np.ndarra
             mu = _rayleigh(A, x, size)
         if _above(A, mu - delta, T, size):
             return mu
-    for i in range(size):  # from the identity: V's columns are the eigenvectors
-        for j in range(size):
-            V[i, j] = 1.0 if i == j else 0.0
-    mu = _smallest_eigenvalue_near(A, V, S, T, size)
+    mu = _smallest_eigenvalue(A, V, S, T, size)
     for j in range(size):
         if T[j, j] == mu:
             for i in range(size):
@@ -1348,7 +1322,7 @@ def _saturate(W: np.ndarray, P: np.ndarray, k: np.ndarray) -> None:
                         s += J[a, j] * J[c, j]
                 gram[a, c] = s
                 gram[c, a] = s
-        sigma = math.sqrt(max(_smallest_eigenvalue(gram, w.chol_m, m), 0.0))
+        sigma = math.sqrt(max(_smallest_eigenvalue(gram, w.eigvec, w.eig_s, w.chol_m, m), 0.0))
         lam = _pinv_damping_at(P, k, sigma)
         for a in range(m):
             gram[a, a] += lam * lam

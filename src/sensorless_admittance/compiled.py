@@ -15,8 +15,8 @@ admittance, ``set_payload``, ``tare``) first brings the objects up to date
 (:meth:`CompiledStep.load`). Neither runs in a loop that only calls
 ``step``, ``set_reference``, ``tau`` and ``status``.
 
-The kernels are compiled when the step is built (``AdmittanceController``'s
-construction), never inside a ``step``. The first build on a machine takes
+The kernels are compiled when the first step is built (``AdmittanceController``'s
+construction imports them), never inside a ``step``. The first build on a machine takes
 tens of seconds (44 s on the project's; ``benchmarks/step_time.py`` prints
 it); numba caches the machine code where a cache folder is writable
 (``__pycache__`` beside the library, or ``NUMBA_CACHE_DIR``), and later
@@ -27,7 +27,6 @@ kernels are compiled in every process, and nothing fails. See docs/speed.md.
 from __future__ import annotations
 
 import importlib.util
-import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -96,9 +95,6 @@ class CompiledStep:
         ParameterError: The controller has a part with no kernel (see
             :func:`unsupported`).
     """
-
-    #: Seconds the first build of the kernels took in this process (None: not built yet).
-    first_compile_time: float | None = None
 
     #: ``step(q)``: the torque for the measured ``q`` (read-only). While the buffers wait for
     #: the controller's objects (:attr:`stale`) it calls :attr:`reload` instead.
@@ -170,11 +166,10 @@ class CompiledStep:
         self._addresses[:] = [view.ctypes.data for view in views]
         self._momentum = kind == kern.OBS_MOMENTUM
         self._shape, self._nv = (robot.nq,), n
-        self._held = np.zeros(n)  # the torque a faulted controller holds
         self.mark_stale()  # nothing loaded yet
         self.reload = self._unloaded
         self._bind()
-        self._compile()
+        self._warm_up()
 
     # ------------------------------------------------------------ settings
     @staticmethod
@@ -309,16 +304,16 @@ class CompiledStep:
         if hasattr(self, "_data"):  # not the first: the step's closure takes the new buffer
             self._bind()
 
-    def _compile(self) -> None:
-        """Run both kernels once on scratch copies: the first step then runs compiled code."""
-        started = time.perf_counter()
+    def _warm_up(self) -> None:
+        """Run both kernels once on scratch copies of the buffers.
+
+        (They were compiled, or loaded from numba's cache, when ``_kernels``
+        was first imported: their signatures are given.)
+        """
         B, ints = self._B.copy(), self._ints.copy()
         ints[self._kern.I_RELOAD] = 0
-        q = pin.neutral(self._model)
-        self._kern.observe(q, B, ints)
-        self._kern.control(B, ints, self._held.copy())
-        if CompiledStep.first_compile_time is None:
-            CompiledStep.first_compile_time = time.perf_counter() - started
+        self._observe(pin.neutral(self._model), B, ints)
+        self._control(B, ints, np.zeros(self._nv))
 
     # ---------------------------------------------------------------- step
     def _bind(self) -> None:

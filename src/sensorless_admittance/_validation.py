@@ -11,12 +11,34 @@ from numpy.typing import ArrayLike
 from .exceptions import NonFiniteError, ParameterError, ShapeError
 
 
+_ONES: dict[int, np.ndarray] = {}
+
+
+def _ones(size: int) -> np.ndarray:
+    """A vector of ``size`` ones (``x.dot(ones)`` sums ``x`` in a third of ``x.sum()``'s time)."""
+    ones = _ONES.get(size)
+    if ones is None:
+        ones = _ONES[size] = readonly(np.ones(size))
+    return ones
+
+
+def all_finite(x: np.ndarray) -> bool:
+    """Whether the float vector ``x`` has no NaN or infinity.
+
+    A finite sum proves it (NaN and infinities propagate through it) in a
+    third of the time of ``np.isfinite(x).all()``, which decides the rest
+    (a sum of finite numbers beyond 1e308 overflows).
+    """
+    with_ones = x.dot(_ones(x.size))
+    return math.isfinite(with_ones) or bool(np.isfinite(x).all())
+
+
 def as_vector(x: ArrayLike, size: int, name: str) -> np.ndarray:
     """Return ``x`` as a new float vector of length ``size`` or raise."""
     if type(x) is np.ndarray and x.shape == (size,) and x.dtype == np.float64:
-        # fast path of the control loop; NaN and inf propagate through the sum
+        # fast path of the control loop
         arr = x.copy()
-        if not math.isfinite(arr.sum()):
+        if not all_finite(arr):
             raise NonFiniteError(name)
         return arr
     arr = np.array(x, dtype=float)  # copies: the library never aliases inputs

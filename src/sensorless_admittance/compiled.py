@@ -53,6 +53,17 @@ _WORLD = pin.Convention.WORLD
 _FLOAT = np.dtype(np.float64)
 
 
+_STATUSES: dict[int, Status] = {}
+
+
+def _status(bits: int) -> Status:
+    """``Status(bits)``, remembered (the enum's own constructor takes a microsecond)."""
+    status = _STATUSES.get(bits)
+    if status is None:
+        status = _STATUSES[bits] = Status(bits)
+    return status
+
+
 def numba_available() -> bool:
     """Whether numba can be imported (the compiled step needs it)."""
     return importlib.util.find_spec("numba") is not None
@@ -299,7 +310,11 @@ class CompiledStep:
             self._W, int(k[kern.K_N]), int(k[kern.K_M]), int(k[kern.K_OBS_ROWS])
         )
         self._w = _numpy_views(self._W, views[0])
-        self._readonly = type(self._w)(*(readonly(view.view()) for view in self._w))
+        self._readonly = r = type(self._w)(*(readonly(view.view()) for view in self._w))
+        self._record_views = (
+            r.v, r.est_wrench, r.torque, r.cmd_pos, r.cmd_rot, r.ref_pos, r.ref_rot,
+            r.adm[: r.adm.size // 3],
+        )  # fmt: skip
         self._q, self._v = self._w.q, self._w.v  # what Pinocchio evaluates
         if hasattr(self, "_data"):  # not the first: the step's closure takes the new buffer
             self._bind()
@@ -365,12 +380,13 @@ class CompiledStep:
         """The last step for a log (``StepRecord``), read-only views of the buffers."""
         from .controller import StepRecord
 
-        r = self._readonly
-        level = int(self._I[self._kern.I_LEVEL])
+        flags, kern = self._I, self._kern
         return StepRecord(
-            r.v, r.est_wrench, r.torque, r.cmd_pos, r.cmd_rot, r.ref_pos, r.ref_rot,
-            r.adm[: r.adm.size // 3], float(2.0 ** (level / 8)), self.status, r.tau,
-        )  # fmt: skip
+            *self._record_views,
+            2.0 ** (int(flags[kern.I_LEVEL]) / 8),
+            _status(int(flags[kern.I_STATUS])),
+            self._readonly.tau,
+        )
 
     @property
     def views(self) -> Any:
@@ -390,7 +406,7 @@ class CompiledStep:
     @property
     def status(self) -> Status:
         """The status of the last step."""
-        return Status(int(self._I[self._kern.I_STATUS]))
+        return _status(int(self._I[self._kern.I_STATUS]))
 
     @property
     def tau(self) -> np.ndarray:
@@ -426,10 +442,11 @@ class CompiledStep:
         w.tgt_vel[:], w.tgt_acc[:] = target.velocity, target.acceleration
         flags[kern.I_NEXT_ID] += 1
         flags[kern.I_TARGET_ID] = flags[kern.I_NEXT_ID]
-        self._objects = {
-            i: o for i, o in self._objects.items() if i in self._live_ids()
-        }  # forget what is gone
-        self._objects[int(flags[kern.I_TARGET_ID])] = target
+        objects = self._objects
+        if len(objects) > 8:  # forget what is gone (now and then: it costs a microsecond)
+            live = self._live_ids()
+            self._objects = objects = {i: o for i, o in objects.items() if i in live}
+        objects[int(flags[kern.I_TARGET_ID])] = target
 
     def _live_ids(self) -> set[int]:
         kern, flags = self._kern, self._I

@@ -613,10 +613,11 @@ class AdmittanceController:
             velocity: Task velocity in axis order (m,).
             acceleration: Task acceleration in axis order (m,).
         """
-        ref = self.target
         if isinstance(position, pin.SE3):
             pose: pin.SE3 = position
             position, rotation = pose.translation, pose.rotation
+        if position is None or rotation is None:
+            ref = self.target  # what the parts left None keep
         pos = ref.position if position is None else as_vector(position, 3, "position")
         if rotation is None:
             rot = ref.rotation

@@ -460,7 +460,7 @@ def contact_demo(
             end effector reaches the surface, and the push applied by MuJoCo at
             the end-effector frame (:class:`~sensorless_admittance.simulation.
             mujoco_plant.MujocoPush`). Needs a ``z`` task axis.
-        **sim_kwargs: Passed to :class:`~sensorless_admittance.Simulator` (noise, plant_dt, ...).
+        **sim_kwargs: Passed to :class:`~sensorless_admittance.Simulator` (noise, substeps, ...).
     """
     robot = controller.robot
     task = robot.task
@@ -504,7 +504,7 @@ def contact_demo(
             raise ParameterError("engine", engine, "a robot with a z task axis (a table)")
         from ..simulation.mujoco_plant import MujocoPlant, MujocoPush, MujocoTable
 
-        dt_plant = sim_kwargs.get("plant_dt") or controller.dt / 10
+        dt_plant = sim_kwargs.get("plant_dt") or controller.dt / (sim_kwargs.get("substeps") or 10)
         plant = MujocoPlant(
             sim_kwargs.pop("plant", None) or robot,
             timestep=dt_plant,

@@ -14,14 +14,17 @@ leave its commanded pose far behind, and still produce finite logs. The
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import positive_real
+from .._validation import all_finite, positive_real
 from ..controller import AdmittanceController
 from ..exceptions import DivergenceError
 from ..status import Status
+
+_SATURATED = int(Status.TORQUE_SATURATED)
 
 
 @dataclass(frozen=True)
@@ -59,61 +62,113 @@ class DivergenceMonitor:
 
         Returns the time the current stretch of saturation started (``None``
         when the torque is not saturated), to pass back at the next step.
+        (A loop that checks every step is quicker with :meth:`watch`.)
         """
-        hint = (
-            "lower the inner-loop gains k1, k2 or the observer bandwidth, raise the "
-            "admittance damping, or reduce the load (docs/tuning.md)"
-        )
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        watch = self.watch(controller)
+        watch.saturated_since = saturated_since
+        watch.check(t, q, v, position, rotation)
+        return watch.saturated_since
+
+    def watch(self, controller: AdmittanceController) -> DivergenceWatch:
+        """These bounds on one controller's run, for a check at every step."""
+        return DivergenceWatch(self, controller)
+
+
+_HINT = (
+    "lower the inner-loop gains k1, k2 or the observer bandwidth, raise the "
+    "admittance damping, or reduce the load (docs/tuning.md)"
+)
+
+
+class DivergenceWatch:
+    """A :class:`DivergenceMonitor`'s bounds on one controller, checked step by step.
+
+    What the bounds need of the controller (its task's linear rows, its
+    effort limits) is read once; the stretch of saturation is kept here.
+
+    Args:
+        monitor: The bounds.
+        controller: The controller whose steps are checked.
+    """
+
+    def __init__(self, monitor: DivergenceMonitor, controller: AdmittanceController):
+        self.monitor = monitor
+        self.controller = controller
+        robot = controller.robot
+        self.saturated_since: float | None = None  #: when the current stretch began [s]
+        mask = np.zeros(3)
+        mask[robot.task.rows[robot.task.linear]] = 1.0
+        self._linear = mask if mask.any() else None  # the task's position rows
+        self._rotation = robot.task.has_rotation
+        self._max_err2 = monitor.max_tracking_error**2
+        # the angle of R R_cᵀ beyond the bound: its trace below 1 + 2 cos(bound)
+        angle = monitor.max_rotation_error
+        self._min_trace = 1.0 + 2.0 * math.cos(angle) if angle < math.pi else -math.inf
+        effort = robot.effort_limits
+        self._inv_effort = np.where(effort > 0, 1.0 / np.where(effort > 0, effort, 1.0), 0.0)
+
+    def check(
+        self, t: float, q: np.ndarray, v: np.ndarray, position: np.ndarray, rotation: np.ndarray
+    ) -> None:
+        """Raise :class:`DivergenceError` if the step at ``t`` diverged.
+
+        Args:
+            t: Time of the step [s].
+            q, v: The true joint state.
+            position, rotation: The true end-effector pose.
+        """
+        monitor, ctrl = self.monitor, self.controller
+        if not (all_finite(q) and all_finite(v)):
             raise DivergenceError(
-                f"simulation diverged at t = {t:.4f} s: the joint state is not finite; {hint}",
+                f"simulation diverged at t = {t:.4f} s: the joint state is not finite; {_HINT}",
                 t,
                 "joint state",
             )
-        rec = controller.step_record()  # (no copy of a compiled controller's state)
-        if rec.status & Status.TORQUE_SATURATED:
-            start = t if saturated_since is None else saturated_since
-            if t - start > self.saturation_time:
+        rec = ctrl.step_record()  # (no copy of a compiled controller's state)
+        if int(rec.status) & _SATURATED:  # (the enum's own & takes a microsecond)
+            start = t if self.saturated_since is None else self.saturated_since
+            self.saturated_since = start
+            if t - start > monitor.saturation_time:
                 raise DivergenceError(
                     f"simulation diverged at t = {t:.4f} s: the torque has been saturated "
-                    f"since t = {start:.4f} s (more than {self.saturation_time:g} s); the task "
-                    f"asks more than the joints can give: {hint}",
+                    f"since t = {start:.4f} s (more than {monitor.saturation_time:g} s); the "
+                    f"task asks more than the joints can give: {_HINT}",
                     t,
                     "torque saturation",
                 )
         else:
-            start = None
-        rows = controller.robot.task.linear
-        lin = controller.robot.task.rows[rows]
-        err = float(np.linalg.norm((position - rec.commanded_position)[lin])) if lin.size else 0.0
-        if err > self.max_tracking_error:
-            raise DivergenceError(
-                f"simulation diverged at t = {t:.4f} s: the end effector is {err:.3f} m from "
-                f"the commanded position (bound {self.max_tracking_error:g} m); {hint}",
-                t,
-                "tracking error",
-            )
-        if controller.robot.task.has_rotation:
-            rel = rotation @ rec.commanded_rotation.T
-            angle = float(np.arccos(np.clip((np.trace(rel) - 1.0) / 2.0, -1.0, 1.0)))
-            if angle > self.max_rotation_error:
+            self.saturated_since = None
+        if self._linear is not None:
+            d = position - rec.commanded_position
+            err2 = float(d.dot(d * self._linear))
+            if err2 > self._max_err2:
+                raise DivergenceError(
+                    f"simulation diverged at t = {t:.4f} s: the end effector is "
+                    f"{math.sqrt(err2):.3f} m from the commanded position (bound "
+                    f"{monitor.max_tracking_error:g} m); {_HINT}",
+                    t,
+                    "tracking error",
+                )
+        if self._rotation:
+            trace = float(rotation.ravel().dot(rec.commanded_rotation.ravel()))  # tr(R R_cᵀ)
+            if trace < self._min_trace:
+                angle = math.acos(min(max((trace - 1.0) / 2.0, -1.0), 1.0))
                 raise DivergenceError(
                     f"simulation diverged at t = {t:.4f} s: the hand is turned {angle:.3f} rad "
-                    f"from the commanded orientation (bound {self.max_rotation_error:g} rad); "
-                    f"{hint}",
+                    f"from the commanded orientation (bound {monitor.max_rotation_error:g} "
+                    f"rad); {_HINT}",
                     t,
                     "orientation error",
                 )
-        effort = controller.robot.effort_limits
-        torque = rec.torque
-        ratio = np.abs(torque) / np.where(effort > 0, effort, np.inf)
-        if np.any(ratio > self.max_torque_ratio):
-            j = int(np.argmax(ratio))
+        ratio = rec.torque * self._inv_effort
+        bound = monitor.max_torque_ratio
+        # |ratio|² ≤ bound² bounds every entry (and is quicker than a max)
+        if ratio.dot(ratio) > bound * bound and np.abs(ratio).max() > bound:
+            j = int(np.argmax(np.abs(ratio)))
             raise DivergenceError(
                 f"simulation diverged at t = {t:.4f} s: the external-torque estimate on joint "
-                f"{controller.robot.joint_names[j]} is {torque[j]:.3g} N·m, "
-                f"{ratio[j]:.1f} x its effort limit; {hint}",
+                f"{ctrl.robot.joint_names[j]} is {rec.torque[j]:.3g} N·m, "
+                f"{abs(ratio[j]):.1f} x its effort limit; {_HINT}",
                 t,
                 "estimate",
             )
-        return start

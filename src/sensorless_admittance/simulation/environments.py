@@ -4,6 +4,12 @@ Every environment maps the end-effector motion to a 6D wrench
 ``[f (N), m (N·m)]`` at the end-effector frame origin, in world axes (the
 convention of :mod:`sensorless_admittance.robot`). Environments add up:
 ``SpringDamperPlane(...) + ScriptedPush(...)``.
+
+The built-in environments also have a compiled form
+(:meth:`Environment.compiled_form`), which the plant's kernels evaluate; an
+environment of the user's own is evaluated in Python, and the plant with it.
+Their array parameters are read-only, and setting any attribute of any
+environment tells the plants to read their environments again.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_vector, positive_real
+from .._validation import as_vector, positive_real, readonly
 from ..exceptions import ParameterError, ShapeError
 
 
@@ -25,8 +31,41 @@ def _as_wrench(value: ArrayLike, name: str) -> np.ndarray:
     return as_vector(arr, 6, name)
 
 
+ENV_STEP = 1  # compiled forms: [time, end, wrench (6)]
+ENV_SCRIPT = 2  # [knots K, times (K), wrenches (K x 6)]
+ENV_PLANE = 3  # [point (3), normal (3), stiffness, damping]
+
+CompiledForm = list[tuple[int, np.ndarray]]
+"""An environment's parts as the plant's kernels take them: ``(kind, parameters)`` each."""
+
+_generation = [0]  # counts attribute changes of environments (plants compare it)
+
+
+def generation() -> int:
+    """A number that changes whenever an attribute of an environment is set."""
+    return _generation[0]
+
+
 class Environment(ABC):
     """Something that pushes on the end effector."""
+
+    def __setattr__(self, name: str, value: object) -> None:
+        super().__setattr__(name, value)
+        _generation[0] += 1
+
+    def compiled_form(self) -> CompiledForm | None:
+        """The parts the plant's kernels evaluate, or ``None`` if there is no compiled form.
+
+        A subclass that overrides ``wrench`` has none (unless it defines its
+        own): the plant then evaluates it, and integrates, in Python.
+        """
+        return None
+
+    def _form_of(self, cls: type, kind: int, params: list[float]) -> CompiledForm | None:
+        """``[(kind, params)]`` if ``wrench`` is still ``cls``'s own, else ``None``."""
+        if type(self).wrench is not cls.wrench:  # type: ignore[attr-defined]
+            return None
+        return [(kind, np.array(params, dtype=float))]
 
     @abstractmethod
     def wrench(
@@ -50,6 +89,9 @@ class Environment(ABC):
 class NoContact(Environment):
     """Free space: no wrench."""
 
+    def compiled_form(self) -> CompiledForm | None:  # noqa: D102 - see base class
+        return [] if type(self).wrench is NoContact.wrench else None
+
     def wrench(  # noqa: D102 - see base class
         self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
     ) -> np.ndarray:
@@ -65,6 +107,17 @@ class CompositeEnvironment(Environment):
         for p in parts:
             flat.extend(p.parts if isinstance(p, CompositeEnvironment) else [p])
         self.parts = tuple(flat)
+
+    def compiled_form(self) -> CompiledForm | None:  # noqa: D102 - see base class
+        if type(self).wrench is not CompositeEnvironment.wrench:
+            return None
+        out: CompiledForm = []
+        for p in self.parts:
+            form = p.compiled_form()
+            if form is None:
+                return None
+            out.extend(form)
+        return out
 
     def wrench(  # noqa: D102 - see base class
         self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
@@ -85,9 +138,13 @@ class StepForce(Environment):
     """
 
     def __init__(self, wrench: ArrayLike, time: float = 0.0, duration: float | None = None):
-        self.value = _as_wrench(wrench, "wrench")
+        self.value = readonly(_as_wrench(wrench, "wrench"))
         self.time = positive_real(time, "time", allow_zero=True)
         self.duration = None if duration is None else positive_real(duration, "duration")
+
+    def compiled_form(self) -> CompiledForm | None:  # noqa: D102 - see base class
+        end = np.inf if self.duration is None else self.time + self.duration
+        return self._form_of(StepForce, ENV_STEP, [self.time, end, *self.value])
 
     def wrench(  # noqa: D102 - see base class
         self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
@@ -112,7 +169,12 @@ class ScriptedPush(Environment):
             raise ParameterError("times", times, "finite and strictly increasing")
         if len(wrenches) != self.times.size:
             raise ShapeError("wrenches", (self.times.size, 6), (len(wrenches),))
-        self.values = np.array([_as_wrench(w, "wrenches") for w in wrenches])
+        readonly(self.times)
+        self.values = readonly(np.array([_as_wrench(w, "wrenches") for w in wrenches]))
+
+    def compiled_form(self) -> CompiledForm | None:  # noqa: D102 - see base class
+        params = [float(self.times.size), *self.times, *self.values.ravel()]
+        return self._form_of(ScriptedPush, ENV_SCRIPT, params)
 
     @classmethod
     def trapezoid(
@@ -151,9 +213,16 @@ class SpringDamperPlane(Environment):
         norm = float(np.linalg.norm(n))
         if norm < 1e-12:
             raise ParameterError("normal", normal, "a non-zero vector")
-        self.normal = n / norm
+        self.normal = readonly(n / norm)
+        readonly(self.point)
         self.stiffness = positive_real(stiffness, "stiffness")
         self.damping = positive_real(damping, "damping", allow_zero=True)
+
+    def compiled_form(self) -> CompiledForm | None:  # noqa: D102 - see base class
+        if type(self).penetration is not SpringDamperPlane.penetration:
+            return None
+        params = [*self.point, *self.normal, self.stiffness, self.damping]
+        return self._form_of(SpringDamperPlane, ENV_PLANE, params)
 
     def penetration(self, position: np.ndarray) -> float:
         """``δ = (point − p)·n`` [m]; positive inside the wall."""

@@ -11,23 +11,33 @@ velocity driven to zero within a millisecond) while the torque that takes stays
 below its static friction; beyond, it slides against its Coulomb level. The
 encoders report the true position plus optional seeded Gaussian noise,
 quantised to their resolution.
+
+Where numba is installed, the friction is smooth (or none) and the
+environment is built from the library's own (:meth:`Environment.compiled_form`),
+the RK4 stages and the environment run as compiled kernels
+(:mod:`~sensorless_admittance.simulation._plant_kernels`) around Pinocchio's
+``rnea`` and ``crba``; the Python implementation below is the reference they
+are tested against, and the fallback.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from .._validation import positive_real
+from ..exceptions import ParameterError, ShapeError
 from ..friction import DryFriction
 from ..robot import RobotModel
-from .environments import Environment, NoContact
+from . import environments
+from .environments import CompiledForm, Environment, NoContact
 
 __all__ = ["Encoder", "EndEffectorMotion", "Plant"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_WORLD = pin.Convention.WORLD
 
 
 class EndEffectorMotion(NamedTuple):
@@ -54,19 +64,93 @@ class Plant:
     Args:
         robot: Robot model of the plant.
         environment: What pushes on the end effector.
+        compiled: ``None`` (default): integrate with the compiled kernels
+            where they can (numba installed, smooth friction or none, an
+            environment with a compiled form), in Python elsewhere; ``True``:
+            the kernels or a :class:`ParameterError` saying why not;
+            ``False``: Python, the reference.
     """
 
-    def __init__(self, robot: RobotModel, environment: Environment | None = None):
+    def __init__(
+        self,
+        robot: RobotModel,
+        environment: Environment | None = None,
+        *,
+        compiled: bool | None = None,
+    ):
+        if compiled not in (None, True, False):
+            raise ParameterError("compiled", compiled, "None, True or False")
         self.robot = robot
-        self.environment = environment if environment is not None else NoContact()
         self._model = robot.model
         self._data = robot.model.createData()
         self._fid = robot.ee_frame_id
         self._shape_J6 = (6, robot.nv)  # eigenpy gives a 6 x 1 Jacobian as a 1-D array
         self._friction = robot.friction
+        self._want = compiled
+        self._kernels: _CompiledPlant | None = None
+        self._seen = -1  # the environments' generation the kernels were given
+        self.environment = environment if environment is not None else NoContact()
+
+    @property
+    def environment(self) -> Environment:
+        """What pushes on the end effector (may be replaced)."""
+        return self._environment
+
+    @environment.setter
+    def environment(self, environment: Environment) -> None:
+        if not isinstance(environment, Environment):
+            raise ParameterError("environment", environment, "an Environment")
+        self._environment = environment
+        self._configure()
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the plant integrates with the compiled kernels."""
+        self._refresh()
+        return self._kernels is not None
+
+    def unsupported(self) -> str | None:
+        """Why the plant cannot use the compiled kernels, or ``None`` if it can."""
+        from ..compiled import numba_available
+
+        if not numba_available():
+            return "numba is not installed"
+        if isinstance(self._friction, DryFriction):
+            return "stick-slip friction (DryFriction) is integrated in Python"
+        if self._friction is not None and self._friction.compiled_form() is None:
+            return f"the compiled plant cannot evaluate {type(self._friction).__name__}"
+        if self._environment.compiled_form() is None:
+            return f"{type(self._environment).__name__} has no compiled form"
+        return None
+
+    def _configure(self) -> None:
+        """Give the kernels the environment (or choose Python), per ``compiled``."""
+        self._seen = environments.generation()
+        if self._want is False:
+            return
+        reason = self.unsupported()
+        if reason is not None:
+            if self._want:
+                raise ParameterError("compiled", True, f"possible here: {reason}")
+            self._kernels = None
+            return
+        form = self._environment.compiled_form()
+        assert form is not None
+        if self._kernels is None:
+            self._kernels = _CompiledPlant(self.robot, form)
+        else:
+            self._kernels.set_environment(form)
+
+    def _refresh(self) -> None:
+        """Read the environment again if any environment's attribute was set since."""
+        if environments.generation() != self._seen:
+            self._configure()
 
     def ee_motion(self, q: np.ndarray, v: np.ndarray) -> EndEffectorMotion:
-        """End-effector pose and twist at ``(q, v)`` (inputs not checked)."""
+        """End-effector pose and twist at ``(q, v)``."""
+        self._refresh()
+        if self._kernels is not None:
+            return self._kernels.ee_motion(q, v)
         model, data = self._model, self._data
         pin.forwardKinematics(model, data, q, v)
         oMf = pin.updateFramePlacement(model, data, self._fid)
@@ -80,10 +164,16 @@ class Plant:
 
     def wrench(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Environment wrench (6,) at time ``t`` and state ``(q, v)`` [N, N·m]."""
+        self._refresh()
+        if self._kernels is not None:
+            return self._kernels.wrench(t, q, v)
         return self.environment.wrench(t, *self.ee_motion(q, v))
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """``q̈`` under ``tau`` and the environment wrench at time ``t``."""
+        self._refresh()
+        if self._kernels is not None:
+            return self._kernels.acceleration(t, q, v, tau)
         w = self.wrench(t, q, v)
         J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)
         u = tau + J6.reshape(self._shape_J6).T @ w
@@ -129,6 +219,23 @@ class Plant:
         self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of length ``h`` with ``tau`` held; returns ``(q, v)`` at ``t + h``."""
+        return self.integrate(t, q, v, tau, h, 1)
+
+    def integrate(
+        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, steps: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``steps`` RK4 steps of length ``h`` from time ``t`` (one control period)."""
+        self._refresh()
+        if self._kernels is not None:
+            return self._kernels.integrate(t, q, v, tau, h, steps)
+        for j in range(steps):
+            q, v = self._rk4(t + j * h, q, v, tau, h)
+        return q, v
+
+    def _rk4(
+        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One RK4 step in Python (the reference of the kernels' :func:`stage`)."""
         acc = self.acceleration
         a1 = acc(t, q, v, tau)
         q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
@@ -142,13 +249,136 @@ class Plant:
             v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4),
         )
 
+
+class _CompiledPlant:
+    """The plant's evaluation and RK4 on the kernels, around ``rnea`` and ``crba``.
+
+    One float buffer and one integer buffer (see ``_plant_kernels``); the
+    last point evaluated stays in them, so that asking for the hand's motion,
+    the wrench and then integrating from the same ``(q, v)`` runs Pinocchio
+    once.
+    """
+
+    def __init__(self, robot: RobotModel, form: CompiledForm):
+        from .._kernels import entry_point
+        from . import _plant_kernels as kern
+
+        self._kern = kern
+        self._lookup, self._evaluate, self._wrench, self._acc, self._begin, self._stage = (
+            entry_point(f)
+            for f in (
+                kern.lookup, kern.evaluate, kern.wrench, kern.acceleration, kern.begin,
+                kern.stage,
+            )
+        )  # fmt: skip
+        model = robot.model
+        self._model, self._data = model, model.createData()
+        self._n = n = robot.nv
+        self._zero = np.zeros(n)
+        data, q = self._data, pin.neutral(model)
+        pin.rnea(model, data, q, self._zero, self._zero)
+        pin.crba(model, data, q, _WORLD)
+        frame = model.frames[robot.ee_frame_id]
+        joint = frame.parentJoint
+        views = (
+            data.M, data.tau, data.J, data.oMi[joint].rotation, data.oMi[joint].translation,
+            data.v[joint].vector,
+        )  # fmt: skip
+        for view in views:  # views of the data's own memory, column-major
+            assert view.flags.f_contiguous and not view.flags.owndata
+        self._pin_views = views  # they keep the addresses valid with the data
+        self._fixed: dict[str, Any] = {
+            "R_f": frame.placement.rotation,
+            "p_f": frame.placement.translation,
+            "chain": np.zeros(n),
+        }
+        chain = set(model.supports[joint])
+        for j in range(1, model.njoints):
+            if j in chain:
+                idx = model.joints[j].idx_v
+                self._fixed["chain"][idx : idx + model.joints[j].nv] = 1.0
+        friction = robot.friction
+        self._friction_kind = 0
+        if friction is not None:
+            f_form = friction.compiled_form()
+            assert f_form is not None  # Plant.unsupported checked
+            self._friction_kind, self._fixed["fric"] = f_form
+        self.set_environment(form)
+
+    def set_environment(self, form: CompiledForm) -> None:
+        """New buffers for this environment (the evaluated point is forgotten)."""
+        from ..compiled import _numpy_views
+
+        kern, n = self._kern, self._n
+        env = np.concatenate([p for _, p in form]) if form else np.zeros(0)
+        ints = np.zeros(kern.I_TABLE + 2 * len(form), dtype=np.int64)
+        ints[kern.I_N], ints[kern.I_FRICTION] = n, self._friction_kind
+        ints[kern.I_PARTS], ints[kern.I_ENV_SIZE] = len(form), env.size
+        ints[kern.I_A_M : kern.I_A_V + 1] = [view.ctypes.data for view in self._pin_views]
+        offset = 0
+        for i, (kind, params) in enumerate(form):
+            ints[kern.I_TABLE + 2 * i], ints[kern.I_TABLE + 2 * i + 1] = kind, offset
+            offset += params.size
+        bound = 64 + 20 * n + 2 * n * n + env.size  # more than the views take
+        size = kern._views(np.empty(bound), n, env.size)[1]
+        F = np.zeros(size)
+        w = _numpy_views(F, kern._views(F, n, env.size)[0])
+        for name, value in self._fixed.items():
+            getattr(w, name)[:] = value
+        w.env[:] = env
+        self._F, self._ints, self._w = F, ints, w
+
+    def _vector(self, x: Any, name: str) -> np.ndarray:
+        """``x`` as the C-contiguous float vector of n the kernels take."""
+        if not (type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous):
+            x = np.ascontiguousarray(x, dtype=float)
+        if x.shape != (self._n,):
+            raise ShapeError(name, (self._n,), x.shape)
+        return x
+
+    def _pinocchio(self) -> None:
+        """``rnea(q, v, 0)`` and ``crba(q, WORLD)`` at the buffers' point."""
+        model, data, w = self._model, self._data, self._w
+        pin.rnea(model, data, w.qs, w.vs, self._zero)
+        pin.crba(model, data, w.qs, _WORLD)
+
+    def _at(self, q: Any, v: Any) -> None:
+        """Make ``(q, v)`` the evaluated point (Pinocchio runs unless it already is)."""
+        if not self._lookup(self._vector(q, "q"), self._vector(v, "v"), self._F, self._ints):
+            self._pinocchio()
+            self._evaluate(self._F, self._ints)
+
+    def ee_motion(self, q: Any, v: Any) -> EndEffectorMotion:
+        self._at(q, v)
+        w = self._w
+        return EndEffectorMotion(w.pos.copy(), w.rot.copy(), w.twist.copy())
+
+    def wrench(self, t: float, q: Any, v: Any) -> np.ndarray:
+        self._at(q, v)
+        self._wrench(float(t), self._F, self._ints)
+        return self._w.wrench.copy()
+
+    def acceleration(self, t: float, q: Any, v: Any, tau: Any) -> np.ndarray:
+        self._at(q, v)
+        self._acc(float(t), self._vector(tau, "tau"), self._F, self._ints)
+        return self._w.acc.copy()
+
     def integrate(
-        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, steps: int
+        self, t: float, q: Any, v: Any, tau: Any, h: float, steps: int
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``steps`` RK4 steps of length ``h`` from time ``t`` (one control period)."""
-        for j in range(steps):
-            q, v = self.step(t + j * h, q, v, tau, h)
-        return q, v
+        q, v, tau = self._vector(q, "q"), self._vector(v, "v"), self._vector(tau, "tau")
+        if steps < 1:
+            return q.copy(), v.copy()
+        F, ints, stage, w = self._F, self._ints, self._stage, self._w
+        model, data, qs, vs, zero = self._model, self._data, w.qs, w.vs, self._zero
+        rnea, crba = pin.rnea, pin.crba
+        if self._begin(float(t), float(h), int(steps), tau, q, v, F, ints):
+            rnea(model, data, qs, vs, zero)
+            crba(model, data, qs, _WORLD)
+        while stage(F, ints):  # (the loop of _pinocchio, written out: 1 us a stage less)
+            rnea(model, data, qs, vs, zero)
+            crba(model, data, qs, _WORLD)
+        return qs.copy(), vs.copy()
 
 
 class Encoder:

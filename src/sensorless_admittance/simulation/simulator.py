@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import positive_real
+from .._validation import all_finite, positive_real
 from ..controller import AdmittanceController
 from ..exceptions import DivergenceError, ParameterError, SimulationInterrupted
 from ..robot import RobotModel
@@ -43,7 +43,10 @@ class Simulator:
         controller: The controller; its robot model is also the plant model
             unless ``plant`` is given (a separate model for mismatch studies).
         environment: What pushes on the end effector (default: nothing).
-        plant_dt: RK4 step [s]; default ``controller.dt / 10``.
+        plant_dt: RK4 step [s]; default ``controller.dt / substeps``.
+        substeps: RK4 steps per control period (instead of ``plant_dt``);
+            default 10. Fewer are faster and less exact: on the Panda contact
+            demo one step per period stays within 3e-6 rad of ten (docs/speed.md).
         encoder_noise: Standard deviation of Gaussian noise on q [rad].
         encoder_resolution: Quantisation step of q [rad]; 0 for none.
         seed: Seed of the noise generator.
@@ -56,7 +59,9 @@ class Simulator:
         engine: ``"pinocchio"`` (the library's RK4 plant, default),
             ``"mujoco"`` (:class:`~sensorless_admittance.simulation.mujoco_plant.MujocoPlant`:
             the same robot integrated by MuJoCo; needs the ``mujoco`` extra), or
-            a ``MujocoPlant`` set up by the caller (with a table to touch).
+            a plant set up by the caller: a ``MujocoPlant`` (with a table to
+            touch) or a :class:`Plant` (``Plant(robot, compiled=False)``: the
+            Python reference instead of the compiled kernels).
     """
 
     def __init__(
@@ -65,13 +70,14 @@ class Simulator:
         environment: Environment | None = None,
         *,
         plant_dt: float | None = None,
+        substeps: int | None = None,
         encoder_noise: float = 0.0,
         encoder_resolution: float = 0.0,
         seed: int | None = 0,
         plant: RobotModel | None = None,
         delay: int = 0,
         divergence: DivergenceMonitor | None = DivergenceMonitor(),  # noqa: B008 - frozen
-        engine: str | MujocoPlant = "pinocchio",
+        engine: str | MujocoPlant | Plant = "pinocchio",
     ):
         self.controller = controller
         robot = controller.robot
@@ -79,6 +85,12 @@ class Simulator:
         if plant_robot.nv != robot.nv:
             raise ParameterError("plant", plant_robot, f"a model with nv={robot.nv}")
         dt = controller.dt
+        if substeps is not None:
+            if plant_dt is not None:
+                raise ParameterError("substeps", substeps, "not given with plant_dt")
+            if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+                raise ParameterError("substeps", substeps, "a whole number >= 1")
+            plant_dt = dt / substeps
         plant_dt = dt / 10 if plant_dt is None else positive_real(plant_dt, "plant_dt")
         ratio = dt / plant_dt
         self.substeps = int(round(ratio))
@@ -95,9 +107,19 @@ class Simulator:
             if environment is not None:
                 engine.environment = environment
             self.plant = engine
+        elif isinstance(engine, Plant):  # the library's plant set up by the caller
+            if engine.robot.nv != robot.nv:
+                raise ParameterError("engine", engine, f"a plant of a model with nv={robot.nv}")
+            if environment is not None:
+                engine.environment = environment
+            self.plant = engine
         else:
-            raise ParameterError("engine", engine, '"pinocchio", "mujoco" or a MujocoPlant')
-        self.engine = engine if isinstance(engine, str) else "mujoco"
+            raise ParameterError(
+                "engine", engine, '"pinocchio", "mujoco", a MujocoPlant or a Plant'
+            )
+        self.engine = engine if isinstance(engine, str) else (
+            "mujoco" if isinstance(engine, MujocoPlant) else "pinocchio"
+        )
         self.encoder = Encoder(encoder_noise, encoder_resolution, seed)
         if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
             raise ParameterError("delay", delay, "a whole number of periods >= 0")
@@ -155,32 +177,31 @@ class Simulator:
         log = SimulationLog.for_robot(n_steps, robot, info)
         every = max(1, n_steps // 100)
         pending: deque[np.ndarray] = deque()  # torques computed, not yet applied
-        saturated_since: float | None = None
+        watch = None if self.divergence is None else self.divergence.watch(ctrl)
+        measure, clock, h, substeps = self.measure, time.perf_counter, self.plant_dt, self.substeps
         k = 0
         try:
             for k in range(n_steps):
                 t = k * dt
-                q_meas = self.measure(q)
+                q_meas = measure(q)
                 if k == 0:
-                    t0 = time.perf_counter()
+                    t0 = clock()
                     ctrl.reset(q_meas)
                     if reference is not None:
                         ctrl.set_reference(**reference(t))
-                    elapsed = time.perf_counter() - t0
+                    elapsed = clock() - t0
                 else:
                     if reference is not None:
                         ctrl.set_reference(**reference(t))
-                    t0 = time.perf_counter()
+                    t0 = clock()
                     ctrl.step(q_meas)
-                    elapsed = time.perf_counter() - t0
+                    elapsed = clock() - t0
                 motion = plant.ee_motion(q, v)
                 wrench = plant.wrench(t, q, v)  # the true one (MuJoCo: its contacts too)
                 log.record(k, t, q, v, q_meas, motion, wrench, ctrl, elapsed)
-                if self.divergence is not None:
+                if watch is not None:
                     try:
-                        saturated_since = self.divergence.check(
-                            t, q, v, motion.position, motion.rotation, ctrl, saturated_since
-                        )
+                        watch.check(t, q, v, motion.position, motion.rotation)
                     except DivergenceError as exc:
                         exc.log = log.head(k + 1)
                         raise
@@ -193,9 +214,8 @@ class Simulator:
                 pending.append(ctrl.tau)
                 if k == 0:  # the drives hold the first torque until the delayed ones arrive
                     pending.extend([ctrl.tau] * self.delay)
-                tau = pending.popleft()
-                q, v = plant.integrate(t, q, v, tau, self.plant_dt, self.substeps)
-                if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                q, v = plant.integrate(t, q, v, pending.popleft(), h, substeps)
+                if not (all_finite(q) and all_finite(v)):
                     error = DivergenceError(
                         f"simulation diverged at t = {t:.4f} s (non-finite joint state)",
                         t,

@@ -136,6 +136,17 @@ def test_benchmark_runs(tmp_path):
         assert all(float(v) > 0 for v in values)
 
 
+def test_simulator_benchmark_runs():
+    out = run_script("benchmarks/sim_speed.py", "--repeats", "1", "--duration", "0.3")
+    rows = re.findall(r"^(python|compiled)\s+(\d+)\s+([\d.]+)x\s+([\d.]+)x\s+(.+)$", out, re.M)
+    assert [(r[0], r[1]) for r in rows] == [
+        ("python", "10"), ("compiled", "10"), ("compiled", "5"), ("compiled", "2"),
+        ("compiled", "1"),
+    ], out  # fmt: skip
+    assert rows[0][4].strip() == "(the reference)"
+    assert float(rows[1][4]) < 1e-9  # [rad] the same integration, compiled
+
+
 def test_without_meshcat_the_headless_outputs_still_come(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "meshcat", None)  # import meshcat now raises ImportError
     code = cli.main(["panda", "--duration", "1", "--out", str(tmp_path)])

@@ -101,3 +101,18 @@ def test_every_step_gives_bounded_torques_or_a_library_error(robots, case):
         if case["limits"]:
             limited = effort > 0
             assert np.all(np.abs(tau[limited]) <= effort[limited] * (1 + 1e-12))
+
+
+@given(
+    values=st.lists(
+        st.floats(allow_nan=True, allow_infinity=True, width=64) | st.just(1.7e308),
+        min_size=1,
+        max_size=9,
+    )
+)
+def test_the_quick_finite_check_agrees_with_numpy(values):
+    from sensorless_admittance._validation import all_finite
+
+    x = np.array(values)
+    with np.errstate(over="ignore", invalid="ignore"):  # a sum beyond 1e308, ∞ − ∞
+        assert all_finite(x) == bool(np.isfinite(x).all())

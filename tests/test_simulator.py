@@ -146,3 +146,59 @@ def test_divergence_is_caught_with_what_when_and_a_hint(planar):
     # a healthy run passes the default monitor
     log = sa.Simulator(planar_controller(planar), sa.StepForce([10, 0, 0], 0.1)).run(0.5, q0)
     assert log.t[-1] == pytest.approx(0.5)
+
+
+def test_divergence_watch_checks_each_bound_exactly(panda):
+    from sensorless_admittance.controller import StepRecord
+
+    ctrl = scenarios.panda_controller(panda)
+    q = scenarios.PANDA_Q0.copy()
+    ctrl.reset(q)
+    pose = panda.compute(q, np.zeros(7))
+    monitor = sa.DivergenceMonitor(max_rotation_error=0.5, max_torque_ratio=10.0)
+    watch = monitor.watch(ctrl)
+    effort = panda.effort_limits
+    base = ctrl.step_record()
+
+    def record(turn=0.0, offset=0.0, torque=None):
+        R = pose.rotation @ pin_rotate_z(turn)
+        return base._replace(
+            commanded_position=pose.position + [offset, 0.0, 0.0],
+            commanded_rotation=R,
+            torque=np.zeros(7) if torque is None else torque,
+            status=sa.Status(0),
+        )
+
+    def check(rec, qq=q, vv=None):
+        watch.check(0.3, qq, np.zeros(7) if vv is None else vv, pose.position, pose.rotation, rec)
+
+    check(record(turn=0.49, offset=0.099))  # within every bound
+    with pytest.raises(sa.DivergenceError, match="turned 0.510 rad") as info:
+        check(record(turn=0.51))
+    assert info.value.quantity == "orientation error"
+    with pytest.raises(sa.DivergenceError, match="0.101 m from the commanded"):
+        check(record(offset=0.101))
+    # every joint just below ten times its limit: |ratio|² is above 10², the bound is not
+    check(record(torque=9.999 * effort))
+    over = 9.999 * effort
+    over[3] = -10.001 * effort[3]
+    with pytest.raises(sa.DivergenceError, match="panda_joint4 is -870 N·m, 10.0 x") as info:
+        check(record(torque=over))
+    assert info.value.quantity == "estimate"
+    bad = q.copy()
+    bad[2] = np.nan
+    with pytest.raises(sa.DivergenceError, match="not finite"):
+        check(record(), qq=bad)
+    with pytest.raises(sa.DivergenceError, match="not finite"), np.errstate(invalid="ignore"):
+        check(record(), vv=np.array([0, 0, np.inf, -np.inf, 0, 0, 0]))  # (∞ − ∞ in the sum)
+    huge = np.full(7, 1e308)  # finite, though its sum overflows
+    with np.errstate(over="ignore"):
+        check(record(), vv=huge)
+    assert isinstance(base, StepRecord)
+    # the one-off check is the watch's
+    assert monitor.check(0.3, q, np.zeros(7), pose.position, pose.rotation, ctrl, None) is None
+
+
+def pin_rotate_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -80,6 +80,7 @@ from .robot_data import planar_2dof_urdf
 from .simulation import (
     CompositeEnvironment,
     DivergenceMonitor,
+    DivergenceWatch,
     Encoder,
     Environment,
     NoContact,
@@ -117,6 +118,7 @@ __all__ = [
     "ContactStabilizer",
     "DivergenceError",
     "DivergenceMonitor",
+    "DivergenceWatch",
     "DryFriction",
     "Encoder",
     "Environment",

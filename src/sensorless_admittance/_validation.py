@@ -10,7 +10,6 @@ from numpy.typing import ArrayLike
 
 from .exceptions import NonFiniteError, ParameterError, ShapeError
 
-
 _ONES: dict[int, np.ndarray] = {}
 
 

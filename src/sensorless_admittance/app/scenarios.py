@@ -417,16 +417,17 @@ class Waypoints:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity and acceleration at ``t``."""
-        pos, vel, acc = self.start, np.zeros(3), np.zeros(3)
+        pos = self.start
         for t0, t1, a, b in self.segments:
             if t < t0:
                 break
-            s, ds, dds = _min_jerk((t - t0) / (t1 - t0))
-            T = t1 - t0
             if t <= t1:
-                return a + (b - a) * s, (b - a) * ds / T, (b - a) * dds / T**2
+                T = t1 - t0
+                s, ds, dds = _min_jerk((t - t0) / T)
+                d = b - a
+                return a + d * s, d * (ds / T), d * (dds / (T * T))
             pos = b
-        return pos.copy(), vel, acc
+        return pos.copy(), np.zeros(3), np.zeros(3)
 
 
 def contact_demo(

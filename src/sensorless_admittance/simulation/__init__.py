@@ -4,7 +4,7 @@ Nothing here is needed to run the controller on a real arm; it closes the
 loop in simulation with Pinocchio's forward dynamics.
 """
 
-from .divergence import DivergenceMonitor
+from .divergence import DivergenceMonitor, DivergenceWatch
 from .environments import (
     CompositeEnvironment,
     Environment,
@@ -21,6 +21,7 @@ from .sweep import SweepCaseError, SweepResult, grid, sweep
 __all__ = [
     "CompositeEnvironment",
     "DivergenceMonitor",
+    "DivergenceWatch",
     "Encoder",
     "EndEffectorMotion",
     "Environment",

@@ -1,20 +1,22 @@
-"""The compiled plant: RK4 and the built-in environments as numba kernels.
+"""The compiled plant: rigid-body dynamics, RK4 and the built-in environments in numba.
 
 Each function mirrors a part of the Python plant (the reference,
-:class:`~sensorless_admittance.simulation.Plant` with ``compiled=False``, and
-the environments of :mod:`~sensorless_admittance.simulation.environments`)
-operation for operation, on one float buffer ``F`` cut by :func:`views` and
-one integer buffer ``ints`` indexed by the constants below.
+:class:`~sensorless_admittance.simulation.Plant` with ``compiled=False``, on
+Pinocchio's ``aba``, and the environments of
+:mod:`~sensorless_admittance.simulation.environments`), on one float buffer
+``F`` cut by :func:`views` and one integer buffer ``ints`` indexed by the
+constants below.
 
-Pinocchio stays the rigid-body engine: at every point ``(q, v)`` of an RK4
-step the caller runs ``rnea(q, v, 0)`` (``C v + G``, the joints' placements
-and velocities) and ``crba(q, WORLD)`` (``M`` and the world Jacobians) on the
-plant's own data, and :func:`stage` reads them in place, through addresses.
-The end effector's pose, twist and world-aligned Jacobian follow from its
-parent joint's, the environment's wrench from those, and ``q̈`` from one
-Cholesky solve. The last point evaluated is kept: the simulator's log asks for
-the end effector's motion and wrench where the next RK4 step starts, and that
-step's first stage then costs no Pinocchio call.
+The dynamics are those Pinocchio computes, for chains of revolute and
+prismatic joints (the plant falls back to Python for any other joint), in
+world coordinates at the world origin, where composite inertias and forces
+add without transforms: the joints' placements and spatial velocities, the
+recursive Newton-Euler bias ``C v + G`` less ``J₆ᵀ w`` (the environment's
+wrench applied to the end effector's body), the composite-rigid-body mass
+matrix with the model's armature, and one Cholesky solve. A call from Python
+costs far more than this arithmetic for a seven-joint arm: a whole RK4
+integration over a control period is one call. Tests compare every quantity
+with Pinocchio's ``crba``, ``rnea``, ``aba`` and frame kinematics.
 """
 
 from __future__ import annotations
@@ -25,132 +27,190 @@ from typing import Any
 
 import numpy as np
 
-from .._kernels import _chol_solve, _cholesky, _pointer, _take, _take2, jit, numba
+from .._kernels import _chol_solve, _cholesky, _take, _take2, jit, numba
 from .environments import ENV_PLANE, ENV_SCRIPT, ENV_STEP
 
 # ------------------------------------------------------------------ int buffer
-I_VALID = 0  # F holds the evaluation of the point (qs, vs)
-I_STAGE = 1  # the RK4 stage next (0..3)
-I_SUB = 2  # the RK4 step of the call (0..steps-1)
-I_STEPS = 3
-I_N = 4
-I_FRICTION = 5  # 0 none, 1 tanh form, 2 sigmoid form (Friction.compiled_form)
-I_PARTS = 6  # the environment's parts
-I_ENV_SIZE = 7  # the floats of their parameters
-# the addresses of what Pinocchio leaves: data.M, data.tau (rnea's C v + G), data.J, the
-# parent joint's oMi rotation and translation, and its (local) velocity
-I_A_M, I_A_TAU, I_A_J, I_A_R, I_A_T, I_A_V = range(8, 14)
-I_TABLE = 14  # per part: its kind and the offset of its parameters
-I_SIZE = I_TABLE  # without the table
+I_N = 0
+I_FRICTION = 1  # 0 none, 1 tanh form, 2 sigmoid form (Friction.compiled_form)
+I_PARTS = 2  # the environment's parts
+I_ENV_SIZE = 3  # the floats of their parameters
+I_FRAME = 4  # the joint (0-based) that carries the end-effector frame
+I_TABLE = 5  # then n parents (-1: the world), n joint kinds, and per part its kind and offset
+I_SIZE = I_TABLE
 
+JOINT_REVOLUTE = 0
+JOINT_PRISMATIC = 1
 
 Views = namedtuple(
     "Views",
     [
-        "s",  # t0, h
-        "q0", "v0", "tau", "qs", "vs", "kq", "kv", "acc",
-        "M", "L", "bias", "J6", "pos", "rot", "twist", "wrench",
-        "fric", "R_f", "p_f", "chain", "env",
+        # the model: per joint its axis (local), placement in its parent, inertia; armature
+        "axis", "Rj", "pj", "mass", "com", "inertia", "armature",
+        "R_f", "p_f", "grav", "fric", "env",
+        # per joint, world frame: placement, axis S (6), velocity, bias acceleration, force,
+        # composite inertia (mass, first moment, rotational inertia about the origin)
+        "oR", "op", "S", "vel", "acc", "frc", "cm", "ch", "cI",
+        # the end effector and the environment
+        "pos", "rot", "twist", "wrench",
+        # the dynamics' results and RK4
+        "M", "L", "qdd", "rhs", "q0", "v0", "qs", "vs", "kq", "kv", "tau",
     ],
 )  # fmt: skip
 
 
-def _views(F: np.ndarray, n: int, env_size: int) -> tuple[Any, int]:
+def views(F: np.ndarray, n: int, env_size: int) -> tuple[Any, int]:
     """The named views of ``F`` for ``n`` joints, and the size they need."""
     o = 0
-    s, o = _take(F, o, 2)
-    q0, o = _take(F, o, n)  # where the RK4 step started
-    v0, o = _take(F, o, n)
-    tau, o = _take(F, o, n)
-    qs, o = _take(F, o, n)  # the point evaluated (or the next to evaluate)
-    vs, o = _take(F, o, n)
-    kq, o = _take(F, o, n)  # the stages' weighted sums
-    kv, o = _take(F, o, n)
-    acc, o = _take(F, o, n)
-    M, o = _take2(F, o, n, n)
-    L, o = _take2(F, o, n, n)  # M's Cholesky factor (its diagonal inverted)
-    bias, o = _take(F, o, n)  # C v + G + τ_f(v)
-    J6, o = _take2(F, o, 6, n)
+    axis, o = _take2(F, o, n, 3)
+    Rj, o = _take2(F, o, n, 9)  # row-major 3 x 3
+    pj, o = _take2(F, o, n, 3)
+    mass, o = _take(F, o, n)
+    com, o = _take2(F, o, n, 3)
+    inertia, o = _take2(F, o, n, 9)  # about the centre of mass
+    armature, o = _take(F, o, n)
+    R_f, o = _take2(F, o, 3, 3)  # the frame in its parent joint
+    p_f, o = _take(F, o, 3)
+    grav, o = _take(F, o, 3)
+    fric, o = _take2(F, o, 4, n)
+    env, o = _take(F, o, env_size)
+    oR, o = _take2(F, o, n, 9)
+    op, o = _take2(F, o, n, 3)
+    S, o = _take2(F, o, n, 6)
+    vel, o = _take2(F, o, n, 6)
+    acc, o = _take2(F, o, n, 6)
+    frc, o = _take2(F, o, n, 6)
+    cm, o = _take(F, o, n)
+    ch, o = _take2(F, o, n, 3)
+    cI, o = _take2(F, o, n, 9)
     pos, o = _take(F, o, 3)
     rot, o = _take2(F, o, 3, 3)
     twist, o = _take(F, o, 6)
     wrench, o = _take(F, o, 6)
-    fric, o = _take2(F, o, 4, n)
-    R_f, o = _take2(F, o, 3, 3)  # the frame in its parent joint
-    p_f, o = _take(F, o, 3)
-    chain, o = _take(F, o, n)  # 1 for the joints that move the frame
-    env, o = _take(F, o, env_size)
+    M, o = _take2(F, o, n, n)
+    L, o = _take2(F, o, n, n)
+    qdd, o = _take(F, o, n)
+    rhs, o = _take(F, o, n)
+    q0, o = _take(F, o, n)
+    v0, o = _take(F, o, n)
+    qs, o = _take(F, o, n)
+    vs, o = _take(F, o, n)
+    kq, o = _take(F, o, n)
+    kv, o = _take(F, o, n)
+    tau, o = _take(F, o, n)
     views = Views(
-        s, q0, v0, tau, qs, vs, kq, kv, acc, M, L, bias, J6, pos, rot, twist, wrench,
-        fric, R_f, p_f, chain, env,
+        axis, Rj, pj, mass, com, inertia, armature, R_f, p_f, grav, fric, env,
+        oR, op, S, vel, acc, frc, cm, ch, cI, pos, rot, twist, wrench,
+        M, L, qdd, rhs, q0, v0, qs, vs, kq, kv, tau,
     )  # fmt: skip
     return views, o
 
 
 def _v(F: np.ndarray, ints: np.ndarray) -> Any:
-    return _views(F, ints[I_N], ints[I_ENV_SIZE])[0]
+    return views(F, ints[I_N], ints[I_ENV_SIZE])[0]
 
 
-def _evaluate(F: np.ndarray, ints: np.ndarray) -> None:
-    """What Pinocchio computed at ``(qs, vs)``: M (factored), the bias, the hand's motion.
+def _kinematics(q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.ndarray) -> None:
+    """Placements, world axes and spatial velocities of the joints; the frame's motion.
 
-    Plant.acceleration and Plant.ee_motion: the frame's pose ``oMi · iMf``,
-    its world-aligned twist, and the world-aligned Jacobian from the world
-    joint Jacobians (linear rows less ``p × ω``).
+    (Pinocchio's forwardKinematics, in world coordinates at the origin: a
+    joint's velocity is its parent's plus ``S q̇``.)
     """
     w = _v(F, ints)
     n = ints[I_N]
-    Mt = numba.carray(_pointer(ints[I_A_M]), (n, n), np.float64)  # column-major: transposes
-    nle = numba.carray(_pointer(ints[I_A_TAU]), (n,), np.float64)
-    Jt = numba.carray(_pointer(ints[I_A_J]), (n, 6), np.float64)
-    Rt = numba.carray(_pointer(ints[I_A_R]), (3, 3), np.float64)
-    t_i = numba.carray(_pointer(ints[I_A_T]), (3,), np.float64)
-    v_i = numba.carray(_pointer(ints[I_A_V]), (6,), np.float64)
-    M = w.M
-    for i in range(n):  # crba fills the upper triangle
-        for j in range(i, n):
-            M[i, j] = Mt[j, i]
-            M[j, i] = Mt[j, i]
-    _cholesky(M, w.L, n)
-    f, v = w.fric, w.vs
-    for j in range(n):
-        w.bias[j] = nle[j]
-    if ints[I_FRICTION] == 1:
-        for j in range(n):
-            w.bias[j] += f[0, j] * v[j] + f[1, j] * math.tanh(v[j] * f[2, j]) + f[3, j]
-    elif ints[I_FRICTION] == 2:
-        for j in range(n):
-            w.bias[j] += f[0, j] / (1.0 + math.exp(-f[1, j] * (v[j] + f[2, j]))) - f[3, j]
+    oR, op, S, vel = w.oR, w.op, w.S, w.vel
+    for i in range(n):
+        par = ints[I_TABLE + i]
+        ax, ay, az = w.axis[i, 0], w.axis[i, 1], w.axis[i, 2]
+        Rj, pj = w.Rj[i], w.pj[i]
+        # the placement in the parent: jointPlacement · exp(S q)
+        if ints[I_TABLE + n + i] == JOINT_REVOLUTE:
+            c, s = math.cos(q[i]), math.sin(q[i])
+            t = 1.0 - c
+            r00, r01, r02 = t * ax * ax + c, t * ax * ay - s * az, t * ax * az + s * ay
+            r10, r11, r12 = t * ax * ay + s * az, t * ay * ay + c, t * ay * az - s * ax
+            r20, r21, r22 = t * ax * az - s * ay, t * ay * az + s * ax, t * az * az + c
+            lx, ly, lz = pj[0], pj[1], pj[2]
+        else:
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+            )
+            d = q[i]
+            lx = pj[0] + (Rj[0] * ax + Rj[1] * ay + Rj[2] * az) * d
+            ly = pj[1] + (Rj[3] * ax + Rj[4] * ay + Rj[5] * az) * d
+            lz = pj[2] + (Rj[6] * ax + Rj[7] * ay + Rj[8] * az) * d
+        # the joint's local rotation: Rj · R(q)
+        l00 = Rj[0] * r00 + Rj[1] * r10 + Rj[2] * r20
+        l01 = Rj[0] * r01 + Rj[1] * r11 + Rj[2] * r21
+        l02 = Rj[0] * r02 + Rj[1] * r12 + Rj[2] * r22
+        l10 = Rj[3] * r00 + Rj[4] * r10 + Rj[5] * r20
+        l11 = Rj[3] * r01 + Rj[4] * r11 + Rj[5] * r21
+        l12 = Rj[3] * r02 + Rj[4] * r12 + Rj[5] * r22
+        l20 = Rj[6] * r00 + Rj[7] * r10 + Rj[8] * r20
+        l21 = Rj[6] * r01 + Rj[7] * r11 + Rj[8] * r21
+        l22 = Rj[6] * r02 + Rj[7] * r12 + Rj[8] * r22
+        R = oR[i]
+        if par < 0:
+            R[0], R[1], R[2] = l00, l01, l02
+            R[3], R[4], R[5] = l10, l11, l12
+            R[6], R[7], R[8] = l20, l21, l22
+            op[i, 0], op[i, 1], op[i, 2] = lx, ly, lz
+            for k in range(6):
+                vel[i, k] = 0.0
+        else:
+            P = oR[par]
+            R[0] = P[0] * l00 + P[1] * l10 + P[2] * l20
+            R[1] = P[0] * l01 + P[1] * l11 + P[2] * l21
+            R[2] = P[0] * l02 + P[1] * l12 + P[2] * l22
+            R[3] = P[3] * l00 + P[4] * l10 + P[5] * l20
+            R[4] = P[3] * l01 + P[4] * l11 + P[5] * l21
+            R[5] = P[3] * l02 + P[4] * l12 + P[5] * l22
+            R[6] = P[6] * l00 + P[7] * l10 + P[8] * l20
+            R[7] = P[6] * l01 + P[7] * l11 + P[8] * l21
+            R[8] = P[6] * l02 + P[7] * l12 + P[8] * l22
+            op[i, 0] = op[par, 0] + P[0] * lx + P[1] * ly + P[2] * lz
+            op[i, 1] = op[par, 1] + P[3] * lx + P[4] * ly + P[5] * lz
+            op[i, 2] = op[par, 2] + P[6] * lx + P[7] * ly + P[8] * lz
+            for k in range(6):
+                vel[i, k] = vel[par, k]
+        # the world axis, and S at the world origin: (o × a, a) turning, (a, 0) sliding
+        wx = R[0] * ax + R[1] * ay + R[2] * az
+        wy = R[3] * ax + R[4] * ay + R[5] * az
+        wz = R[6] * ax + R[7] * ay + R[8] * az
+        if ints[I_TABLE + n + i] == JOINT_REVOLUTE:
+            ox, oy, oz = op[i, 0], op[i, 1], op[i, 2]
+            S[i, 0], S[i, 1], S[i, 2] = oy * wz - oz * wy, oz * wx - ox * wz, ox * wy - oy * wx
+            S[i, 3], S[i, 4], S[i, 5] = wx, wy, wz
+        else:
+            S[i, 0], S[i, 1], S[i, 2] = wx, wy, wz
+            S[i, 3], S[i, 4], S[i, 5] = 0.0, 0.0, 0.0
+        for k in range(6):
+            vel[i, k] += S[i, k] * v[i]
+    # the frame: oMf = oMi · iMf, its origin's velocity and the angular velocity
+    f = ints[I_FRAME]
+    R, p = oR[f], op[f]
     R_f, p_f, rot, pos = w.R_f, w.p_f, w.rot, w.pos
-    for i in range(3):
-        for j in range(3):
-            rot[i, j] = Rt[0, i] * R_f[0, j] + Rt[1, i] * R_f[1, j] + Rt[2, i] * R_f[2, j]
-        pos[i] = Rt[0, i] * p_f[0] + Rt[1, i] * p_f[1] + Rt[2, i] * p_f[2] + t_i[i]
-    # the frame origin's velocity: the joint's (local) twist moved to it, in world axes
-    om0, om1, om2 = v_i[3], v_i[4], v_i[5]
-    l0 = v_i[0] + (om1 * p_f[2] - om2 * p_f[1])
-    l1 = v_i[1] + (om2 * p_f[0] - om0 * p_f[2])
-    l2 = v_i[2] + (om0 * p_f[1] - om1 * p_f[0])
-    for i in range(3):
-        w.twist[i] = Rt[0, i] * l0 + Rt[1, i] * l1 + Rt[2, i] * l2
-        w.twist[3 + i] = Rt[0, i] * om0 + Rt[1, i] * om1 + Rt[2, i] * om2
-    px, py, pz = pos[0], pos[1], pos[2]
-    J6 = w.J6
-    for j in range(n):
-        if w.chain[j] == 0.0:
-            for r in range(6):
-                J6[r, j] = 0.0
-            continue
-        wx, wy, wz = Jt[j, 3], Jt[j, 4], Jt[j, 5]
-        J6[0, j] = Jt[j, 0] - (py * wz - pz * wy)
-        J6[1, j] = Jt[j, 1] - (pz * wx - px * wz)
-        J6[2, j] = Jt[j, 2] - (px * wy - py * wx)
-        J6[3, j], J6[4, j], J6[5, j] = wx, wy, wz
-    ints[I_VALID] = 1
+    for r in range(3):
+        for c in range(3):
+            rot[r, c] = R[3 * r] * R_f[0, c] + R[3 * r + 1] * R_f[1, c] + R[3 * r + 2] * R_f[2, c]
+        pos[r] = p[r] + R[3 * r] * p_f[0] + R[3 * r + 1] * p_f[1] + R[3 * r + 2] * p_f[2]
+    vl, om = vel[f, :3], vel[f, 3:]
+    w.twist[0] = vl[0] + om[1] * pos[2] - om[2] * pos[1]
+    w.twist[1] = vl[1] + om[2] * pos[0] - om[0] * pos[2]
+    w.twist[2] = vl[2] + om[0] * pos[1] - om[1] * pos[0]
+    w.twist[3], w.twist[4], w.twist[5] = om[0], om[1], om[2]
 
 
 def _wrench(t: float, F: np.ndarray, ints: np.ndarray) -> None:
-    """The environment's wrench at time ``t`` and the evaluated motion, into ``wrench``.
+    """The environment's wrench at time ``t`` and the frame's motion, into ``wrench``.
 
     (environments.py: the parts' wrenches added in order.)
     """
@@ -159,7 +219,8 @@ def _wrench(t: float, F: np.ndarray, ints: np.ndarray) -> None:
     for i in range(6):
         out[i] = 0.0
     for part in range(ints[I_PARTS]):
-        kind, o = ints[I_TABLE + 2 * part], ints[I_TABLE + 2 * part + 1]
+        at = I_TABLE + 2 * ints[I_N] + 2 * part
+        kind, o = ints[at], ints[at + 1]
         if kind == ENV_STEP:  # StepForce
             if t >= env[o] and t < env[o + 1]:
                 for i in range(6):
@@ -192,140 +253,231 @@ def _wrench(t: float, F: np.ndarray, ints: np.ndarray) -> None:
                         out[i] += fn * env[o + 3 + i]
 
 
-def _accelerate(t: float, F: np.ndarray, ints: np.ndarray) -> None:
-    """``q̈ = M⁻¹ (τ + J₆ᵀ w(t) − C v − G − τ_f)`` at the evaluated point, into ``acc``."""
+def _accelerate(t: float, q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.ndarray) -> None:
+    """``q̈ = M⁻¹ (τ − (C v + G − J₆ᵀ w(t)) − τ_f(v))`` into ``qdd`` (Plant.acceleration).
+
+    Newton-Euler and the composite-rigid-body algorithm in world coordinates
+    (Pinocchio's ``rnea`` with the wrench as an external force, its ``crba``
+    with the armature).
+    """
+    _kinematics(q, v, F, ints)
     _wrench(t, F, ints)
     w = _v(F, ints)
     n = ints[I_N]
-    acc, J6, wr = w.acc, w.J6, w.wrench
+    S, vel, acc, frc, cm, ch, cI = w.S, w.vel, w.acc, w.frc, w.cm, w.ch, w.cI
+    g = w.grav
+    for i in range(n):
+        par = ints[I_TABLE + i]
+        # the bias acceleration: the parent's plus v × (S q̇) (the base's is −g)
+        sl0, sl1, sl2 = S[i, 0] * v[i], S[i, 1] * v[i], S[i, 2] * v[i]
+        sa0, sa1, sa2 = S[i, 3] * v[i], S[i, 4] * v[i], S[i, 5] * v[i]
+        vl0, vl1, vl2, om0, om1, om2 = (
+            vel[i, 0],
+            vel[i, 1],
+            vel[i, 2],
+            vel[i, 3],
+            vel[i, 4],
+            vel[i, 5],
+        )
+        if par < 0:
+            a0, a1, a2, a3, a4, a5 = -g[0], -g[1], -g[2], 0.0, 0.0, 0.0
+        else:
+            a0, a1, a2 = acc[par, 0], acc[par, 1], acc[par, 2]
+            a3, a4, a5 = acc[par, 3], acc[par, 4], acc[par, 5]
+        a0 += om1 * sl2 - om2 * sl1 + vl1 * sa2 - vl2 * sa1
+        a1 += om2 * sl0 - om0 * sl2 + vl2 * sa0 - vl0 * sa2
+        a2 += om0 * sl1 - om1 * sl0 + vl0 * sa1 - vl1 * sa0
+        a3 += om1 * sa2 - om2 * sa1
+        a4 += om2 * sa0 - om0 * sa2
+        a5 += om0 * sa1 - om1 * sa0
+        acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4], acc[i, 5] = a0, a1, a2, a3, a4, a5
+        # the body's inertia in world coordinates: m, h = m c, I about the origin
+        R, m = w.oR[i], w.mass[i]
+        lc = w.com[i]
+        cx = R[0] * lc[0] + R[1] * lc[1] + R[2] * lc[2] + w.op[i, 0]
+        cy = R[3] * lc[0] + R[4] * lc[1] + R[5] * lc[2] + w.op[i, 1]
+        cz = R[6] * lc[0] + R[7] * lc[1] + R[8] * lc[2] + w.op[i, 2]
+        Ic, Io = w.inertia[i], cI[i]
+        for r in range(3):  # R I_c Rᵀ
+            for c in range(r, 3):
+                s = 0.0
+                for k in range(3):
+                    s += R[3 * r + k] * (Ic[3 * k] * R[3 * c] + Ic[3 * k + 1] * R[3 * c + 1]
+                                         + Ic[3 * k + 2] * R[3 * c + 2])  # fmt: skip
+                Io[3 * r + c] = s
+        cc = cx * cx + cy * cy + cz * cz
+        Io[0] += m * (cc - cx * cx)
+        Io[4] += m * (cc - cy * cy)
+        Io[8] += m * (cc - cz * cz)
+        Io[1] -= m * cx * cy
+        Io[2] -= m * cx * cz
+        Io[5] -= m * cy * cz
+        Io[3], Io[6], Io[7] = Io[1], Io[2], Io[5]
+        hx, hy, hz = m * cx, m * cy, m * cz
+        cm[i] = m
+        ch[i, 0], ch[i, 1], ch[i, 2] = hx, hy, hz
+        # f = I a + v ×* (I v), with I x = (m x_l − h × x_a, h × x_l + I_O x_a)
+        pl0 = m * vl0 - (hy * om2 - hz * om1)
+        pl1 = m * vl1 - (hz * om0 - hx * om2)
+        pl2 = m * vl2 - (hx * om1 - hy * om0)
+        pa0 = hy * vl2 - hz * vl1 + Io[0] * om0 + Io[1] * om1 + Io[2] * om2
+        pa1 = hz * vl0 - hx * vl2 + Io[3] * om0 + Io[4] * om1 + Io[5] * om2
+        pa2 = hx * vl1 - hy * vl0 + Io[6] * om0 + Io[7] * om1 + Io[8] * om2
+        frc[i, 0] = m * a0 - (hy * a5 - hz * a4) + (om1 * pl2 - om2 * pl1)
+        frc[i, 1] = m * a1 - (hz * a3 - hx * a5) + (om2 * pl0 - om0 * pl2)
+        frc[i, 2] = m * a2 - (hx * a4 - hy * a3) + (om0 * pl1 - om1 * pl0)
+        frc[i, 3] = (hy * a2 - hz * a1 + Io[0] * a3 + Io[1] * a4 + Io[2] * a5
+                     + om1 * pa2 - om2 * pa1 + vl1 * pl2 - vl2 * pl1)  # fmt: skip
+        frc[i, 4] = (hz * a0 - hx * a2 + Io[3] * a3 + Io[4] * a4 + Io[5] * a5
+                     + om2 * pa0 - om0 * pa2 + vl2 * pl0 - vl0 * pl2)  # fmt: skip
+        frc[i, 5] = (hx * a1 - hy * a0 + Io[6] * a3 + Io[7] * a4 + Io[8] * a5
+                     + om0 * pa1 - om1 * pa0 + vl0 * pl1 - vl1 * pl0)  # fmt: skip
+    # the wrench on the frame's body, as a force at the origin, less (J₆ᵀ w)
+    f, wr, pos = ints[I_FRAME], w.wrench, w.pos
+    frc[f, 0] -= wr[0]
+    frc[f, 1] -= wr[1]
+    frc[f, 2] -= wr[2]
+    frc[f, 3] -= wr[3] + pos[1] * wr[2] - pos[2] * wr[1]
+    frc[f, 4] -= wr[4] + pos[2] * wr[0] - pos[0] * wr[2]
+    frc[f, 5] -= wr[5] + pos[0] * wr[1] - pos[1] * wr[0]
+    # backwards: the joint torques, forces and composite inertias handed to the parents
+    M, rhs, fr = w.M, w.rhs, w.fric
+    for i in range(n - 1, -1, -1):
+        s = 0.0
+        for k in range(6):
+            s += S[i, k] * frc[i, k]
+        rhs[i] = w.tau[i] - s
+        # M: the composite inertia times S, against S of the joint and its ancestors
+        m, hx, hy, hz, Io = cm[i], ch[i, 0], ch[i, 1], ch[i, 2], cI[i]
+        sl0, sl1, sl2, sa0, sa1, sa2 = S[i, 0], S[i, 1], S[i, 2], S[i, 3], S[i, 4], S[i, 5]
+        f0 = m * sl0 - (hy * sa2 - hz * sa1)
+        f1 = m * sl1 - (hz * sa0 - hx * sa2)
+        f2 = m * sl2 - (hx * sa1 - hy * sa0)
+        f3 = hy * sl2 - hz * sl1 + Io[0] * sa0 + Io[1] * sa1 + Io[2] * sa2
+        f4 = hz * sl0 - hx * sl2 + Io[3] * sa0 + Io[4] * sa1 + Io[5] * sa2
+        f5 = hx * sl1 - hy * sl0 + Io[6] * sa0 + Io[7] * sa1 + Io[8] * sa2
+        j = i
+        while j >= 0:
+            Mij = S[j, 0] * f0 + S[j, 1] * f1 + S[j, 2] * f2 + S[j, 3] * f3 + S[j, 4] * f4
+            Mij += S[j, 5] * f5
+            M[i, j] = Mij
+            M[j, i] = Mij
+            j = ints[I_TABLE + j]
+        M[i, i] += w.armature[i]
+        par = ints[I_TABLE + i]
+        if par >= 0:
+            for k in range(6):
+                frc[par, k] += frc[i, k]
+            cm[par] += m
+            ch[par, 0] += hx
+            ch[par, 1] += hy
+            ch[par, 2] += hz
+            for k in range(9):
+                cI[par, k] += Io[k]
+    if ints[I_FRICTION] == 1:
+        for j in range(n):
+            rhs[j] -= fr[0, j] * v[j] + fr[1, j] * math.tanh(v[j] * fr[2, j]) + fr[3, j]
+    elif ints[I_FRICTION] == 2:
+        for j in range(n):
+            rhs[j] -= fr[0, j] / (1.0 + math.exp(-fr[1, j] * (v[j] + fr[2, j]))) - fr[3, j]
+    # joints off each other's paths couple nothing: zero what the recursion did not reach
+    for i in range(n):
+        for j in range(i):
+            if not _ancestor(j, i, ints):
+                M[i, j] = 0.0
+                M[j, i] = 0.0
+    _cholesky(M, w.L, n)
     for j in range(n):
-        s = w.tau[j] - w.bias[j]
-        for r in range(6):
-            s += J6[r, j] * wr[r]
-        acc[j] = s
-    _chol_solve(w.L, acc, n)
+        w.qdd[j] = rhs[j]
+    _chol_solve(w.L, w.qdd, n)
+
+
+def _ancestor(j: int, i: int, ints: np.ndarray) -> bool:
+    """Whether joint ``j`` is on joint ``i``'s path to the world."""
+    k = ints[I_TABLE + i]
+    while k >= 0:
+        if k == j:
+            return True
+        k = ints[I_TABLE + k]
+    return False
 
 
 # -------------------------------------------------------------- entry points
-def lookup(q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.ndarray) -> int:
-    """1 if ``F`` holds the evaluation of ``(q, v)``; else 0, with ``(q, v)`` as the point.
-
-    The caller then runs Pinocchio at the point and calls :func:`evaluate`.
-    """
-    w = _v(F, ints)
-    same = ints[I_VALID] == 1
-    for j in range(ints[I_N]):
-        if q[j] != w.qs[j] or v[j] != w.vs[j]:
-            same = False
-            break
-    if same:
-        return 1
-    for j in range(ints[I_N]):
-        w.qs[j] = q[j]
-        w.vs[j] = v[j]
-    ints[I_VALID] = 0
-    return 0
+def motion(q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.ndarray) -> None:
+    """The frame's pose and twist at ``(q, v)`` into ``pos``, ``rot``, ``twist``."""
+    _kinematics(q, v, F, ints)
 
 
-def evaluate(F: np.ndarray, ints: np.ndarray) -> None:
-    """:func:`_evaluate`: after Pinocchio ran at the point."""
-    _evaluate(F, ints)
-
-
-def wrench(t: float, F: np.ndarray, ints: np.ndarray) -> None:
-    """:func:`_wrench` at the evaluated point."""
+def wrench(t: float, q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.ndarray) -> None:
+    """The environment's wrench at ``t`` and ``(q, v)`` into ``wrench`` (and the motion)."""
+    _kinematics(q, v, F, ints)
     _wrench(t, F, ints)
 
 
-def acceleration(t: float, tau: np.ndarray, F: np.ndarray, ints: np.ndarray) -> None:
-    """``q̈`` under ``tau`` at the evaluated point, into the ``acc`` view."""
+def acceleration(t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, F: np.ndarray,
+                 ints: np.ndarray) -> None:  # fmt: skip
+    """``q̈`` under ``tau`` into ``qdd`` (Plant.acceleration)."""
     w = _v(F, ints)
     for j in range(ints[I_N]):
         w.tau[j] = tau[j]
-    _accelerate(t, F, ints)
+    _accelerate(t, q, v, F, ints)
 
 
-def begin(t: float, h: float, steps: int, tau: np.ndarray, q: np.ndarray, v: np.ndarray,
-          F: np.ndarray, ints: np.ndarray) -> int:  # fmt: skip
-    """Start ``steps`` RK4 steps of ``h`` from ``(q, v)`` at ``t`` with ``tau`` held.
+def integrate(t: float, h: float, steps: int, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+              F: np.ndarray, ints: np.ndarray) -> None:  # fmt: skip
+    """``steps`` RK4 steps of ``h`` from ``(q, v)`` at ``t``, ``tau`` held; the end in ``qs, vs``.
 
-    Returns 1 if the caller must run Pinocchio at ``(q, v)`` first (it is
-    not the point evaluated last), else 0.
+    (Plant._rk4, operation for operation.)
     """
-    cached = lookup(q, v, F, ints)
-    w = _v(F, ints)
-    w.s[0], w.s[1] = t, h
-    for j in range(ints[I_N]):
-        w.tau[j] = tau[j]
-        w.q0[j] = q[j]
-        w.v0[j] = v[j]
-    ints[I_STAGE], ints[I_SUB], ints[I_STEPS] = 0, 0, steps
-    return 1 - cached
-
-
-def stage(F: np.ndarray, ints: np.ndarray) -> int:
-    """One RK4 stage at the point Pinocchio has just evaluated (Plant.step).
-
-    Moves the point to the next stage's (or, after the last, the end
-    state); returns 1 if the caller must run Pinocchio there and call again,
-    0 when the ``steps`` steps are done (the end state in ``qs, vs``).
-    """
-    if ints[I_VALID] == 0:
-        _evaluate(F, ints)
     w = _v(F, ints)
     n = ints[I_N]
-    t0, h = w.s[0], w.s[1]
-    st = ints[I_STAGE]
-    t = t0 + ints[I_SUB] * h
-    if st == 1 or st == 2:
-        t = t + 0.5 * h
-    elif st == 3:
-        t = t + h
-    _accelerate(t, F, ints)
-    q0, v0, qs, vs, kq, kv, acc = w.q0, w.v0, w.qs, w.vs, w.kq, w.kv, w.acc
-    ints[I_VALID] = 0
-    if st == 0:
-        half = 0.5 * h
+    q0, v0, qs, vs, kq, kv, qdd = w.q0, w.v0, w.qs, w.vs, w.kq, w.kv, w.qdd
+    for j in range(n):
+        w.tau[j] = tau[j]
+        q0[j] = q[j]
+        v0[j] = v[j]
+    half, sixth = 0.5 * h, h / 6.0
+    for step in range(steps):
+        ts = t + step * h
+        _accelerate(ts, q0, v0, F, ints)
         for j in range(n):
-            kq[j] = vs[j]
-            kv[j] = acc[j]
-            qs[j] = q0[j] + half * vs[j]
-            vs[j] = v0[j] + half * acc[j]
-    elif st < 3:
-        step = 0.5 * h if st == 1 else h
+            kq[j] = v0[j]
+            kv[j] = qdd[j]
+            qs[j] = q0[j] + half * v0[j]
+            vs[j] = v0[j] + half * qdd[j]
+        _accelerate(ts + 0.5 * h, qs, vs, F, ints)
         for j in range(n):
             kq[j] += 2.0 * vs[j]
-            kv[j] += 2.0 * acc[j]
-            qs[j] = q0[j] + step * vs[j]
-            vs[j] = v0[j] + step * acc[j]
-    else:
-        sixth = h / 6.0
+            kv[j] += 2.0 * qdd[j]
+            qs[j] = q0[j] + half * vs[j]
+            vs[j] = v0[j] + half * qdd[j]
+        _accelerate(ts + 0.5 * h, qs, vs, F, ints)
+        for j in range(n):
+            kq[j] += 2.0 * vs[j]
+            kv[j] += 2.0 * qdd[j]
+            qs[j] = q0[j] + h * vs[j]
+            vs[j] = v0[j] + h * qdd[j]
+        _accelerate(ts + h, qs, vs, F, ints)
         for j in range(n):
             q0[j] = q0[j] + sixth * (kq[j] + vs[j])
-            v0[j] = v0[j] + sixth * (kv[j] + acc[j])
-            qs[j] = q0[j]
-            vs[j] = v0[j]
-        ints[I_SUB] += 1
-        ints[I_STAGE] = 0
-        return 1 if ints[I_SUB] < ints[I_STEPS] else 0
-    ints[I_STAGE] = st + 1
-    return 1
+            v0[j] = v0[j] + sixth * (kv[j] + qdd[j])
+    for j in range(n):
+        qs[j] = q0[j]
+        vs[j] = v0[j]
 
 
 if numba is not None:
-    _views = jit(_views, forceinline=True)
+    views = jit(views, forceinline=True)  # (Python cuts the buffer with it too)
     _v = jit(_v, forceinline=True)
-    _evaluate = jit(_evaluate)
+    _kinematics = jit(_kinematics)
     _wrench = jit(_wrench)
+    _ancestor = jit(_ancestor)
     _accelerate = jit(_accelerate)
     # the entry points, compiled for these types only
-    lookup = jit(lookup, "int64(float64[::1], float64[::1], float64[::1], int64[::1])")
-    evaluate = jit(evaluate, "void(float64[::1], int64[::1])")
-    wrench = jit(wrench, "void(float64, float64[::1], int64[::1])")
-    acceleration = jit(acceleration, "void(float64, float64[::1], float64[::1], int64[::1])")
-    begin = jit(
-        begin,
-        "int64(float64, float64, int64, float64[::1], float64[::1], float64[::1], "
-        "float64[::1], int64[::1])",
+    _VEC = "float64[::1]"
+    motion = jit(motion, f"void({_VEC}, {_VEC}, {_VEC}, int64[::1])")
+    wrench = jit(wrench, f"void(float64, {_VEC}, {_VEC}, {_VEC}, int64[::1])")
+    acceleration = jit(acceleration, f"void(float64, {_VEC}, {_VEC}, {_VEC}, {_VEC}, int64[::1])")
+    integrate = jit(
+        integrate, f"void(float64, float64, int64, {_VEC}, {_VEC}, {_VEC}, {_VEC}, int64[::1])"
     )
-    stage = jit(stage, "int64(float64[::1], int64[::1])")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import all_finite, positive_real
-from ..controller import AdmittanceController
+from ..controller import AdmittanceController, StepRecord
 from ..exceptions import DivergenceError
 from ..status import Status
 
@@ -108,14 +108,24 @@ class DivergenceWatch:
         self._inv_effort = np.where(effort > 0, 1.0 / np.where(effort > 0, effort, 1.0), 0.0)
 
     def check(
-        self, t: float, q: np.ndarray, v: np.ndarray, position: np.ndarray, rotation: np.ndarray
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        record: StepRecord | None = None,
     ) -> None:
         """Raise :class:`DivergenceError` if the step at ``t`` diverged.
 
         Args:
             t: Time of the step [s].
-            q, v: The true joint state.
-            position, rotation: The true end-effector pose.
+            q: The true joint positions.
+            v: The true joint velocities.
+            position: The true end-effector position.
+            rotation: The true end-effector orientation.
+            record: The controller's :meth:`~AdmittanceController.step_record`
+                of the step, if the caller has it already.
         """
         monitor, ctrl = self.monitor, self.controller
         if not (all_finite(q) and all_finite(v)):
@@ -124,7 +134,7 @@ class DivergenceWatch:
                 t,
                 "joint state",
             )
-        rec = ctrl.step_record()  # (no copy of a compiled controller's state)
+        rec = ctrl.step_record() if record is None else record  # (copies nothing)
         if int(rec.status) & _SATURATED:  # (the enum's own & takes a microsecond)
             start = t if self.saturated_since is None else self.saturated_since
             self.saturated_since = start

@@ -14,7 +14,7 @@ from ..status import Status
 from ..task import TaskSpace
 
 if TYPE_CHECKING:
-    from ..controller import AdmittanceController
+    from ..controller import AdmittanceController, StepRecord
     from ..robot import RobotModel
     from .plant import EndEffectorMotion
 
@@ -119,7 +119,25 @@ class SimulationLog:
         step_time: float,
     ) -> None:
         """Fill sample ``k`` from the plant's true state and the controller's last step."""
-        rec = controller.step_record()
+        self.record_step(k, t, q, v, q_measured, motion, wrench, controller.step_record(),
+                         step_time)  # fmt: skip
+
+    def record_step(
+        self,
+        k: int,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_measured: np.ndarray,
+        motion: EndEffectorMotion,
+        wrench: np.ndarray,
+        rec: StepRecord,
+        step_time: float,
+    ) -> None:
+        """:meth:`record` from the step's :meth:`~AdmittanceController.step_record`.
+
+        (For a loop that also hands the record to a divergence check.)
+        """
         self.t[k] = t
         self.q[k] = q
         self.q_measured[k] = q_measured

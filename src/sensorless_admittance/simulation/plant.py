@@ -32,7 +32,7 @@ from ..exceptions import ParameterError, ShapeError
 from ..friction import DryFriction
 from ..robot import RobotModel
 from . import environments
-from .environments import CompiledForm, Environment, NoContact
+from .environments import CompiledForm, CompositeEnvironment, Environment, NoContact
 
 __all__ = ["Encoder", "EndEffectorMotion", "Plant"]
 
@@ -119,8 +119,14 @@ class Plant:
             return "stick-slip friction (DryFriction) is integrated in Python"
         if self._friction is not None and self._friction.compiled_form() is None:
             return f"the compiled plant cannot evaluate {type(self._friction).__name__}"
-        if self._environment.compiled_form() is None:
-            return f"{type(self._environment).__name__} has no compiled form"
+        joints = _joint_unsupported(self.robot)
+        if joints is not None:
+            return joints
+        env = self._environment
+        if env.compiled_form() is None:
+            parts = env.parts if isinstance(env, CompositeEnvironment) else ()
+            culprit = next((p for p in parts if p.compiled_form() is None), env)
+            return f"{type(culprit).__name__} has no compiled form"
         return None
 
     def _configure(self) -> None:
@@ -250,13 +256,35 @@ class Plant:
         )
 
 
-class _CompiledPlant:
-    """The plant's evaluation and RK4 on the kernels, around ``rnea`` and ``crba``.
+_JOINTS = {
+    "JointModelRX": (0, (1.0, 0.0, 0.0)),
+    "JointModelRY": (0, (0.0, 1.0, 0.0)),
+    "JointModelRZ": (0, (0.0, 0.0, 1.0)),
+    "JointModelPX": (1, (1.0, 0.0, 0.0)),
+    "JointModelPY": (1, (0.0, 1.0, 0.0)),
+    "JointModelPZ": (1, (0.0, 0.0, 1.0)),
+    "JointModelRevoluteUnaligned": (0, None),
+    "JointModelPrismaticUnaligned": (1, None),
+}  # the joints the kernels integrate: kind (0 revolute, 1 prismatic) and axis
 
-    One float buffer and one integer buffer (see ``_plant_kernels``); the
-    last point evaluated stays in them, so that asking for the hand's motion,
-    the wrench and then integrating from the same ``(q, v)`` runs Pinocchio
-    once.
+
+def _joint_unsupported(robot: RobotModel) -> str | None:
+    """Why the kernels cannot integrate this robot's joints, or ``None``."""
+    model = robot.model
+    for j in range(1, model.njoints):
+        name = model.joints[j].shortname()
+        if name not in _JOINTS:
+            return f"the compiled plant has no kernel for {name} (joint {model.names[j]})"
+    if model.frames[robot.ee_frame_id].parentJoint == 0:
+        return "the end-effector frame is fixed to the world"
+    return None
+
+
+class _CompiledPlant:
+    """The plant's dynamics, environment and RK4 on the kernels (see ``_plant_kernels``).
+
+    The model is read once into one float buffer, beside the kernels'
+    workspace; a whole integration over a control period is one call.
     """
 
     def __init__(self, robot: RobotModel, form: CompiledForm):
@@ -264,39 +292,47 @@ class _CompiledPlant:
         from . import _plant_kernels as kern
 
         self._kern = kern
-        self._lookup, self._evaluate, self._wrench, self._acc, self._begin, self._stage = (
-            entry_point(f)
-            for f in (
-                kern.lookup, kern.evaluate, kern.wrench, kern.acceleration, kern.begin,
-                kern.stage,
-            )
-        )  # fmt: skip
+        self._motion, self._wrench, self._acc, self._integrate = (
+            entry_point(f) for f in (kern.motion, kern.wrench, kern.acceleration, kern.integrate)
+        )
         model = robot.model
-        self._model, self._data = model, model.createData()
         self._n = n = robot.nv
-        self._zero = np.zeros(n)
-        data, q = self._data, pin.neutral(model)
-        pin.rnea(model, data, q, self._zero, self._zero)
-        pin.crba(model, data, q, _WORLD)
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        parents, kinds = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        axes, placements = np.zeros((n, 3)), []
+        inertias = []
+        for j in range(1, model.njoints):  # one coordinate each (_joint_unsupported checked)
+            i = model.joints[j].idx_v
+            kind, axis = _JOINTS[model.joints[j].shortname()]
+            if axis is None:  # unaligned: the axis is the motion subspace's
+                S = np.array(data.joints[j].S).ravel()
+                axes[i] = S[3:] if kind == 0 else S[:3]
+            else:
+                axes[i] = axis
+            parent = model.parents[j]
+            parents[i] = model.joints[parent].idx_v if parent > 0 else -1
+            kinds[i] = kind
+            placements.append(model.jointPlacements[j])
+            inertias.append(model.inertias[j])
         frame = model.frames[robot.ee_frame_id]
-        joint = frame.parentJoint
-        views = (
-            data.M, data.tau, data.J, data.oMi[joint].rotation, data.oMi[joint].translation,
-            data.v[joint].vector,
-        )  # fmt: skip
-        for view in views:  # views of the data's own memory, column-major
-            assert view.flags.f_contiguous and not view.flags.owndata
-        self._pin_views = views  # they keep the addresses valid with the data
         self._fixed: dict[str, Any] = {
+            "axis": axes,
+            "Rj": [pl.rotation.ravel() for pl in placements],
+            "pj": [pl.translation for pl in placements],
+            "mass": [inertia.mass for inertia in inertias],
+            "com": [inertia.lever for inertia in inertias],
+            "inertia": [inertia.inertia.ravel() for inertia in inertias],
+            "armature": model.armature,
             "R_f": frame.placement.rotation,
             "p_f": frame.placement.translation,
-            "chain": np.zeros(n),
+            "grav": model.gravity.linear,
         }
-        chain = set(model.supports[joint])
-        for j in range(1, model.njoints):
-            if j in chain:
-                idx = model.joints[j].idx_v
-                self._fixed["chain"][idx : idx + model.joints[j].nv] = 1.0
+        self._ints_fixed = {
+            "frame": model.joints[frame.parentJoint].idx_v,
+            "parents": parents,
+            "kinds": kinds,
+        }
         friction = robot.friction
         self._friction_kind = 0
         if friction is not None:
@@ -306,23 +342,26 @@ class _CompiledPlant:
         self.set_environment(form)
 
     def set_environment(self, form: CompiledForm) -> None:
-        """New buffers for this environment (the evaluated point is forgotten)."""
+        """New buffers for this environment."""
         from ..compiled import _numpy_views
 
         kern, n = self._kern, self._n
         env = np.concatenate([p for _, p in form]) if form else np.zeros(0)
-        ints = np.zeros(kern.I_TABLE + 2 * len(form), dtype=np.int64)
+        ints = np.zeros(kern.I_TABLE + 2 * n + 2 * len(form), dtype=np.int64)
         ints[kern.I_N], ints[kern.I_FRICTION] = n, self._friction_kind
         ints[kern.I_PARTS], ints[kern.I_ENV_SIZE] = len(form), env.size
-        ints[kern.I_A_M : kern.I_A_V + 1] = [view.ctypes.data for view in self._pin_views]
+        ints[kern.I_FRAME] = self._ints_fixed["frame"]
+        ints[kern.I_TABLE : kern.I_TABLE + n] = self._ints_fixed["parents"]
+        ints[kern.I_TABLE + n : kern.I_TABLE + 2 * n] = self._ints_fixed["kinds"]
+        table = kern.I_TABLE + 2 * n
         offset = 0
         for i, (kind, params) in enumerate(form):
-            ints[kern.I_TABLE + 2 * i], ints[kern.I_TABLE + 2 * i + 1] = kind, offset
+            ints[table + 2 * i], ints[table + 2 * i + 1] = kind, offset
             offset += params.size
-        bound = 64 + 20 * n + 2 * n * n + env.size  # more than the views take
-        size = kern._views(np.empty(bound), n, env.size)[1]
+        bound = 64 + 80 * n + 2 * n * n + env.size  # more than the views take
+        size = kern.views(np.empty(bound), n, env.size)[1]
         F = np.zeros(size)
-        w = _numpy_views(F, kern._views(F, n, env.size)[0])
+        w = _numpy_views(F, kern.views(F, n, env.size)[0])
         for name, value in self._fixed.items():
             getattr(w, name)[:] = value
         w.env[:] = env
@@ -336,32 +375,19 @@ class _CompiledPlant:
             raise ShapeError(name, (self._n,), x.shape)
         return x
 
-    def _pinocchio(self) -> None:
-        """``rnea(q, v, 0)`` and ``crba(q, WORLD)`` at the buffers' point."""
-        model, data, w = self._model, self._data, self._w
-        pin.rnea(model, data, w.qs, w.vs, self._zero)
-        pin.crba(model, data, w.qs, _WORLD)
-
-    def _at(self, q: Any, v: Any) -> None:
-        """Make ``(q, v)`` the evaluated point (Pinocchio runs unless it already is)."""
-        if not self._lookup(self._vector(q, "q"), self._vector(v, "v"), self._F, self._ints):
-            self._pinocchio()
-            self._evaluate(self._F, self._ints)
-
     def ee_motion(self, q: Any, v: Any) -> EndEffectorMotion:
-        self._at(q, v)
+        self._motion(self._vector(q, "q"), self._vector(v, "v"), self._F, self._ints)
         w = self._w
         return EndEffectorMotion(w.pos.copy(), w.rot.copy(), w.twist.copy())
 
     def wrench(self, t: float, q: Any, v: Any) -> np.ndarray:
-        self._at(q, v)
-        self._wrench(float(t), self._F, self._ints)
+        self._wrench(float(t), self._vector(q, "q"), self._vector(v, "v"), self._F, self._ints)
         return self._w.wrench.copy()
 
     def acceleration(self, t: float, q: Any, v: Any, tau: Any) -> np.ndarray:
-        self._at(q, v)
-        self._acc(float(t), self._vector(tau, "tau"), self._F, self._ints)
-        return self._w.acc.copy()
+        q, v, tau = self._vector(q, "q"), self._vector(v, "v"), self._vector(tau, "tau")
+        self._acc(float(t), q, v, tau, self._F, self._ints)
+        return self._w.qdd.copy()
 
     def integrate(
         self, t: float, q: Any, v: Any, tau: Any, h: float, steps: int
@@ -369,16 +395,8 @@ class _CompiledPlant:
         q, v, tau = self._vector(q, "q"), self._vector(v, "v"), self._vector(tau, "tau")
         if steps < 1:
             return q.copy(), v.copy()
-        F, ints, stage, w = self._F, self._ints, self._stage, self._w
-        model, data, qs, vs, zero = self._model, self._data, w.qs, w.vs, self._zero
-        rnea, crba = pin.rnea, pin.crba
-        if self._begin(float(t), float(h), int(steps), tau, q, v, F, ints):
-            rnea(model, data, qs, vs, zero)
-            crba(model, data, qs, _WORLD)
-        while stage(F, ints):  # (the loop of _pinocchio, written out: 1 us a stage less)
-            rnea(model, data, qs, vs, zero)
-            crba(model, data, qs, _WORLD)
-        return qs.copy(), vs.copy()
+        self._integrate(float(t), float(h), int(steps), q, v, tau, self._F, self._ints)
+        return self._w.qs.copy(), self._w.vs.copy()
 
 
 class Encoder:

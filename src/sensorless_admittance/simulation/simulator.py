@@ -117,8 +117,10 @@ class Simulator:
             raise ParameterError(
                 "engine", engine, '"pinocchio", "mujoco", a MujocoPlant or a Plant'
             )
-        self.engine = engine if isinstance(engine, str) else (
-            "mujoco" if isinstance(engine, MujocoPlant) else "pinocchio"
+        self.engine = (
+            engine
+            if isinstance(engine, str)
+            else ("mujoco" if isinstance(engine, MujocoPlant) else "pinocchio")
         )
         self.encoder = Encoder(encoder_noise, encoder_resolution, seed)
         if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
@@ -198,10 +200,11 @@ class Simulator:
                     elapsed = clock() - t0
                 motion = plant.ee_motion(q, v)
                 wrench = plant.wrench(t, q, v)  # the true one (MuJoCo: its contacts too)
-                log.record(k, t, q, v, q_meas, motion, wrench, ctrl, elapsed)
+                rec = ctrl.step_record()
+                log.record_step(k, t, q, v, q_meas, motion, wrench, rec, elapsed)
                 if watch is not None:
                     try:
-                        watch.check(t, q, v, motion.position, motion.rotation)
+                        watch.check(t, q, v, motion.position, motion.rotation, rec)
                     except DivergenceError as exc:
                         exc.log = log.head(k + 1)
                         raise

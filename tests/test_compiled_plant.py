@@ -1,0 +1,238 @@
+"""The compiled plant against the Python plant (Pinocchio's aba, the environments in Python).
+
+The kernels compute the rigid-body dynamics themselves (world-frame
+Newton-Euler and composite inertias): every quantity is compared with
+Pinocchio at random states, on the robots the library ships and on a
+branching test robot with prismatic and unaligned joints; then the RK4
+integration, the environments at their edges and a closed loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import sensorless_admittance as sa
+from sensorless_admittance.app import scenarios
+from sensorless_admittance.simulation import environments
+
+RNG = np.random.default_rng(7)
+
+
+def tree_robot() -> sa.RobotModel:
+    """A branching arm: an unaligned slider, then a revolute X with two branches.
+
+    The end effector is on one branch (unaligned revolute, then RY); the other
+    branch (RZ) moves nothing of the end effector but couples by gravity.
+    """
+    model = pin.Model()
+
+    def body(mass: float, com: list[float]) -> pin.Inertia:
+        inertia = np.diag([0.02, 0.03, 0.01]) * mass + 0.004 * np.ones((3, 3)) * mass
+        return pin.Inertia(mass, np.array(com), inertia)
+
+    axis = np.array([1.0, 1.0, 0.3]) / np.linalg.norm([1.0, 1.0, 0.3])
+    place = pin.SE3(
+        pin.utils.rotate("z", 0.3) @ pin.utils.rotate("x", 0.2), np.array([0.1, 0, 0.2])
+    )
+    j1 = model.addJoint(0, pin.JointModelPrismaticUnaligned(axis), place, "slide")
+    model.appendBodyToJoint(j1, body(2.0, [0.05, 0.0, 0.1]), pin.SE3.Identity())
+    j2 = model.addJoint(j1, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0, 0, 0.3])), "rx")
+    model.appendBodyToJoint(j2, body(1.5, [0.0, 0.1, 0.2]), pin.SE3.Identity())
+    side = pin.SE3(pin.utils.rotate("y", 0.4), np.array([0.0, 0.2, 0.1]))
+    j3 = model.addJoint(j2, pin.JointModelRZ(), side, "side")  # the other branch
+    model.appendBodyToJoint(j3, body(0.8, [0.1, 0.0, 0.0]), pin.SE3.Identity())
+    tilt = np.array([0.2, -1.0, 0.5]) / np.linalg.norm([0.2, -1.0, 0.5])
+    j4 = model.addJoint(
+        j2, pin.JointModelRevoluteUnaligned(tilt), pin.SE3(np.eye(3), np.array([0, 0, 0.4])), "tilt"
+    )
+    model.appendBodyToJoint(j4, body(1.0, [0.0, 0.0, 0.15]), pin.SE3.Identity())
+    j5 = model.addJoint(j4, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0, 0, 0.3])), "ry")
+    model.appendBodyToJoint(j5, body(0.5, [0.02, 0.0, 0.1]), pin.SE3.Identity())
+    tool = pin.SE3(pin.utils.rotate("x", 0.5), np.array([0.01, 0.02, 0.2]))
+    model.addFrame(pin.Frame("tool", j5, 0, tool, pin.FrameType.OP_FRAME))
+    model.armature = np.array([0.0, 0.05, 0.0, 0.02, 0.01])
+    for name, value in (("effortLimit", 50.0), ("velocityLimit", 3.0)):
+        setattr(model, name, np.full(model.nv, value))
+    model.lowerPositionLimit, model.upperPositionLimit = np.full(5, -3.0), np.full(5, 3.0)
+    return sa.RobotModel(model, "tool")
+
+
+def robots(panda: sa.RobotModel, planar: sa.RobotModel) -> dict[str, sa.RobotModel]:
+    return {
+        "panda": panda,
+        "panda, payload and sigmoid friction": panda.with_payload(
+            1.2, [0.01, 0.02, 0.1]
+        ).with_friction(sa.SigmoidFriction([0.5] * 7, [30.0] * 7, [0.01] * 7)),
+        "ur5, viscous-Coulomb": scenarios.ur5_robot().with_friction(
+            sa.ViscousCoulomb(viscous=0.3, coulomb=0.8, offset=0.05, nv=6)
+        ),
+        "2-DOF fixture": planar,
+        "tree": tree_robot(),
+    }
+
+
+def state(robot: sa.RobotModel) -> tuple[np.ndarray, ...]:
+    n = robot.nv
+    return RNG.uniform(-1.5, 1.5, n), RNG.normal(0.0, 1.5, n), RNG.normal(0.0, 20.0, n)
+
+
+def touching(robot: sa.RobotModel, q: np.ndarray) -> sa.Environment:
+    """A table 2 mm into the hand at ``q``, a step force and a side push: all in play."""
+    p = robot.compute(q, np.zeros(robot.nv)).position
+    return (
+        sa.SpringDamperPlane(p + [0.0, 0.0, 0.002], [0.1, 0.0, 1.0], 5000.0, 50.0)
+        + sa.StepForce([1.0, -2.0, 3.0, 0.1, 0.2, -0.3], time=0.1, duration=0.2)
+        + sa.ScriptedPush([0.0, 0.05, 0.2], [[0, 0, 0], [4.0, 1.0, 0], [0, -3.0, 2.0]])
+    )
+
+
+def test_dynamics_equal_pinocchio_on_every_robot(panda, planar):
+    for name, robot in robots(panda, planar).items():
+        for _ in range(20):
+            q, v, tau = state(robot)
+            env = touching(robot, q)
+            fast = sa.Plant(robot, env, compiled=True)
+            ref = sa.Plant(robot, env, compiled=False)
+            assert fast.compiled and not ref.compiled
+            for got, want in zip(fast.ee_motion(q, v), ref.ee_motion(q, v), strict=True):
+                np.testing.assert_allclose(got, want, rtol=0, atol=1e-12, err_msg=name)
+            for t in (0.0, 0.03, 0.1, 0.15, 0.2, 0.3):
+                w = ref.wrench(t, q, v)
+                np.testing.assert_allclose(fast.wrench(t, q, v), w, rtol=0, atol=1e-9)
+                # M q̈ is the torque balance: compare it on its scale
+                a_fast, a_ref = fast.acceleration(t, q, v, tau), ref.acceleration(t, q, v, tau)
+                M = robot.mass_matrix(q)
+                scale = np.abs(M).max() * np.abs(a_ref).max() + np.abs(tau).max() + 1.0
+                err = np.abs(M @ (a_fast - a_ref)).max() / scale
+                assert err < 1e-12, (name, t, err)
+
+
+def test_rk4_equals_the_python_plant(panda, planar):
+    for name, robot in robots(panda, planar).items():
+        q, v, tau = state(robot)
+        env = touching(robot, q)
+        fast = sa.Plant(robot, env, compiled=True)
+        ref = sa.Plant(robot, env, compiled=False)
+        for steps, h in ((1, 1e-3), (10, 1e-4), (3, 2.5e-3)):
+            qf, vf = fast.integrate(0.09, q, v, tau, h, steps)
+            qr, vr = ref.integrate(0.09, q, v, tau, h, steps)
+            np.testing.assert_allclose(qf, qr, rtol=0, atol=1e-12, err_msg=name)
+            np.testing.assert_allclose(vf, vr, rtol=0, atol=1e-9 * (1 + np.abs(vr).max()))
+        qs, vs = fast.step(0.0, q, v, tau, 1e-3)
+        np.testing.assert_array_equal(qs, fast.integrate(0.0, q, v, tau, 1e-3, 1)[0])
+        q0, v0 = fast.integrate(0.0, q, v, tau, 1e-3, 0)  # no step: the state, copied
+        assert np.array_equal(q0, q) and q0 is not q
+
+
+def test_closed_loop_contact_demo_equals_the_python_plant(panda):
+    runs = []
+    for compiled in (True, False):
+        ctrl = scenarios.panda_controller(panda)
+        demo = scenarios.contact_demo(ctrl, scenarios.PANDA_Q0, duration=6.0)
+        demo.simulator.plant = sa.Plant(panda, demo.environment, compiled=compiled)
+        runs.append(demo.run(2.2))  # free motion, approach and touch-down
+    fast, ref = runs
+    assert np.abs(ref.wrench[:, 2]).max() > 5.0  # [N] it touched the table
+    np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.wrench, ref.wrench, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(fast.position, ref.position, rtol=0, atol=1e-9)
+
+
+def test_substeps_option_and_its_accuracy(panda):
+    """One RK4 step per period stays within 1e-5 rad of ten on the contact demo (2.6 s)."""
+    logs = {}
+    for substeps in (10, 1):
+        demo = scenarios.contact_demo(
+            scenarios.panda_controller(panda), scenarios.PANDA_Q0, substeps=substeps
+        )
+        assert demo.simulator.substeps == substeps
+        assert demo.simulator.plant_dt == pytest.approx(1e-3 / substeps)
+        logs[substeps] = demo.run(2.6)
+    assert np.abs(logs[10].wrench[:, 2]).max() > 5.0
+    assert np.abs(logs[1].q - logs[10].q).max() < 1e-5  # [rad]
+    ctrl = scenarios.panda_controller(panda)
+    for bad in (0, 1.5, True, -2):
+        with pytest.raises(sa.ParameterError, match="substeps"):
+            sa.Simulator(ctrl, substeps=bad)
+    with pytest.raises(sa.ParameterError, match="substeps"):
+        sa.Simulator(ctrl, substeps=2, plant_dt=5e-4)
+
+
+def test_what_the_kernels_cannot_do_runs_in_python(panda):
+    class Breeze(sa.Environment):  # the user's own environment
+        def wrench(self, t, position, rotation, twist):
+            return np.array([0.0, 0.0, 0.5 * t, 0.0, 0.0, 0.0])
+
+    class SoftPlane(sa.SpringDamperPlane):  # a built-in with its wrench changed
+        def wrench(self, t, position, rotation, twist):
+            return 0.5 * super().wrench(t, position, rotation, twist)
+
+    dry = panda.with_friction(sa.DryFriction(static=0.3, coulomb=0.2, nv=7))
+    plane = SoftPlane([0, 0, 0.3], [0, 0, 1], 1000.0)
+    cases = {
+        "Breeze has no compiled form": sa.Plant(panda, Breeze()),
+        "SoftPlane has no compiled form": sa.Plant(panda, plane + sa.NoContact()),
+        "stick-slip friction": sa.Plant(dry),
+    }
+    q, v = scenarios.PANDA_Q0, np.zeros(7)
+    for reason, plant in cases.items():
+        assert not plant.compiled and reason in plant.unsupported()
+        with pytest.raises(sa.ParameterError, match=reason):
+            sa.Plant(plant.robot, plant.environment, compiled=True)
+    assert cases["Breeze has no compiled form"].wrench(2.0, q, v)[2] == pytest.approx(1.0)
+    assert SoftPlane.compiled_form(plane) is None
+    # an environment replaced by one the kernels know: compiled again
+    plant = cases["Breeze has no compiled form"]
+    plant.environment = sa.StepForce([0, 0, 1.0])
+    assert plant.compiled
+    with pytest.raises(sa.ParameterError, match="Environment"):
+        plant.environment = "table"
+    with pytest.raises(sa.ParameterError, match="compiled"):
+        sa.Plant(panda, compiled="yes")
+
+
+def test_environment_changes_reach_the_kernels(panda):
+    q, v = scenarios.PANDA_Q0, np.zeros(7)
+    p = panda.compute(q, v).position
+    table = sa.SpringDamperPlane(p + [0, 0, 0.001], [0, 0, 1], 1000.0)
+    push = sa.ScriptedPush([0.0, 1.0], [[0, 0, 0], [2.0, 0, 0]])
+    plant = sa.Plant(panda, table + push)
+    assert plant.compiled
+    np.testing.assert_allclose(plant.wrench(0.5, q, v), [1.0, 0, 1.0, 0, 0, 0], atol=1e-9)
+    before = environments.generation()
+    table.stiffness = 3000.0  # set on a part of the sum: the plant reads it again
+    assert environments.generation() != before
+    np.testing.assert_allclose(plant.wrench(0.5, q, v), [1.0, 0, 3.0, 0, 0, 0], atol=1e-9)
+    for arr in (table.point, table.normal, push.times, push.values, sa.StepForce([1, 0, 0]).value):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 1.0
+
+
+def test_bad_states_are_refused_and_lists_accepted(panda):
+    plant = sa.Plant(panda, sa.StepForce([0, 0, 1.0]))
+    q = list(scenarios.PANDA_Q0)
+    motion = plant.ee_motion(q, [0.0] * 7)
+    np.testing.assert_allclose(motion.position, panda.compute(np.array(q), np.zeros(7)).position)
+    with pytest.raises(sa.ShapeError, match="q"):
+        plant.ee_motion(np.zeros(6), np.zeros(7))
+    with pytest.raises(sa.ShapeError, match="tau"):
+        plant.integrate(0.0, np.array(q), np.zeros(7), np.zeros(3), 1e-4, 10)
+    # a non-contiguous view is taken as what it holds
+    wide = np.zeros((7, 2))
+    wide[:, 0] = q
+    np.testing.assert_array_equal(
+        plant.ee_motion(wide[:, 0], np.zeros(7)).position, motion.position
+    )
+
+
+def test_a_plant_given_to_the_simulator(panda):
+    ctrl = scenarios.panda_controller(panda)
+    plant = sa.Plant(panda, compiled=False)
+    sim = sa.Simulator(ctrl, sa.StepForce([0, 0, -5.0], time=0.05), engine=plant)
+    assert sim.plant is plant and sim.engine == "pinocchio" and not plant.compiled
+    log = sim.run(0.2, scenarios.PANDA_Q0)
+    assert log.wrench[-1, 2] == pytest.approx(-5.0)
+    with pytest.raises(sa.ParameterError, match="engine"):
+        sa.Simulator(ctrl, engine=sa.Plant(scenarios.ur5_robot()))

@@ -11,7 +11,7 @@ meshcat replay), PNG plots and ``log.npz`` into ``--out``. ``--live`` also
 plays the run in a meshcat viewer in real time.
 
     python examples/panda_admittance.py [--observer proposed] [--live] [--out out/panda]
-                                        [--plant {pinocchio,mujoco}]
+                                        [--plant {pinocchio,mujoco}] [--substeps 10]
 """
 
 from __future__ import annotations
@@ -43,7 +43,15 @@ def main(argv: list[str] | None = None) -> int:
         help="the simulated arm: the library's RK4 plant, or MuJoCo (a table of real contact "
         "geometry; needs the mujoco extra)",
     )
+    parser.add_argument(
+        "--substeps",
+        type=int,
+        default=10,
+        help="RK4 steps of the simulated arm per control period (1: fastest, within 3e-6 rad)",
+    )
     args = parser.parse_args(argv)
+    if args.substeps < 1:
+        parser.error("--substeps must be >= 1")
     dt = 1e-3  # control period [s]
 
     # The robot model, an observer that sees joint positions only, and the controller.
@@ -73,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
             input("open it in a browser, then press Enter ")
 
     q, v = demo.q0.copy(), np.zeros(robot.nv)  # the true state; the controller sees q only
+    h = dt / args.substeps  # the simulated arm's integration step
+    wall = time.perf_counter()
     for k in range(n):  # the control loop, one period per pass
         t, step_time = k * dt, 0.0
         if k == 0:
@@ -88,11 +98,15 @@ def main(argv: list[str] | None = None) -> int:
         log.record(k, t, q, v, q, motion, wrench, ctrl, step_time)
         if show:
             show(t, q, wrench, ctrl)
-        q, v = plant.integrate(t, q, v, ctrl.tau, dt / 10, 10)  # apply tau over one period
+        q, v = plant.integrate(t, q, v, ctrl.tau, h, args.substeps)  # tau over one period
+    wall = time.perf_counter() - wall
     if viewer:
         viewer.close()  # stops its meshcat server
 
     print(metrics.contact_summary(demo, log).table())
+    if not viewer:
+        speed = args.duration / wall
+        print(f"\nsimulated {args.duration:g} s in {wall:.2f} s ({speed:.1f}x real time)")
     written = outputs.write_outputs(demo, log, args.out, plots=not args.no_plots)
     print("\nwrote:\n" + "\n".join(f"  {p}" for p in written))
     return 0

@@ -56,6 +56,15 @@ def test_simulate_on_the_planar_urdf(tmp_path, capsys):
     log = sa.SimulationLog.load(tmp_path / "log.npz")
     assert log.axes == ("x", "z")
     assert abs(log.t[-1] - 3.0) < 1e-9
+    assert float(log.info["plant_dt"]) == pytest.approx(1e-4)  # (info comes back as text)
+    # one integration step per period: the light arm touching the 5000 N/m table is where
+    # the integration errs most (4.1e-5 rad measured at touch-down; 1.96e-6 on the Panda demo)
+    fast = tmp_path / "fast"
+    args = ["--out", str(fast), "--no-replay", "--no-plots", "--substeps", "1"]
+    assert cli.main([*PLANAR_ARGS, "--duration", "3", *args]) == 0
+    quick = sa.SimulationLog.load(fast / "log.npz")
+    assert float(quick.info["plant_dt"]) == pytest.approx(1e-3)
+    assert np.abs(quick.q - log.q).max() < 1e-4  # [rad]
 
 
 def test_simulate_refuses_singular_start_and_bad_frame(tmp_path, capsys):
@@ -225,7 +234,8 @@ PLANAR_ARGS = [
 
 
 def test_bad_arguments_are_refused_before_anything_runs(tmp_path, capsys):
-    for bad in (["--duration", "0"], ["--duration", "nan"], ["--dt=-1e-3"], ["--delay=-1"]):
+    for bad in (["--duration", "0"], ["--duration", "nan"], ["--dt=-1e-3"], ["--delay=-1"],
+                ["--substeps", "0"]):  # fmt: skip
         with pytest.raises(SystemExit) as info:
             cli.main([*PLANAR_ARGS, "--out", str(tmp_path), *bad])
         assert info.value.code == 2

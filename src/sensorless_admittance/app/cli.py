@@ -57,6 +57,14 @@ def _non_negative(text: str) -> float:
     return _finite(text, allow_zero=True)
 
 
+def _count(text: str) -> int:
+    """A whole number >= 1."""
+    value = _periods(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
 def _periods(text: str) -> int:
     """A whole number >= 0."""
     try:
@@ -186,9 +194,16 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         "--plant",
         choices=("pinocchio", "mujoco"),
         default="pinocchio",
-        help="what integrates the simulated arm: the library's RK4 on Pinocchio (default) "
+        help="what integrates the simulated arm: the library's RK4 plant (default) "
         "or MuJoCo (needs the mujoco extra; the table is then a box the collision geometry "
         "touches, MuJoCo's default contact, and --table-stiffness does not apply)",
+    )
+    p.add_argument(
+        "--substeps",
+        type=_count,
+        default=10,
+        help="integration steps of the simulated arm per control period (default 10; 1 is "
+        "the fastest, within 3e-6 rad of 10 on the Panda demo: docs/speed.md)",
     )
 
 
@@ -348,6 +363,7 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "delay": args.delay,
         "engine": args.plant,
+        "substeps": args.substeps,
     }
     before = None
     if getattr(args, "realistic", False):

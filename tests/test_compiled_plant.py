@@ -59,6 +59,17 @@ def tree_robot() -> sa.RobotModel:
     return sa.RobotModel(model, "tool")
 
 
+def tree_robot_variant() -> sa.RobotModel:
+    """The tree robot with its hand on a joint that has children, in a tilted gravity."""
+    robot = tree_robot()
+    model = pin.Model(robot.model)
+    j2 = model.getJointId("rx")
+    place = pin.SE3(pin.utils.rotate("y", -0.3), np.array([0.05, 0.1, 0.25]))
+    model.addFrame(pin.Frame("mid", j2, 0, place, pin.FrameType.OP_FRAME))
+    model.gravity = pin.Motion(np.array([1.5, -2.0, -9.5, 0.0, 0.0, 0.0]))
+    return sa.RobotModel(model, "mid")
+
+
 def robots(panda: sa.RobotModel, planar: sa.RobotModel) -> dict[str, sa.RobotModel]:
     return {
         "panda": panda,
@@ -70,6 +81,7 @@ def robots(panda: sa.RobotModel, planar: sa.RobotModel) -> dict[str, sa.RobotMod
         ),
         "2-DOF fixture": planar,
         "tree": tree_robot(),
+        "tree, hand mid-chain, tilted gravity": tree_robot_variant(),
     }
 
 
@@ -83,7 +95,7 @@ def touching(robot: sa.RobotModel, q: np.ndarray) -> sa.Environment:
     p = robot.compute(q, np.zeros(robot.nv)).position
     return (
         sa.SpringDamperPlane(p + [0.0, 0.0, 0.002], [0.1, 0.0, 1.0], 5000.0, 50.0)
-        + sa.StepForce([1.0, -2.0, 3.0, 0.1, 0.2, -0.3], time=0.1, duration=0.2)
+        + sa.StepForce([1.0, -2.0, 3.0, 0.1, 0.2, -0.3], time=0.125, duration=0.125)  # to 0.25
         + sa.ScriptedPush([0.0, 0.05, 0.2], [[0, 0, 0], [4.0, 1.0, 0], [0, -3.0, 2.0]])
     )
 
@@ -98,7 +110,7 @@ def test_dynamics_equal_pinocchio_on_every_robot(panda, planar):
             assert fast.compiled and not ref.compiled
             for got, want in zip(fast.ee_motion(q, v), ref.ee_motion(q, v), strict=True):
                 np.testing.assert_allclose(got, want, rtol=0, atol=1e-12, err_msg=name)
-            for t in (0.0, 0.03, 0.1, 0.15, 0.2, 0.3):
+            for t in (0.0, 0.03, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3):
                 w = ref.wrench(t, q, v)
                 np.testing.assert_allclose(fast.wrench(t, q, v), w, rtol=0, atol=1e-9)
                 # M q̈ is the torque balance: compare it on its scale
@@ -182,7 +194,6 @@ def test_what_the_kernels_cannot_do_runs_in_python(panda):
         with pytest.raises(sa.ParameterError, match=reason):
             sa.Plant(plant.robot, plant.environment, compiled=True)
     assert cases["Breeze has no compiled form"].wrench(2.0, q, v)[2] == pytest.approx(1.0)
-    assert SoftPlane.compiled_form(plane) is None
     # an environment replaced by one the kernels know: compiled again
     plant = cases["Breeze has no compiled form"]
     plant.environment = sa.StepForce([0, 0, 1.0])
@@ -236,3 +247,92 @@ def test_a_plant_given_to_the_simulator(panda):
     assert log.wrench[-1, 2] == pytest.approx(-5.0)
     with pytest.raises(sa.ParameterError, match="engine"):
         sa.Simulator(ctrl, engine=sa.Plant(scenarios.ur5_robot()))
+
+
+def test_compiled_true_keeps_its_last_environment_when_refused(panda):
+    class Breeze(sa.Environment):
+        def wrench(self, t, position, rotation, twist):
+            return np.zeros(6)
+
+    q, v = scenarios.PANDA_Q0, np.zeros(7)
+    step = sa.StepForce([0, 0, 2.0])
+    plant = sa.Plant(panda, step + sa.NoContact(), compiled=True)
+    with pytest.raises(sa.ParameterError, match="Breeze has no compiled form"):
+        plant.environment = Breeze()
+    assert plant.environment.compiled_form() is not None and plant.compiled
+    assert plant.wrench(0.0, q, v)[2] == pytest.approx(2.0)
+    # a part swapped for one with no kernel: refused at every call until mended
+    composite = plant.environment
+    composite.parts = (step, Breeze())
+    for _ in range(2):
+        with pytest.raises(sa.ParameterError, match="Breeze"):
+            plant.wrench(0.0, q, v)
+    composite.parts = (sa.StepForce([0, 0, 3.0]),)
+    assert plant.wrench(0.0, q, v)[2] == pytest.approx(3.0)
+
+
+def test_a_friction_model_whose_torque_was_changed_is_not_compiled(panda):
+    class Stronger(sa.ViscousCoulomb):
+        def torque(self, v):
+            return 10.0 * super().torque(v)
+
+    robot = panda.with_friction(Stronger(viscous=1.0, coulomb=0.5, nv=7))
+    plant = sa.Plant(robot)
+    assert not plant.compiled and "Stronger" in plant.unsupported()
+    assert not scenarios.panda_controller(robot).compiled  # nor the controller's step
+    q, v = scenarios.PANDA_Q0, np.full(7, 0.5)
+    ref = sa.Plant(panda.with_friction(sa.ViscousCoulomb(viscous=10.0, coulomb=5.0, nv=7)))
+    np.testing.assert_allclose(plant.acceleration(0.0, q, v, np.zeros(7)),
+                               ref.acceleration(0.0, q, v, np.zeros(7)), atol=1e-9)  # fmt: skip
+
+
+def test_environment_attributes_set_are_checked_and_used(panda):
+    q, v = scenarios.PANDA_Q0, np.zeros(7)
+    push = sa.ScriptedPush([0.0, 1.0], [[1.0, 0, 0], [2.0, 0, 0]])
+    plant = sa.Plant(panda, push, compiled=True)
+    push.times = np.array([0.0, 2.0, 4.0])  # a new script, not yet its values
+    with pytest.raises(sa.ShapeError, match="values"):
+        plant.wrench(1.0, q, v)
+    push.values = np.array([[0, 0, 0, 0, 0, 0], [4.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]])
+    assert plant.wrench(1.0, q, v)[0] == pytest.approx(2.0)
+    push.times = np.arange(2_000_000.0)  # far more knots than values: refused, not read
+    with pytest.raises(sa.ShapeError):
+        plant.wrench(1.5, q, v)
+    step = sa.StepForce([0.0, 0.0, 1.0])
+    plant.environment = sa.ScriptedPush([0.0, 1.0], [[0, 0, 0], [0, 0, 0]])  # mended
+    plant.environment = step
+    step.value = np.array([1.0, 2.0, 3.0, 4.0])
+    with pytest.raises(sa.ShapeError, match="value"):
+        plant.wrench(0.0, q, v)
+
+
+def test_the_environments_edges_as_the_python_ones(panda):
+    q, v = scenarios.PANDA_Q0, np.zeros(7)
+    forever = sa.StepForce([0.0, 0.0, 1.0], time=0.5)
+    steep = sa.ScriptedPush([0.0, 1.0, 2.0], [[-1e308, 0, 0], [1e308, 0, 0], [0, 0, 0]])
+    for env in (forever, steep):
+        fast, ref = sa.Plant(panda, env, compiled=True), sa.Plant(panda, env, compiled=False)
+        for t in (0.0, 0.5, 1.0, 1.5, 2.0, np.inf):
+            with np.errstate(over="ignore", invalid="ignore"):
+                np.testing.assert_array_equal(fast.wrench(t, q, v), ref.wrench(t, q, v))
+    with pytest.raises(TypeError):
+        fast.integrate(0.0, q, v, np.zeros(7), 1e-3, 2.7)
+
+
+def test_a_singular_mass_matrix_diverges_with_a_log(planar):
+    model = pin.Model(planar.model)
+    model.inertias[2] = pin.Inertia.Zero()  # the last link weighs nothing: M is singular
+    robot = sa.RobotModel(model, "ee", axes=("x", "z"))
+    for compiled in (True, False):
+        plant = sa.Plant(robot, compiled=compiled)
+        q, v = np.array([0.95, -1.27]), np.zeros(2)
+        with np.errstate(all="ignore"):
+            a = plant.acceleration(0.0, q, v, np.zeros(2))
+        assert not np.all(np.isfinite(a))
+    ctrl = scenarios.paper_controller(planar)
+    sim = sa.Simulator(ctrl, engine=sa.Plant(robot))
+    with pytest.raises(sa.DivergenceError, match="non-finite") as info, np.errstate(all="ignore"):
+        sim.run(0.1, [0.95, -1.27])
+    assert info.value.log.t.size >= 1
+    with pytest.raises(sa.ParameterError, match="plant"):
+        sa.Simulator(ctrl, engine=sa.Plant(robot), plant=robot)

@@ -107,6 +107,10 @@ def test_controller_state_is_not_aliased(planar):
 def test_controller_errors(planar, panda):
     with pytest.raises(sa.NotResetError, match="reset"):
         planar_controller(planar).step([0.0, 0.0])
+    for compiled in (True, False):  # a whole pose before reset too (reset would drop it)
+        fresh = scenarios.paper_controller(planar, compiled=compiled)
+        with pytest.raises(sa.NotResetError, match="reset"):
+            fresh.set_reference(position=[0.46, 0.0, 0.15], rotation=np.eye(3))
     with pytest.raises(sa.ModelMismatchError, match="different RobotModel"):
         sa.AdmittanceController(
             planar, sa.NonlinearObserver(planar.copy(), 100.0), dt=1e-3, **scenarios.PAPER_GAINS

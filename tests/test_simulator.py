@@ -149,8 +149,6 @@ def test_divergence_is_caught_with_what_when_and_a_hint(planar):
 
 
 def test_divergence_watch_checks_each_bound_exactly(panda):
-    from sensorless_admittance.controller import StepRecord
-
     ctrl = scenarios.panda_controller(panda)
     q = scenarios.PANDA_Q0.copy()
     ctrl.reset(q)
@@ -185,6 +183,10 @@ def test_divergence_watch_checks_each_bound_exactly(panda):
     with pytest.raises(sa.DivergenceError, match="panda_joint4 is -870 N·m, 10.0 x") as info:
         check(record(torque=over))
     assert info.value.quantity == "estimate"
+    hidden = np.zeros(7)
+    hidden[0], hidden[1] = np.nan, 100.0 * effort[1]  # a NaN hides no joint beyond its bound
+    with pytest.raises(sa.DivergenceError, match="panda_joint2"):
+        check(record(torque=hidden))
     bad = q.copy()
     bad[2] = np.nan
     with pytest.raises(sa.DivergenceError, match="not finite"):
@@ -194,9 +196,15 @@ def test_divergence_watch_checks_each_bound_exactly(panda):
     huge = np.full(7, 1e308)  # finite, though its sum overflows
     with np.errstate(over="ignore"):
         check(record(), vv=huge)
-    assert isinstance(base, StepRecord)
-    # the one-off check is the watch's
-    assert monitor.check(0.3, q, np.zeros(7), pose.position, pose.rotation, ctrl, None) is None
+    # the one-off check is the watch's, and takes lists
+    args = (list(q), [0.0] * 7, list(pose.position), pose.rotation.tolist(), ctrl, None)
+    assert monitor.check(0.3, *args) is None
+    # a position task: a row outside it (here an infinite one) is not looked at
+    xz = scenarios.panda_controller(panda.with_axes(("x", "z", "rz")))
+    xz.reset(q)
+    far = xz.step_record()._replace(commanded_position=pose.position + [0.2, np.inf, 0.0])
+    with pytest.raises(sa.DivergenceError, match="0.200 m from the commanded"):
+        monitor.watch(xz).check(0.3, q, np.zeros(7), pose.position, pose.rotation, far)
 
 
 def pin_rotate_z(angle: float) -> np.ndarray:

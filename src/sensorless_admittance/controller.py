@@ -613,6 +613,8 @@ class AdmittanceController:
             velocity: Task velocity in axis order (m,).
             acceleration: Task acceleration in axis order (m,).
         """
+        if self._target is None:
+            raise NotResetError("controller")
         if isinstance(position, pin.SE3):
             pose: pin.SE3 = position
             position, rotation = pose.translation, pose.rotation

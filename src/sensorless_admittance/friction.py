@@ -86,9 +86,14 @@ class Friction(ABC):
         ``(1, [b, c, 1/v_s, o])`` for ``b q̇ + c tanh(q̇ / v_s) + o`` and
         ``(2, [φ1, φ2, φ3, r])`` for ``φ1 / (1 + exp(−φ2 (q̇ + φ3))) − r``, each
         row per joint (4 x n). A model of another form keeps a controller on
-        the numpy step.
+        the numpy step (and a plant in Python); so does a subclass that
+        overrides ``torque`` (the form would not be its torque).
         """
         return None
+
+    def _overridden(self, cls: type) -> bool:
+        """Whether this model's ``torque`` is no longer ``cls``'s (a subclass changed it)."""
+        return type(self).torque is not cls.torque  # type: ignore[attr-defined]
 
     def __eq__(self, other: object) -> bool:
         return (
@@ -171,8 +176,10 @@ class ViscousCoulomb(Friction):
         t = np.tanh(v * self._inv_vs)
         return self._b + self._c * self._inv_vs * (1.0 - t * t)
 
-    def compiled_form(self) -> tuple[int, np.ndarray]:
+    def compiled_form(self) -> tuple[int, np.ndarray] | None:
         """``(1, [b, c, 1/v_s, o])`` (see :meth:`Friction.compiled_form`)."""
+        if self._overridden(ViscousCoulomb):
+            return None
         inv = np.full(self.nv, self._inv_vs)
         return 1, np.vstack((self._b, self._c, inv, self._o))
 
@@ -243,8 +250,10 @@ class SigmoidFriction(Friction):
         s = 1.0 / (1.0 + np.exp(-self._p2 * (v + self._p3)))
         return self._p1 * self._p2 * s * (1.0 - s)
 
-    def compiled_form(self) -> tuple[int, np.ndarray]:
+    def compiled_form(self) -> tuple[int, np.ndarray] | None:
         """``(2, [φ1, φ2, φ3, r])`` (see :meth:`Friction.compiled_form`)."""
+        if self._overridden(SigmoidFriction):
+            return None
         return 2, np.vstack((self._p1, self._p2, self._p3, self._rest))
 
     def to_dict(self) -> dict[str, Any]:
@@ -342,8 +351,10 @@ class DryFriction(Friction):
         t = np.tanh(v / self._vs)
         return self._c / self._vs * (1.0 - t * t) + self._b
 
-    def compiled_form(self) -> tuple[int, np.ndarray]:
+    def compiled_form(self) -> tuple[int, np.ndarray] | None:
         """``(1, [b, τ_c, 1/v_s, 0])``, the smooth model term (:meth:`Friction.compiled_form`)."""
+        if self._overridden(DryFriction):
+            return None
         n = self.nv
         return 1, np.vstack((self._b, self._c, np.full(n, 1.0 / self._vs), np.zeros(n)))
 

@@ -71,7 +71,7 @@ def views(F: np.ndarray, n: int, env_size: int) -> tuple[Any, int]:
     armature, o = _take(F, o, n)
     R_f, o = _take2(F, o, 3, 3)  # the frame in its parent joint
     p_f, o = _take(F, o, 3)
-    grav, o = _take(F, o, 3)
+    grav, o = _take(F, o, 6)  # the model's gravity, linear and angular
     fric, o = _take2(F, o, 4, n)
     env, o = _take(F, o, env_size)
     oR, o = _take2(F, o, n, 9)
@@ -222,7 +222,7 @@ def _wrench(t: float, F: np.ndarray, ints: np.ndarray) -> None:
         at = I_TABLE + 2 * ints[I_N] + 2 * part
         kind, o = ints[at], ints[at + 1]
         if kind == ENV_STEP:  # StepForce
-            if t >= env[o] and t < env[o + 1]:
+            if t >= env[o] and (t < env[o + 1] or math.isinf(env[o + 1])):  # (inf: for ever)
                 for i in range(6):
                     out[i] += env[o + 2 + i]
         elif kind == ENV_SCRIPT:  # ScriptedPush: np.interp on each component
@@ -237,10 +237,19 @@ def _wrench(t: float, F: np.ndarray, ints: np.ndarray) -> None:
             j = 0
             while env[times + j + 1] <= t:
                 j += 1
-            x0, dx = env[times + j], env[times + j + 1] - env[times + j]
-            for i in range(6):
+            x0, x1 = env[times + j], env[times + j + 1]
+            for i in range(6):  # numpy's arithmetic and its guards against ∞ · 0
                 y0, y1 = env[values + 6 * j + i], env[values + 6 * (j + 1) + i]
-                out[i] += (y1 - y0) / dx * (t - x0) + y0
+                if t == x0:
+                    out[i] += y0
+                    continue
+                slope = (y1 - y0) / (x1 - x0)
+                y = slope * (t - x0) + y0
+                if y != y:
+                    y = slope * (t - x1) + y1
+                    if y != y and y0 == y1:
+                        y = y0
+                out[i] += y
         elif kind == ENV_PLANE:  # SpringDamperPlane
             depth = 0.0
             for i in range(3):
@@ -280,7 +289,7 @@ def _accelerate(t: float, q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.
             vel[i, 5],
         )
         if par < 0:
-            a0, a1, a2, a3, a4, a5 = -g[0], -g[1], -g[2], 0.0, 0.0, 0.0
+            a0, a1, a2, a3, a4, a5 = -g[0], -g[1], -g[2], -g[3], -g[4], -g[5]
         else:
             a0, a1, a2 = acc[par, 0], acc[par, 1], acc[par, 2]
             a3, a4, a5 = acc[par, 3], acc[par, 4], acc[par, 5]

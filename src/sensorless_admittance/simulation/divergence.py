@@ -66,6 +66,7 @@ class DivergenceMonitor:
         """
         watch = self.watch(controller)
         watch.saturated_since = saturated_since
+        q, v, position, rotation = (np.asarray(x, dtype=float) for x in (q, v, position, rotation))
         watch.check(t, q, v, position, rotation)
         return watch.saturated_since
 
@@ -96,9 +97,10 @@ class DivergenceWatch:
         self.controller = controller
         robot = controller.robot
         self.saturated_since: float | None = None  #: when the current stretch began [s]
-        mask = np.zeros(3)
-        mask[robot.task.rows[robot.task.linear]] = 1.0
-        self._linear = mask if mask.any() else None  # the task's position rows
+        rows = robot.task.rows[robot.task.linear]  # the task's position rows
+        self._linear: np.ndarray | slice | None = (
+            None if rows.size == 0 else slice(None) if rows.size == 3 else rows.copy()
+        )
         self._rotation = robot.task.has_rotation
         self._max_err2 = monitor.max_tracking_error**2
         # the angle of R R_cᵀ beyond the bound: its trace below 1 + 2 cos(bound)
@@ -149,8 +151,8 @@ class DivergenceWatch:
         else:
             self.saturated_since = None
         if self._linear is not None:
-            d = position - rec.commanded_position
-            err2 = float(d.dot(d * self._linear))
+            d = (position - rec.commanded_position)[self._linear]
+            err2 = float(d.dot(d))
             if err2 > self._max_err2:
                 raise DivergenceError(
                     f"simulation diverged at t = {t:.4f} s: the end effector is "
@@ -172,9 +174,9 @@ class DivergenceWatch:
                 )
         ratio = rec.torque * self._inv_effort
         bound = monitor.max_torque_ratio
-        # |ratio|² ≤ bound² bounds every entry (and is quicker than a max)
-        if ratio.dot(ratio) > bound * bound and np.abs(ratio).max() > bound:
-            j = int(np.argmax(np.abs(ratio)))
+        # |ratio|² ≤ bound² bounds every entry (and is quicker than a max); NaN goes on
+        if not ratio.dot(ratio) <= bound * bound and np.any(np.abs(ratio) > bound):
+            j = int(np.nanargmax(np.abs(ratio)))  # (a NaN entry is not the one beyond)
             raise DivergenceError(
                 f"simulation diverged at t = {t:.4f} s: the external-torque estimate on joint "
                 f"{ctrl.robot.joint_names[j]} is {rec.torque[j]:.3g} N·m, "

@@ -143,14 +143,23 @@ class StepForce(Environment):
         self.duration = None if duration is None else positive_real(duration, "duration")
 
     def compiled_form(self) -> CompiledForm | None:  # noqa: D102 - see base class
-        end = np.inf if self.duration is None else self.time + self.duration
-        return self._form_of(StepForce, ENV_STEP, [self.time, end, *self.value])
+        value = as_vector(self.value, 6, "value")  # (attributes may have been set since)
+        start = positive_real(self.time, "time", allow_zero=True)
+        end = np.inf if self.duration is None else start + positive_real(self.duration, "duration")
+        return self._form_of(StepForce, ENV_STEP, [start, end, *value])
 
     def wrench(  # noqa: D102 - see base class
         self, t: float, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray
     ) -> np.ndarray:
         on = t >= self.time and (self.duration is None or t < self.time + self.duration)
         return self.value.copy() if on else np.zeros(6)
+
+
+def _check_knots(times: np.ndarray) -> None:
+    if times.ndim != 1 or times.size < 2:
+        raise ParameterError("times", times, "at least two knot times")
+    if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
+        raise ParameterError("times", times, "finite and strictly increasing")
 
 
 class ScriptedPush(Environment):
@@ -163,17 +172,18 @@ class ScriptedPush(Environment):
 
     def __init__(self, times: Sequence[float], wrenches: Sequence[ArrayLike]):
         self.times = np.array(times, dtype=float)
-        if self.times.ndim != 1 or self.times.size < 2:
-            raise ParameterError("times", times, "at least two knot times")
-        if np.any(np.diff(self.times) <= 0) or not np.all(np.isfinite(self.times)):
-            raise ParameterError("times", times, "finite and strictly increasing")
+        _check_knots(self.times)
         if len(wrenches) != self.times.size:
             raise ShapeError("wrenches", (self.times.size, 6), (len(wrenches),))
         readonly(self.times)
         self.values = readonly(np.array([_as_wrench(w, "wrenches") for w in wrenches]))
 
     def compiled_form(self) -> CompiledForm | None:  # noqa: D102 - see base class
-        params = [float(self.times.size), *self.times, *self.values.ravel()]
+        times, values = np.asarray(self.times, dtype=float), np.asarray(self.values, dtype=float)
+        _check_knots(times)  # (attributes may have been set since)
+        if values.shape != (times.size, 6):
+            raise ShapeError("values", (times.size, 6), values.shape)
+        params = [float(times.size), *times, *values.ravel()]
         return self._form_of(ScriptedPush, ENV_SCRIPT, params)
 
     @classmethod
@@ -221,7 +231,12 @@ class SpringDamperPlane(Environment):
     def compiled_form(self) -> CompiledForm | None:  # noqa: D102 - see base class
         if type(self).penetration is not SpringDamperPlane.penetration:
             return None
-        params = [*self.point, *self.normal, self.stiffness, self.damping]
+        params = [
+            *as_vector(self.point, 3, "point"),  # (attributes may have been set since)
+            *as_vector(self.normal, 3, "normal"),
+            positive_real(self.stiffness, "stiffness"),
+            positive_real(self.damping, "damping", allow_zero=True),
+        ]
         return self._form_of(SpringDamperPlane, ENV_PLANE, params)
 
     def penetration(self, position: np.ndarray) -> float:

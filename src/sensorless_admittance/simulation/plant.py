@@ -12,16 +12,19 @@ below its static friction; beyond, it slides against its Coulomb level. The
 encoders report the true position plus optional seeded Gaussian noise,
 quantised to their resolution.
 
-Where numba is installed, the friction is smooth (or none) and the
-environment is built from the library's own (:meth:`Environment.compiled_form`),
-the RK4 stages and the environment run as compiled kernels
-(:mod:`~sensorless_admittance.simulation._plant_kernels`) around Pinocchio's
-``rnea`` and ``crba``; the Python implementation below is the reference they
-are tested against, and the fallback.
+Where numba is installed, the joints are revolute or prismatic, the friction
+is smooth (or none) and the environment is built from the library's own
+(:meth:`Environment.compiled_form`), the whole integration runs in compiled
+kernels (:mod:`~sensorless_admittance.simulation._plant_kernels`), which
+compute the rigid-body dynamics themselves; the Python implementation below,
+on Pinocchio's ``aba``, is the reference they are tested against, and the
+fallback. The kernels read the model (inertias, armature, gravity) when the
+plant is built.
 """
 
 from __future__ import annotations
 
+import operator
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -87,6 +90,7 @@ class Plant:
         self._shape_J6 = (6, robot.nv)  # eigenpy gives a 6 x 1 Jacobian as a 1-D array
         self._friction = robot.friction
         self._want = compiled
+        self._robot_reason = self._robot_unsupported()
         self._kernels: _CompiledPlant | None = None
         self._seen = -1  # the environments' generation the kernels were given
         self.environment = environment if environment is not None else NoContact()
@@ -100,8 +104,14 @@ class Plant:
     def environment(self, environment: Environment) -> None:
         if not isinstance(environment, Environment):
             raise ParameterError("environment", environment, "an Environment")
+        previous = getattr(self, "_environment", None)
         self._environment = environment
-        self._configure()
+        try:
+            self._configure()
+        except ParameterError:  # compiled=True and no kernel for it: keep the last one
+            if previous is not None:
+                self._environment = previous
+            raise
 
     @property
     def compiled(self) -> bool:
@@ -110,7 +120,21 @@ class Plant:
         return self._kernels is not None
 
     def unsupported(self) -> str | None:
-        """Why the plant cannot use the compiled kernels, or ``None`` if it can."""
+        """Why the plant cannot use the compiled kernels, or ``None`` if it can.
+
+        (Whatever ``compiled`` asked: a ``compiled=False`` plant may be able to.)
+        """
+        if self._robot_reason is not None:
+            return self._robot_reason
+        env = self._environment
+        if env.compiled_form() is None:
+            parts = env.parts if isinstance(env, CompositeEnvironment) else ()
+            culprit = next((p for p in parts if p.compiled_form() is None), env)
+            return f"{type(culprit).__name__} has no compiled form"
+        return None
+
+    def _robot_unsupported(self) -> str | None:
+        """Why the kernels cannot integrate this robot (any environment), or ``None``."""
         from ..compiled import numba_available
 
         if not numba_available():
@@ -119,33 +143,25 @@ class Plant:
             return "stick-slip friction (DryFriction) is integrated in Python"
         if self._friction is not None and self._friction.compiled_form() is None:
             return f"the compiled plant cannot evaluate {type(self._friction).__name__}"
-        joints = _joint_unsupported(self.robot)
-        if joints is not None:
-            return joints
-        env = self._environment
-        if env.compiled_form() is None:
-            parts = env.parts if isinstance(env, CompositeEnvironment) else ()
-            culprit = next((p for p in parts if p.compiled_form() is None), env)
-            return f"{type(culprit).__name__} has no compiled form"
-        return None
+        return _joint_unsupported(self.robot)
 
     def _configure(self) -> None:
         """Give the kernels the environment (or choose Python), per ``compiled``."""
-        self._seen = environments.generation()
-        if self._want is False:
-            return
-        reason = self.unsupported()
-        if reason is not None:
-            if self._want:
-                raise ParameterError("compiled", True, f"possible here: {reason}")
-            self._kernels = None
-            return
-        form = self._environment.compiled_form()
-        assert form is not None
-        if self._kernels is None:
-            self._kernels = _CompiledPlant(self.robot, form)
-        else:
-            self._kernels.set_environment(form)
+        seen = environments.generation()
+        if self._want is not False:
+            reason = self.unsupported()
+            if reason is not None:
+                if self._want:  # (raised again at the next call, until mended)
+                    raise ParameterError("compiled", True, f"possible here: {reason}")
+                self._kernels = None
+            else:
+                form = self._environment.compiled_form()
+                assert form is not None
+                if self._kernels is None:
+                    self._kernels = _CompiledPlant(self.robot, form)
+                else:
+                    self._kernels.set_environment(form)
+        self._seen = seen
 
     def _refresh(self) -> None:
         """Read the environment again if any environment's attribute was set since."""
@@ -241,7 +257,7 @@ class Plant:
     def _rk4(
         self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """One RK4 step in Python (the reference of the kernels' :func:`stage`)."""
+        """One RK4 step in Python (the reference of the kernels' ``integrate``)."""
         acc = self.acceleration
         a1 = acc(t, q, v, tau)
         q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
@@ -326,7 +342,7 @@ class _CompiledPlant:
             "armature": model.armature,
             "R_f": frame.placement.rotation,
             "p_f": frame.placement.translation,
-            "grav": model.gravity.linear,
+            "grav": model.gravity.vector,
         }
         self._ints_fixed = {
             "frame": model.joints[frame.parentJoint].idx_v,
@@ -339,14 +355,21 @@ class _CompiledPlant:
             f_form = friction.compiled_form()
             assert f_form is not None  # Plant.unsupported checked
             self._friction_kind, self._fixed["fric"] = f_form
+        self._layout: list[tuple[int, int]] | None = None  # the environment's parts' kinds, sizes
+        self._w: Any = None  # the named views of the float buffer (set_environment)
         self.set_environment(form)
 
     def set_environment(self, form: CompiledForm) -> None:
-        """New buffers for this environment."""
+        """This environment's parameters; new buffers if its parts are others."""
         from ..compiled import _numpy_views
 
         kern, n = self._kern, self._n
         env = np.concatenate([p for _, p in form]) if form else np.zeros(0)
+        layout = [(kind, params.size) for kind, params in form]
+        if layout == self._layout:  # the same parts: new numbers only
+            self._w.env[:] = env
+            return
+        self._layout = layout
         ints = np.zeros(kern.I_TABLE + 2 * n + 2 * len(form), dtype=np.int64)
         ints[kern.I_N], ints[kern.I_FRICTION] = n, self._friction_kind
         ints[kern.I_PARTS], ints[kern.I_ENV_SIZE] = len(form), env.size
@@ -358,7 +381,7 @@ class _CompiledPlant:
         for i, (kind, params) in enumerate(form):
             ints[table + 2 * i], ints[table + 2 * i + 1] = kind, offset
             offset += params.size
-        bound = 64 + 80 * n + 2 * n * n + env.size  # more than the views take
+        bound = 64 + 100 * n + 2 * n * n + env.size  # more than the views take (never read)
         size = kern.views(np.empty(bound), n, env.size)[1]
         F = np.zeros(size)
         w = _numpy_views(F, kern.views(F, n, env.size)[0])
@@ -386,16 +409,24 @@ class _CompiledPlant:
 
     def acceleration(self, t: float, q: Any, v: Any, tau: Any) -> np.ndarray:
         q, v, tau = self._vector(q, "q"), self._vector(v, "v"), self._vector(tau, "tau")
-        self._acc(float(t), q, v, tau, self._F, self._ints)
+        try:
+            self._acc(float(t), q, v, tau, self._F, self._ints)
+        except ZeroDivisionError:  # a singular mass matrix: what aba gives, NaN
+            return np.full(self._n, np.nan)
         return self._w.qdd.copy()
 
     def integrate(
         self, t: float, q: Any, v: Any, tau: Any, h: float, steps: int
     ) -> tuple[np.ndarray, np.ndarray]:
         q, v, tau = self._vector(q, "q"), self._vector(v, "v"), self._vector(tau, "tau")
+        steps = operator.index(steps)
         if steps < 1:
             return q.copy(), v.copy()
-        self._integrate(float(t), float(h), int(steps), q, v, tau, self._F, self._ints)
+        try:
+            self._integrate(float(t), float(h), steps, q, v, tau, self._F, self._ints)
+        except ZeroDivisionError:  # a singular mass matrix: the state is lost, as with aba
+            nan = np.full(self._n, np.nan)
+            return nan, nan.copy()
         return self._w.qs.copy(), self._w.vs.copy()
 
 

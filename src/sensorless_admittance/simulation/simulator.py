@@ -108,6 +108,8 @@ class Simulator:
                 engine.environment = environment
             self.plant = engine
         elif isinstance(engine, Plant):  # the library's plant set up by the caller
+            if plant is not None:
+                raise ParameterError("plant", plant, "not given with a Plant as engine")
             if engine.robot.nv != robot.nv:
                 raise ParameterError("engine", engine, f"a plant of a model with nv={robot.nv}")
             if environment is not None:

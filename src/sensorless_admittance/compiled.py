@@ -440,13 +440,13 @@ class CompiledStep:
         w, kern, flags = self._w, self._kern, self._I
         w.tgt_pos[:], w.tgt_rot[:] = target.position, target.rotation
         w.tgt_vel[:], w.tgt_acc[:] = target.velocity, target.acceleration
-        flags[kern.I_NEXT_ID] += 1
-        flags[kern.I_TARGET_ID] = flags[kern.I_NEXT_ID]
+        ident = int(flags[kern.I_NEXT_ID]) + 1
+        flags[kern.I_NEXT_ID] = flags[kern.I_TARGET_ID] = ident
         objects = self._objects
         if len(objects) > 8:  # forget what is gone (now and then: it costs a microsecond)
             live = self._live_ids()
             self._objects = objects = {i: o for i, o in objects.items() if i in live}
-        objects[int(flags[kern.I_TARGET_ID])] = target
+        objects[ident] = target
 
     def _live_ids(self) -> set[int]:
         kern, flags = self._kern, self._I

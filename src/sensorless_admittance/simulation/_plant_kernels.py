@@ -389,26 +389,12 @@ def _accelerate(t: float, q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.
     elif ints[I_FRICTION] == 2:
         for j in range(n):
             rhs[j] -= fr[0, j] / (1.0 + math.exp(-fr[1, j] * (v[j] + fr[2, j]))) - fr[3, j]
-    # joints off each other's paths couple nothing: zero what the recursion did not reach
-    for i in range(n):
-        for j in range(i):
-            if not _ancestor(j, i, ints):
-                M[i, j] = 0.0
-                M[j, i] = 0.0
+    # (joints off each other's paths couple nothing: the recursion never writes their
+    # entries, zero since the buffer was made)
     _cholesky(M, w.L, n)
     for j in range(n):
         w.qdd[j] = rhs[j]
     _chol_solve(w.L, w.qdd, n)
-
-
-def _ancestor(j: int, i: int, ints: np.ndarray) -> bool:
-    """Whether joint ``j`` is on joint ``i``'s path to the world."""
-    k = ints[I_TABLE + i]
-    while k >= 0:
-        if k == j:
-            return True
-        k = ints[I_TABLE + k]
-    return False
 
 
 # -------------------------------------------------------------- entry points
@@ -480,7 +466,6 @@ if numba is not None:
     _v = jit(_v, forceinline=True)
     _kinematics = jit(_kinematics)
     _wrench = jit(_wrench)
-    _ancestor = jit(_ancestor)
     _accelerate = jit(_accelerate)
     # the entry points, compiled for these types only
     _VEC = "float64[::1]"

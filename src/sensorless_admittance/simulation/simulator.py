@@ -183,6 +183,10 @@ class Simulator:
         pending: deque[np.ndarray] = deque()  # torques computed, not yet applied
         watch = None if self.divergence is None else self.divergence.watch(ctrl)
         measure, clock, h, substeps = self.measure, time.perf_counter, self.plant_dt, self.substeps
+        # (the loop's methods, looked up once: a simulated step costs tens of microseconds)
+        set_reference, step, step_record = ctrl.set_reference, ctrl.step, ctrl.step_record
+        ee_motion, plant_wrench, integrate = plant.ee_motion, plant.wrench, plant.integrate
+        record_step, push, pop = log.record_step, pending.append, pending.popleft
         k = 0
         try:
             for k in range(n_steps):
@@ -190,20 +194,20 @@ class Simulator:
                 q_meas = measure(q)
                 if k == 0:
                     t0 = clock()
-                    ctrl.reset(q_meas)
+                    tau = ctrl.reset(q_meas)
                     if reference is not None:
-                        ctrl.set_reference(**reference(t))
+                        set_reference(**reference(t))
                     elapsed = clock() - t0
                 else:
                     if reference is not None:
-                        ctrl.set_reference(**reference(t))
+                        set_reference(**reference(t))
                     t0 = clock()
-                    ctrl.step(q_meas)
+                    tau = step(q_meas)
                     elapsed = clock() - t0
-                motion = plant.ee_motion(q, v)
-                wrench = plant.wrench(t, q, v)  # the true one (MuJoCo: its contacts too)
-                rec = ctrl.step_record()
-                log.record_step(k, t, q, v, q_meas, motion, wrench, rec, elapsed)
+                motion = ee_motion(q, v)
+                wrench = plant_wrench(t, q, v)  # the true one (MuJoCo: its contacts too)
+                rec = step_record()
+                record_step(k, t, q, v, q_meas, motion, wrench, rec, elapsed)
                 if watch is not None:
                     try:
                         watch.check(t, q, v, motion.position, motion.rotation, rec)
@@ -212,14 +216,15 @@ class Simulator:
                         raise
                 if callback is not None:
                     callback(t, q, log.wrench[k], ctrl)
+                    tau = ctrl.tau  # (whatever the callback did to the controller)
                 if progress is not None and k % every == 0:
                     progress(k / n_steps)
                 if k == n_steps - 1:
                     break
-                pending.append(ctrl.tau)
+                push(tau)
                 if k == 0:  # the drives hold the first torque until the delayed ones arrive
-                    pending.extend([ctrl.tau] * self.delay)
-                q, v = plant.integrate(t, q, v, pending.popleft(), h, substeps)
+                    pending.extend([tau] * self.delay)
+                q, v = integrate(t, q, v, pop(), h, substeps)
                 if not (all_finite(q) and all_finite(v)):
                     error = DivergenceError(
                         f"simulation diverged at t = {t:.4f} s (non-finite joint state)",

@@ -388,6 +388,38 @@ def test_closed_loop_runs_agree(monkeypatch):
         assert np.array_equal(a.status, b.status)
 
 
+def test_a_new_model_mid_run_keeps_both_steps_together(planar):
+    # set_payload from the simulator's callback builds a new engine; a loop that kept
+    # ctrl.step (the simulator binds its methods once) is sent on to it
+    def payload_at(t, q, wrench, ctrl):
+        if abs(t - 0.1) < 1e-9:
+            ctrl.set_payload(0.5)
+
+    logs = {}
+    for compiled in (False, True):
+        ctrl = scenarios.paper_controller(planar, compiled=compiled)
+        sim = sa.Simulator(ctrl, sa.StepForce([5.0, 0.0, -3.0], time=0.05))
+        logs[compiled] = sim.run(0.3, [0.95, -1.27], callback=payload_at)
+    agreement = Agreement()
+    for signal in ("q", "tau", "wrench_est"):
+        agreement.add(signal, logs[False].__dict__[signal], logs[True].__dict__[signal])
+    agreement.check(DRIFT)
+    # a loop of the user's own with the step kept in a variable
+    runs = []
+    for compiled in (False, True):
+        ctrl = scenarios.paper_controller(planar, compiled=compiled)
+        plant = sa.Plant(planar, sa.StepForce([5.0, 0.0, -3.0]))
+        q, v = np.array([0.95, -1.27]), np.zeros(2)
+        tau, step = ctrl.reset(q), ctrl.step
+        for k in range(200):
+            if k == 100:
+                ctrl.set_payload(0.5)
+            q, v = plant.integrate(k * 1e-3, q, v, tau, 1e-4, 10)
+            tau = step(q)
+        runs.append(q)
+    np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-8)
+
+
 # ---------------------------------------------------------------- the parts
 def test_log3_and_exp3_are_pinocchios():
     rng = np.random.default_rng(3)

@@ -304,6 +304,14 @@ def test_environment_attributes_set_are_checked_and_used(panda):
     step.value = np.array([1.0, 2.0, 3.0, 4.0])
     with pytest.raises(sa.ShapeError, match="value"):
         plant.wrench(0.0, q, v)
+    step.value = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    for mode in (None, True):  # a bad one offered is refused, the last one kept
+        plant = sa.Plant(panda, step, compiled=mode)
+        bad = sa.SpringDamperPlane([0, 0, 0.3], [0, 0, 1], 1000.0)
+        bad.point = np.array([0.0, 0.0, np.nan])
+        with pytest.raises(sa.NonFiniteError, match="point"):
+            plant.environment = bad
+        assert plant.environment is step and plant.wrench(0.0, q, v)[2] == pytest.approx(1.0)
 
 
 def test_the_environments_edges_as_the_python_ones(panda):

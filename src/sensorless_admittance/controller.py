@@ -272,8 +272,16 @@ class AdmittanceController:
         """
         engine = CompiledStep(self)
         engine.reload = self._load_and_step
+        old = self._engine
+        if old is not None:  # a loop that kept ``ctrl.step`` is sent on to the new engine's
+            old.mark_stale()
+            old.reload = self._forward
         self._engine = engine
         self.__dict__["step"] = engine.step  # ahead of the class's step, the numpy one
+
+    def _forward(self, q: ArrayLike) -> np.ndarray:
+        """A replaced engine's step: the controller's present one."""
+        return self.step(q)
 
     def _load_and_step(self, q: ArrayLike) -> np.ndarray:
         """The buffers take the Python objects, then the compiled step runs."""

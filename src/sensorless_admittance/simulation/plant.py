@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validation import positive_real
-from ..exceptions import ParameterError, ShapeError
+from ..exceptions import ParameterError, SensorlessAdmittanceError, ShapeError
 from ..friction import DryFriction
 from ..robot import RobotModel
 from . import environments
@@ -108,7 +108,7 @@ class Plant:
         self._environment = environment
         try:
             self._configure()
-        except ParameterError:  # compiled=True and no kernel for it: keep the last one
+        except SensorlessAdmittanceError:  # refused (no kernel, a bad attribute): keep the last
             if previous is not None:
                 self._environment = previous
             raise
@@ -339,10 +339,10 @@ class _CompiledPlant:
             "mass": [inertia.mass for inertia in inertias],
             "com": [inertia.lever for inertia in inertias],
             "inertia": [inertia.inertia.ravel() for inertia in inertias],
-            "armature": model.armature,
-            "R_f": frame.placement.rotation,
-            "p_f": frame.placement.translation,
-            "grav": model.gravity.vector,
+            "armature": model.armature.copy(),  # (the model's own arrays are live views)
+            "R_f": frame.placement.rotation.copy(),
+            "p_f": frame.placement.translation.copy(),
+            "grav": model.gravity.vector.copy(),
         }
         self._ints_fixed = {
             "frame": model.joints[frame.parentJoint].idx_v,

@@ -183,8 +183,9 @@ class Simulator:
         pending: deque[np.ndarray] = deque()  # torques computed, not yet applied
         watch = None if self.divergence is None else self.divergence.watch(ctrl)
         measure, clock, h, substeps = self.measure, time.perf_counter, self.plant_dt, self.substeps
-        # (the loop's methods, looked up once: a simulated step costs tens of microseconds)
-        set_reference, step, step_record = ctrl.set_reference, ctrl.step, ctrl.step_record
+        # (the loop's methods, looked up once: a simulated step costs tens of microseconds;
+        # not ctrl.step, which a compiled controller replaces when its model changes)
+        set_reference, step_record = ctrl.set_reference, ctrl.step_record
         ee_motion, plant_wrench, integrate = plant.ee_motion, plant.wrench, plant.integrate
         record_step, push, pop = log.record_step, pending.append, pending.popleft
         k = 0
@@ -194,7 +195,7 @@ class Simulator:
                 q_meas = measure(q)
                 if k == 0:
                     t0 = clock()
-                    tau = ctrl.reset(q_meas)
+                    ctrl.reset(q_meas)
                     if reference is not None:
                         set_reference(**reference(t))
                     elapsed = clock() - t0
@@ -202,7 +203,7 @@ class Simulator:
                     if reference is not None:
                         set_reference(**reference(t))
                     t0 = clock()
-                    tau = step(q_meas)
+                    ctrl.step(q_meas)
                     elapsed = clock() - t0
                 motion = ee_motion(q, v)
                 wrench = plant_wrench(t, q, v)  # the true one (MuJoCo: its contacts too)
@@ -216,11 +217,11 @@ class Simulator:
                         raise
                 if callback is not None:
                     callback(t, q, log.wrench[k], ctrl)
-                    tau = ctrl.tau  # (whatever the callback did to the controller)
                 if progress is not None and k % every == 0:
                     progress(k / n_steps)
                 if k == n_steps - 1:
                     break
+                tau = ctrl.tau  # (a copy: what the callback, if any, left)
                 push(tau)
                 if k == 0:  # the drives hold the first torque until the delayed ones arrive
                     pending.extend([tau] * self.delay)

@@ -440,18 +440,13 @@ def integrate(t: float, h: float, steps: int, q: np.ndarray, v: np.ndarray, tau:
             kv[j] = qdd[j]
             qs[j] = q0[j] + half * v0[j]
             vs[j] = v0[j] + half * qdd[j]
-        _accelerate(ts + 0.5 * h, qs, vs, F, ints)
-        for j in range(n):
-            kq[j] += 2.0 * vs[j]
-            kv[j] += 2.0 * qdd[j]
-            qs[j] = q0[j] + half * vs[j]
-            vs[j] = v0[j] + half * qdd[j]
-        _accelerate(ts + 0.5 * h, qs, vs, F, ints)
-        for j in range(n):
-            kq[j] += 2.0 * vs[j]
-            kv[j] += 2.0 * qdd[j]
-            qs[j] = q0[j] + h * vs[j]
-            vs[j] = v0[j] + h * qdd[j]
+        for reach in (half, h):  # stages 2 and 3, at the middle: on to the middle, the end
+            _accelerate(ts + 0.5 * h, qs, vs, F, ints)
+            for j in range(n):
+                kq[j] += 2.0 * vs[j]
+                kv[j] += 2.0 * qdd[j]
+                qs[j] = q0[j] + reach * vs[j]
+                vs[j] = v0[j] + reach * qdd[j]
         _accelerate(ts + h, qs, vs, F, ints)
         for j in range(n):
             q0[j] = q0[j] + sixth * (kq[j] + vs[j])

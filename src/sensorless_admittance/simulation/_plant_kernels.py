@@ -262,6 +262,24 @@ def _wrench(t: float, F: np.ndarray, ints: np.ndarray) -> None:
                         out[i] += fn * env[o + 3 + i]
 
 
+def _inertia_times(m: float, hx: float, hy: float, hz: float, Io: np.ndarray, x0: float,
+                   x1: float, x2: float, x3: float, x4: float,
+                   x5: float) -> tuple[float, ...]:  # fmt: skip
+    """``I x = (m x_l − h × x_a, h × x_l + I_O x_a)`` for a world-frame spatial inertia.
+
+    (Mass ``m``, first moment ``h = m c``, rotational inertia ``I_O`` about the
+    origin, row-major; ``x`` a motion ``(linear, angular)``.)
+    """
+    return (
+        m * x0 - (hy * x5 - hz * x4),
+        m * x1 - (hz * x3 - hx * x5),
+        m * x2 - (hx * x4 - hy * x3),
+        hy * x2 - hz * x1 + Io[0] * x3 + Io[1] * x4 + Io[2] * x5,
+        hz * x0 - hx * x2 + Io[3] * x3 + Io[4] * x4 + Io[5] * x5,
+        hx * x1 - hy * x0 + Io[6] * x3 + Io[7] * x4 + Io[8] * x5,
+    )
+
+
 def _accelerate(t: float, q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.ndarray) -> None:
     """``q̈ = M⁻¹ (τ − (C v + G − J₆ᵀ w(t)) − τ_f(v))`` into ``qdd`` (Plant.acceleration).
 
@@ -325,22 +343,16 @@ def _accelerate(t: float, q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.
         hx, hy, hz = m * cx, m * cy, m * cz
         cm[i] = m
         ch[i, 0], ch[i, 1], ch[i, 2] = hx, hy, hz
-        # f = I a + v ×* (I v), with I x = (m x_l − h × x_a, h × x_l + I_O x_a)
-        pl0 = m * vl0 - (hy * om2 - hz * om1)
-        pl1 = m * vl1 - (hz * om0 - hx * om2)
-        pl2 = m * vl2 - (hx * om1 - hy * om0)
-        pa0 = hy * vl2 - hz * vl1 + Io[0] * om0 + Io[1] * om1 + Io[2] * om2
-        pa1 = hz * vl0 - hx * vl2 + Io[3] * om0 + Io[4] * om1 + Io[5] * om2
-        pa2 = hx * vl1 - hy * vl0 + Io[6] * om0 + Io[7] * om1 + Io[8] * om2
-        frc[i, 0] = m * a0 - (hy * a5 - hz * a4) + (om1 * pl2 - om2 * pl1)
-        frc[i, 1] = m * a1 - (hz * a3 - hx * a5) + (om2 * pl0 - om0 * pl2)
-        frc[i, 2] = m * a2 - (hx * a4 - hy * a3) + (om0 * pl1 - om1 * pl0)
-        frc[i, 3] = (hy * a2 - hz * a1 + Io[0] * a3 + Io[1] * a4 + Io[2] * a5
-                     + om1 * pa2 - om2 * pa1 + vl1 * pl2 - vl2 * pl1)  # fmt: skip
-        frc[i, 4] = (hz * a0 - hx * a2 + Io[3] * a3 + Io[4] * a4 + Io[5] * a5
-                     + om2 * pa0 - om0 * pa2 + vl2 * pl0 - vl0 * pl2)  # fmt: skip
-        frc[i, 5] = (hx * a1 - hy * a0 + Io[6] * a3 + Io[7] * a4 + Io[8] * a5
-                     + om0 * pa1 - om1 * pa0 + vl0 * pl1 - vl1 * pl0)  # fmt: skip
+        # f = I a + v ×* (I v)
+        pl0, pl1, pl2, pa0, pa1, pa2 = _inertia_times(m, hx, hy, hz, Io, vl0, vl1, vl2, om0,
+                                                      om1, om2)  # fmt: skip
+        f0, f1, f2, f3, f4, f5 = _inertia_times(m, hx, hy, hz, Io, a0, a1, a2, a3, a4, a5)
+        frc[i, 0] = f0 + (om1 * pl2 - om2 * pl1)
+        frc[i, 1] = f1 + (om2 * pl0 - om0 * pl2)
+        frc[i, 2] = f2 + (om0 * pl1 - om1 * pl0)
+        frc[i, 3] = f3 + (om1 * pa2 - om2 * pa1 + vl1 * pl2 - vl2 * pl1)
+        frc[i, 4] = f4 + (om2 * pa0 - om0 * pa2 + vl2 * pl0 - vl0 * pl2)
+        frc[i, 5] = f5 + (om0 * pa1 - om1 * pa0 + vl0 * pl1 - vl1 * pl0)
     # the wrench on the frame's body, as a force at the origin, less (J₆ᵀ w)
     f, wr, pos = ints[I_FRAME], w.wrench, w.pos
     frc[f, 0] -= wr[0]
@@ -358,13 +370,8 @@ def _accelerate(t: float, q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.
         rhs[i] = w.tau[i] - s
         # M: the composite inertia times S, against S of the joint and its ancestors
         m, hx, hy, hz, Io = cm[i], ch[i, 0], ch[i, 1], ch[i, 2], cI[i]
-        sl0, sl1, sl2, sa0, sa1, sa2 = S[i, 0], S[i, 1], S[i, 2], S[i, 3], S[i, 4], S[i, 5]
-        f0 = m * sl0 - (hy * sa2 - hz * sa1)
-        f1 = m * sl1 - (hz * sa0 - hx * sa2)
-        f2 = m * sl2 - (hx * sa1 - hy * sa0)
-        f3 = hy * sl2 - hz * sl1 + Io[0] * sa0 + Io[1] * sa1 + Io[2] * sa2
-        f4 = hz * sl0 - hx * sl2 + Io[3] * sa0 + Io[4] * sa1 + Io[5] * sa2
-        f5 = hx * sl1 - hy * sl0 + Io[6] * sa0 + Io[7] * sa1 + Io[8] * sa2
+        f0, f1, f2, f3, f4, f5 = _inertia_times(m, hx, hy, hz, Io, S[i, 0], S[i, 1], S[i, 2],
+                                                S[i, 3], S[i, 4], S[i, 5])  # fmt: skip
         j = i
         while j >= 0:
             Mij = S[j, 0] * f0 + S[j, 1] * f1 + S[j, 2] * f2 + S[j, 3] * f3 + S[j, 4] * f4
@@ -461,6 +468,7 @@ if numba is not None:
     _v = jit(_v, forceinline=True)
     _kinematics = jit(_kinematics)
     _wrench = jit(_wrench)
+    _inertia_times = jit(_inertia_times, forceinline=True)
     _accelerate = jit(_accelerate)
     # the entry points, compiled for these types only
     _VEC = "float64[::1]"

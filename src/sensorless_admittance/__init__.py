@@ -18,7 +18,7 @@ command line, and is not loaded by ``import sensorless_admittance``.
 import logging
 
 from .admittance import AdmittanceFilter, AdmittanceState
-from .backstepping import BacksteppingLoop, InnerLoopOutput, InnerLoopTerms
+from .backstepping import BacksteppingLoop, InnerLoopOutput
 from .controller import AdmittanceController
 from .detection import FRANKA_JOINT_THRESHOLDS, CollisionDetector, CollisionThresholds
 from .dynamics import RobotDynamics, RobotState
@@ -74,7 +74,7 @@ from .observers import (
     available_observers,
     make_observer,
 )
-from .reference import ReferenceLimits, ReferenceShaper, TaskTarget
+from .reference import ReferenceLimits, TaskTarget
 from .robot import RobotModel
 from .robot_data import planar_2dof_urdf
 from .simulation import (
@@ -131,7 +131,6 @@ __all__ = [
     "IdentificationResult",
     "IdentifiedPayload",
     "InnerLoopOutput",
-    "InnerLoopTerms",
     "InvalidArgumentError",
     "InvalidAxisError",
     "LogFileError",
@@ -151,7 +150,6 @@ __all__ = [
     "ParameterWarning",
     "Plant",
     "ReferenceLimits",
-    "ReferenceShaper",
     "RobotDynamics",
     "RobotModel",
     "RobotState",

@@ -2,14 +2,105 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ._discrete import zoh
+from ._jit import kernel, take, take3
 from ._validation import as_gain_matrix, as_vector, positive_real, readonly
 from .exceptions import ParameterError
+
+LEVELS_PER_OCTAVE = 8
+"""Damping scales a period can switch between: ``2^(j / 8)``, j ≥ 0."""
+
+
+class AdmittanceParams(NamedTuple):
+    """The filter per period.
+
+    Attributes:
+        ladder: The step matrix mapping ``[e, ė, F]`` to ``[e⁺, ė⁺, ë⁺]`` per damping
+            level (levels x 3m x 3m).
+        band: The deadband per task axis (m,) [N, N·m].
+        flags: ``[per axis, deadband]`` (2,) (int): the step matrices couple no two
+            axes; a deadband is set.
+    """
+
+    ladder: np.ndarray
+    band: np.ndarray
+    flags: np.ndarray
+
+
+class AdmittanceRecord(NamedTuple):
+    """The filter's state.
+
+    Attributes:
+        x: ``[e, ė, ë]`` (3m,).
+        x_in: Scratch ``[e, ė, F]`` (3m,).
+        level: The damping level in use (1,) (int): ``C_d · 2^(level / 8)``.
+        asked: The factor the contact-stability mechanism last asked for (1,).
+    """
+
+    x: np.ndarray
+    x_in: np.ndarray
+    level: np.ndarray
+    asked: np.ndarray
+
+
+@kernel
+def admittance_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, m: int, levels: int
+) -> tuple[AdmittanceParams, AdmittanceRecord, int, int]:
+    """The filter's records in the step's buffers."""
+    ladder, ob = take3(B, ob, levels, 3 * m, 3 * m)
+    band, ob = take(B, ob, m)
+    flags, oi = take(I, oi, 2)
+    x, ob = take(B, ob, 3 * m)
+    x_in, ob = take(B, ob, 3 * m)
+    level, oi = take(I, oi, 1)
+    asked, ob = take(B, ob, 1)
+    return AdmittanceParams(ladder, band, flags), AdmittanceRecord(x, x_in, level, asked), ob, oi
+
+
+@kernel
+def deadband(ap: AdmittanceParams, wrench: np.ndarray) -> None:
+    """``F ← sign(F) max(|F| − band, 0)`` per axis, where a deadband is set."""
+    if ap.flags[1]:
+        for a in range(wrench.size):
+            x = wrench[a]
+            mag = max(abs(x) - ap.band[a], 0.0)
+            wrench[a] = (1.0 if x > 0 else (-1.0 if x < 0 else 0.0)) * mag
+
+
+@kernel
+def level_of(factor: float) -> int:
+    """The ladder level nearest a damping factor ``2^(level / 8)``."""
+    return round(LEVELS_PER_OCTAVE * math.log2(factor))
+
+
+@kernel
+def admittance_step(ap: AdmittanceParams, ar: AdmittanceRecord, wrench: np.ndarray) -> None:
+    """One period under the wrench: ``[e, ė, ë] ← step(level) [e, ė, F]`` (exact ZOH)."""
+    m = wrench.size
+    x, xi = ar.x, ar.x_in
+    for a in range(2 * m):
+        xi[a] = x[a]
+    for a in range(m):
+        xi[2 * m + a] = wrench[a]
+    step = ap.ladder[ar.level[0]]
+    if ap.flags[0]:  # 3 x 3 per axis: the other entries are zeros
+        for a in range(m):
+            for r in range(a, 3 * m, m):
+                f = xi[2 * m + a]
+                x[r] = step[r, a] * xi[a] + step[r, m + a] * xi[m + a] + step[r, 2 * m + a] * f
+    else:
+        for r in range(3 * m):
+            s = 0.0
+            for c in range(3 * m):
+                s += step[r, c] * xi[c]
+            x[r] = s
 
 
 class AdmittanceState(NamedTuple):
@@ -76,17 +167,11 @@ class AdmittanceFilter:
         inp[dim:] = minv
         self._lin, self._inp = lin, inp
         self._dt: float | None = None
-        self._level = 0  # the damping is C_d · 2^(level / _LEVELS_PER_OCTAVE)
-        self._steps: dict[int, np.ndarray] = {}  # step matrix per level, for the period _dt
-        self._state = self._rest()
-
-    _LEVELS_PER_OCTAVE = 8  # damping scales a period can switch between: 2^(1/8) apart
-
-    def _rest(self) -> AdmittanceState:
-        zeros = readonly(np.zeros(3 * self._m))
-        m = self._m
-        self._ev = zeros[: 2 * m]  # [e, ė]: a view of the state's own buffer
-        return AdmittanceState(zeros[:m], zeros[m : 2 * m], zeros[2 * m :])
+        self.params: AdmittanceParams | None = None  # for a period (set_period)
+        self.record = AdmittanceRecord(
+            np.zeros(3 * dim), np.zeros(3 * dim), np.zeros(1, np.int64), np.ones(1)
+        )
+        self._band = np.zeros(dim)
 
     @property
     def mass(self) -> np.ndarray:
@@ -99,30 +184,43 @@ class AdmittanceFilter:
         return self._damping.copy()
 
     @property
+    def stiffness(self) -> np.ndarray:
+        """``K_d`` (m x m)."""
+        return self._stiffness.copy()
+
+    @property
     def damping_scale(self) -> float:
         """The factor on ``C_d`` in use (1: the damping as given; see :meth:`set_damping_scale`)."""
-        return float(2.0 ** (self._level / self._LEVELS_PER_OCTAVE))
+        return float(2.0 ** (int(self.record.level[0]) / LEVELS_PER_OCTAVE))
 
     def set_damping_scale(self, scale: float) -> float:
         """Use ``scale · C_d`` as the damping from the next step on; return the factor used.
 
         The factor is rounded to the nearest of a geometric ladder
         ``2^(j/8)`` (j ≥ 0, so never below 1), each with its exact ZOH step
-        computed once: switching costs nothing after the first time. The
-        state ``(e, ė)`` is continuous across a switch; ``ë`` is not.
+        computed once: switching costs nothing. The state ``(e, ė)`` is
+        continuous across a switch; ``ë`` is not.
+
+        Raises:
+            ParameterError: ``scale`` is below 1, or above the ladder's top
+                (:meth:`set_period`'s ``top``).
         """
         if not np.isfinite(scale) or scale < 1.0:
             raise ParameterError("scale", scale, "finite and >= 1")
-        self._level = int(round(self._LEVELS_PER_OCTAVE * np.log2(scale)))
+        level = level_of(float(scale))
+        if self.params is not None and level >= self.params.ladder.shape[0]:
+            top = 2.0 ** ((self.params.ladder.shape[0] - 1) / LEVELS_PER_OCTAVE)
+            raise ParameterError("scale", scale, f"at most {top:g} (the ladder's top)")
+        self.record.level[0] = level
         return self.damping_scale
 
-    def _step_matrix_for(self, level: int, dt: float) -> np.ndarray:
+    def step_matrix(self, level: int, dt: float) -> np.ndarray:
         """The matrix mapping ``[e, ė, F]`` to ``[e⁺, ė⁺, ë⁺]`` at damping level ``level``."""
         m = self._m
         lin = self._lin
         if level:
             lin = lin.copy()
-            lin[m:, m:] *= 2.0 ** (level / self._LEVELS_PER_OCTAVE)
+            lin[m:, m:] *= 2.0 ** (level / LEVELS_PER_OCTAVE)
         phi, gamma = zoh(lin, self._inp, dt)
         # one matrix maps [e, ė, F] to [e⁺, ė⁺, ë⁺] with ë⁺ = M⁻¹(F − C ė⁺ − K e⁺)
         acc_of_state = lin[m:]  # [−M⁻¹K, −M⁻¹C]
@@ -133,30 +231,45 @@ class AdmittanceFilter:
         step[2 * m :, 2 * m :] = acc_of_state @ gamma + self._mass_inv
         return step
 
-    @property
-    def stiffness(self) -> np.ndarray:
-        """``K_d`` (m x m)."""
-        return self._stiffness.copy()
+    def set_period(self, dt: float, top: float = 1.0, deadband: np.ndarray | None = None) -> None:
+        """The parameter record for period ``dt``: damping levels up to ``top`` times ``C_d``.
+
+        Args:
+            dt: Control period [s].
+            top: The largest damping factor the ladder has a step for.
+            deadband: Per task axis [N, N·m], or ``None``.
+        """
+        dt = positive_real(dt, "dt")
+        levels = max(level_of(float(top)), int(self.record.level[0])) + 1
+        m = self._m
+        ladder = np.array([self.step_matrix(level, dt) for level in range(levels)])
+        axis = np.arange(3 * m) % m
+        per_axis = not np.any(ladder[:, axis[:, None] != axis[None, :]])
+        band = np.zeros(m) if deadband is None else np.asarray(deadband, float)
+        flags = np.array([per_axis, deadband is not None], np.int64)
+        self.params = AdmittanceParams(readonly(ladder), readonly(band), readonly(flags))
+        self._dt = dt
 
     @property
     def state(self) -> AdmittanceState:
-        """``(e, ė, ë)`` after the last step."""
-        return self._state
+        """``(e, ė, ë)`` after the last step (read-only copies)."""
+        x, m = readonly(self.record.x.copy()), self._m
+        return AdmittanceState(x[:m], x[m : 2 * m], x[2 * m :])
 
     @property
     def displacement(self) -> np.ndarray:
         """``e = x_c − x_d`` [m, rad]."""
-        return self._state.displacement
+        return self.state.displacement
 
     @property
     def velocity(self) -> np.ndarray:
         """``ė`` [m/s, rad/s]."""
-        return self._state.velocity
+        return self.state.velocity
 
     @property
     def acceleration(self) -> np.ndarray:
         """``ë`` at the last step [m/s², rad/s²]."""
-        return self._state.acceleration
+        return self.state.acceleration
 
     def static_displacement(self, wrench: ArrayLike) -> np.ndarray:
         """Rest displacement ``K_d⁻¹ F`` for a constant wrench [m, rad].
@@ -172,24 +285,17 @@ class AdmittanceFilter:
 
     def reset(self) -> None:
         """Zero displacement and velocity: the commanded pose equals the reference."""
-        self._state = self._rest()
+        self.record.x[:] = 0.0
 
-    def step(self, wrench: np.ndarray, dt: float) -> AdmittanceState:
+    def step(self, wrench: ArrayLike, dt: float) -> AdmittanceState:
         """Advance one period under the wrench estimate; return ``(e, ė, ë)``.
 
         Args:
-            wrench: ``F̂_c`` in task-axis order (m,) [N, N·m]; not copied, not checked.
+            wrench: ``F̂_c`` in task-axis order (m,) [N, N·m].
             dt: Period [s].
         """
-        m = self._m
-        if dt != self._dt:
-            self._dt = positive_real(dt, "dt")
-            self._steps = {}
-        step = self._steps.get(self._level)
-        if step is None:
-            step = self._steps[self._level] = self._step_matrix_for(self._level, self._dt)
-        out = step @ np.concatenate((self._ev, wrench))
-        out.setflags(write=False)
-        self._ev = out[: 2 * m]
-        self._state = AdmittanceState(out[:m], out[m : 2 * m], out[2 * m :])
-        return self._state
+        if dt != self._dt or self.params is None:
+            self.set_period(dt)
+        assert self.params is not None
+        admittance_step(self.params, self.record, as_vector(wrench, self._m, "wrench"))
+        return self.state

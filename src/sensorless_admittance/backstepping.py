@@ -8,10 +8,152 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import as_gain_matrix, as_vector
-from .dynamics import RobotState
+from ._jit import kernel, take, take2
+from ._validation import as_gain_matrix, as_vector, readonly
+from .dynamics import DynamicsState, RobotState
 from .exceptions import ParameterWarning
 from .robot import RobotModel
+
+
+class InnerParams(NamedTuple):
+    """The loop's gains.
+
+    Attributes:
+        k1, k2: (m x m) [1/s].
+        k_sum, k_prod: Their diagonals' sum and product (m,) (for diagonal gains).
+        kn, dn: The posture's stiffness [1/s²] and damping [1/s] per joint (n,).
+        flags: ``[diagonal, redundant]`` (2,) (int).
+        sigma_thr: The singularity threshold, below which the posture term acts (1,).
+    """
+
+    k1: np.ndarray
+    k2: np.ndarray
+    k_sum: np.ndarray
+    k_prod: np.ndarray
+    kn: np.ndarray
+    dn: np.ndarray
+    flags: np.ndarray
+    sigma_thr: np.ndarray
+
+
+class InnerState(NamedTuple):
+    """The posture, and the loop's terms of the last step.
+
+    Attributes:
+        posture: The joint posture of the null-space term (n,).
+        rhs: What the task asks of ``J q̈``, ``α̇1 − J̇ x̂2 − k2 ẑ2`` (m,).
+        qdd0: The posture term ``q̈0`` (n,), zero where it is not used.
+        qdd: The commanded joint acceleration, the disturbance cancelled (n,).
+        tau: The torque ``n + M q̈`` before the limits (n,).
+        dx, tm: Scratch (m,).
+    """
+
+    posture: np.ndarray
+    rhs: np.ndarray
+    qdd0: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+    dx: np.ndarray
+    tm: np.ndarray
+
+
+@kernel
+def inner_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, m: int
+) -> tuple[InnerParams, InnerState, int, int]:
+    """The loop's records in the step's buffers."""
+    k1, ob = take2(B, ob, m, m)
+    k2, ob = take2(B, ob, m, m)
+    k_sum, ob = take(B, ob, m)
+    k_prod, ob = take(B, ob, m)
+    kn, ob = take(B, ob, n)
+    dn, ob = take(B, ob, n)
+    flags, oi = take(I, oi, 2)
+    sigma_thr, ob = take(B, ob, 1)
+    posture, ob = take(B, ob, n)
+    rhs, ob = take(B, ob, m)
+    qdd0, ob = take(B, ob, n)
+    qdd, ob = take(B, ob, n)
+    tau, ob = take(B, ob, n)
+    dx, ob = take(B, ob, m)
+    tm, ob = take(B, ob, m)
+    ip = InnerParams(k1, k2, k_sum, k_prod, kn, dn, flags, sigma_thr)
+    return ip, InnerState(posture, rhs, qdd0, qdd, tau, dx, tm), ob, oi
+
+
+@kernel
+def torque_of(ds: DynamicsState, qdd: np.ndarray, out: np.ndarray) -> None:
+    """``out ← n + M q̈`` (the torque that commands ``q̈``)."""
+    n = qdd.size
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += ds.M[i, j] * qdd[j]
+        out[i] = ds.nle[i] + s
+
+
+@kernel
+def inner(
+    ip: InnerParams,
+    ist: InnerState,
+    ds: DynamicsState,
+    dist: np.ndarray,
+    z1: np.ndarray,
+    vel: np.ndarray,
+    acc: np.ndarray,
+    hand: np.ndarray,
+) -> None:
+    """The torque of eq. (14) into ``ist.tau`` (see :class:`BacksteppingLoop`).
+
+    ``z1`` the task error ``x − x_c``, ``vel`` and ``acc`` the commanded task
+    velocity and acceleration, ``hand`` the hand's task velocity ``J x̂2``.
+    """
+    n, m = ds.v.size, z1.size
+    dx, rhs = ist.dx, ist.rhs
+    for a in range(m):
+        dx[a] = hand[a] - vel[a]  # ẑ2 = dx + k1 z1
+    if ip.flags[0]:
+        # α̇1 − J̇x̂2 − k2 ẑ2 = ẍc − (k1 + k2) dx − k2 k1 z1 − J̇x̂2
+        for a in range(m):
+            rhs[a] = acc[a] - ip.k_sum[a] * dx[a] - ip.k_prod[a] * z1[a] - ds.jdot_v[a]
+    else:
+        for a in range(m):  # tm ← dx + k1 z1
+            s = 0.0
+            for b in range(m):
+                s += ip.k1[a, b] * z1[b]
+            ist.tm[a] = dx[a] + s
+        for a in range(m):
+            s1 = 0.0
+            s2 = 0.0
+            for b in range(m):
+                s1 += ip.k1[a, b] * dx[b]
+                s2 += ip.k2[a, b] * ist.tm[b]
+            rhs[a] = acc[a] - s1 - s2 - ds.jdot_v[a]
+    if ip.flags[1] or ds.sigma[0] < ip.sigma_thr[0]:
+        # redundant arm, or near a singularity: there the damped J⁺J falls short of I
+        # in the directions the task no longer controls, and the posture term damps
+        # them (otherwise the arm coasts through the singular pose)
+        # J⁺ rhs + (I − J⁺J) q̈0 = J⁺ (rhs − J q̈0) + q̈0: one pseudo-inverse product
+        for j in range(n):
+            ist.qdd0[j] = -ip.kn[j] * (ds.q[j] - ist.posture[j]) - ip.dn[j] * ds.v[j]
+        for a in range(m):
+            s = 0.0
+            for j in range(n):
+                s += ds.J[a, j] * ist.qdd0[j]
+            ist.tm[a] = rhs[a] - s
+        for j in range(n):
+            s = 0.0
+            for a in range(m):
+                s += ds.J_pinv[j, a] * ist.tm[a]
+            ist.qdd[j] = s + ist.qdd0[j] - dist[j]
+    else:
+        for j in range(n):
+            ist.qdd0[j] = 0.0
+            s = 0.0
+            for a in range(m):
+                s += ds.J_pinv[j, a] * rhs[a]
+            ist.qdd[j] = s - dist[j]
+    torque_of(ds, ist.qdd, ist.tau)
 
 
 class InnerLoopOutput(NamedTuple):
@@ -26,21 +168,6 @@ class InnerLoopOutput(NamedTuple):
 
     torque: np.ndarray
     acceleration: np.ndarray
-
-
-class InnerLoopTerms(NamedTuple):
-    """The parts of the inner loop's joint acceleration (for the joint-limit guard).
-
-    The arm's acceleration, the disturbance cancelled, is
-    ``J⁺ (task − J posture) + posture``.
-
-    Attributes:
-        task: What the task asks of ``J q̈``, ``α̇1 − J̇ x̂2 − k2 ẑ2`` (m,).
-        posture: The posture term ``q̈0`` (n,), zero where it is not used.
-    """
-
-    task: np.ndarray
-    posture: np.ndarray
 
 
 class BacksteppingLoop:
@@ -98,17 +225,24 @@ class BacksteppingLoop:
                     ParameterWarning,
                     stacklevel=3,
                 )
-        self._redundant = m < n
-        self._sigma_thr = robot.singularity_threshold
-        self._diagonal = not (
+        diagonal = not (
             np.any(self._k1 - np.diag(np.diag(self._k1)))
             or np.any(self._k2 - np.diag(np.diag(self._k2)))
         )
-        self._k_sum = np.diag(self._k1) + np.diag(self._k2)
-        self._k_prod = np.diag(self._k1) * np.diag(self._k2)
-        self._posture = robot.neutral()
-        self._zeros = np.zeros(n)
-        self._zeros.setflags(write=False)
+        self.params = InnerParams(
+            readonly(self._k1),
+            readonly(self._k2),
+            readonly(np.diag(self._k1) + np.diag(self._k2)),
+            readonly(np.diag(self._k1) * np.diag(self._k2)),
+            readonly(self._kn),
+            readonly(self._dn),
+            readonly(np.array([diagonal, m < n], np.int64)),
+            readonly(np.array([robot.singularity_threshold])),
+        )
+        self.state = InnerState(
+            robot.neutral(), np.zeros(m), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(m),
+            np.zeros(m),
+        )  # fmt: skip
 
     @property
     def k1(self) -> np.ndarray:
@@ -123,11 +257,11 @@ class BacksteppingLoop:
     @property
     def posture(self) -> np.ndarray:
         """Joint posture of the null-space term."""
-        return self._posture.copy()
+        return self.state.posture.copy()
 
     def set_posture(self, q: ArrayLike) -> None:
         """Set the posture the null-space term pulls towards (copied)."""
-        self._posture = as_vector(q, self._posture.size, "posture")
+        self.state.posture[:] = as_vector(q, self.state.posture.size, "posture")
 
     def torque(
         self,
@@ -139,47 +273,19 @@ class BacksteppingLoop:
     ) -> InnerLoopOutput:
         """Joint torque of eq. (14) at ``state`` (computed at ``q`` and ``x̂2``).
 
-        Returns the torque and the joint acceleration it commands (arguments
-        as for :meth:`command`).
-        """
-        return self.command(state, disturbance, z1, xc_dot, xc_ddot)[0]
-
-    def command(
-        self,
-        state: RobotState,
-        disturbance: np.ndarray,
-        z1: np.ndarray,
-        xc_dot: np.ndarray,
-        xc_ddot: np.ndarray,
-        task_velocity: np.ndarray | None = None,
-    ) -> tuple[InnerLoopOutput, InnerLoopTerms]:
-        """The torque of eq. (14) with the terms it is made of.
-
         Args:
             state: Robot state at the measured ``q`` and the velocity estimate.
             disturbance: ``d̂`` [rad/s²].
             z1: Task error ``x − x_c`` [m, rad].
             xc_dot: Commanded task velocity ``ẋ_c``.
             xc_ddot: Commanded task acceleration ``ẍ_c``.
-            task_velocity: ``J x̂2`` if the caller has it (computed here otherwise).
+
+        Returns the torque and the joint acceleration it commands.
         """
-        J = state.J
-        hand = J @ state.v if task_velocity is None else task_velocity
-        dx = hand - xc_dot  # ẑ2 = dx + k1 z1
-        if self._diagonal:
-            # α̇1 − J̇x̂2 − k2 ẑ2 = ẍc − (k1 + k2) dx − k2 k1 z1 − J̇x̂2
-            rhs = xc_ddot - self._k_sum * dx - self._k_prod * z1 - state.Jdot_v
-        else:
-            k1z1 = self._k1 @ z1
-            rhs = xc_ddot - self._k1 @ dx - self._k2 @ (dx + k1z1) - state.Jdot_v
-        if self._redundant or state.sigma_min < self._sigma_thr:
-            # redundant arm, or near a singularity: there the damped J⁺J falls short of I
-            # in the directions the task no longer controls, and the posture term damps
-            # them (otherwise the arm coasts through the singular pose)
-            # J⁺ rhs + (I − J⁺J) q̈0 = J⁺ (rhs − J q̈0) + q̈0: one pseudo-inverse product
-            qdd0 = -self._kn * (state.q - self._posture) - self._dn * state.v
-            qdd = state.J_pinv @ (rhs - J @ qdd0) + qdd0 - disturbance
-        else:
-            qdd0 = self._zeros
-            qdd = state.J_pinv @ rhs - disturbance
-        return InnerLoopOutput(state.nle + state.M @ qdd, qdd), InnerLoopTerms(rhs, qdd0)
+        ds = DynamicsState(
+            state.q, state.v, state.M, state.nle, state.J, state.J_pinv, state.Jdot_v,
+            state.position, state.rotation, np.array([state.sigma_min]), np.zeros(0),
+        )  # fmt: skip
+        f = [np.asarray(x, float) for x in (disturbance, z1, xc_dot, xc_ddot)]
+        inner(self.params, self.state, ds, f[0], f[1], f[2], f[3], state.J @ state.v)
+        return InnerLoopOutput(readonly(self.state.tau.copy()), readonly(self.state.qdd.copy()))

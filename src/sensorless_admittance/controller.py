@@ -1,24 +1,34 @@
-"""Force-sensorless admittance controller: observer + outer admittance + inner backstepping."""
+"""Force-sensorless admittance controller: observer + outer admittance + inner backstepping.
+
+The controller builds the parts (:mod:`~sensorless_admittance.pipeline` lists
+them in the order they run), keeps every part's state in two flat buffers and
+steps them with the pipeline's kernels, compiled or as Python. The Python
+objects a user reads (``ctrl.observer``, ``ctrl.admittance``, ``ctrl.estimate``,
+``ctrl.status``) are views of that state: nothing is synchronised.
+"""
 
 from __future__ import annotations
 
 import os
 import warnings
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from . import pipeline
+from ._jit import numba_available
 from ._validation import as_vector, positive_real, readonly
-from .admittance import AdmittanceFilter
-from .backstepping import BacksteppingLoop, InnerLoopOutput
-from .compiled import CompiledStep, unsupported
+from .admittance import LEVELS_PER_OCTAVE, AdmittanceFilter
+from .backstepping import BacksteppingLoop
 from .detection import CollisionDetector, CollisionThresholds
-from .dynamics import RobotState
+from .dynamics import params as dynamics_params
+from .dynamics import pinocchio_views
 from .exceptions import (
     InvalidArgumentError,
     ModelMismatchError,
+    NonFiniteError,
     NotAtRestError,
     NotResetError,
     ParameterError,
@@ -26,13 +36,27 @@ from .exceptions import (
     ShapeError,
     SingularityWarning,
 )
-from .limits import JointLimitGuard
+from .limits import JointLimitGuard, limiter_params, rate_of, torque_limits_of
 from .observers.base import Observer, ObserverEstimate
-from .reference import ReferenceLimits, ReferenceShaper, TaskTarget
+from .reference import (
+    REF,
+    REFLEX,
+    TARGET,
+    Pose,
+    ReferenceLimits,
+    TaskTarget,
+    new_id,
+    reference_params,
+    target_of,
+)
 from .robot import RobotModel
 from .stability import ContactStability, ContactStabilizer
 from .status import Status
 from .supervision import MeasurementSupervisor
+from .tare import TareParams
+
+_WORLD = pin.Convention.WORLD
+_FLOAT = np.dtype(np.float64)
 
 
 class StepRecord(NamedTuple):
@@ -127,16 +151,15 @@ class AdmittanceController:
             estimate oscillates in contact, and holds it until the contact
             ends (:class:`~sensorless_admittance.ContactStability`; on by
             default); ``None`` keeps the damping as given.
-        compiled: ``True`` steps with the compiled kernels
-            (:class:`~sensorless_admittance.compiled.CompiledStep`, numba:
-            the same numbers, several times faster), compiled here, never
-            inside a step; ``False`` with the numpy step, the readable
-            reference; ``None`` (default) compiled where numba is installed
-            and the controller's parts have kernels (every observer and
-            friction model of the library), numpy otherwise, or as the
-            environment variable ``SENSORLESS_ADMITTANCE_STEP`` says
-            (``numpy`` or ``compiled``), to compare the two on a program
-            unchanged.
+        compiled: ``True`` steps with the step's kernels compiled by numba
+            (:mod:`~sensorless_admittance.pipeline`: the same functions, the
+            same numbers, tens of times faster), compiled here, never inside
+            a step; ``False`` runs the very same functions as Python (slow,
+            for reading and debugging); ``None`` (default) compiled where
+            numba is installed and the controller's parts have kernels
+            (every observer and friction model of the library), Python
+            otherwise, or as the environment variable
+            ``SENSORLESS_ADMITTANCE_STEP`` says (``python`` or ``compiled``).
 
     Whatever the limits change, the observer is told the torque actually
     applied, so its estimates stay consistent. :attr:`status` says after each
@@ -195,30 +218,19 @@ class AdmittanceController:
                 ParameterWarning,
                 stacklevel=2,
             )
-        self._limits = self._torque_limits(robot, torque_limits)
-        self._rate_limit = self._rate(robot, torque_rate_limit)
-        self._max_change = None if self._rate_limit is None else self._rate_limit * self._dt
-        self._status = Status(0)
+        self._limits = torque_limits_of(robot, torque_limits)
+        self._rate_limit = None if torque_rate_limit is None else rate_of(robot, torque_rate_limit)
         if reference_limits is not None and not isinstance(reference_limits, ReferenceLimits):
             raise InvalidArgumentError(
                 "reference_limits", "a ReferenceLimits or None", reference_limits
             )
-        self._shaper = ReferenceShaper(self._task, reference_limits, self._dt)
+        self._reference_limits = reference_limits
         self._supervisor = MeasurementSupervisor(robot, self._dt, max_jump, max_rejections)
         self._joint_guard = (
             None
             if joint_limit_margin is None
             else JointLimitGuard(robot, joint_limit_margin, dt=self._dt)
         )
-        self._target: TaskTarget | None = None  # what set_reference asked for
-        self._ref: TaskTarget | None = None  # the shaped reference of the last step
-        self._cmd: TaskTarget | None = None
-        self._applied: InnerLoopOutput | None = None  # torque of the last step, as applied
-        self._sigma_anchor = np.inf  # σ_min(J) where its trend last changed
-        self._sigma_falling = False  # σ_min(J) has been falling since then
-        self._sigma_band = 1e-3 * robot.singularity_threshold
-        self._held_back = False  # the reference was held back by the lead last period
-        self._tare: np.ndarray | None = None  # joint-space zero of the estimate
         if collision_thresholds is not None and not isinstance(
             collision_thresholds, CollisionThresholds
         ):
@@ -228,11 +240,6 @@ class AdmittanceController:
         self._detector = (
             None if collision_thresholds is None else CollisionDetector(robot, collision_thresholds)
         )
-        self._reflex = False  # the collision reflex holds the task
-        self._reflex_target: TaskTarget | None = None  # where the hand was caught
-        self._handover = np.zeros(robot.nv)  # estimate change of a set_payload, fading in
-        self._handover_left = 0.0
-        self._zero_task = readonly(np.zeros(robot.task_dim))
         self._deadband = None
         if deadband is not None:
             band = np.array(np.broadcast_to(np.asarray(deadband, float), (robot.task_dim,)))
@@ -248,74 +255,160 @@ class AdmittanceController:
             if contact_stability is None
             else ContactStabilizer(contact_stability, self._task, self._dt)
         )
-        self._damping_asked = 1.0  # the factor the stabilizer last asked for
-        self._torque_mean = np.zeros(robot.nv)  # short-time mean of the residual τ̂_ext
-        self._mean_gain = self._dt / (self._TARE_WINDOW + self._dt)
-        self._wrench = np.zeros(robot.task_dim)  # what the admittance was given last
-        # the compiled step: its buffers hold the state while it steps (see compiled.py)
-        self._engine: CompiledStep | None = None
         if compiled is None:
             chosen = os.environ.get("SENSORLESS_ADMITTANCE_STEP", "")
-            if chosen not in ("", "numpy", "compiled"):
+            if chosen not in ("", "python", "compiled"):
                 raise ParameterError(
-                    "SENSORLESS_ADMITTANCE_STEP", chosen, '"numpy", "compiled" or unset'
+                    "SENSORLESS_ADMITTANCE_STEP", chosen, '"python", "compiled" or unset'
                 )
             compiled = chosen == "compiled" or (chosen == "" and unsupported(self) is None)
-        if compiled:
-            self._use_compiled_step()
+        elif compiled:
+            reason = unsupported(self)
+            if reason is not None:
+                raise ParameterError("compiled", True, f"possible here: {reason}")
+        self._compiled = bool(compiled)
+        self._started = False
+        self._build()
 
-    def _use_compiled_step(self) -> None:
-        """Step with a :class:`CompiledStep` of the present settings and model.
+    # --------------------------------------------------------------- building
+    def _build(self) -> None:
+        """The buffers, every part's records in them, and the step over them."""
+        robot, obs = self._robot, self._observer
+        n, m = robot.nv, robot.task_dim
+        top = 1.0 if self._stabilizer is None else self._stabilizer.settings.max_factor
+        self._admittance.set_period(self._dt, top, self._deadband)
+        levels = self._admittance.params.ladder.shape[0]  # type: ignore[union-attr]
+        header = [n, robot.nq, m, obs.order, levels, 0]
+        big, ints = np.empty(1 << 18), np.zeros(1 << 12, np.int64)
+        ints[: pipeline.HEADER] = header
+        _, ob, oi = pipeline.step_views(big, ints)
+        _, _, ob, oi = obs.layout(big, ints, ob, oi)
+        B, I = np.zeros(ob), np.zeros(oi + 9, np.int64)
+        header[pipeline.H_PIN] = oi
+        I[: pipeline.HEADER] = header
+        s, ob, oi = pipeline.step_views(B, I)
+        op, os_, _, _ = obs.layout(B, I, ob, oi)
+        self._B, self._I, self._s = B, I, s
+        # the settings
+        task, _ = self._task.records()
+        dp, fp = dynamics_params(robot)
+        tare = TareParams(np.array([self._dt / (self._TARE_WINDOW + self._dt), self._HANDOVER,
+                                    self._dt]))  # fmt: skip
+        sigma_band = 1e-3 * robot.singularity_threshold
+        rp = reference_params(self._task, self._reference_limits, self._dt, self._REFLEX_LEAD,
+                              sigma_band)  # fmt: skip
+        lp = limiter_params(n, self._limits, self._rate_limit, self._dt)
+        parts = [(task, s.task), (dp, s.dp), (fp, s.fp), (self._supervisor.params, s.sp),
+                 (tare, s.tp), (rp, s.rp), (self._admittance.params, s.ap),
+                 (self._inner.params, s.ip), (lp, s.lp)]  # fmt: skip
+        for part, on, views in (
+            (self._detector, s.det.on, s.det),
+            (self._stabilizer, s.stp.on, s.stp),
+            (self._joint_guard, s.gp.on, s.gp),
+        ):
+            if part is None:
+                on[0] = 0
+            else:
+                parts.append((part.params, views))
+        for values, views in parts:
+            _copy(values, views)
+        s.ctl.dt[0] = self._dt
+        s.ds.lowest[0] = 1.0
+        # the state: the parts keep theirs in the buffers from now on
+        _copy(self._supervisor.state, s.ss)
+        self._supervisor.state = s.ss
+        _copy(self._admittance.record, s.ar)
+        self._admittance.record = s.ar
+        self._admittance.params = s.ap
+        _copy(self._inner.state, s.ist)
+        self._inner.state = s.ist
+        if self._stabilizer is not None:
+            _copy(self._stabilizer.state, s.sts)
+            self._stabilizer.state = s.sts
+        obs.attach(op, os_, s.est, s.ds, s.dw)
+        self._op, self._os = op, os_
+        self._views()
+        self._pinocchio()
+        self._engine = pipeline.compile_step(type(obs).views) if self._compiled else None
+        self._bind()
 
-        The engine's ``step`` becomes this controller's: ``step`` then costs
-        no Python call of its own.
-        """
-        engine = CompiledStep(self)
-        engine.reload = self._load_and_step
-        old = self._engine
-        if old is not None:  # a loop that kept ``ctrl.step`` is sent on to the new engine's
-            old.mark_stale()
-            old.reload = self._forward
-        self._engine = engine
-        self.__dict__["step"] = engine.step  # ahead of the class's step, the numpy one
+    def _views(self) -> None:
+        """Read-only views of what a log reads every step (no copies)."""
+        s = self._s
+        m = self._task.dim
+        ro = readonly
+        self._record = (
+            ro(s.ds.v.view()), ro(s.est.wrench.view()), ro(s.est.torque.view()),
+            ro(s.rs.cmd.pos.view()), ro(s.rs.cmd.rot.view()), ro(s.rs.ref.pos.view()),
+            ro(s.rs.ref.rot.view()), ro(s.ar.x[:m].view()),
+        )  # fmt: skip
+        self._tau = ro(s.ctl.tau.view())
 
-    def _forward(self, q: ArrayLike) -> np.ndarray:
-        """A replaced engine's step: the controller's present one."""
-        return self.step(q)
+    def _pinocchio(self) -> None:
+        """The step's own ``pin.Data``, and where the kernels read it."""
+        robot = self._robot
+        self._data = robot.model.createData()
+        joint = robot.model.frames[robot.ee_frame_id].parentJoint
+        self._pv = pinocchio_views(self._data, joint)
+        start = int(self._I[pipeline.H_PIN])
+        self._I[start:] = [int(view.ctypes.data) for view in self._pv]
 
-    def _load_and_step(self, q: ArrayLike) -> np.ndarray:
-        """The buffers take the Python objects, then the compiled step runs."""
+    def _bind(self) -> None:
+        """The step over the buffers, as a closure (no attribute look-ups in the step)."""
+        robot, model, data = self._robot, self._robot.model, self._data
+        s, op, os_, pv, B, I = self._s, self._op, self._os, self._pv, self._B, self._I
+        q_used, v, tau = s.ds.q, s.ds.v, s.ctl.tau
+        zero, shape, n = np.zeros(robot.nv), (robot.nq,), robot.nv
+        coriolis = self._observer.needs_coriolis
+        rnea, crba, empty, ndarray, f64 = pin.rnea, pin.crba, np.empty, np.ndarray, _FLOAT
         engine = self._engine
-        assert engine is not None
-        if self._applied is None or self._target is None:
-            raise NotResetError("controller")
-        engine.load(self)
-        return engine.step(q)
+
+        def pinocchio() -> None:
+            if coriolis:  # before rnea: these overwrite the kinematics it leaves
+                pin.computeCoriolisMatrix(model, data, q_used, v)
+                pin.computeGeneralizedGravity(model, data, q_used)
+            rnea(model, data, q_used, v, zero)
+            crba(model, data, q_used, _WORLD)
+
+        def held(code: int) -> np.ndarray:
+            if code == pipeline.NON_FINITE:
+                raise NonFiniteError("q")
+            return readonly(tau.copy())
+
+        if engine is not None:
+            observe, control = engine.observe, engine.control
+
+            def step(q: Any) -> np.ndarray:
+                if not (type(q) is ndarray and q.shape == shape and q.dtype == f64):
+                    q = robot.check_q(q)
+                code = observe(q, B, I)
+                if code:
+                    return held(code)
+                pinocchio()
+                out = empty(n)
+                control(B, I, out)
+                out.setflags(write=False)
+                return out
+
+        else:
+            py_observe, py_control = pipeline.observe, pipeline.control
+
+            def step(q: Any) -> np.ndarray:
+                q = robot.check_q(q)
+                code = py_observe(q, s, op, os_)
+                if code:
+                    return held(code)
+                pinocchio()
+                out = empty(n)
+                py_control(s, op, os_, pv, out)
+                out.setflags(write=False)
+                return out
+
+        self._run = step if self._started else self._not_reset
 
     @staticmethod
-    def _torque_limits(robot: RobotModel, limits: ArrayLike | str | None) -> np.ndarray | None:
-        if limits is None:
-            return None
-        if isinstance(limits, str):
-            if limits != "urdf":
-                raise ParameterError("torque_limits", limits, 'None, "urdf" or per-joint limits')
-            effort = robot.effort_limits
-            if not np.any(effort > 0):
-                return None  # the URDF gives none
-            return readonly(np.where(effort > 0, effort, np.inf))
-        arr = np.array(np.broadcast_to(np.asarray(limits, float), (robot.nv,)))
-        if np.any(np.isnan(arr)) or np.any(arr <= 0):
-            raise ParameterError("torque_limits", limits, "positive (inf for no limit)")
-        return readonly(arr)
-
-    @staticmethod
-    def _rate(robot: RobotModel, rate: ArrayLike | None) -> np.ndarray | None:
-        if rate is None:
-            return None
-        arr = np.array(np.broadcast_to(np.asarray(rate, float), (robot.nv,)))
-        if np.any(np.isnan(arr)) or np.any(arr <= 0):
-            raise ParameterError("torque_rate_limit", rate, "positive [N·m/s] (inf for none)")
-        return readonly(arr)
+    def _not_reset(q: Any) -> np.ndarray:
+        raise NotResetError("controller")
 
     # ---------------------------------------------------------------- access
     @property
@@ -335,34 +428,13 @@ class AdmittanceController:
 
     @property
     def compiled(self) -> bool:
-        """Whether the controller steps with the compiled kernels (see ``compiled``)."""
-        return self._engine is not None
-
-    @property
-    def compiled_step(self) -> CompiledStep | None:
-        """The compiled step, its buffers up to date (``None`` on the numpy step)."""
-        engine = self._engine
-        if engine is not None and engine.stale and self._applied is not None:
-            engine.load(self)
-        return engine
-
-    def _python_state(self) -> None:
-        """Bring the Python objects up to date with the compiled step's buffers."""
-        if self._engine is not None and self._engine.ahead:
-            self._engine.store(self)
-
-    def _python_changes(self) -> None:
-        """Up to date, and to be changed through the Python objects: the next step reads them."""
-        self._python_state()
-        if self._engine is not None:
-            self._engine.mark_stale()
+        """Whether the step runs compiled (see ``compiled``)."""
+        return self._compiled
 
     @property
     def status(self) -> Status:
         """What the limits did in the last ``reset`` or ``step`` (see :class:`Status`)."""
-        if self._engine is not None and self._engine.ahead:
-            return self._engine.status
-        return self._status
+        return _status(int(self._s.ctl.status[0]))
 
     @property
     def saturated(self) -> bool:
@@ -371,20 +443,17 @@ class AdmittanceController:
 
     @property
     def observer(self) -> Observer:
-        """The observer (up to date; what is changed on it counts from the next step)."""
-        self._python_changes()
+        """The observer (its state is the controller's: what is changed counts from the next step)."""
         return self._observer
 
     @property
     def admittance(self) -> AdmittanceFilter:
-        """The outer admittance filter (up to date, as :attr:`observer`)."""
-        self._python_changes()
+        """The outer admittance filter (its state is the controller's)."""
         return self._admittance
 
     @property
     def inner_loop(self) -> BacksteppingLoop:
-        """The inner backstepping loop (up to date, as :attr:`observer`)."""
-        self._python_changes()
+        """The inner backstepping loop (its posture is the controller's)."""
         return self._inner
 
     @property
@@ -395,30 +464,37 @@ class AdmittanceController:
     @property
     def estimate(self) -> ObserverEstimate:
         """Latest observer estimate (``.velocity``, ``.wrench`` in axis order, ``.state``)."""
-        self._python_state()
         return self._observer.estimate
+
+    def _pose(self, pose: Pose) -> TaskTarget:
+        if not self._started:
+            raise NotResetError("controller")
+        return target_of(pose)
 
     @property
     def reference(self) -> TaskTarget:
         """The reference ``x_d`` used by the last step (the target, shaped)."""
-        self._python_state()
-        if self._ref is None:
-            raise NotResetError("controller")
-        return self._ref
+        return self._pose(self._s.rs.ref)
 
     @property
     def target(self) -> TaskTarget:
-        """The reference last asked for with :meth:`set_reference`."""
-        if self._engine is not None and self._engine.ahead:
-            return self._engine.target()  # no whole sync: set_reference reads it every step
-        if self._target is None:
-            raise NotResetError("controller")
-        return self._target
+        """The reference last asked for with :meth:`set_reference` (or the reflex's)."""
+        return self._pose(self._s.rs.target)
+
+    @property
+    def commanded(self) -> TaskTarget:
+        """The commanded ``x_c`` produced by the last step."""
+        return self._pose(self._s.rs.cmd)
+
+    @property
+    def landed(self) -> bool:
+        """Whether the shaped reference is the target itself (no limit shapes it)."""
+        ids = self._s.rs.ids
+        return bool(ids[TARGET] == ids[REF])
 
     @property
     def supervisor(self) -> MeasurementSupervisor:
         """The measurement supervisor (bounds, rejections so far)."""
-        self._python_changes()
         return self._supervisor
 
     @property
@@ -429,46 +505,62 @@ class AdmittanceController:
     @property
     def reference_limits(self) -> ReferenceLimits | None:
         """The limits of the reference shaping (``None``: off)."""
-        return self._shaper.limits
+        return self._reference_limits
 
     @property
-    def commanded(self) -> TaskTarget:
-        """The commanded ``x_c`` produced by the last step."""
-        self._python_state()
-        if self._cmd is None:
-            raise NotResetError("controller")
-        return self._cmd
+    def contact_stabilizer(self) -> ContactStabilizer | None:
+        """The contact-stability mechanism (``None``: off); its ``factor`` is the damping's."""
+        return self._stabilizer
 
-    def step_record(self) -> StepRecord:
-        """What a log keeps of the last step, without bringing the Python objects up to date.
+    @property
+    def collision_detector(self) -> CollisionDetector | None:
+        """The contact and collision detector (``None``: off)."""
+        return self._detector
 
-        A simulator calls it every step: through :attr:`estimate`,
-        :attr:`commanded` and :attr:`admittance` a compiled controller would
-        copy its whole state out and back every step.
-
-        Raises:
-            NotResetError: Before :meth:`reset`.
-        """
-        engine = self._engine
-        if engine is not None and engine.ahead:
-            return engine.record()
-        est, cmd, ref = self.estimate, self.commanded, self.reference
-        adm = self._admittance
-        return StepRecord(
-            est.velocity, est.wrench, est.torque, cmd.position, cmd.rotation, ref.position,
-            ref.rotation, adm.displacement, adm.damping_scale, self._status, self.tau,
-        )  # fmt: skip
+    @property
+    def in_collision(self) -> bool:
+        """Whether the collision reflex holds the task (until :meth:`resume`)."""
+        return bool(self._s.rs.flags[REFLEX])
 
     @property
     def tau(self) -> np.ndarray:
         """The torque returned by the last step (to be applied over the next period)."""
-        if self._engine is not None and self._engine.ahead:
-            return self._engine.tau
-        if self._applied is None:
+        if not self._started:
             raise NotResetError("controller")
-        return self._applied.torque
+        return readonly(self._s.ctl.tau.copy())
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """The wrench the admittance was given in the last step: the estimate, tared."""
+        return readonly(self._s.ctl.wrench.copy())
+
+    @property
+    def tare_torque(self) -> np.ndarray | None:
+        """The joint-space zero set by :meth:`tare` [N·m], or ``None``."""
+        ts = self._s.ts
+        return readonly(ts.tare.copy()) if ts.has_tare[0] else None
+
+    def step_record(self) -> StepRecord:
+        """What a log keeps of the last step: read-only views, valid until the next step.
+
+        Raises:
+            NotResetError: Before :meth:`reset`.
+        """
+        if not self._started:
+            raise NotResetError("controller")
+        level = int(self._s.ar.level[0])
+        return StepRecord(
+            *self._record,
+            2.0 ** (level / LEVELS_PER_OCTAVE),
+            _status(int(self._s.ctl.status[0])),
+            self._tau,
+        )
 
     # -------------------------------------------------------------- commands
+    def step(self, q: ArrayLike) -> np.ndarray:
+        """One control period: measured ``q`` in, joint torque out [N·m] (read-only)."""
+        return self._run(q)
+
     def reset(self, q0: ArrayLike, v0: ArrayLike | None = None) -> np.ndarray:
         """Start at ``q0``: hold the current pose; return the first torque.
 
@@ -478,127 +570,40 @@ class AdmittanceController:
         Warns:
             SingularityWarning: The task Jacobian is near-singular at ``q0``.
         """
-        self._python_changes()
         est = self._observer.reset(q0, v0)
         st = est.state
-        sigma_min = st.smallest_singular_value()
-        if sigma_min < self._robot.singularity_threshold:
+        threshold = self._robot.singularity_threshold
+        if st.sigma_min < threshold:
             warnings.warn(
                 f"the task Jacobian is near-singular at the start (smallest singular value "
-                f"{sigma_min:.1e} < {self._robot.singularity_threshold:g}): the force estimate "
+                f"{st.sigma_min:.1e} < {threshold:g}): the force estimate "
                 "and the task motion are poorly defined there",
                 SingularityWarning,
                 stacklevel=2,
             )
-        zeros = readonly(np.zeros(self._task.dim))
-        self._ref = TaskTarget(
-            readonly(st.position.copy()), readonly(st.rotation.copy()), zeros, zeros
-        )
-        self._target = self._ref
-        self._shaper.reset(self._ref)
-        self._supervisor.reset()
+        s = self._s
+        rs = s.rs
+        for pose in (rs.ref, rs.target, rs.cmd):
+            pose.pos[:], pose.rot[:] = st.position, st.rotation
+            pose.vel[:] = pose.acc[:] = 0.0
+        rs.ids[:] = (1, 1, 0, 1)  # the reference is the target
+        rs.flags[:] = 0
+        rs.sigma_anchor[0] = st.sigma_min
+        s.ss.rejections[0] = 0
         self._inner.set_posture(st.q)
         self._admittance.reset()
-        self._cmd = self._ref
-        z1 = self._task.pose_error(st.position, st.rotation, st.position, st.rotation)
-        self._status = Status(0)
-        self._sigma_anchor, self._sigma_falling = st.sigma_min, False
-        self._held_back = False
-        self._torque_mean = np.array(est.torque, dtype=float)
-        self._wrench = np.zeros(self._task.dim)
-        self._reflex = False
-        self._handover_left = 0.0
+        s.ctl.status[0] = 0
+        s.ts.torque_mean[:] = est.torque
+        s.ts.handover_left[0] = 0.0
+        s.ctl.wrench[:] = 0.0
         if self._stabilizer is not None:
             self._stabilizer.reset()
             self._admittance.set_damping_scale(1.0)
-        self._damping_asked = 1.0
-        out = self._inner.torque(st, est.disturbance, z1, zeros, zeros)
-        self._applied = self._apply(out, st, None)
-        return self._applied.torque
-
-    def set_payload(
-        self,
-        mass: float,
-        com: ArrayLike = (0.0, 0.0, 0.0),
-        inertia: ArrayLike | None = None,
-        frame: str | None = None,
-    ) -> RobotModel:
-        """Tell the controller about a payload now, without a torque bump; return the model.
-
-        The model becomes the one the controller was built on with this
-        payload (``mass = 0`` removes it; see :meth:`RobotModel.with_payload`).
-        The observer takes the new model with :meth:`Observer.rebase
-        <sensorless_admittance.observers.Observer.rebase>`: the disturbance
-        estimate gives up what the model now explains, so the torque stays
-        continuous and the payload's weight stops reading as a force (a tare
-        taken before is corrected by the same amount).
-
-        Raises:
-            NotResetError: Before :meth:`reset`.
-        """
-        self._python_changes()
-        applied = self._applied
-        if applied is None:
-            raise NotResetError("controller")
-        base = self._base_robot
-        robot = base if mass == 0 else base.with_payload(mass, com, inertia, frame)
-        before = self._observer.estimate.torque
-        est = self._observer.rebase(robot, applied.torque)
-        self._robot = robot
-        # the observer's model term for the coming period, on the new model
-        self._applied = InnerLoopOutput(applied.torque, est.state.acceleration(applied.torque))
-        change = before - est.torque  # what the estimate gave up to the model
-        if self._tare is not None:  # the tare held it: it gives it up instead, no change
-            self._tare = readonly(self._tare - change)
-        else:
-            # the admittance sees the change fade in over _HANDOVER seconds: a step in its
-            # input would step its acceleration (ΔF / M_d), and the torque with it
-            self._handover = change
-            self._handover_left = self._HANDOVER
-        if self._engine is not None:  # the model's numbers are settings of the kernels
-            self._use_compiled_step()
-        return robot
-
-    def tare(self) -> np.ndarray:
-        """Take the present residual as the zero of the force estimate; return it [N·m].
-
-        The joint-space residual ``τ̂_ext`` (its mean over about the last
-        50 ms) becomes the estimate's zero: what the model still lacks at rest
-        (an unknown payload, a bias) no longer moves the arm. The inner loop
-        still cancels the whole estimate, so the arm holds the payload. The
-        zero is a joint torque: away from where it was taken, a payload's
-        weight changes in joint space and the tare is no longer exact; tare
-        again, or identify the payload (:func:`~sensorless_admittance.identify`).
-        It stays through :meth:`reset` until :meth:`untare`.
-
-        Raises:
-            NotResetError: Before :meth:`reset`.
-            NotAtRestError: The arm is moving (a joint faster than 0.01 rad/s).
-        """
-        self._python_changes()
-        if self._applied is None:
-            raise NotResetError("controller")
-        speed = float(np.abs(self._observer.estimate.velocity).max())
-        if speed > self._REST_SPEED:
-            raise NotAtRestError(speed, self._REST_SPEED)
-        self._tare = readonly(self._torque_mean.copy())
-        return self._tare
-
-    def untare(self) -> None:
-        """Forget the zero set by :meth:`tare`."""
-        self._python_changes()
-        self._tare = None
-
-    @property
-    def tare_torque(self) -> np.ndarray | None:
-        """The joint-space zero set by :meth:`tare` [N·m], or ``None``."""
-        return self._tare
-
-    @property
-    def wrench(self) -> np.ndarray:
-        """The wrench the admittance was given in the last step: the estimate, tared."""
-        self._python_state()
-        return readonly(self._wrench.copy())
+        s.ar.asked[0] = 1.0
+        pipeline.start(s)
+        self._started = True
+        self._bind()
+        return self.tau
 
     def set_reference(
         self,
@@ -621,180 +626,108 @@ class AdmittanceController:
             velocity: Task velocity in axis order (m,).
             acceleration: Task acceleration in axis order (m,).
         """
-        if self._target is None:
+        if not self._started:
             raise NotResetError("controller")
         if isinstance(position, pin.SE3):
             pose: pin.SE3 = position
             position, rotation = pose.translation, pose.rotation
-        if position is None or rotation is None:
-            ref = self.target  # what the parts left None keep
-        pos = ref.position if position is None else as_vector(position, 3, "position")
-        if rotation is None:
-            rot = ref.rotation
-        else:
+        target = self._s.rs.target
+        m = self._task.dim
+        pos = None if position is None else as_vector(position, 3, "position")
+        rot = None
+        if rotation is not None:
             rot = np.array(rotation, dtype=float)
             if rot.shape != (3, 3):
                 raise ShapeError("rotation", (3, 3), rot.shape)
             if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
                 raise ParameterError("rotation", rotation, "a rotation matrix")
-        m = self._task.dim
-        vel = np.zeros(m) if velocity is None else as_vector(velocity, m, "velocity")
-        acc = np.zeros(m) if acceleration is None else as_vector(acceleration, m, "acceleration")
-        self._target = TaskTarget(readonly(pos), readonly(rot), readonly(vel), readonly(acc))
-        if self._engine is not None and not self._engine.stale:
-            self._engine.set_target(self._target)  # and the buffers, without a whole sync
+        vel = None if velocity is None else as_vector(velocity, m, "velocity")
+        acc = None if acceleration is None else as_vector(acceleration, m, "acceleration")
+        if pos is not None:  # a pose part left None keeps its value
+            target.pos[:] = pos
+        if rot is not None:
+            target.rot[:] = rot
+        target.vel[:] = 0.0 if vel is None else vel
+        target.acc[:] = 0.0 if acc is None else acc
+        rs = self._s.rs
+        rs.ids[TARGET] = new_id(rs)
 
-    def step(self, q: ArrayLike) -> np.ndarray:
-        """One control period: measured ``q`` in, joint torque out [N·m]."""
-        if self._engine is not None:  # (a compiled controller's own step is the engine's)
-            return self._engine.step(q)
-        applied, target = self._applied, self._target
-        if applied is None or target is None:
-            raise NotResetError("controller")
-        q_meas = self._robot.check_q(q)
-        if self._status & Status.FAULT:  # hold the last safe torque until reset
-            return applied.torque
-        self._status = Status(0)
-        q_used, rejected = self._supervisor.check(
-            q_meas, self._observer.estimate, applied.acceleration
-        )
-        if rejected:
-            self._status |= Status.SAMPLE_REJECTED
-            if self._supervisor.faulted:
-                self._status |= Status.FAULT
-                return applied.torque
-        est = self._observer.advance(q_used, applied.torque, applied.acceleration, self._dt)
-        st = est.state
-        wrench = self._admittance_input(est)
-        hand = st.J @ st.v  # the hand's task velocity, J x̂2
-        if self._stabilizer is not None:
-            factor = self._stabilizer.update(wrench, hand)
-            if factor != self._damping_asked:
-                self._damping_asked = factor
-                if self._admittance.set_damping_scale(factor) > 1.0:
-                    self._status |= Status.DAMPING_RAISED
-            elif self._admittance.damping_scale > 1.0:
-                self._status |= Status.DAMPING_RAISED
-        threshold = self._robot.singularity_threshold
-        near_singular = st.sigma_min < threshold
-        # near a singularity the reference slows down and may lead the hand less, as
-        # (σ/σ_t)² (joint speeds then fall as σ does: no coasting through the singular
-        # pose), and it stops while σ keeps falling; it can always move back out
-        scale = max((st.sigma_min / threshold) ** 2, 0.01) if near_singular else 1.0
-        # whether σ is falling, with a hysteresis of 0.1 % of the threshold: σ's own ripple
-        # must not start and stop the reference every period (each start is a step in the
-        # feedforward acceleration, amplified by 1/σ there)
-        if st.sigma_min < self._sigma_anchor - self._sigma_band:
-            self._sigma_falling, self._sigma_anchor = True, st.sigma_min
-        elif st.sigma_min > self._sigma_anchor + self._sigma_band:
-            self._sigma_falling, self._sigma_anchor = False, st.sigma_min
-        approaching = near_singular and self._sigma_falling
-        # held back (out of reach): it stops, until the hand is within half its lead again
-        stop = approaching or self._held_back
-        if self._reflex and self._reflex_target is not None:  # to where the hand was caught
-            target = self._target = self._reflex_target
-        ref, held = self._shaper.step(target, 0.0 if stop else scale)
-        if held:
-            self._status |= Status.REFERENCE_SATURATED
-        self._ref = ref
-        adm = self._admittance.step(wrench, self._dt)
-        pos_c, rot_c = self._task.displace(ref.position, ref.rotation, adm.displacement)
-        cmd = TaskTarget(
-            pos_c, rot_c, ref.velocity + adm.velocity, ref.acceleration + adm.acceleration
-        )
-        z1 = self._task.pose_error(st.position, st.rotation, pos_c, rot_c)
-        # in the collision reflex the reference follows the hand closely while it stops
-        lead_scale = scale * self._REFLEX_LEAD if self._reflex else scale
-        excess = self._shaper.lead_excess(z1, lead_scale)
-        if excess is None and self._held_back:  # held until the hand is back within half
-            self._held_back = self._shaper.lead_ratio(z1, lead_scale) > 0.5
-        else:
-            self._held_back = excess is not None
-        if excess is not None:  # out of reach: hold the reference back, the hand stops
-            self._ref = held_ref = self._shaper.hold_back(excess)
-            pos_c, rot_c = self._task.displace(pos_c, rot_c, excess)
-            cmd = TaskTarget(
-                pos_c,
-                rot_c,
-                held_ref.velocity + adm.velocity,
-                held_ref.acceleration + adm.acceleration,
-            )
-            z1 = z1 - excess
-            self._status |= Status.REFERENCE_SATURATED
-        self._cmd = cmd
-        if near_singular:
-            self._status |= Status.NEAR_SINGULAR
-        out, terms = self._inner.command(
-            st, est.disturbance, z1, cmd.velocity, cmd.acceleration, hand
-        )
-        if self._joint_guard is not None:
-            out, active = self._joint_guard.apply(out, st, est.disturbance, terms)
-            if active:
-                self._status |= Status.JOINT_LIMIT
-        self._applied = self._apply(out, st, applied.torque)
-        return self._applied.torque
+    def set_payload(
+        self,
+        mass: float,
+        com: ArrayLike = (0.0, 0.0, 0.0),
+        inertia: ArrayLike | None = None,
+        frame: str | None = None,
+    ) -> RobotModel:
+        """Tell the controller about a payload now, without a torque bump; return the model.
 
-    def _admittance_input(self, est: ObserverEstimate) -> np.ndarray:
-        """The wrench the admittance is given: tared, checked for contact, deadbanded."""
-        # the residual's short-time mean, for tare()
-        self._torque_mean += self._mean_gain * (est.torque - self._torque_mean)
-        offset = self._tare
-        if self._handover_left > 0.0:  # a model change fading in (set_payload)
-            self._handover_left = max(self._handover_left - self._dt, 0.0)
-            fading = -self._handover * (self._handover_left / self._HANDOVER)
-            offset = fading if offset is None else offset + fading
-        if offset is None:
-            torque, wrench = est.torque, est.wrench
-        else:
-            torque = est.torque - offset
-            wrench = est.wrench - est.state.J_pinv.T @ offset
-        if self._detector is not None:
-            contact, collision = self._detector.check(torque, wrench)
-            if contact:
-                self._status |= Status.CONTACT
-            if collision and not self._reflex:
-                self._enter_reflex(est.state)
-        if self._reflex:
-            self._status |= Status.COLLISION
-        if self._deadband is not None:
-            wrench = np.sign(wrench) * np.maximum(np.abs(wrench) - self._deadband, 0.0)
-        self._wrench = wrench
-        return wrench
+        The model becomes the one the controller was built on with this
+        payload (``mass = 0`` removes it; see :meth:`RobotModel.with_payload`).
+        The observer takes the new model with :meth:`Observer.rebase
+        <sensorless_admittance.observers.Observer.rebase>`: the disturbance
+        estimate gives up what the model now explains, so the torque stays
+        continuous and the payload's weight stops reading as a force (a tare
+        taken before is corrected by the same amount).
 
-    def _enter_reflex(self, state: RobotState) -> None:
-        """Stop the task where the hand is caught, and stay compliant.
-
-        The commanded pose stays continuous: the reference restarts at
-        ``hand ⊖ e`` (``e`` the admittance's displacement, ``x_c = x_d ⊕ e``),
-        at the hand's speed less ``ė``, and goes within its limits to the pose
-        where the hand was caught, where it stops. The admittance keeps
-        yielding to the force estimate. Holding the hand still instead (the
-        admittance stopped, the estimate still cancelled) is an integrator
-        against an obstacle: each newton the obstacle pushes back with is
-        echoed by the compensation, and a UR5 pinned on a MuJoCo wall was
-        pushing 420 N after 1.3 s. Pinned, the arm now lets go to the force
-        the reference leaves (none once it is back at the caught pose); pushed
-        in free space, it yields ``F/K`` from there.
+        Raises:
+            NotResetError: Before :meth:`reset`.
         """
-        adm = self._admittance.state
-        back = -np.asarray(adm.displacement)
-        position, rotation = self._task.displace(state.position, state.rotation, back)
-        hand_velocity = state.J @ state.v
-        start = TaskTarget(
-            readonly(position),
-            readonly(rotation),
-            readonly(hand_velocity - adm.velocity),
-            self._zero_task,
-        )
-        self._ref = start
-        self._shaper.reset(start)
-        self._reflex_target = TaskTarget(
-            readonly(state.position.copy()),
-            readonly(state.rotation.copy()),
-            self._zero_task,
-            self._zero_task,
-        )
-        self._reflex = True
+        if not self._started:
+            raise NotResetError("controller")
+        base = self._base_robot
+        robot = base if mass == 0 else base.with_payload(mass, com, inertia, frame)
+        s = self._s
+        tau = s.ctl.tau.copy()
+        before = s.est.torque.copy()
+        est = self._observer.rebase(robot, tau)
+        self._robot = robot
+        dp, fp = dynamics_params(robot)  # the model's numbers are settings of the step
+        _copy(dp, s.dp)
+        _copy(fp, s.fp)
+        # the observer's model term for the coming period, on the new model
+        s.ctl.acc[:] = est.state.acceleration(tau)
+        change = before - est.torque  # what the estimate gave up to the model
+        ts = s.ts
+        if ts.has_tare[0]:  # the tare held it: it gives it up instead, no change
+            ts.tare[:] -= change
+        else:
+            # the admittance sees the change fade in over _HANDOVER seconds: a step in its
+            # input would step its acceleration (ΔF / M_d), and the torque with it
+            ts.handover[:] = change
+            ts.handover_left[0] = self._HANDOVER
+        self._pinocchio()
+        self._bind()
+        return robot
+
+    def tare(self) -> np.ndarray:
+        """Take the present residual as the zero of the force estimate; return it [N·m].
+
+        The joint-space residual ``τ̂_ext`` (its mean over about the last
+        50 ms) becomes the estimate's zero: what the model still lacks at rest
+        (an unknown payload, a bias) no longer moves the arm. The inner loop
+        still cancels the whole estimate, so the arm holds the payload. The
+        zero is a joint torque: away from where it was taken, a payload's
+        weight changes in joint space and the tare is no longer exact; tare
+        again, or identify the payload (:func:`~sensorless_admittance.identify`).
+        It stays through :meth:`reset` until :meth:`untare`.
+
+        Raises:
+            NotResetError: Before :meth:`reset`.
+            NotAtRestError: The arm is moving (a joint faster than 0.01 rad/s).
+        """
+        if not self._started:
+            raise NotResetError("controller")
+        speed = float(np.abs(self._s.ds.v).max())
+        if speed > self._REST_SPEED:
+            raise NotAtRestError(speed, self._REST_SPEED)
+        ts = self._s.ts
+        ts.tare[:] = ts.torque_mean
+        ts.has_tare[0] = 1
+        return readonly(ts.tare.copy())
+
+    def untare(self) -> None:
+        """Forget the zero set by :meth:`tare`."""
+        self._s.ts.has_tare[0] = 0
 
     def resume(self) -> None:
         """Leave the collision reflex: the reference follows :meth:`set_reference` again.
@@ -802,45 +735,33 @@ class AdmittanceController:
         The reference is at the pose where the reflex caught the hand; the
         target stays there until a new :meth:`set_reference`.
         """
-        self._python_changes()
-        self._reflex = False
+        self._s.rs.flags[REFLEX] = 0
 
-    @property
-    def in_collision(self) -> bool:
-        """Whether the collision reflex holds the task (until :meth:`resume`)."""
-        self._python_state()
-        return self._reflex
 
-    @property
-    def contact_stabilizer(self) -> ContactStabilizer | None:
-        """The contact-stability mechanism (``None``: off); its ``factor`` is the damping's."""
-        self._python_changes()
-        return self._stabilizer
+def _copy(values: tuple[Any, ...], views: tuple[Any, ...]) -> None:
+    """A record's values into its views in the buffers (field by field)."""
+    for value, view in zip(values, views, strict=True):
+        view[...] = value
 
-    @property
-    def collision_detector(self) -> CollisionDetector | None:
-        """The contact and collision detector (``None``: off)."""
-        return self._detector
 
-    def _apply(
-        self, out: InnerLoopOutput, state: RobotState, previous: np.ndarray | None
-    ) -> InnerLoopOutput:
-        """The command as it will be applied: within the limits, torque read-only.
+_STATUSES: dict[int, Status] = {}
 
-        A limited torque no longer produces the commanded acceleration; the
-        observer is told the acceleration of the torque actually applied.
-        """
-        tau, lim, change = out.torque, self._limits, self._max_change
-        clipped = False
-        if lim is not None and (np.abs(tau) > lim).any():
-            tau = np.clip(tau, -lim, lim)
-            self._status |= Status.TORQUE_SATURATED
-            clipped = True
-        if change is not None and previous is not None and (np.abs(tau - previous) > change).any():
-            tau = np.clip(tau, previous - change, previous + change)
-            self._status |= Status.RATE_LIMITED
-            clipped = True
-        if clipped:
-            out = InnerLoopOutput(tau, state.acceleration(tau))
-        out.torque.setflags(write=False)
-        return out
+
+def _status(bits: int) -> Status:
+    """``Status(bits)``, remembered (the enum's own constructor takes a microsecond)."""
+    status = _STATUSES.get(bits)
+    if status is None:
+        status = _STATUSES[bits] = Status(bits)
+    return status
+
+
+def unsupported(controller: AdmittanceController) -> str | None:
+    """Why ``controller`` cannot step compiled, or ``None`` if it can."""
+    if not numba_available():
+        return "numba is not installed"
+    robot = controller.robot
+    if robot.nq != robot.nv:
+        return "the compiled step needs nq == nv (no continuous or free joints)"
+    if robot.friction is not None and robot.friction.compiled_form() is None:
+        return f"the compiled step cannot evaluate {type(robot.friction).__name__}"
+    return None

@@ -17,14 +17,22 @@ the contact level, so a contact is flagged before the reflex acts.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
+from ._jit import kernel, take
 from ._validation import readonly
 from .exceptions import ParameterError
 from .robot import RobotModel
 
-__all__ = ["FRANKA_JOINT_THRESHOLDS", "CollisionDetector", "CollisionThresholds"]
+__all__ = [
+    "FRANKA_JOINT_THRESHOLDS",
+    "CollisionDetector",
+    "CollisionThresholds",
+    "DetectorParams",
+    "detect",
+]
 
 FRANKA_JOINT_THRESHOLDS = (20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0)
 """Franka's default joint torque thresholds [N·m], joints 1 to 7."""
@@ -59,6 +67,50 @@ class CollisionThresholds:
             raise ParameterError("joint_contact", self.joint_contact, "positive per joint")
 
 
+class DetectorParams(NamedTuple):
+    """The levels per joint (n,) and per task axis (m,); ``on`` (1,) (int): 0 off."""
+
+    joint_contact: np.ndarray
+    joint_collision: np.ndarray
+    axis_contact: np.ndarray
+    axis_collision: np.ndarray
+    on: np.ndarray
+
+
+@kernel
+def detector_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, m: int
+) -> tuple[DetectorParams, int, int]:
+    """The detector's record in the step's buffers."""
+    jc, ob = take(B, ob, n)
+    jcol, ob = take(B, ob, n)
+    ac, ob = take(B, ob, m)
+    acol, ob = take(B, ob, m)
+    on, oi = take(I, oi, 1)
+    return DetectorParams(jc, jcol, ac, acol, on), ob, oi
+
+
+@kernel
+def detect(dp: DetectorParams, torque: np.ndarray, wrench: np.ndarray) -> int:
+    """``0`` nothing, ``1`` contact, ``2`` contact and collision (any level crossed)."""
+    contact = False
+    for j in range(torque.size):
+        if abs(torque[j]) > dp.joint_contact[j]:
+            contact = True
+    for a in range(wrench.size):
+        if abs(wrench[a]) > dp.axis_contact[a]:
+            contact = True
+    if not contact:
+        return 0
+    for j in range(torque.size):
+        if abs(torque[j]) > dp.joint_collision[j]:
+            return 2
+    for a in range(wrench.size):
+        if abs(wrench[a]) > dp.axis_collision[a]:
+            return 2
+    return 1
+
+
 class CollisionDetector:
     """Checks the estimates of one step against :class:`CollisionThresholds`.
 
@@ -77,10 +129,13 @@ class CollisionDetector:
                 raise ParameterError("joint_contact", thresholds.joint_contact, f"{n} values")
         axis = np.where(robot.task.rows < 3, thresholds.force_contact, thresholds.torque_contact)
         factor = thresholds.collision_factor
-        self._joint_contact = readonly(joint)
-        self._axis_contact = readonly(axis.astype(float))
-        self._joint_collision = readonly(joint * factor)
-        self._axis_collision = readonly(axis * factor)
+        self.params = DetectorParams(
+            readonly(joint),
+            readonly(joint * factor),
+            readonly(axis.astype(float)),
+            readonly(axis * factor),
+            readonly(np.ones(1, np.int64)),
+        )
         self._thresholds = thresholds
 
     @property
@@ -90,9 +145,5 @@ class CollisionDetector:
 
     def check(self, torque: np.ndarray, wrench: np.ndarray) -> tuple[bool, bool]:
         """``(contact, collision)`` for an external-torque and a wrench estimate."""
-        t, w = np.abs(torque), np.abs(wrench)
-        contact = bool((t > self._joint_contact).any() or (w > self._axis_contact).any())
-        if not contact:
-            return False, False
-        collision = bool((t > self._joint_collision).any() or (w > self._axis_collision).any())
-        return True, collision
+        level = detect(self.params, np.asarray(torque, float), np.asarray(wrench, float))
+        return level >= 1, level == 2

@@ -9,6 +9,7 @@ pass and returns an immutable :class:`RobotState`.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import eigenpy
@@ -16,12 +17,17 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ._validation import as_vector
+from ._jit import kernel, take, take2
+from ._linalg import chol_solve, cholesky, lowest_eigenvalue, matmul3
+from ._validation import as_vector, readonly
+from .friction import FrictionParams, add_friction
 from .robot import RobotModel
+from .task import TaskParams
 
 __all__ = ["RobotDynamics", "RobotState"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_WORLD = pin.Convention.WORLD
 
 
 class RobotState(NamedTuple):
@@ -93,6 +99,9 @@ class RobotDynamics:
         self._shape_J6 = (6, robot.nv)
         self._shape_pinv = (robot.task_dim, robot.nv)
         self._friction = robot.friction
+        self._zero = np.zeros(robot.nv)
+        self._joint = robot.model.frames[robot.ee_frame_id].parentJoint
+        self._records = records(robot)
 
     @property
     def robot(self) -> RobotModel:
@@ -102,40 +111,30 @@ class RobotDynamics:
     def compute(self, q: np.ndarray, v: np.ndarray) -> RobotState:
         """All the quantities of a control step at ``(q, v)``.
 
-        One ``computeAllTerms`` pass gives M, the non-linear effects, the joint
-        Jacobians and the kinematics with zero joint acceleration (hence
-        ``J̇ v`` as the classical acceleration of the frame). Inputs are not
-        checked: float vectors of length ``nq`` and ``nv``, as
+        Pinocchio's ``rnea`` (``C v + G``, the kinematics with zero joint
+        acceleration) and ``crba`` (``M``, the joint Jacobians), then the
+        step's own kernel (:func:`dynamics_update`): the frame's pose, its
+        task Jacobian, ``J̇ v``, ``σ_min(J)`` and the damped pseudo-inverse.
+        Inputs are not checked: float vectors of length ``nq`` and ``nv``, as
         :meth:`RobotModel.check_q` returns them, which the state keeps (not
         copied) and marks read-only, like all its arrays.
         """
-        model, data, fid = self._model, self._data, self._fid
-        pin.computeAllTerms(model, data, q, v)
-        oMf = pin.updateFramePlacement(model, data, fid)
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA).reshape(self._shape_J6)
-        a6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-        task = self._task
-        J, Jdot_v = task.select_rows(J6), task.select(a6)
-        gram = J @ J.T
-        # σ_min², watched every step (eigenpy: a third of numpy's overhead)
-        sigma2 = max(float(eigenpy.SelfAdjointEigenSolver(gram).eigenvalues()[0]), 0.0)
-        lam2 = self._lam2
-        if sigma2 < self._sigma2_thr:  # variable damping near a singularity
-            lam2 += (1.0 - sigma2 / self._sigma2_thr) * self._lam2_max
-        # SPD solve, less overhead than numpy's
-        J_pinv = eigenpy.LLT(gram + lam2 * self._eye).solve(J).reshape(self._shape_pinv).T
-        nle = data.nle.copy() if self._friction is None else data.nle + self._friction.torque(v)
+        dp, fp, task, ds, dw = self._records
+        pin.rnea(self._model, self._data, q, v, self._zero)
+        pin.crba(self._model, self._data, q, _WORLD)
+        ds.q[:], ds.v[:] = q, v
+        dynamics_update(dp, fp, task, ds, dw, pinocchio_views(self._data, self._joint))
         state = RobotState(
             q,
             v,
-            data.M.copy(),
-            nle,
-            J,
-            J_pinv,
-            Jdot_v,
-            oMf.translation.copy(),
-            oMf.rotation.copy(),
-            float(np.sqrt(sigma2)),
+            ds.M.copy(),
+            ds.nle.copy(),
+            ds.J.copy(),
+            ds.J_pinv.copy(),
+            ds.jdot_v.copy(),
+            ds.pos.copy(),
+            ds.rot.copy(),
+            float(ds.sigma[0]),
         )
         for arr in state[:-1]:  # the record is immutable: its arrays too
             arr.setflags(write=False)
@@ -229,3 +228,299 @@ class RobotDynamics:
         if self._friction is not None:
             tau_ = tau_ - self._friction.torque(v_)
         return np.array(pin.aba(self._model, self._data, q_, v_, tau_))
+
+
+# ------------------------------------------------------------ the step's kernel
+class DynamicsParams(NamedTuple):
+    """What the model fixes for the step's dynamics.
+
+    Attributes:
+        R_f: The frame's rotation in its parent joint (3 x 3).
+        p_f: The frame's position in its parent joint (3,) [m].
+        grav: Gravity, world (3,) [m/s²].
+        chain: 1 for the joints that carry the frame, 0 for the others (n,).
+        lam: ``[λ0, λ0², λ_max, λ_max²]``: the pseudo-inverse's damping (4,).
+        sigma_thr: ``[σ_t, σ_t²]``: the singularity threshold (2,).
+    """
+
+    R_f: np.ndarray
+    p_f: np.ndarray
+    grav: np.ndarray
+    chain: np.ndarray
+    lam: np.ndarray
+    sigma_thr: np.ndarray
+
+
+class DynamicsState(NamedTuple):
+    """The robot state at ``(q, x̂2)`` (:class:`RobotState`'s arrays), and a warm start.
+
+    Attributes:
+        lowest: ``J Jᵀ``'s lowest eigenvector at the last step (m,).
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    M: np.ndarray
+    nle: np.ndarray
+    J: np.ndarray
+    J_pinv: np.ndarray
+    jdot_v: np.ndarray
+    pos: np.ndarray
+    rot: np.ndarray
+    sigma: np.ndarray
+    lowest: np.ndarray
+
+
+class DynamicsWork(NamedTuple):
+    """Scratch of the dynamics kernel."""
+
+    J6: np.ndarray
+    gram: np.ndarray
+    chol_m: np.ndarray
+    chol_n: np.ndarray
+    tm: np.ndarray
+    eigvec: np.ndarray
+    eig_s: np.ndarray
+    eig_y: np.ndarray
+    R_i: np.ndarray
+    a6: np.ndarray
+
+
+class PinocchioViews(NamedTuple):
+    """What the kernels read of a ``pin.Data`` after ``rnea`` and ``crba`` (column-major).
+
+    ``Mt``, ``Jt``, ``Rt`` and ``Ct`` are the transposes of ``M``, the world
+    Jacobians, the frame's parent joint's rotation and ``C``, read row-major;
+    ``nle`` is ``rnea``'s ``C v + G``, ``t_i`` the joint's position, ``v_i``
+    and ``a_i`` its (local) velocity and bias acceleration with gravity, ``g``
+    the generalized gravity (``Ct`` and ``g``: the momentum observer's).
+    """
+
+    Mt: np.ndarray
+    nle: np.ndarray
+    Jt: np.ndarray
+    Rt: np.ndarray
+    t_i: np.ndarray
+    v_i: np.ndarray
+    a_i: np.ndarray
+    Ct: np.ndarray
+    g: np.ndarray
+
+
+def pinocchio_views(data: pin.Data, joint: int) -> PinocchioViews:
+    """Views of the data's own memory (valid for the data's life), as :class:`PinocchioViews`."""
+    views = (
+        data.M, data.tau, data.J, data.oMi[joint].rotation, data.oMi[joint].translation,
+        data.v[joint].vector, data.a_gf[joint].vector, data.C, data.g,
+    )  # fmt: skip
+    for view in views:
+        if not (view.flags.f_contiguous and not view.flags.owndata):  # pragma: no cover
+            raise RuntimeError("Pinocchio's data is not laid out as the kernels read it")
+    return PinocchioViews(*(view.T for view in views))
+
+
+def pinocchio_addresses(data: pin.Data, joint: int) -> tuple[list[int], list[np.ndarray]]:
+    """The addresses of :func:`pinocchio_views` and the views that keep them valid."""
+    views = list(pinocchio_views(data, joint))
+    return [int(view.ctypes.data) for view in views], views
+
+
+def params(robot: RobotModel) -> tuple[DynamicsParams, FrictionParams]:
+    """The records a model fixes."""
+    model = robot.model
+    frame = model.frames[robot.ee_frame_id]
+    n = robot.nv
+    chain = np.zeros(n)
+    supports = set(model.supports[frame.parentJoint])
+    for j in range(1, model.njoints):
+        if j in supports:
+            idx = model.joints[j].idx_v
+            chain[idx : idx + model.joints[j].nv] = 1.0
+    lam0, lam_max, thr = robot.pinv_damping, robot.max_pinv_damping, robot.singularity_threshold
+    dp = DynamicsParams(
+        np.array(frame.placement.rotation),
+        np.array(frame.placement.translation),
+        np.array(model.gravity.linear),
+        chain,
+        np.array([lam0, lam0**2, lam_max, lam_max**2]),
+        np.array([thr, thr**2]),
+    )
+    friction = robot.friction.params() if robot.friction is not None else None
+    fp = FrictionParams(np.zeros(1, np.int64), np.zeros((4, n))) if friction is None else friction
+    return dp, fp
+
+
+def records(
+    robot: RobotModel,
+) -> tuple[DynamicsParams, FrictionParams, TaskParams, DynamicsState, DynamicsWork]:
+    """Records of their own for ``robot`` (a buffer of their own)."""
+    n, m = robot.nv, robot.task_dim
+    B = np.zeros(dynamics_views(np.empty(1 << 18), 0, n, robot.nq, m)[2])
+    ds, dw, _ = dynamics_views(B, 0, n, robot.nq, m)
+    ds.lowest[0] = 1.0
+    dp, fp = params(robot)
+    task, _ = robot.task.records()
+    return dp, fp, task, ds, dw
+
+
+@kernel
+def dynamics_views(
+    B: np.ndarray, ob: int, n: int, nq: int, m: int
+) -> tuple[DynamicsState, DynamicsWork, int]:
+    """The state and scratch records in a float buffer."""
+    q, ob = take(B, ob, nq)
+    v, ob = take(B, ob, n)
+    M, ob = take2(B, ob, n, n)
+    nle, ob = take(B, ob, n)
+    J, ob = take2(B, ob, m, n)
+    J_pinv, ob = take2(B, ob, n, m)
+    jdot_v, ob = take(B, ob, m)
+    pos, ob = take(B, ob, 3)
+    rot, ob = take2(B, ob, 3, 3)
+    sigma, ob = take(B, ob, 1)
+    lowest, ob = take(B, ob, m)
+    J6, ob = take2(B, ob, 6, n)
+    gram, ob = take2(B, ob, m, m)
+    chol_m, ob = take2(B, ob, m, m)
+    chol_n, ob = take2(B, ob, n, n)
+    tm, ob = take(B, ob, m)
+    eigvec, ob = take2(B, ob, m, m)
+    eig_s, ob = take2(B, ob, m, m)
+    eig_y, ob = take(B, ob, m)
+    R_i, ob = take2(B, ob, 3, 3)
+    a6, ob = take(B, ob, 6)
+    ds = DynamicsState(q, v, M, nle, J, J_pinv, jdot_v, pos, rot, sigma, lowest)
+    dw = DynamicsWork(J6, gram, chol_m, chol_n, tm, eigvec, eig_s, eig_y, R_i, a6)
+    return ds, dw, ob
+
+
+@kernel
+def dynamics_param_views(
+    B: np.ndarray, ob: int, n: int
+) -> tuple[DynamicsParams, int]:
+    """The settings record in a float buffer."""
+    R_f, ob = take2(B, ob, 3, 3)
+    p_f, ob = take(B, ob, 3)
+    grav, ob = take(B, ob, 3)
+    chain, ob = take(B, ob, n)
+    lam, ob = take(B, ob, 4)
+    sigma_thr, ob = take(B, ob, 2)
+    return DynamicsParams(R_f, p_f, grav, chain, lam, sigma_thr), ob
+
+
+@kernel
+def dynamics_update(
+    dp: DynamicsParams,
+    fp: FrictionParams,
+    task: TaskParams,
+    ds: DynamicsState,
+    dw: DynamicsWork,
+    pv: PinocchioViews,
+) -> None:
+    """The robot state at ``(ds.q, ds.v)`` from ``rnea(q, v, 0)`` and ``crba(q, WORLD)``.
+
+    ``M`` and ``C v + G + τ_f(v)``; the frame's pose, its world-aligned task
+    Jacobian ``J`` and ``J̇ v`` (its classical acceleration at zero joint
+    acceleration), from the parent joint's placement, velocity and bias
+    acceleration (``a_gf`` less gravity); ``σ_min(J)`` and the damped
+    pseudo-inverse ``J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹``, ``λ² = λ0² + (1 − σ²/σ_t²) λ_max²``
+    below the threshold ``σ_t``.
+    """
+    n, m = ds.v.size, ds.J.shape[0]
+    M, Mt = ds.M, pv.Mt
+    for i in range(n):  # crba fills the upper triangle
+        for j in range(i, n):
+            M[i, j] = Mt[j, i]
+            M[j, i] = Mt[j, i]
+        ds.nle[i] = pv.nle[i]
+    if fp.form[0]:
+        add_friction(fp, ds.v, ds.nle)
+    # the frame: oMf = oMi · iMf
+    R_f, p_f = dp.R_f, dp.p_f
+    R_i, Rt = dw.R_i, pv.Rt
+    for i in range(3):
+        for j in range(3):
+            R_i[i, j] = Rt[j, i]
+    matmul3(R_i, R_f, ds.rot)
+    t_i = pv.t_i
+    for i in range(3):
+        ds.pos[i] = R_i[i, 0] * p_f[0] + R_i[i, 1] * p_f[1] + R_i[i, 2] * p_f[2] + t_i[i]
+    # world Jacobian to LOCAL_WORLD_ALIGNED at the frame: linear rows − [p]× angular rows
+    px, py, pz = ds.pos[0], ds.pos[1], ds.pos[2]
+    J6, Jt = dw.J6, pv.Jt
+    for j in range(n):
+        if dp.chain[j] == 0.0:  # not a joint of the frame's chain
+            for r in range(6):
+                J6[r, j] = 0.0
+            continue
+        wx, wy, wz = Jt[j, 3], Jt[j, 4], Jt[j, 5]
+        J6[0, j] = Jt[j, 0] - (py * wz - pz * wy)
+        J6[1, j] = Jt[j, 1] - (pz * wx - px * wz)
+        J6[2, j] = Jt[j, 2] - (px * wy - py * wx)
+        J6[3, j], J6[4, j], J6[5, j] = wx, wy, wz
+    # J̇ v: the frame point's classical acceleration, from the joint's (local) motion
+    g, v_i, a_i = dp.grav, pv.v_i, pv.a_i
+    vl0, vl1, vl2, om0, om1, om2 = v_i[0], v_i[1], v_i[2], v_i[3], v_i[4], v_i[5]
+    al0 = a_i[0] + R_i[0, 0] * g[0] + R_i[1, 0] * g[1] + R_i[2, 0] * g[2]
+    al1 = a_i[1] + R_i[0, 1] * g[0] + R_i[1, 1] * g[1] + R_i[2, 1] * g[2]
+    al2 = a_i[2] + R_i[0, 2] * g[0] + R_i[1, 2] * g[1] + R_i[2, 2] * g[2]
+    aa0, aa1, aa2 = a_i[3], a_i[4], a_i[5]
+    f0, f1, f2 = p_f[0], p_f[1], p_f[2]
+    vp0 = vl0 + (om1 * f2 - om2 * f1)
+    vp1 = vl1 + (om2 * f0 - om0 * f2)
+    vp2 = vl2 + (om0 * f1 - om1 * f0)
+    ap0 = al0 + (aa1 * f2 - aa2 * f1) + (om1 * vp2 - om2 * vp1)
+    ap1 = al1 + (aa2 * f0 - aa0 * f2) + (om2 * vp0 - om0 * vp2)
+    ap2 = al2 + (aa0 * f1 - aa1 * f0) + (om0 * vp1 - om1 * vp0)
+    a6 = dw.a6
+    for i in range(3):
+        a6[i] = R_i[i, 0] * ap0 + R_i[i, 1] * ap1 + R_i[i, 2] * ap2
+        a6[3 + i] = R_i[i, 0] * aa0 + R_i[i, 1] * aa1 + R_i[i, 2] * aa2
+    J = ds.J
+    for a in range(m):
+        row = task.rows[a]
+        ds.jdot_v[a] = a6[row]
+        for j in range(n):
+            J[a, j] = J6[row, j]
+    # σ_min and the damped pseudo-inverse Jᵀ (J Jᵀ + λ² I)⁻¹
+    gram = dw.gram
+    for a in range(m):
+        for b in range(a, m):
+            s = 0.0
+            for j in range(n):
+                s += J[a, j] * J[b, j]
+            gram[a, b] = s
+            gram[b, a] = s
+    sigma2 = max(
+        lowest_eigenvalue(gram, ds.lowest, dw.eigvec, dw.eig_s, dw.chol_m, dw.eig_y, m), 0.0
+    )
+    lam2 = dp.lam[1]
+    if sigma2 < dp.sigma_thr[1]:
+        lam2 += (1.0 - sigma2 / dp.sigma_thr[1]) * dp.lam[3]
+    for a in range(m):
+        gram[a, a] += lam2
+    cholesky(gram, dw.chol_m, m)
+    for j in range(n):
+        for a in range(m):
+            dw.tm[a] = J[a, j]
+        chol_solve(dw.chol_m, dw.tm, m)
+        for a in range(m):
+            ds.J_pinv[j, a] = dw.tm[a]
+    for a in range(m):  # gram back to J Jᵀ (it is scratch, but keep it meaningful)
+        gram[a, a] -= lam2
+    ds.sigma[0] = math.sqrt(sigma2)
+
+
+@kernel
+def solve_mass(ds: DynamicsState, dw: DynamicsWork, x: np.ndarray) -> None:
+    """``x ← M⁻¹ x``; factors M into ``dw.chol_n``."""
+    n = x.size
+    cholesky(ds.M, dw.chol_n, n)
+    chol_solve(dw.chol_n, x, n)
+
+
+@kernel
+def pinv_damping_at(dp: DynamicsParams, sigma: float) -> float:
+    """The pseudo-inverse's damping at ``σ``: ``√(λ0² + (1 − (σ/σ_t)²) λ_max²)`` below σ_t."""
+    ratio = min(sigma / dp.sigma_thr[0], 1.0)
+    return math.sqrt(dp.lam[0] ** 2 + (1.0 - ratio * ratio) * dp.lam[2] ** 2)

@@ -24,19 +24,22 @@ is per joint, smooth (so observers and RK4 integrate it) and immutable.
 from __future__ import annotations
 
 import json
+import math
 from abc import ABC, abstractmethod
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from . import robot_data
+from ._jit import kernel, take, take2
 from ._validation import readonly
 from .exceptions import ParameterError, ShapeError
 
 __all__ = [
     "DryFriction",
     "Friction",
+    "FrictionParams",
     "SigmoidFriction",
     "ViscousCoulomb",
     "friction_from_dict",
@@ -60,6 +63,51 @@ def _per_joint(value: ArrayLike, n: int | None, name: str, *, positive: bool) ->
     return readonly(arr)
 
 
+TANH_FORM = 1  # b q̇ + c tanh(q̇ / v_s) + o, coefficients [b, c, 1/v_s, o]
+SIGMOID_FORM = 2  # φ1 / (1 + exp(−φ2 (q̇ + φ3))) − r, coefficients [φ1, φ2, φ3, r]
+
+
+class FrictionParams(NamedTuple):
+    """A friction model as the kernels evaluate it.
+
+    Attributes:
+        form: ``0`` none, ``TANH_FORM`` or ``SIGMOID_FORM`` (1,) (int).
+        coef: The form's four coefficients per joint (4 x n).
+    """
+
+    form: np.ndarray
+    coef: np.ndarray
+
+
+@kernel
+def friction_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int
+) -> tuple[FrictionParams, int, int]:
+    """The friction model's record in the step's buffers."""
+    form, oi = take(I, oi, 1)
+    coef, ob = take2(B, ob, 4, n)
+    return FrictionParams(form, coef), ob, oi
+
+
+@kernel
+def add_friction(fp: FrictionParams, v: np.ndarray, out: np.ndarray) -> None:
+    """``out ← out + τ_f(v)`` [N·m]."""
+    f = fp.coef
+    if fp.form[0] == TANH_FORM:
+        for j in range(v.size):
+            out[j] += f[0, j] * v[j] + f[1, j] * math.tanh(v[j] * f[2, j]) + f[3, j]
+    elif fp.form[0] == SIGMOID_FORM:
+        for j in range(v.size):
+            out[j] += f[0, j] / (1.0 + math.exp(-f[1, j] * (v[j] + f[2, j]))) - f[3, j]
+
+
+def _form_torque(form: tuple[int, np.ndarray], v: np.ndarray) -> np.ndarray:
+    """``τ_f(v)`` of a form (:func:`add_friction`, the one implementation of each form)."""
+    out = np.zeros(np.shape(v))
+    add_friction(FrictionParams(np.array([form[0]]), form[1]), np.asarray(v, float), out)
+    return out
+
+
 class Friction(ABC):
     """A per-joint friction torque ``τ_f(q̇)`` [N·m], opposing the motion."""
 
@@ -79,6 +127,11 @@ class Friction(ABC):
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:
         """The parameters as plain lists (JSON), with ``"model"`` naming the type."""
+
+    def params(self) -> FrictionParams | None:
+        """The model as the kernels evaluate it, or ``None`` (see :meth:`compiled_form`)."""
+        form = self.compiled_form()
+        return None if form is None else FrictionParams(np.array([form[0]]), form[1])
 
     def compiled_form(self) -> tuple[int, np.ndarray] | None:
         """The form the compiled control step evaluates, or ``None`` if it has none.
@@ -169,7 +222,7 @@ class ViscousCoulomb(Friction):
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         """``b q̇ + c tanh(q̇ / v_s) + o`` [N·m]."""
-        return self._b * v + self._c * np.tanh(v * self._inv_vs) + self._o
+        return _form_torque(self._form(), v)
 
     def derivative(self, v: np.ndarray) -> np.ndarray:
         """``b + (c / v_s) (1 − tanh²(q̇ / v_s))`` [N·m·s/rad]."""
@@ -178,10 +231,11 @@ class ViscousCoulomb(Friction):
 
     def compiled_form(self) -> tuple[int, np.ndarray] | None:
         """``(1, [b, c, 1/v_s, o])`` (see :meth:`Friction.compiled_form`)."""
-        if self._overridden(ViscousCoulomb):
-            return None
+        return None if self._overridden(ViscousCoulomb) else self._form()
+
+    def _form(self) -> tuple[int, np.ndarray]:
         inv = np.full(self.nv, self._inv_vs)
-        return 1, np.vstack((self._b, self._c, inv, self._o))
+        return TANH_FORM, np.vstack((self._b, self._c, inv, self._o))
 
     def to_dict(self) -> dict[str, Any]:
         """The parameters as plain lists."""
@@ -243,7 +297,7 @@ class SigmoidFriction(Friction):
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         """``φ1 / (1 + exp(−φ2 (q̇ + φ3))) − φ1 / (1 + exp(−φ2 φ3))`` [N·m]."""
-        return self._p1 / (1.0 + np.exp(-self._p2 * (v + self._p3))) - self._rest
+        return _form_torque(self._form(), v)
 
     def derivative(self, v: np.ndarray) -> np.ndarray:
         """``φ1 φ2 s (1 − s)`` with ``s`` the sigmoid at ``q̇`` [N·m·s/rad]."""
@@ -252,9 +306,10 @@ class SigmoidFriction(Friction):
 
     def compiled_form(self) -> tuple[int, np.ndarray] | None:
         """``(2, [φ1, φ2, φ3, r])`` (see :meth:`Friction.compiled_form`)."""
-        if self._overridden(SigmoidFriction):
-            return None
-        return 2, np.vstack((self._p1, self._p2, self._p3, self._rest))
+        return None if self._overridden(SigmoidFriction) else self._form()
+
+    def _form(self) -> tuple[int, np.ndarray]:
+        return SIGMOID_FORM, np.vstack((self._p1, self._p2, self._p3, self._rest))
 
     def to_dict(self) -> dict[str, Any]:
         """The parameters as plain lists."""
@@ -344,7 +399,7 @@ class DryFriction(Friction):
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         """The smooth model term ``τ_c tanh(q̇ / v_s) + b q̇`` [N·m]."""
-        return self._c * np.tanh(v / self._vs) + self._b * v
+        return _form_torque(self._form(), v)
 
     def derivative(self, v: np.ndarray) -> np.ndarray:
         """Of the smooth model term [N·m·s/rad]."""
@@ -353,10 +408,11 @@ class DryFriction(Friction):
 
     def compiled_form(self) -> tuple[int, np.ndarray] | None:
         """``(1, [b, τ_c, 1/v_s, 0])``, the smooth model term (:meth:`Friction.compiled_form`)."""
-        if self._overridden(DryFriction):
-            return None
+        return None if self._overridden(DryFriction) else self._form()
+
+    def _form(self) -> tuple[int, np.ndarray]:
         n = self.nv
-        return 1, np.vstack((self._b, self._c, np.full(n, 1.0 / self._vs), np.zeros(n)))
+        return TANH_FORM, np.vstack((self._b, self._c, np.full(n, 1.0 / self._vs), np.zeros(n)))
 
     def sliding(self, v: np.ndarray) -> np.ndarray:
         """The friction of joints sliding at ``v``: ``τ_c sign(q̇) + b q̇`` [N·m]."""

@@ -24,14 +24,262 @@ Panda's elbow reached 2.7 rad/s, past its 2.175 rad/s limit, before it).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from ._jit import kernel, take, take2
+from ._linalg import chol_solve, cholesky, smallest_eigenvalue
 from ._validation import positive_real, readonly
-from .backstepping import InnerLoopOutput, InnerLoopTerms
-from .dynamics import RobotState
+from .backstepping import InnerState, torque_of
+from .dynamics import DynamicsParams, DynamicsState, pinv_damping_at, solve_mass
 from .exceptions import ParameterError
 from .robot import RobotModel
+from .status import RATE_LIMITED, TORQUE_SATURATED
+
+
+class GuardParams(NamedTuple):
+    """The bounds per joint (n,): ``upper``, ``lower`` (the limits less the margin),
+    ``vlim`` (the held velocity limits), ``watch_upper``, ``watch_lower`` and ``slow``
+    (beyond which the guard looks); ``s = [2 a_b, g]`` (2,); ``on`` (1,) (int)."""
+
+    upper: np.ndarray
+    lower: np.ndarray
+    vlim: np.ndarray
+    watch_upper: np.ndarray
+    watch_lower: np.ndarray
+    slow: np.ndarray
+    s: np.ndarray
+    on: np.ndarray
+
+
+class GuardWork(NamedTuple):
+    """Scratch of the guard (per joint, and m x m for the free joints' Gram matrix)."""
+
+    actual: np.ndarray
+    a_lo: np.ndarray
+    a_hi: np.ndarray
+    held: np.ndarray
+    free: np.ndarray
+    b: np.ndarray
+    a0: np.ndarray
+    best: np.ndarray
+    p: np.ndarray
+    s_max: np.ndarray
+    gram: np.ndarray
+    eigvec: np.ndarray
+    eig_s: np.ndarray
+    chol: np.ndarray
+    t1: np.ndarray
+    t2: np.ndarray
+
+
+@kernel
+def guard_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, m: int
+) -> tuple[GuardParams, GuardWork, int, int]:
+    """The guard's records in the step's buffers."""
+    upper, ob = take(B, ob, n)
+    lower, ob = take(B, ob, n)
+    vlim, ob = take(B, ob, n)
+    watch_upper, ob = take(B, ob, n)
+    watch_lower, ob = take(B, ob, n)
+    slow, ob = take(B, ob, n)
+    s, ob = take(B, ob, 2)
+    on, oi = take(I, oi, 1)
+    actual, ob = take(B, ob, n)
+    a_lo, ob = take(B, ob, n)
+    a_hi, ob = take(B, ob, n)
+    held, ob = take(B, ob, n)
+    free, ob = take(B, ob, n)
+    b, ob = take(B, ob, n)
+    a0, ob = take(B, ob, n)
+    best, ob = take(B, ob, n)
+    p, ob = take(B, ob, n)
+    s_max, ob = take(B, ob, n)
+    gram, ob = take2(B, ob, m, m)
+    eigvec, ob = take2(B, ob, m, m)
+    eig_s, ob = take2(B, ob, m, m)
+    chol, ob = take2(B, ob, m, m)
+    t1, ob = take(B, ob, m)
+    t2, ob = take(B, ob, m)
+    gp = GuardParams(upper, lower, vlim, watch_upper, watch_lower, slow, s, on)
+    gw = GuardWork(
+        actual, a_lo, a_hi, held, free, b, a0, best, p, s_max, gram, eigvec, eig_s, chol, t1, t2
+    )
+    return gp, gw, ob, oi
+
+
+@kernel
+def saturate(dp: DynamicsParams, ds: DynamicsState, gw: GuardWork, ist: InnerState) -> None:
+    r"""Joint accelerations within the bounds that do as much of the task as they can, into ``gw.best``.
+
+    Saturation in the null space with task scaling (Flacco, De Luca and
+    Khatib, ICRA 2012), at the acceleration level:
+
+    .. math:: \ddot q = \tilde p + (J W)^{\#}\,(s\,\ddot x - J \tilde p)
+
+    with ``W`` selecting the free joints, ``p̃`` the posture term on them and
+    the bound on the saturated ones, ``(J W)^#`` damped for the free joints'
+    own distance to singularity and ``s ∈ [0, 1]`` the largest task scale the
+    free joints can take. Each round saturates the joint that limits ``s``
+    most; the best scale found wins. The task keeps its direction and gives
+    way in magnitude: no joint is asked for what another could not give.
+    """
+    J = ds.J
+    m, n = J.shape[0], J.shape[1]
+    free, held, b, a0, pv = gw.free, gw.held, gw.b, gw.a0, gw.p
+    a_lo, a_hi, best = gw.a_lo, gw.a_hi, gw.best
+    for j in range(n):
+        free[j] = 1.0
+        held[j] = 0.0
+    have_best = False
+    best_scale = -1.0
+    for _ in range(n):
+        for j in range(n):
+            pv[j] = ist.qdd0[j] if free[j] else held[j]
+        gram = gw.gram
+        for a in range(m):
+            for c in range(a, m):
+                s = 0.0
+                for j in range(n):
+                    if free[j]:
+                        s += J[a, j] * J[c, j]
+                gram[a, c] = s
+                gram[c, a] = s
+        sigma = math.sqrt(max(smallest_eigenvalue(gram, gw.eigvec, gw.eig_s, gw.chol, m), 0.0))
+        lam = pinv_damping_at(dp, sigma)
+        for a in range(m):
+            gram[a, a] += lam * lam
+        cholesky(gram, gw.chol, m)
+        for a in range(m):
+            gw.t1[a] = ist.rhs[a]
+            s = 0.0
+            for j in range(n):
+                s += J[a, j] * pv[j]
+            gw.t2[a] = s
+        chol_solve(gw.chol, gw.t1, m)
+        chol_solve(gw.chol, gw.t2, m)
+        top = math.inf
+        bottom = -math.inf
+        any_stuck = False
+        first_stuck = -1
+        for j in range(n):  # the task's share per unit of scale b, and the rest a0
+            a0[j] = pv[j]
+            b[j] = 0.0
+            if free[j]:
+                s0 = 0.0
+                s1 = 0.0
+                for a in range(m):
+                    s0 += J[a, j] * gw.t1[a]
+                    s1 += J[a, j] * gw.t2[a]
+                b[j] = s0
+                a0[j] -= s1
+        for j in range(n):  # per free joint, the scales s with a_lo <= a0 + s b <= a_hi
+            stuck = b[j] == 0.0 and (a0[j] > a_hi[j] or a0[j] < a_lo[j])
+            if b[j] > 0:
+                s_max, s_min = (a_hi[j] - a0[j]) / b[j], (a_lo[j] - a0[j]) / b[j]
+            elif b[j] < 0:
+                s_max, s_min = (a_lo[j] - a0[j]) / b[j], (a_hi[j] - a0[j]) / b[j]
+            else:
+                s_max, s_min = math.inf, -math.inf
+            if not (free[j] and not stuck):
+                s_max, s_min = math.inf, -math.inf
+            gw.s_max[j] = s_max if free[j] else math.inf  # for the argmin below
+            top = min(top, s_max)
+            bottom = max(bottom, s_min)
+            if free[j] and stuck:
+                any_stuck = True
+                if first_stuck < 0:
+                    first_stuck = j
+        if top >= 1.0 and bottom <= 1.0 and not any_stuck:  # the whole task fits
+            for j in range(n):
+                best[j] = a0[j] + b[j]
+            return
+        scale = min(top, 1.0)
+        if bottom <= scale and scale > best_scale and not any_stuck:
+            for j in range(n):
+                best[j] = a0[j] + max(scale, 0.0) * b[j]
+            have_best, best_scale = True, scale
+        # saturate the joint that limits the scale most, at the bound it meets
+        if any_stuck:
+            kk = first_stuck
+            held[kk] = min(max(a0[kk], a_lo[kk]), a_hi[kk])
+        else:
+            kk = 0
+            for j in range(1, n):
+                if gw.s_max[j] < gw.s_max[kk]:
+                    kk = j
+            held[kk] = a_hi[kk] if b[kk] > 0 else a_lo[kk]
+        free[kk] = 0.0
+        left = False
+        for j in range(n):
+            if free[j]:
+                left = True
+        if not left:
+            break
+    if not have_best:  # nothing feasible with the task: hold every joint on its bounds
+        for j in range(n):
+            best[j] = ist.qdd0[j] if free[j] else held[j]
+    for j in range(n):
+        best[j] = min(max(best[j], a_lo[j]), a_hi[j])
+
+
+@kernel
+def guard(
+    gp: GuardParams,
+    gw: GuardWork,
+    dp: DynamicsParams,
+    ds: DynamicsState,
+    ist: InnerState,
+    dist: np.ndarray,
+) -> bool:
+    """Bound the inner loop's joint accelerations (``ist.qdd``, ``ist.tau``); whether one acted."""
+    n = dist.size
+    q, v = ds.q, ds.v
+    watch = False
+    for j in range(n):
+        if q[j] > gp.watch_upper[j] or q[j] < gp.watch_lower[j] or abs(v[j]) > gp.slow[j]:
+            watch = True
+    if not watch:  # every joint far from its limits and slow
+        return False
+    actual = gw.actual  # what the arm will do under this torque
+    nearest = math.inf
+    vmax = 0.0
+    amax = 0.0
+    vlim_min = math.inf
+    for j in range(n):
+        actual[j] = ist.qdd[j] + dist[j]
+        nearest = min(nearest, gp.upper[j] - q[j], q[j] - gp.lower[j])
+        vmax = max(vmax, abs(v[j]))
+        amax = max(amax, abs(actual[j]))
+        vlim_min = min(vlim_min, gp.vlim[j])
+    two_ab, gain = gp.s[0], gp.s[1]
+    if nearest > 0.0:  # no bound can bind: the loosest check first (it is the common case)
+        v_cap = min(math.sqrt(two_ab * nearest), vlim_min)
+        if amax < gain * (v_cap - vmax):
+            return False
+    outside = False
+    for j in range(n):
+        d_up, d_low = gp.upper[j] - q[j], q[j] - gp.lower[j]
+        s_up = 1.0 if d_up > 0 else (-1.0 if d_up < 0 else 0.0)
+        s_low = 1.0 if d_low > 0 else (-1.0 if d_low < 0 else 0.0)
+        v_up = min(s_up * math.sqrt(two_ab * abs(d_up)), gp.vlim[j])
+        v_low = min(s_low * math.sqrt(two_ab * abs(d_low)), gp.vlim[j])
+        hi = gain * (v_up - v[j])
+        lo = -gain * (v_low + v[j])
+        gw.a_hi[j] = max(hi, lo)
+        gw.a_lo[j] = lo
+        if actual[j] > gw.a_hi[j] or actual[j] < lo:
+            outside = True
+    if not outside:
+        return False
+    saturate(dp, ds, gw, ist)
+    for j in range(n):
+        ist.qdd[j] = gw.best[j] - dist[j]
+    torque_of(ds, ist.qdd, ist.tau)
+    return True
 
 
 class JointLimitGuard:
@@ -63,141 +311,125 @@ class JointLimitGuard:
         velocity_fraction: float = 0.9,
     ):
         self._margin = positive_real(margin, "joint_limit_margin", allow_zero=True)
-        self._braking = positive_real(braking, "braking")
-        self._gain = positive_real(0.1 / dt if gain is None else gain, "gain")
+        braking = positive_real(braking, "braking")
+        gain = positive_real(0.1 / dt if gain is None else gain, "gain")
         lower, upper = robot.lower_limits, robot.upper_limits
         finite = np.isfinite(lower) & np.isfinite(upper)
-        self._upper = readonly(np.where(finite, upper - self._margin, np.inf))
-        self._lower = readonly(np.where(finite, lower + self._margin, -np.inf))
-        if np.any(self._upper <= self._lower):
+        up = np.where(finite, upper - self._margin, np.inf)
+        lo = np.where(finite, lower + self._margin, -np.inf)
+        if np.any(up <= lo):
             raise ParameterError(
                 "joint_limit_margin", margin, "less than half of every joint's range"
             )
         fraction = positive_real(velocity_fraction, "velocity_fraction")
         vlim = robot.velocity_limits
         has_vlim = np.isfinite(vlim) & (vlim > 0)
-        self._vlim = readonly(np.where(has_vlim, fraction * vlim, np.inf))
+        held = np.where(has_vlim, fraction * vlim, np.inf)
         # skipped while every joint is slower than half its velocity limit and farther
         # than the braking distance from its limit at that limit (2 rad/s without one):
         # its cost matters at 1 kHz (bounds checked nearer only acted later and too hard)
-        v_watch = np.where(has_vlim, self._vlim, 2.0)
-        watch = self._margin + v_watch**2 / (2.0 * self._braking)
-        self._watch_upper = readonly(np.where(finite, upper - watch, np.inf))
-        self._watch_lower = readonly(np.where(finite, lower + watch, -np.inf))
-        self._slow = readonly(np.where(has_vlim, 0.5 * self._vlim, np.inf))
-        self._two_ab = 2.0 * self._braking
-        self._robot = robot
+        v_watch = np.where(has_vlim, held, 2.0)
+        watch = self._margin + v_watch**2 / (2.0 * braking)
+        self.params = GuardParams(
+            readonly(up),
+            readonly(lo),
+            readonly(held),
+            readonly(np.where(finite, upper - watch, np.inf)),
+            readonly(np.where(finite, lower + watch, -np.inf)),
+            readonly(np.where(has_vlim, 0.5 * held, np.inf)),
+            readonly(np.array([2.0 * braking, gain])),
+            readonly(np.ones(1, np.int64)),
+        )
 
     @property
     def margin(self) -> float:
         """Distance kept from each limit [rad or m]."""
         return self._margin
 
-    def apply(
-        self,
-        out: InnerLoopOutput,
-        state: RobotState,
-        disturbance: np.ndarray,
-        terms: InnerLoopTerms | None = None,
-    ) -> tuple[InnerLoopOutput, bool]:
-        """The command with its joint accelerations bounded, and whether a bound acted.
 
-        With the inner loop's ``terms`` the task is scaled in the null space of
-        the joints at their bounds; without them the accelerations are clipped.
-        """
-        q, v = state.q, state.v
-        if not (
-            (q > self._watch_upper).any()
-            or (q < self._watch_lower).any()
-            or (np.abs(v) > self._slow).any()
-        ):
-            return out, False  # every joint far from its limits and slow
-        actual = out.acceleration + disturbance  # what the arm will do under this torque
-        d_up, d_low = self._upper - q, q - self._lower
-        nearest = min(float(d_up.min()), float(d_low.min()))
-        if nearest > 0.0:  # no bound can bind: the loosest check first (it is the common case)
-            v_cap = min(math.sqrt(self._two_ab * nearest), float(self._vlim.min()))
-            slack = self._gain * (v_cap - float(np.abs(v).max()))
-            if float(np.abs(actual).max()) < slack:
-                return out, False
-        vlim = self._vlim
-        v_up = np.minimum(np.sign(d_up) * np.sqrt(self._two_ab * np.abs(d_up)), vlim)
-        v_low = np.minimum(np.sign(d_low) * np.sqrt(self._two_ab * np.abs(d_low)), vlim)
-        a_hi = self._gain * (v_up - v)
-        a_lo = -self._gain * (v_low + v)
-        a_hi = np.maximum(a_hi, a_lo)
-        if not ((actual > a_hi).any() or (actual < a_lo).any()):
-            return out, False
-        if terms is None:
-            bounded = np.clip(actual, a_lo, a_hi)
-        else:
-            bounded = self._saturate_in_null_space(terms.task, terms.posture, a_lo, a_hi, state)
-        accel = bounded - disturbance
-        return InnerLoopOutput(state.nle + state.M @ accel, accel), True
+class LimiterParams(NamedTuple):
+    """Per joint (n,): the torque limits [N·m] and the largest change per period [N·m];
+    ``flags = [limits on, rate limit on]`` (2,) (int)."""
 
-    def _saturate_in_null_space(
-        self,
-        task: np.ndarray,
-        posture: np.ndarray,
-        a_lo: np.ndarray,
-        a_hi: np.ndarray,
-        state: RobotState,
-    ) -> np.ndarray:
-        r"""Joint accelerations within the bounds that do as much of the task as they can.
+    limits: np.ndarray
+    change: np.ndarray
+    flags: np.ndarray
 
-        Saturation in the null space with task scaling (Flacco, De Luca and
-        Khatib, ICRA 2012), at the acceleration level:
 
-        .. math:: \ddot q = \tilde p + (J W)^{\#}\,(s\,\ddot x - J \tilde p)
+@kernel
+def limiter_views(B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int) -> tuple[LimiterParams, int, int]:
+    """The limiter's record in the step's buffers."""
+    limits, ob = take(B, ob, n)
+    change, ob = take(B, ob, n)
+    flags, oi = take(I, oi, 2)
+    return LimiterParams(limits, change, flags), ob, oi
 
-        with ``W`` selecting the free joints, ``p̃`` the posture term on them and
-        the bound on the saturated ones, ``(J W)^#`` damped for the free joints'
-        own distance to singularity and ``s ∈ [0, 1]`` the largest task scale the
-        free joints can take. Each round saturates the joint that limits ``s``
-        most; the best scale found wins. The task keeps its direction and gives
-        way in magnitude: no joint is asked for what another could not give.
-        """
-        J = state.J
-        n = J.shape[1]
-        eye = np.eye(J.shape[0])
-        free = np.ones(n, dtype=bool)
-        held = np.zeros(n)  # accelerations of the saturated joints
-        best, best_scale = None, -1.0
-        for _ in range(n):
-            p = np.where(free, posture, held)
-            J_free = J[:, free]
-            gram = J_free @ J_free.T
-            sigma = math.sqrt(max(float(np.linalg.eigvalsh(gram)[0]), 0.0))
-            lam = self._robot.pinv_damping_at(sigma)
-            sol = np.linalg.solve(gram + lam * lam * eye, np.column_stack((task, J @ p)))
-            b = np.zeros(n)
-            b[free] = J_free.T @ sol[:, 0]  # the task's share, per unit of scale
-            a0 = p.copy()
-            a0[free] -= J_free.T @ sol[:, 1]  # the rest, the task left out
-            # per free joint, the scales s with a_lo <= a0 + s b <= a_hi
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t_hi, t_lo = (a_hi - a0) / b, (a_lo - a0) / b
-            s_max = np.where(b > 0, t_hi, np.where(b < 0, t_lo, np.inf))
-            s_min = np.where(b > 0, t_lo, np.where(b < 0, t_hi, -np.inf))
-            stuck = (b == 0) & ((a0 > a_hi) | (a0 < a_lo))  # out of bounds at any scale
-            s_max = np.where(free & ~stuck, s_max, np.inf)
-            s_min = np.where(free & ~stuck, s_min, -np.inf)
-            top, bottom = float(s_max.min()), float(s_min.max())
-            if top >= 1.0 and bottom <= 1.0 and not stuck[free].any():
-                return a0 + b  # the whole task fits
-            scale = min(top, 1.0)
-            if bottom <= scale and scale > best_scale and not stuck[free].any():
-                best, best_scale = a0 + max(scale, 0.0) * b, scale
-            # saturate the joint that limits the scale most, at the bound it meets
-            if stuck[free].any():
-                k = int(np.flatnonzero(free & stuck)[0])
-                held[k] = min(max(a0[k], a_lo[k]), a_hi[k])
-            else:
-                k = int(np.argmin(np.where(free, s_max, np.inf)))
-                held[k] = a_hi[k] if b[k] > 0 else a_lo[k]
-            free[k] = False
-            if not free.any():
-                break
-        if best is None:  # nothing feasible with the task: hold every joint on its bounds
-            best = np.where(free, posture, held)
-        return np.clip(best, a_lo, a_hi)
+
+@kernel
+def limit_torque(lp: LimiterParams, tau: np.ndarray, previous: np.ndarray) -> int:
+    """Clip ``tau`` to ``±limits``, then to ``previous ± change``; the Status bits that acted."""
+    n = tau.size
+    bits = 0
+    if lp.flags[0]:
+        over = False
+        for j in range(n):
+            if abs(tau[j]) > lp.limits[j]:
+                over = True
+        if over:
+            for j in range(n):
+                tau[j] = min(max(tau[j], -lp.limits[j]), lp.limits[j])
+            bits |= TORQUE_SATURATED
+    if lp.flags[1]:
+        over = False
+        for j in range(n):
+            if abs(tau[j] - previous[j]) > lp.change[j]:
+                over = True
+        if over:
+            for j in range(n):
+                tau[j] = min(max(tau[j], previous[j] - lp.change[j]), previous[j] + lp.change[j])
+            bits |= RATE_LIMITED
+    return bits
+
+
+def limiter_params(n: int, lim: np.ndarray | None, rate: np.ndarray | None,
+                   dt: float) -> LimiterParams:  # fmt: skip
+    """The limiter's record: per-joint limits [N·m] and rates [N·m/s], or ``None``."""
+    change = None if rate is None else rate * dt
+    return LimiterParams(
+        readonly(np.full(n, np.inf) if lim is None else lim),
+        readonly(np.full(n, np.inf) if change is None else change),
+        readonly(np.array([lim is not None, change is not None], np.int64)),
+    )
+
+
+def torque_limits_of(robot: RobotModel, limits: ArrayLike | str | None) -> np.ndarray | None:
+    """Per-joint torque limits as ``AdmittanceController`` takes them (``"urdf"``, values, None)."""
+    if limits is None:
+        return None
+    if isinstance(limits, str):
+        if limits != "urdf":
+            raise ParameterError("torque_limits", limits, 'None, "urdf" or per-joint limits')
+        effort = robot.effort_limits
+        if not np.any(effort > 0):
+            return None  # the URDF gives none
+        return readonly(np.where(effort > 0, effort, np.inf))
+    arr = np.array(np.broadcast_to(np.asarray(limits, float), (robot.nv,)))
+    if np.any(np.isnan(arr)) or np.any(arr <= 0):
+        raise ParameterError("torque_limits", limits, "positive (inf for no limit)")
+    return readonly(arr)
+
+
+def rate_of(robot: RobotModel, rate: ArrayLike) -> np.ndarray:
+    """Per-joint torque rate limits [N·m/s], checked."""
+    arr = np.array(np.broadcast_to(np.asarray(rate, float), (robot.nv,)))
+    if np.any(np.isnan(arr)) or np.any(arr <= 0):
+        raise ParameterError("torque_rate_limit", rate, "positive [N·m/s] (inf for none)")
+    return readonly(arr)
+
+
+@kernel
+def applied_acceleration(ds: DynamicsState, dw: object, tau: np.ndarray, out: np.ndarray) -> None:
+    """``out ← M⁻¹ (τ − n)``: what a torque commands, the disturbance aside."""
+    for j in range(tau.size):
+        out[j] = tau[j] - ds.nle[j]
+    solve_mass(ds, dw, out)  # type: ignore[arg-type]

@@ -34,9 +34,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._jit import kernel, take, take2
 from ._validation import positive_real, readonly
-from .exceptions import NotResetError
-from .task import TaskSpace
+from .task import TaskParams, TaskSpace, TaskWork, displace, pose_error
 
 
 class TaskTarget(NamedTuple):
@@ -94,102 +94,257 @@ class ReferenceLimits:
         return readonly(v.astype(float)), readonly(a.astype(float)), readonly(lead.astype(float))
 
 
-class ReferenceShaper:
-    """Moves a reference towards a target within :class:`ReferenceLimits`.
+class ReferenceParams(NamedTuple):
+    """The shaping per task axis and period.
 
-    Args:
-        task: The task space.
-        limits: The limits, or ``None`` to follow every target at once.
-        dt: Period [s].
+    Attributes:
+        vmax: Speed limit (m,) [m/s, rad/s].
+        dv: Speed change per period, ``a_max h`` (m,).
+        two_ah2: ``2 / (a_max h²)`` (m,).
+        lead: How far the command may lead the hand (m,) [m, rad].
+        s: ``[h, reflex lead share, σ band]`` (3,): the period [s], the share of
+            the lead kept in the collision reflex, the hysteresis of σ's trend.
+        on: (1,) (int): 0 follows every target at once.
     """
 
-    def __init__(self, task: TaskSpace, limits: ReferenceLimits | None, dt: float):
-        self._task = task
-        self._dt = positive_real(dt, "dt")
-        self._limits = limits
-        if limits is None:
-            self._vmax = self._amax = self._lead = np.full(task.dim, math.inf)
-        else:
-            self._vmax, self._amax, self._lead = limits.per_axis(task)
-        self._dv = self._amax * self._dt
-        self._two_over_ah2 = 2.0 / (self._amax * self._dt**2)
-        self._ref: TaskTarget | None = None
+    vmax: np.ndarray
+    dv: np.ndarray
+    two_ah2: np.ndarray
+    lead: np.ndarray
+    s: np.ndarray
+    on: np.ndarray
 
-    @property
-    def limits(self) -> ReferenceLimits | None:
-        """The limits (``None``: no shaping)."""
-        return self._limits
 
-    def reset(self, start: TaskTarget) -> None:
-        """Start at rest on ``start``."""
-        self._ref = start
+class Pose(NamedTuple):
+    """A :class:`TaskTarget` as arrays: position (3,), rotation (3 x 3), velocity and
+    acceleration (m,)."""
 
-    def step(self, target: TaskTarget, speed_scale: float = 1.0) -> tuple[TaskTarget, bool]:
-        """The shaped reference of this period, and whether a limit held it back.
+    pos: np.ndarray
+    rot: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
 
-        Args:
-            target: Where the reference should go.
-            speed_scale: Factor [0, 1] on the velocity limits (the controller
-                lowers it near a singularity; 0 stops the reference).
-        """
-        ref = self._ref
-        if ref is None or self._limits is None:  # no shaping
-            self._ref = target
-            return target, False
-        if ref is target and speed_scale >= 1.0:  # landed, target unchanged
-            return target, False
-        task, h = self._task, self._dt
-        e = task.pose_error(target.position, target.rotation, ref.position, ref.rotation)
-        v_land = e / h
+
+class ReferenceState(NamedTuple):
+    """The target, the shaped reference, the command and where a collision caught the hand.
+
+    Attributes:
+        ids: Identities ``[target, reference, caught, last given]`` (4,) (int): the
+            reference *is* the target (it landed) when their identities are equal.
+        flags: ``[reflex, held back, σ falling]`` (3,) (int).
+        sigma_anchor: ``σ_min`` where its trend last changed (1,).
+        e, v: Scratch (m,).
+        z1: The task error of the hand from the command (m,) [m, rad].
+        excess: The part of ``z1`` beyond the lead (m,).
+    """
+
+    target: Pose
+    ref: Pose
+    cmd: Pose
+    caught: Pose
+    ids: np.ndarray
+    flags: np.ndarray
+    sigma_anchor: np.ndarray
+    e: np.ndarray
+    v: np.ndarray
+    z1: np.ndarray
+    excess: np.ndarray
+
+
+TARGET, REF, CAUGHT, LAST = 0, 1, 2, 3  # ReferenceState.ids
+REFLEX, HELD_BACK, SIGMA_FALLING = 0, 1, 2  # ReferenceState.flags
+
+
+@kernel
+def pose_views(B: np.ndarray, ob: int, m: int) -> tuple[Pose, int]:
+    """A pose record in a float buffer."""
+    pos, ob = take(B, ob, 3)
+    rot, ob = take2(B, ob, 3, 3)
+    vel, ob = take(B, ob, m)
+    acc, ob = take(B, ob, m)
+    return Pose(pos, rot, vel, acc), ob
+
+
+@kernel
+def reference_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, m: int
+) -> tuple[ReferenceParams, ReferenceState, int, int]:
+    """The shaping's records in the step's buffers."""
+    vmax, ob = take(B, ob, m)
+    dv, ob = take(B, ob, m)
+    two_ah2, ob = take(B, ob, m)
+    lead, ob = take(B, ob, m)
+    s, ob = take(B, ob, 3)
+    on, oi = take(I, oi, 1)
+    target, ob = pose_views(B, ob, m)
+    ref, ob = pose_views(B, ob, m)
+    cmd, ob = pose_views(B, ob, m)
+    caught, ob = pose_views(B, ob, m)
+    ids, oi = take(I, oi, 4)
+    flags, oi = take(I, oi, 3)
+    anchor, ob = take(B, ob, 1)
+    e, ob = take(B, ob, m)
+    v, ob = take(B, ob, m)
+    z1, ob = take(B, ob, m)
+    excess, ob = take(B, ob, m)
+    rp = ReferenceParams(vmax, dv, two_ah2, lead, s, on)
+    rs = ReferenceState(target, ref, cmd, caught, ids, flags, anchor, e, v, z1, excess)
+    return rp, rs, ob, oi
+
+
+@kernel
+def copy_pose(src: Pose, dst: Pose) -> None:
+    """``dst ← src``."""
+    dst.pos[:] = src.pos
+    dst.rot[:, :] = src.rot
+    dst.vel[:] = src.vel
+    dst.acc[:] = src.acc
+
+
+@kernel
+def new_id(rs: ReferenceState) -> int:
+    """A new pose's identity."""
+    rs.ids[LAST] += 1
+    return rs.ids[LAST]
+
+
+@kernel
+def land(rs: ReferenceState) -> None:
+    """The shaped reference becomes the target itself."""
+    copy_pose(rs.target, rs.ref)
+    rs.ids[REF] = rs.ids[TARGET]
+
+
+@kernel
+def shape(
+    rp: ReferenceParams,
+    rs: ReferenceState,
+    task: TaskParams,
+    tw: TaskWork,
+    speed_scale: float,
+) -> bool:
+    """The shaped reference of this period (see the module docstring); whether a limit held it.
+
+    ``speed_scale`` in [0, 1] scales the speed limits (the controller lowers
+    it near a singularity; 0 stops the reference).
+    """
+    m = rs.e.size
+    if not rp.on[0]:
+        land(rs)
+        return False
+    landed = rs.ids[REF] == rs.ids[TARGET]
+    if landed and speed_scale >= 1.0:  # landed, target unchanged
+        return False
+    h = rp.s[0]
+    tgt, ref, e, v = rs.target, rs.ref, rs.e, rs.v
+    pose_error(task, tw, tgt.pos, tgt.rot, ref.pos, ref.rot, e)
+    same = True
+    any_land = False
+    for a in range(m):
+        v_land = e[a] / h
         # the speed from which braking by a·h per period stops exactly on the target
         # (√(1/4 + x) − 1/2 written as x / (√(1/4 + x) + 1/2): no cancellation near landing)
-        x = self._two_over_ah2 * np.abs(e)
-        brake = self._dv * x / (np.sqrt(0.25 + x) + 0.5)
-        v = np.clip(v_land, target.velocity - brake, target.velocity + brake)
-        vmax = self._vmax if speed_scale >= 1.0 else speed_scale * self._vmax
-        v = np.clip(v, -vmax, vmax)
+        x = rp.two_ah2[a] * abs(e[a])
+        brake = rp.dv[a] * x / (math.sqrt(0.25 + x) + 0.5)
+        va = min(max(v_land, tgt.vel[a] - brake), tgt.vel[a] + brake)
+        vmax = rp.vmax[a] if speed_scale >= 1.0 else speed_scale * rp.vmax[a]
+        va = min(max(va, -vmax), vmax)
         if speed_scale <= 0.0:  # held: stop as fast as the acceleration limit allows
-            v = np.zeros_like(v)
-        v = np.clip(v, ref.velocity - self._dv, ref.velocity + self._dv)
-        if np.array_equal(v, v_land):  # landed: follow the target itself
-            self._ref = target
-            return target, ref is not target and speed_scale < 1.0 and bool(v_land.any())
-        # step in the error coordinates, x_k = x* ⊕ (v h − e): a rotation stepped as
-        # exp(v h) R would not commute with the remaining rotation, and per-axis steps then
-        # feed one axis into the others (unstable beyond about 1.9 rad still to turn)
-        pos, rot = task.displace(target.position, target.rotation, v * h - e)
-        acc = (v - ref.velocity) / h
-        self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(v), readonly(acc))
-        return self._ref, True
+            va = 0.0
+        va = min(max(va, ref.vel[a] - rp.dv[a]), ref.vel[a] + rp.dv[a])
+        v[a] = va
+        if va != v_land:
+            same = False
+        if v_land != 0.0:
+            any_land = True
+    if same:  # landed: follow the target itself
+        land(rs)
+        return (not landed) and speed_scale < 1.0 and any_land
+    # step in the error coordinates, x_k = x* ⊕ (v h − e): a rotation stepped as
+    # exp(v h) R would not commute with the remaining rotation, and per-axis steps then
+    # feed one axis into the others (unstable beyond about 1.9 rad still to turn)
+    for a in range(m):
+        e[a] = v[a] * h - e[a]
+    displace(task, tw, tgt.pos, tgt.rot, e, ref.pos, ref.rot)
+    for a in range(m):
+        ref.acc[a] = (v[a] - ref.vel[a]) / h
+        ref.vel[a] = v[a]
+    rs.ids[REF] = new_id(rs)
+    return True
 
-    def lead_ratio(self, error: np.ndarray, scale: float = 1.0) -> float:
-        """How much of its lead (times ``scale``) a tracking error uses, ``max |e| / lead``."""
-        lead = self._lead if scale >= 1.0 else scale * self._lead
-        return float(np.max(np.abs(error) / lead))
 
-    def lead_excess(self, error: np.ndarray, scale: float = 1.0) -> np.ndarray | None:
-        """The part of a tracking error ``p − p_c`` (task order) beyond the allowed lead.
+@kernel
+def lead_ratio(rp: ReferenceParams, z1: np.ndarray, scale: float) -> float:
+    """How much of its lead (times ``scale``) a tracking error uses, ``max |e| / lead``."""
+    ratio = -math.inf
+    for a in range(z1.size):
+        lead = rp.lead[a] if scale >= 1.0 else scale * rp.lead[a]
+        ratio = max(ratio, abs(z1[a]) / lead)
+    return ratio
 
-        ``None`` when the command is within its lead (times ``scale``) on every axis.
-        """
-        lead = self._lead if scale >= 1.0 else scale * self._lead
-        if not (np.abs(error) > lead).any():
-            return None
-        return error - np.clip(error, -lead, lead)
 
-    def hold_back(self, correction: np.ndarray) -> TaskTarget:
-        """Move the shaped reference by ``correction`` (task order); it brakes on those axes.
+@kernel
+def lead_excess(rp: ReferenceParams, z1: np.ndarray, scale: float, excess: np.ndarray) -> bool:
+    """The part of a tracking error ``p − p_c`` beyond the lead (times ``scale``); whether any."""
+    out = False
+    for a in range(z1.size):
+        lead = rp.lead[a] if scale >= 1.0 else scale * rp.lead[a]
+        if abs(z1[a]) > lead:
+            out = True
+    if out:
+        for a in range(z1.size):
+            lead = rp.lead[a] if scale >= 1.0 else scale * rp.lead[a]
+            excess[a] = z1[a] - min(max(z1[a], -lead), lead)
+    return out
 
-        The caller stops it (``speed_scale = 0``) while it is held back.
-        """
-        ref = self._ref
-        if ref is None:
-            raise NotResetError("reference shaper")
-        pos, rot = self._task.displace(ref.position, ref.rotation, correction)
-        # it brakes within the acceleration limit, on the axes held back: a velocity step
-        # would be a step in the inner loop's damping term (k1 + k2) ẋ_c
-        held = correction != 0.0
-        v = np.where(held, ref.velocity - np.clip(ref.velocity, -self._dv, self._dv), ref.velocity)
-        acc = (v - ref.velocity) / self._dt
-        self._ref = TaskTarget(readonly(pos), readonly(rot), readonly(v), readonly(acc))
-        return self._ref
+
+@kernel
+def hold_back(rp: ReferenceParams, rs: ReferenceState, task: TaskParams, tw: TaskWork) -> None:
+    """Move the shaped reference by ``rs.excess``; it brakes on those axes.
+
+    (Within the acceleration limit: a velocity step would be a step in the
+    inner loop's damping term ``(k1 + k2) ẋ_c``.) The caller stops it while it
+    is held back.
+    """
+    ref = rs.ref
+    displace(task, tw, ref.pos, ref.rot, rs.excess, ref.pos, ref.rot)
+    dt = rp.s[0]
+    for a in range(rs.e.size):
+        rv = ref.vel[a]
+        if rs.excess[a] != 0.0:
+            v = rv - min(max(rv, -rp.dv[a]), rp.dv[a])
+        else:
+            v = rv
+        ref.acc[a] = (v - rv) / dt
+        ref.vel[a] = v
+    rs.ids[REF] = new_id(rs)
+
+
+def reference_params(task: TaskSpace, limits: ReferenceLimits | None, dt: float,
+                     reflex_lead: float, sigma_band: float) -> ReferenceParams:  # fmt: skip
+    """The shaping's parameter record."""
+    dt = positive_real(dt, "dt")
+    m = task.dim
+    if limits is None:
+        vmax = amax = lead = np.full(m, math.inf)
+    else:
+        vmax, amax, lead = limits.per_axis(task)
+    dv = amax * dt
+    return ReferenceParams(
+        readonly(np.array(vmax, float)),
+        readonly(dv),
+        readonly(2.0 / (amax * dt**2)),
+        readonly(np.array(lead, float)),
+        readonly(np.array([dt, reflex_lead, sigma_band])),
+        readonly(np.array([int(limits is not None)], np.int64)),
+    )
+
+
+def target_of(pose: Pose) -> TaskTarget:
+    """A read-only copy of a pose record as a :class:`TaskTarget`."""
+    return TaskTarget(
+        readonly(pose.pos.copy()),
+        readonly(pose.rot.copy()),
+        readonly(pose.vel.copy()),
+        readonly(pose.acc.copy()),
+    )

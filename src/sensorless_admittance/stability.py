@@ -43,15 +43,18 @@ to ``(s − 1) C_d v`` to the force. In free space without a fast push, nothing.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from ._validation import positive_real
+from ._jit import kernel, take
+from ._validation import positive_real, readonly
 from .exceptions import ParameterError
 from .task import TaskSpace
 
-__all__ = ["ContactStability", "ContactStabilizer"]
+__all__ = ["ContactStability", "ContactStabilizer", "StabilizerParams", "StabilizerState"]
 
 
 @dataclass(frozen=True)
@@ -107,8 +110,112 @@ class ContactStability:
             raise ParameterError("max_factor", self.max_factor, "finite and >= 1")
 
 
+class StabilizerParams(NamedTuple):
+    """The mechanism per period.
+
+    Attributes:
+        s: ``[hp, lp, release, grow, top, contact², mean gain, approach, quiet, dt]`` (10,):
+            the high-pass and low-pass coefficients, the octaves per period down and
+            (times ``log2`` of the excess) up, ``log2(max_factor)``, the contact level
+            squared, the mean's gain, the approach speed, ``quiet`` [s], the period [s].
+        weight: ``1 / level`` per task axis (m,).
+        linear: 1 on the translational axes (m,).
+        on: (1,) (int): 0 when the mechanism is off.
+    """
+
+    s: np.ndarray
+    weight: np.ndarray
+    linear: np.ndarray
+    on: np.ndarray
+
+
+class StabilizerState(NamedTuple):
+    """Attributes: the filters' ``last``, ``high``, ``band`` and ``mean`` (m,);
+    ``scalars = [envelope, octaves, quiet time]`` (3,); ``flags = [touched down, primed]``
+    (2,) (int)."""
+
+    last: np.ndarray
+    high: np.ndarray
+    band: np.ndarray
+    mean: np.ndarray
+    scalars: np.ndarray
+    flags: np.ndarray
+
+
+@kernel
+def stabilizer_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, m: int
+) -> tuple[StabilizerParams, StabilizerState, int, int]:
+    """The mechanism's records in the step's buffers."""
+    s, ob = take(B, ob, 10)
+    weight, ob = take(B, ob, m)
+    linear, ob = take(B, ob, m)
+    on, oi = take(I, oi, 1)
+    last, ob = take(B, ob, m)
+    high, ob = take(B, ob, m)
+    band, ob = take(B, ob, m)
+    mean, ob = take(B, ob, m)
+    scalars, ob = take(B, ob, 3)
+    flags, oi = take(I, oi, 2)
+    return (
+        StabilizerParams(s, weight, linear, on),
+        StabilizerState(last, high, band, mean, scalars, flags),
+        ob,
+        oi,
+    )
+
+
+@kernel
+def stabilize(
+    sp: StabilizerParams, ss: StabilizerState, wrench: np.ndarray, hand: np.ndarray
+) -> float:
+    """Take this period's force estimate (and the hand's task velocity); the damping factor."""
+    m = wrench.size
+    sc, p = ss.scalars, sp.s
+    if not ss.flags[1]:  # no step from zero into the high-pass at the first sample
+        for a in range(m):
+            ss.last[a] = wrench[a]
+        ss.flags[1] = 1
+    hp, lp, mg = p[0], p[1], p[6]
+    envelope = 0.0
+    lin2 = 0.0
+    for a in range(m):
+        ss.high[a] *= hp
+        ss.high[a] += hp * (wrench[a] - ss.last[a])
+        ss.last[a] = wrench[a]
+        ss.band[a] += lp * (ss.high[a] - ss.band[a])
+        envelope = max(envelope, abs(ss.band[a] * sp.weight[a]))
+        ss.mean[a] += mg * (wrench[a] - ss.mean[a])  # noise does not make contact
+        if sp.linear[a]:
+            lin2 += ss.mean[a] * ss.mean[a]
+    sc[0] = envelope
+    in_contact = lin2 >= p[5]
+    if envelope > 1.0:
+        if sc[1] == 0.0:  # it starts: a touch-down if the hand ran into the force
+            ff = 0.0
+            fv = 0.0
+            for a in range(m):
+                if sp.linear[a]:
+                    ff += wrench[a] * wrench[a]
+                    fv += wrench[a] * hand[a]
+            norm = math.sqrt(ff)
+            ss.flags[0] = 1 if (norm > 0.0 and -fv / norm > p[7]) else 0
+        sc[2] = 0.0
+        sc[1] = min(sc[1] + p[3] * math.log2(envelope), p[4])
+    elif sc[1] > 0.0:
+        if not in_contact:
+            ss.flags[0] = 0
+        if ss.flags[0]:
+            sc[2] = 0.0  # in a contact it touched down on: the damping holds
+        else:
+            sc[2] += p[9]
+            if sc[2] > p[8]:  # back towards the user's damping
+                sc[1] = max(sc[1] - p[2], 0.0)
+    return 2.0 ** sc[1]
+
+
 class ContactStabilizer:
-    """The mechanism at run time: force estimate in, damping factor out, every period.
+    """The mechanism's settings per period, and a view of its state.
 
     Args:
         settings: The :class:`ContactStability` settings.
@@ -119,78 +226,62 @@ class ContactStabilizer:
 
     def __init__(self, settings: ContactStability, task: TaskSpace, dt: float):
         self.settings = settings
-        self._dt = dt = positive_real(dt, "dt")
+        dt = positive_real(dt, "dt")
         low, high = settings.band
         tau_low, tau_high = 1.0 / (2 * np.pi * low), 1.0 / (2 * np.pi * high)
-        self._hp = tau_low / (tau_low + dt)  # first-order high-pass at `low`
-        self._lp = dt / (tau_high + dt)  # then first-order low-pass at `high`
-        self._release = dt / settings.release  # octaves per period on the way down
-        self._grow = settings.rate * dt
-        self._top = float(np.log2(settings.max_factor))
         linear = task.rows < 3
-        self._linear = linear
-        self._weight = 1.0 / np.where(
-            linear, settings.threshold, settings.threshold * settings.lever
+        weight = 1.0 / np.where(linear, settings.threshold, settings.threshold * settings.lever)
+        s = [
+            tau_low / (tau_low + dt),  # first-order high-pass at `low`
+            dt / (tau_high + dt),  # then first-order low-pass at `high`
+            dt / settings.release,  # octaves per period on the way down
+            settings.rate * dt,
+            float(np.log2(settings.max_factor)),
+            settings.contact_force**2,
+            dt / (0.05 + dt),  # the estimate over about 50 ms, for the contact test
+            settings.approach_speed,
+            settings.quiet,
+            dt,
+        ]
+        self.params = StabilizerParams(
+            readonly(np.array(s)),
+            readonly(weight),
+            readonly(linear.astype(float)),
+            readonly(np.ones(1, np.int64)),
         )
-        self._contact2 = settings.contact_force**2
         m = task.dim
-        self._last = np.zeros(m)
-        self._high = np.zeros(m)
-        self._band = np.zeros(m)
-        self.envelope = 0.0  # band-passed force over the threshold
-        self.octaves = 0.0  # log2 of the damping factor
-        self._quiet = 0.0  # time the envelope has been below the threshold [s]
-        self._approach = settings.approach_speed
-        self.touched_down = False  # this episode began with the hand running into the force
-        self._mean = np.zeros(m)  # the estimate over about 50 ms, for the contact test
-        self._mean_gain = dt / (0.05 + dt)
-        self._primed = False
+        self.state = StabilizerState(
+            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(3),
+            np.zeros(2, np.int64),
+        )  # fmt: skip
 
     def reset(self) -> None:
         """Forget the signal and return to the user's damping."""
-        self._high[:] = self._band[:] = self._mean[:] = 0.0
-        self.envelope = self.octaves = self._quiet = 0.0
-        self.touched_down = False
-        self._primed = False
+        st = self.state
+        for arr in (st.high, st.band, st.mean, st.scalars, st.flags):
+            arr[:] = 0
+
+    @property
+    def envelope(self) -> float:
+        """The band-passed force over the threshold, at the last step."""
+        return float(self.state.scalars[0])
+
+    @property
+    def octaves(self) -> float:
+        """``log2`` of the damping factor."""
+        return float(self.state.scalars[1])
+
+    @property
+    def touched_down(self) -> bool:
+        """Whether this episode began with the hand running into the force."""
+        return bool(self.state.flags[0])
 
     @property
     def factor(self) -> float:
         """The factor on the user's damping (≥ 1)."""
-        return float(2.0**self.octaves)
+        return float(2.0 ** self.octaves)
 
     def update(self, wrench: np.ndarray, hand_velocity: np.ndarray) -> float:
-        """Take this period's force estimate; return the damping factor.
-
-        Args:
-            wrench: The force estimate the admittance is given (task order).
-            hand_velocity: The hand's task velocity ``J x̂2`` (task order).
-        """
-        if not self._primed:  # no step from zero into the high-pass at the first sample
-            self._last[:] = wrench
-            self._primed = True
-        self._high *= self._hp
-        self._high += self._hp * (wrench - self._last)
-        self._last[:] = wrench
-        self._band += self._lp * (self._high - self._band)
-        scaled = self._band * self._weight
-        self.envelope = float(np.max(np.abs(scaled)))
-        self._mean += self._mean_gain * (wrench - self._mean)  # noise does not make contact
-        lin = self._mean[self._linear]
-        in_contact = float(lin @ lin) >= self._contact2
-        if self.envelope > 1.0:
-            if self.octaves == 0.0:  # it starts: a touch-down if the hand ran into the force
-                f, v = wrench[self._linear], hand_velocity[self._linear]
-                norm = float(np.sqrt(f @ f))
-                self.touched_down = norm > 0.0 and -float(f @ v) / norm > self._approach
-            self._quiet = 0.0
-            self.octaves = min(self.octaves + self._grow * float(np.log2(self.envelope)), self._top)
-        elif self.octaves > 0.0:
-            if not in_contact:
-                self.touched_down = False
-            if self.touched_down:
-                self._quiet = 0.0  # in a contact it touched down on: the damping holds
-            else:
-                self._quiet += self._dt
-                if self._quiet > self.settings.quiet:  # back towards the user's damping
-                    self.octaves = max(self.octaves - self._release, 0.0)
-        return self.factor
+        """Take this period's force estimate; return the damping factor (:func:`stabilize`)."""
+        w = np.asarray(wrench, float)
+        return float(stabilize(self.params, self.state, w, np.asarray(hand_velocity, float)))

@@ -43,3 +43,15 @@ class Status(enum.IntFlag):
 
 OK = Status(0)
 """No flag set."""
+
+# the flags as plain integers, for the kernels
+TORQUE_SATURATED = int(Status.TORQUE_SATURATED)
+RATE_LIMITED = int(Status.RATE_LIMITED)
+SAMPLE_REJECTED = int(Status.SAMPLE_REJECTED)
+NEAR_SINGULAR = int(Status.NEAR_SINGULAR)
+JOINT_LIMIT = int(Status.JOINT_LIMIT)
+REFERENCE_SATURATED = int(Status.REFERENCE_SATURATED)
+FAULT = int(Status.FAULT)
+CONTACT = int(Status.CONTACT)
+COLLISION = int(Status.COLLISION)
+DAMPING_RAISED = int(Status.DAMPING_RAISED)

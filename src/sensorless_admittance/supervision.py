@@ -19,13 +19,81 @@ generous): 5 mrad on the paper's arm (10 rad/s), 1.1–1.3 mrad on a Panda.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._jit import kernel, take
 from ._validation import readonly
 from .exceptions import ParameterError
-from .observers.base import ObserverEstimate
 from .robot import RobotModel
+
+
+class SupervisorParams(NamedTuple):
+    """Attributes: ``jump``, ``lower``, ``upper`` per joint (n,); ``half_h2`` ``[h²/2]``;
+    ``max_rejections`` (1,) (int)."""
+
+    jump: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    half_h2: np.ndarray
+    max_rejections: np.ndarray
+
+
+class SupervisorState(NamedTuple):
+    """Attributes: ``rejections`` in a row (1,) (int); ``q_used``, the sample used (n,)."""
+
+    rejections: np.ndarray
+    q_used: np.ndarray
+
+
+@kernel
+def supervisor_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int
+) -> tuple[SupervisorParams, SupervisorState, int, int]:
+    """The supervisor's records in the step's buffers."""
+    jump, ob = take(B, ob, n)
+    lower, ob = take(B, ob, n)
+    upper, ob = take(B, ob, n)
+    half_h2, ob = take(B, ob, 1)
+    max_rejections, oi = take(I, oi, 1)
+    rejections, oi = take(I, oi, 1)
+    q_used, ob = take(B, ob, n)
+    return (
+        SupervisorParams(jump, lower, upper, half_h2, max_rejections),
+        SupervisorState(rejections, q_used),
+        ob,
+        oi,
+    )
+
+
+@kernel
+def supervise(
+    sp: SupervisorParams,
+    ss: SupervisorState,
+    q: np.ndarray,
+    q_prev: np.ndarray,
+    v: np.ndarray,
+    acc: np.ndarray,
+    dist: np.ndarray,
+    dt: float,
+) -> bool:
+    """Whether ``q`` is rejected; ``ss.q_used`` becomes the sample to use (``q`` or ``q̂``)."""
+    rejected = False
+    half_h2 = sp.half_h2[0]
+    for j in range(q.size):
+        q_hat = q_prev[j] + dt * v[j] + half_h2 * (acc[j] + dist[j])
+        ss.q_used[j] = q_hat
+        if abs(q[j] - q_hat) > sp.jump[j] or q[j] < sp.lower[j] or q[j] > sp.upper[j]:
+            rejected = True
+    if not rejected:
+        ss.rejections[0] = 0
+        for j in range(q.size):
+            ss.q_used[j] = q[j]
+        return False
+    ss.rejections[0] += 1
+    return True
 
 
 class MeasurementSupervisor:
@@ -61,55 +129,31 @@ class MeasurementSupervisor:
         if max_rejections < 1:
             raise ParameterError("max_rejections", max_rejections, "a whole number >= 1")
         lower, upper = robot.lower_limits, robot.upper_limits
-        self._jump = readonly(jump)
-        self._lower = readonly(np.where(np.isfinite(lower), lower - jump, -np.inf))
-        self._upper = readonly(np.where(np.isfinite(upper), upper + jump, np.inf))
-        self._half_h2 = 0.5 * dt * dt
-        self._dt = dt
-        self._max_rejections = max_rejections
-        self._rejections = 0
+        self.params = SupervisorParams(
+            readonly(jump),
+            readonly(np.where(np.isfinite(lower), lower - jump, -np.inf)),
+            readonly(np.where(np.isfinite(upper), upper + jump, np.inf)),
+            readonly(np.array([0.5 * dt * dt])),
+            readonly(np.array([max_rejections], dtype=np.int64)),
+        )
+        self.state = SupervisorState(np.zeros(1, np.int64), np.zeros(n))
 
     @property
     def max_jump(self) -> np.ndarray:
         """Largest believable deviation from the prediction, per joint [rad or m]."""
-        return self._jump
+        return self.params.jump
 
     @property
     def max_rejections(self) -> int:
         """Rejections in a row that make a fault."""
-        return self._max_rejections
+        return int(self.params.max_rejections[0])
 
     @property
     def rejections(self) -> int:
         """Rejections in a row so far."""
-        return self._rejections
-
-    def reset(self) -> None:
-        """Forget past rejections."""
-        self._rejections = 0
-
-    def prediction(self, estimate: ObserverEstimate, accel: np.ndarray) -> np.ndarray:
-        """``q̂_k`` from the last estimate and the commanded acceleration ``a`` [rad]."""
-        st = estimate.state
-        return st.q + self._dt * estimate.velocity + self._half_h2 * (accel + estimate.disturbance)
-
-    def check(
-        self, q: np.ndarray, estimate: ObserverEstimate, accel: np.ndarray
-    ) -> tuple[np.ndarray, bool]:
-        """The sample to use (``q`` or the prediction) and whether ``q`` was rejected."""
-        q_hat = self.prediction(estimate, accel)
-        # method forms: half the overhead of np.all in the control step
-        if not (
-            (np.abs(q - q_hat) > self._jump).any()
-            or (q < self._lower).any()
-            or (q > self._upper).any()
-        ):
-            self._rejections = 0
-            return q, False
-        self._rejections += 1
-        return q_hat, True
+        return int(self.state.rejections[0])
 
     @property
     def faulted(self) -> bool:
         """Whether ``max_rejections`` samples in a row were rejected."""
-        return self._rejections >= self._max_rejections
+        return self.rejections >= self.max_rejections

@@ -18,11 +18,12 @@ consistent with the world-aligned angular velocity).
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import TypeVar
+from typing import NamedTuple, TypeVar
 
 import numpy as np
-import pinocchio as pin
 
+from ._jit import kernel, take, take2
+from ._linalg import exp3, log3, matmul3
 from .exceptions import InvalidAxisError
 
 AXIS_NAMES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
@@ -31,7 +32,6 @@ AXIS_NAMES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
 LINEAR_AXES: tuple[str, ...] = AXIS_NAMES[:3]
 """The translational axis names."""
 
-_ZEROS3 = np.zeros(3)
 _A = TypeVar("_A", bound=np.ndarray)  # select keeps the array type
 
 
@@ -146,22 +146,27 @@ class TaskSpace:
         rotation_ref: np.ndarray,
     ) -> np.ndarray:
         """Task error ``[p − p_ref, log(R R_refᵀ)]`` of a pose, task rows [m, rad]."""
-        if self._rotation:
-            err6 = np.concatenate((position - position_ref, pin.log3(rotation @ rotation_ref.T)))
-        else:
-            err6 = np.concatenate((position - position_ref, _ZEROS3))
-        return err6 if self._full else err6[self._rows]
+        par, work = self.records()
+        out = np.zeros(self.dim)
+        pose_error(par, work, *_floats(position, rotation, position_ref, rotation_ref), out)
+        return out
 
     def displace(
         self, position: np.ndarray, rotation: np.ndarray, displacement: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """The pose ``(p + e_p, exp(e_r) R)`` moved by a task displacement ``e`` (m,)."""
-        if self._full:
-            return position + displacement[:3], pin.exp3(displacement[3:]) @ rotation
-        e6 = np.zeros(6)
-        e6[self._rows] = displacement
-        new_rotation = pin.exp3(e6[3:]) @ rotation if self._rotation else rotation
-        return position + e6[:3], new_rotation
+        par, work = self.records()
+        p, R = np.zeros(3), np.zeros((3, 3))
+        displace(par, work, *_floats(position, rotation, displacement), p, R)
+        return p, R
+
+    def records(self) -> tuple[TaskParams, TaskWork]:
+        """The task as the kernels take it, with scratch of its own."""
+        rows = np.array(self._rows, dtype=np.int64)
+        rotation = np.array([int(self._rotation)], dtype=np.int64)
+        return TaskParams(rows, rotation), TaskWork(
+            np.zeros(6), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3)
+        )
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, TaskSpace) and other._axes == self._axes
@@ -171,3 +176,96 @@ class TaskSpace:
 
     def __repr__(self) -> str:
         return f"TaskSpace({','.join(self._axes)!r})"
+
+
+def _floats(*arrays: np.ndarray) -> list[np.ndarray]:
+    return [np.asarray(a, dtype=float) for a in arrays]
+
+
+class TaskParams(NamedTuple):
+    """The task as the kernels take it.
+
+    Attributes:
+        rows: The 6D rows of the task axes, in task order (m,) (int).
+        rotation: 1 if any axis is rotational (1,) (int).
+    """
+
+    rows: np.ndarray
+    rotation: np.ndarray
+
+
+class TaskWork(NamedTuple):
+    """Scratch of the task maps: a 6D vector, two rotations, a 3-vector."""
+
+    e6: np.ndarray
+    R1: np.ndarray
+    R2: np.ndarray
+    v3: np.ndarray
+
+
+@kernel
+def task_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, m: int
+) -> tuple[TaskParams, TaskWork, int, int]:
+    """The task's records in the step's buffers (floats ``B``, integers ``I``)."""
+    rows, oi = take(I, oi, m)
+    rotation, oi = take(I, oi, 1)
+    e6, ob = take(B, ob, 6)
+    R1, ob = take2(B, ob, 3, 3)
+    R2, ob = take2(B, ob, 3, 3)
+    v3, ob = take(B, ob, 3)
+    return TaskParams(rows, rotation), TaskWork(e6, R1, R2, v3), ob, oi
+
+
+@kernel
+def pose_error(
+    task: TaskParams,
+    work: TaskWork,
+    p: np.ndarray,
+    R: np.ndarray,
+    p_ref: np.ndarray,
+    R_ref: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``out ← [p − p_ref, log(R R_refᵀ)]`` on the task rows."""
+    e6 = work.e6
+    for i in range(3):
+        e6[i] = p[i] - p_ref[i]
+    if task.rotation[0]:
+        R1 = work.R1
+        for i in range(3):
+            for j in range(3):
+                R1[i, j] = R[i, 0] * R_ref[j, 0] + R[i, 1] * R_ref[j, 1] + R[i, 2] * R_ref[j, 2]
+        log3(R1, work.v3)
+        for i in range(3):
+            e6[3 + i] = work.v3[i]
+    else:
+        e6[3] = e6[4] = e6[5] = 0.0
+    for a in range(task.rows.size):
+        out[a] = e6[task.rows[a]]
+
+
+@kernel
+def displace(
+    task: TaskParams,
+    work: TaskWork,
+    p: np.ndarray,
+    R: np.ndarray,
+    disp: np.ndarray,
+    p_out: np.ndarray,
+    R_out: np.ndarray,
+) -> None:
+    """``(p_out, R_out) ← (p + e_p, exp(e_r) R)``; the outputs may alias the inputs."""
+    e6 = work.e6
+    for i in range(6):
+        e6[i] = 0.0
+    for a in range(task.rows.size):
+        e6[task.rows[a]] = disp[a]
+    if task.rotation[0]:
+        exp3(e6[3:], work.R1)
+        matmul3(work.R1, R, work.R2)
+        R_out[:, :] = work.R2
+    else:
+        R_out[:, :] = R
+    for i in range(3):
+        p_out[i] = p[i] + e6[i]

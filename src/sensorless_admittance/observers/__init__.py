@@ -10,7 +10,8 @@ Each observer returns ``x̂2``, ``d̂``, ``τ̂_ext = M d̂`` and the task wrenc
 state it computed them at.
 """
 
-from .base import LinearObserver, Observer, ObserverEstimate
+from .base import Observer, ObserverEstimate
+from .linear import LinearObserver
 from .esmo import ExtendedSlidingModeObserver
 from .eso import ExtendedStateObserver
 from .momentum import MomentumObserver

@@ -1,18 +1,44 @@
-"""The interface shared by every observer, and the estimate it returns."""
+"""The interface shared by every observer, the estimate it returns, and its kernels.
+
+An observer is two kernels, registered for its parameter record's type:
+
+- ``observer_update(op, os, q, acc, v, dist)``, at the start of a step: the
+  measured ``q`` and the acceleration ``acc`` the applied torque commanded
+  over the period give the velocity estimate ``v`` (and ``d̂`` into ``dist``
+  where the observer has it before the dynamics);
+- ``observer_residual(op, os, ds, dw, fp, est, tau, pv)``, once the robot state at
+  ``(q, x̂2)`` is known: the external torque ``est.torque`` (and ``est.dist``).
+
+:func:`estimate` then gives the wrench. Its layout function (``views``) cuts
+its parameter and state records from the step's buffers. A new observer is one
+module with those three functions and its class (see docs/architecture.md).
+"""
 
 from __future__ import annotations
 
 import warnings
 import weakref
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .._discrete import foh_zoh
+from .._jit import dispatch, kernel, take
 from .._validation import as_vector, positive_real, readonly
-from ..dynamics import RobotDynamics, RobotState
+from ..dynamics import (
+    DynamicsState,
+    DynamicsWork,
+    PinocchioViews,
+    RobotState,
+    dynamics_update,
+    pinocchio_views,
+    records,
+    solve_mass,
+)
+from ..friction import FrictionParams
 from ..exceptions import (
     InvalidArgumentError,
     ModelMismatchError,
@@ -21,6 +47,69 @@ from ..exceptions import (
     ParameterWarning,
 )
 from ..robot import RobotModel
+
+observer_update = dispatch("observer_update")
+"""``(op, os, q, acc, v, dist)``: the velocity estimate from the measured ``q``."""
+
+observer_residual = dispatch("observer_residual")
+"""``(op, os, ds, dw, fp, est, tau, pv)``: the external torque at the new robot state."""
+
+_WORLD = pin.Convention.WORLD
+
+
+class EstimateState(NamedTuple):
+    """The force estimate of the last step.
+
+    Attributes:
+        dist: ``d̂`` (n,) [rad/s²].
+        torque: ``τ̂_ext`` (n,) [N·m].
+        wrench: ``F̂ = (Jᵀ)⁺ τ̂_ext`` in task order (m,) [N, N·m].
+    """
+
+    dist: np.ndarray
+    torque: np.ndarray
+    wrench: np.ndarray
+
+
+@kernel
+def estimate_views(B: np.ndarray, ob: int, n: int, m: int) -> tuple[EstimateState, int]:
+    """The estimate's record in a float buffer."""
+    dist, ob = take(B, ob, n)
+    torque, ob = take(B, ob, n)
+    wrench, ob = take(B, ob, m)
+    return EstimateState(dist, torque, wrench), ob
+
+
+@kernel
+def estimate(
+    op: Any,
+    os: Any,
+    ds: DynamicsState,
+    dw: DynamicsWork,
+    fp: FrictionParams,
+    est: EstimateState,
+    tau: np.ndarray,
+    pv: PinocchioViews,
+) -> None:
+    """``τ̂_ext`` (the observer's residual) and ``F̂ = J⁺ᵀ τ̂_ext`` at the new state (eq. 12)."""
+    observer_residual(op, os, ds, dw, fp, est, tau, pv)
+    n, m = ds.v.size, est.wrench.size
+    for a in range(m):
+        s = 0.0
+        for j in range(n):
+            s += ds.J_pinv[j, a] * est.torque[j]
+        est.wrench[a] = s
+
+
+@kernel
+def torque_of_disturbance(ds: DynamicsState, est: EstimateState) -> None:
+    """``τ̂_ext ← M d̂`` (the observers that estimate ``d̂`` first)."""
+    n = ds.v.size
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += ds.M[i, j] * est.dist[j]
+        est.torque[i] = s
 
 
 class ObserverEstimate(NamedTuple):
@@ -32,9 +121,7 @@ class ObserverEstimate(NamedTuple):
         torque: External joint torque ``τ̂_ext = M d̂`` (n,) [N·m].
         wrench: Task wrench ``F̂ = (Jᵀ)⁺ τ̂_ext`` for the selected axes, world
             axes at the end effector, ordered as ``robot.axes`` (m,) [N, N·m].
-        state: The robot state at the measured ``q`` and ``x̂2``, which the
-            controller reuses, so that a control step runs the rigid-body
-            algorithms once.
+        state: The robot state at the measured ``q`` and ``x̂2``.
     """
 
     velocity: np.ndarray
@@ -52,6 +139,23 @@ class ObserverEstimate(NamedTuple):
         return float(np.linalg.norm(self.velocity - np.asarray(velocity_true, dtype=float)))
 
 
+def robot_state(ds: DynamicsState) -> RobotState:
+    """A read-only copy of the robot state record."""
+    state = RobotState(
+        readonly(ds.q.copy()),
+        readonly(ds.v.copy()),
+        readonly(ds.M.copy()),
+        readonly(ds.nle.copy()),
+        readonly(ds.J.copy()),
+        readonly(ds.J_pinv.copy()),
+        readonly(ds.jdot_v.copy()),
+        readonly(ds.pos.copy()),
+        readonly(ds.rot.copy()),
+        float(ds.sigma[0]),
+    )
+    return state
+
+
 class Observer(ABC):
     """Estimates joint velocity and external force from joint positions only.
 
@@ -62,26 +166,71 @@ class Observer(ABC):
     All observers share the model term ``a = M⁻¹(q) (u − C(q, x̂2) x̂2 − G(q))``
     (``g(x1) u + f(x1, x̂2)`` in the paper's notation). It is evaluated once per
     period at the start of the period, at the state of the previous estimate,
-    and held over the period. A controller that computed ``u`` from that state
-    knows ``a`` already and passes it to :meth:`advance`.
+    and held over the period.
 
-    Each observer owns its :class:`~sensorless_admittance.dynamics.RobotDynamics`
-    (its own Pinocchio data): observers on one robot model are independent.
+    The observer's state is a record of arrays; a controller that takes the
+    observer keeps that record in its own buffers, and the observer then reads
+    and changes the controller's (nothing is copied back and forth).
 
     Args:
         robot: The robot model.
     """
 
+    #: The observer's layout kernel ``(B, I, ob, oi, n, order) -> (op, os, ob, oi)``.
+    views: Callable[..., Any]
+
     def __init__(self, robot: RobotModel):
         if not isinstance(robot, RobotModel):
             raise InvalidArgumentError("robot", "a RobotModel", robot)
         self._robot = robot
-        self._dynamics = RobotDynamics(robot)
         self._n = robot.nv
-        self._estimate: ObserverEstimate | None = None
         self._dt: float | None = None
         self._owner: weakref.ReferenceType[object] | None = None
+        self._started = False
+        self._own_model()
+        size, int_size = self._cut(np.empty(1 << 18), np.empty(1 << 10, np.int64))[3:]
+        self._buffers = (np.zeros(size), np.zeros(int_size, np.int64))
+        self._op, self._os, self._est, _, _ = self._cut(*self._buffers)
 
+    # --------------------------------------------------------------- records
+    def _own_model(self) -> None:
+        """Pinocchio data and dynamics records of the observer's own (reset, update)."""
+        robot = self._robot
+        self._data = robot.model.createData()
+        self._joint = robot.model.frames[robot.ee_frame_id].parentJoint
+        self._pv = pinocchio_views(self._data, self._joint)
+        self._dp, self._fp, self._task, self._ds, self._dw = records(robot)
+
+    def _cut(self, B: np.ndarray, I: np.ndarray) -> tuple[Any, Any, EstimateState, int, int]:
+        """The observer's own records in buffers of its own."""
+        op, os, ob, oi = self.layout(B, I, 0, 0)
+        est, ob = estimate_views(B, ob, self._n, self._robot.task_dim)
+        return op, os, est, ob, oi
+
+    def layout(self, B: np.ndarray, I: np.ndarray, ob: int, oi: int) -> tuple[Any, Any, int, int]:
+        """The observer's parameter and state records in the buffers ``B`` and ``I``."""
+        return type(self).views(B, I, ob, oi, self._n, self.order)  # type: ignore[no-any-return]
+
+    @property
+    def order(self) -> int:
+        """Rows of internal state per joint (the layout's size parameter)."""
+        return 1
+
+    def attach(self, op: Any, os: Any, est: EstimateState, ds: DynamicsState, dw: Any) -> None:
+        """Keep the state in these records (a controller's) from now on, values copied in."""
+        for mine, theirs in ((self._op, op), (self._os, os), (self._est, est)):
+            for a, b in zip(mine, theirs, strict=True):
+                b[...] = a
+        for a, b in zip(self._ds, ds, strict=True):
+            b[...] = a
+        self._op, self._os, self._est, self._ds, self._dw = op, os, est, ds, dw
+
+    @property
+    def records(self) -> tuple[Any, Any, EstimateState, DynamicsState]:
+        """The parameter, state, estimate and robot-state records the observer steps."""
+        return self._op, self._os, self._est, self._ds
+
+    # ----------------------------------------------------------------- public
     @property
     def robot(self) -> RobotModel:
         """The robot model the observer uses."""
@@ -89,27 +238,53 @@ class Observer(ABC):
 
     @property
     def estimate(self) -> ObserverEstimate:
-        """The latest estimate.
+        """The latest estimate (read-only copies).
 
         Raises:
             NotResetError: Before :meth:`reset`.
         """
-        if self._estimate is None:
+        if not self._started:
             raise NotResetError("observer")
-        return self._estimate
+        est = self._est
+        return ObserverEstimate(
+            readonly(self._ds.v.copy()),
+            readonly(est.dist.copy()),
+            readonly(est.torque.copy()),
+            readonly(est.wrench.copy()),
+            robot_state(self._ds),
+        )
 
     @property
     def state(self) -> RobotState:
         """Robot state at the last measured ``q`` and the velocity estimate."""
-        return self.estimate.state
+        if not self._started:
+            raise NotResetError("observer")
+        return robot_state(self._ds)
+
+    def _compute(self, q: np.ndarray, v: np.ndarray) -> None:
+        """The robot state at ``(q, v)`` into the state record (Pinocchio on the own data)."""
+        model, data = self._robot.model, self._data
+        pin.rnea(model, data, q, v, np.zeros(self._n))
+        pin.crba(model, data, q, _WORLD)
+        ds = self._ds
+        ds.q[:], ds.v[:] = q, v
+        dynamics_update(self._dp, self._fp, self._task, ds, self._dw, self._pv)
 
     def reset(self, q0: ArrayLike, v0: ArrayLike | None = None) -> ObserverEstimate:
         """Start from a measured configuration, velocity ``v0`` (default 0), no disturbance."""
         q = self._robot.check_q(q0, "q0")
         v = np.zeros(self._n) if v0 is None else self._robot.check_v(v0, "v0")
+        self._ds.lowest[:] = 0.0  # the warm start of σ_min's eigen-solver: a unit vector
+        self._ds.lowest[0] = 1.0
+        if self.needs_coriolis:  # before rnea: these overwrite the kinematics it leaves
+            pin.computeCoriolisMatrix(self._robot.model, self._data, q, v)
+            pin.computeGeneralizedGravity(self._robot.model, self._data, q)
+        self._compute(q, v)
+        for arr in self._est:
+            arr[:] = 0.0
         self._reset(q, v)
-        self._estimate = self._make_estimate(self._dynamics.compute(q, v), np.zeros(self._n))
-        return self._estimate
+        self._started = True
+        return self.estimate
 
     def update(self, q: ArrayLike, tau: ArrayLike, dt: float) -> ObserverEstimate:
         """Advance one period with the new measurement ``q`` and applied ``tau``.
@@ -122,29 +297,27 @@ class Observer(ABC):
         Raises:
             NotResetError: Before :meth:`reset`.
         """
-        tau_ = as_vector(tau, self._n, "tau")
-        accel = self.estimate.state.acceleration(tau_)
-        return self.advance(self._robot.check_q(q), tau_, accel, dt)
-
-    def advance(
-        self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray, dt: float
-    ) -> ObserverEstimate:
-        """:meth:`update` for a caller that has checked its inputs and knows ``a``.
-
-        Args:
-            q: Measured joint positions, a float vector of length ``nq``
-                (not checked, not copied: the estimate's state keeps it).
-            tau: Torque applied over the period (n,) [N·m].
-            accel: ``M⁻¹(tau − C x̂2 − G)`` at the previous estimate's state
-                (n,) [rad/s²], e.g. ``estimate.state.acceleration(tau)``.
-            dt: Period length [s].
-        """
-        if self._estimate is None:
+        if not self._started:
             raise NotResetError("observer")
+        tau_ = as_vector(tau, self._n, "tau")
+        q_ = self._robot.check_q(q)
         if dt != self._dt:
             self.set_period(dt)
-        self._estimate = self._update(q, tau, accel)
-        return self._estimate
+        ds, dw = self._ds, self._dw
+        acc = tau_ - ds.nle  # the model term at the previous state
+        solve_mass(ds, dw, acc)
+        v = np.empty(self._n)
+        observer_update(self._op, self._os, q_, acc, v, self._est.dist)
+        model, data = self._robot.model, self._data
+        if self.needs_coriolis:  # before rnea: these overwrite the kinematics it leaves
+            pin.computeCoriolisMatrix(model, data, q_, v)
+            pin.computeGeneralizedGravity(model, data, q_)
+        self._compute(q_, v)
+        estimate(self._op, self._os, ds, dw, self._fp, self._est, tau_, self._pv)
+        return self.estimate
+
+    #: Whether :func:`observer_residual` reads ``C`` and ``G`` (computed for it each step).
+    needs_coriolis = False
 
     def set_period(self, dt: float) -> None:
         """Prepare the discretisation for period ``dt`` [s] (done on demand by updates).
@@ -169,6 +342,11 @@ class Observer(ABC):
             )
 
     @property
+    def dt(self) -> float | None:
+        """The period the parameters are set for [s] (``None`` before the first)."""
+        return self._dt
+
+    @property
     @abstractmethod
     def bandwidth(self) -> float:
         """The observer's bandwidth [rad/s] (``ω``, or ``K`` for the momentum observer)."""
@@ -187,7 +365,6 @@ class Observer(ABC):
             )
         self._owner = weakref.ref(owner)
 
-    # -------------------------------------------------------- for subclasses
     def rebase(self, robot: RobotModel, tau: ArrayLike) -> ObserverEstimate:
         """Switch to another model of the same arm without a jump in what it predicts.
 
@@ -216,122 +393,32 @@ class Observer(ABC):
         tau_ = as_vector(tau, self._n, "tau")
         st = est.state
         total = est.disturbance + st.acceleration(tau_)  # what the old model predicts
-        dynamics = RobotDynamics(robot)
-        new = dynamics.compute(np.array(st.q), np.array(st.v))
-        disturbance = total - new.acceleration(tau_)
-        self._robot, self._dynamics = robot, dynamics
-        self._estimate = self._rebased(new, disturbance - est.disturbance, disturbance)
-        return self._estimate
+        ds, dw = self._ds, self._dw
+        self._robot = robot
+        self._own_model()
+        self._ds, self._dw = ds, dw  # the records stay where they are (a controller's)
+        q, v = np.array(st.q), np.array(st.v)
+        if self.needs_coriolis:  # before rnea, as in a step
+            pin.computeCoriolisMatrix(robot.model, self._data, q, v)
+            pin.computeGeneralizedGravity(robot.model, self._data, q)
+        self._compute(q, v)
+        disturbance = total - robot_state(ds).acceleration(tau_)
+        self._rebased(disturbance - est.disturbance, disturbance)
+        self._est.dist[:] = disturbance
+        torque_of_disturbance(ds, self._est)
+        self._est.wrench[:] = ds.J_pinv.T @ self._est.torque
+        return self.estimate
 
-    def _rebased(
-        self, state: RobotState, shift: np.ndarray, disturbance: np.ndarray
-    ) -> ObserverEstimate:
-        """Move the internal disturbance state by ``shift`` [rad/s²]; the new estimate."""
+    # -------------------------------------------------------- for subclasses
+    def _rebased(self, shift: np.ndarray, disturbance: np.ndarray) -> None:
+        """Move the internal disturbance state by ``shift`` [rad/s²] (the new model's now)."""
         raise NotImplementedError(f"{type(self).__name__} cannot change its model on line")
 
-    def _make_estimate(
-        self, state: RobotState, disturbance: np.ndarray, torque: np.ndarray | None = None
-    ) -> ObserverEstimate:
-        """The estimate at ``state`` from ``d̂`` (and ``τ̂_ext = M d̂`` unless given)."""
-        if torque is None:
-            torque = state.M @ disturbance
-        est = np.concatenate((torque, state.J_pinv.T @ torque))
-        est.setflags(write=False)
-        n = self._n
-        if disturbance.flags.writeable:
-            disturbance = readonly(disturbance)
-        return ObserverEstimate(state.v, disturbance, est[:n], est[n:], state)
-
     @abstractmethod
     def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
-        """Initialise the internal state."""
+        """Initialise the internal state record."""
 
     @abstractmethod
     def _set_period(self, dt: float) -> None:
-        """Prepare the discretisation for period ``dt``."""
+        """Write the parameter record for period ``dt``."""
 
-    @abstractmethod
-    def _update(self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray) -> ObserverEstimate:
-        """Advance one period; return the new estimate (see :meth:`_make_estimate`)."""
-
-
-class LinearObserver(Observer):
-    """An observer whose correction is linear in ``x1 − x̂1``, identical per joint.
-
-    Per joint, internal state ``y`` (order k) follows
-
-        ẏ = L y + b_x x1(t) + b_a a,       [x̂2, d̂] = H [y; x1]
-
-    It is discretised exactly with the measured ``x1`` interpolated linearly
-    between samples (first-order hold) and ``a`` held (zero-order hold), so it
-    is stable for every ``ω·dt`` (the eigenvalues of L are all ``−ω``) and its
-    accuracy does not depend on Euler-type truncation.
-
-    Args:
-        robot: The robot model.
-        omega: Observer bandwidth ω [rad/s].
-    """
-
-    def __init__(self, robot: RobotModel, omega: float):
-        super().__init__(robot)
-        self._omega = positive_real(omega, "omega")
-        lin, b_x, b_a, h_out = self._continuous(self._omega)
-        self._lin, self._bx, self._ba, self._h = lin, b_x, b_a, h_out
-        self._k = lin.shape[0]
-        self._buf = np.zeros((self._k + 3, self._n))  # [y; x_prev; x_new; a]
-        self._gain = np.zeros((self._k, self._k + 3))
-        self._out = np.zeros((2, self._k + 3))
-
-    @property
-    def omega(self) -> float:
-        """Observer bandwidth ω [rad/s]."""
-        return self._omega
-
-    @property
-    def bandwidth(self) -> float:
-        """``ω`` [rad/s]."""
-        return self._omega
-
-    @staticmethod
-    @abstractmethod
-    def _continuous(omega: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Return ``L (k x k), b_x (k), b_a (k), H (2 x (k+1))``."""
-
-    @abstractmethod
-    def _initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
-        """Internal state (k x n) that reproduces ``x̂2 = v0`` and ``d̂ = 0`` at ``q0``."""
-
-    def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
-        self._buf[:] = 0.0
-        self._buf[: self._k] = self._initial_state(q0, v0)
-        self._buf[self._k] = q0
-        self._buf[self._k + 1] = q0
-
-    def _set_period(self, dt: float) -> None:
-        k = self._k
-        phi, g_prev, g_next, g_a = foh_zoh(self._lin, self._bx, self._ba, dt)
-        self._gain[:, :k] = phi
-        self._gain[:, k] = g_prev
-        self._gain[:, k + 1] = g_next
-        self._gain[:, k + 2] = g_a
-        self._out[:, :k] = self._h[:, :k]
-        self._out[:, k + 1] = self._h[:, k]
-
-    def _rebased(
-        self, state: RobotState, shift: np.ndarray, disturbance: np.ndarray
-    ) -> ObserverEstimate:
-        # the state change that moves d̂ by the shift and leaves x̂2 alone (least norm):
-        # for the paper's observer (k = 2) it is unique, for the ESO it is the x̂3 state
-        c = np.linalg.pinv(self._h[:, : self._k]) @ np.array([0.0, 1.0])
-        self._buf[: self._k] += np.outer(c, shift)
-        return self._make_estimate(state, disturbance)
-
-    def _update(self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray) -> ObserverEstimate:
-        buf, k = self._buf, self._k
-        buf[k + 1] = q
-        buf[k + 2] = accel
-        buf[:k] = self._gain @ buf
-        out = self._out @ buf
-        out.setflags(write=False)  # its rows, x̂2 and d̂, become read-only views
-        buf[k] = q
-        return self._make_estimate(self._dynamics.compute(q, out[0]), out[1])

@@ -3,16 +3,85 @@
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._jit import kernel, take, take2
 from .._validation import positive_real
-from ..dynamics import RobotState
 from ..exceptions import ParameterError
 from ..robot import RobotModel
-from .base import Observer, ObserverEstimate
+from .base import Observer, observer_residual, observer_update, torque_of_disturbance
 
 _MODES = ("elementwise", "norm")
+
+
+class EsmoParams(NamedTuple):
+    """Attributes: ``s = [ω, η, ε, h_sub]`` (4,); ``substeps`` (1,) and ``norm`` (1,) (int)."""
+
+    s: np.ndarray
+    substeps: np.ndarray
+    norm: np.ndarray
+
+
+class EsmoState(NamedTuple):
+    """Attributes: ``x`` rows ``x̂1, x̂2, d̂, q_prev`` (4 x n); ``nu`` scratch (n,)."""
+
+    x: np.ndarray
+    nu: np.ndarray
+
+
+@kernel
+def esmo_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, order: int
+) -> tuple[EsmoParams, EsmoState, int, int]:
+    """The ESMO's records in the step's buffers."""
+    s, ob = take(B, ob, 4)
+    substeps, oi = take(I, oi, 1)
+    norm, oi = take(I, oi, 1)
+    x, ob = take2(B, ob, 4, n)
+    nu, ob = take(B, ob, n)
+    return EsmoParams(s, substeps, norm), EsmoState(x, nu), ob, oi
+
+
+@observer_update.register(EsmoParams)
+def esmo_update(op: EsmoParams, os: EsmoState, q: np.ndarray, acc: np.ndarray, v: np.ndarray,
+                dist: np.ndarray) -> None:  # fmt: skip
+    """``N`` sub-steps of eq. 20-21, ``ν`` and ``g u + f`` held on each, the chain exact."""
+    x, nu = os.x, os.nu
+    om, eta, eps, h = op.s[0], op.s[1], op.s[2], op.s[3]
+    n_sub, n = op.substeps[0], v.size
+    for s in range(n_sub):
+        if op.norm[0]:
+            norm2 = 0.0
+            for j in range(n):
+                err = x[3, j] + s * ((q[j] - x[3, j]) / n_sub) - x[0, j]
+                nu[j] = err
+                norm2 += err * err
+            denom = math.sqrt(norm2) + eps
+            for j in range(n):
+                nu[j] = eta * nu[j] / denom
+        else:
+            for j in range(n):
+                err = x[3, j] + s * ((q[j] - x[3, j]) / n_sub) - x[0, j]
+                nu[j] = eta * err / (abs(err) + eps)
+        for j in range(n):
+            a = acc[j] + x[2, j] + 2 * om * nu[j]
+            jerk = om * om * nu[j]
+            x[0, j] += h * (x[1, j] + nu[j]) + 0.5 * h * h * a + h**3 / 6.0 * jerk
+            x[1, j] += h * a + 0.5 * h * h * jerk
+            x[2, j] += h * jerk
+    for j in range(n):
+        x[3, j] = q[j]
+        v[j] = x[1, j]
+        dist[j] = x[2, j]
+
+
+@observer_residual.register(EsmoParams)
+def esmo_residual(op: EsmoParams, os: EsmoState, ds: Any, dw: Any, fp: Any, est: Any,
+                  tau: np.ndarray, pv: Any) -> None:  # fmt: skip
+    """``τ̂_ext = M d̂``."""
+    torque_of_disturbance(ds, est)
 
 
 class ExtendedSlidingModeObserver(Observer):
@@ -48,6 +117,8 @@ class ExtendedSlidingModeObserver(Observer):
             with the smallest ``ε`` that fits.
     """
 
+    views = staticmethod(esmo_views)
+
     def __init__(
         self,
         robot: RobotModel,
@@ -57,23 +128,22 @@ class ExtendedSlidingModeObserver(Observer):
         mode: str = "elementwise",
         max_substeps: int = 1000,
     ):
-        super().__init__(robot)
         self._omega = positive_real(omega, "omega")
         self._eta = positive_real(eta, "eta")
         self._eps = positive_real(eps, "eps")
         if mode not in _MODES:
             raise ParameterError("mode", mode, f"one of {_MODES}")
         self._mode = mode
-        self._x = np.zeros((3, self._n))
-        self._q_prev = np.zeros(self._n)
         g = self._eta / self._eps
         lam = np.roots([1.0, g, 2 * self._omega * g, self._omega**2 * g])
         self._lambda_max = float(np.abs(lam).max())
         if isinstance(max_substeps, bool) or not isinstance(max_substeps, int) or max_substeps < 1:
             raise ParameterError("max_substeps", max_substeps, "a whole number >= 1")
         self._max_substeps = max_substeps
-        self._substeps = 1
-        self._h = 0.0
+        super().__init__(robot)
+        self._op.s[:3] = self._omega, self._eta, self._eps
+        self._op.norm[0] = mode == "norm"
+        self._op.substeps[0] = 1
 
     @property
     def omega(self) -> float:
@@ -88,19 +158,29 @@ class ExtendedSlidingModeObserver(Observer):
     @property
     def substeps(self) -> int:
         """Sub-steps per period used for the last period length."""
-        return self._substeps
+        return int(self._op.substeps[0])
 
-    def _rebased(
-        self, state: RobotState, shift: np.ndarray, disturbance: np.ndarray
-    ) -> ObserverEstimate:
-        self._x[2] += shift  # d̂ is a state of its own
-        return self._make_estimate(state, disturbance)
+    @property
+    def eta(self) -> float:
+        """Switching gain η [rad/s]."""
+        return self._eta
+
+    @property
+    def eps(self) -> float:
+        """Boundary-layer width ε [rad]."""
+        return self._eps
+
+    @property
+    def mode(self) -> str:
+        """``"elementwise"`` or ``"norm"``."""
+        return self._mode
+
+    def _rebased(self, shift: np.ndarray, disturbance: np.ndarray) -> None:
+        self._os.x[2] += shift  # d̂ is a state of its own
 
     def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
-        self._x[0] = q0
-        self._x[1] = v0
-        self._x[2] = 0.0
-        self._q_prev = q0.copy()
+        x = self._os.x
+        x[0], x[1], x[2], x[3] = q0, v0, 0.0, q0
 
     def _set_period(self, dt: float) -> None:
         n = max(1, math.ceil(dt * self._lambda_max / 0.1))
@@ -114,25 +194,5 @@ class ExtendedSlidingModeObserver(Observer):
                 f"eps={self._eps:g} needs {n} sub-steps per period "
                 f"(max_substeps={self._max_substeps})",
             )
-        self._substeps = n
-        self._h = dt / self._substeps
-
-    def _nu(self, err: np.ndarray) -> np.ndarray:
-        if self._mode == "elementwise":
-            return self._eta * err / (np.abs(err) + self._eps)
-        return self._eta * err / (np.linalg.norm(err) + self._eps)
-
-    def _update(self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray) -> ObserverEstimate:
-        a = accel
-        x1, x2, dh = self._x
-        h, n_sub, w = self._h, self._substeps, self._omega
-        step = (q - self._q_prev) / n_sub
-        for j in range(n_sub):
-            nu = self._nu(self._q_prev + j * step - x1)
-            acc = a + dh + 2 * w * nu
-            jerk = w * w * nu
-            x1 += h * (x2 + nu) + 0.5 * h * h * acc + h**3 / 6.0 * jerk
-            x2 += h * acc + 0.5 * h * h * jerk
-            dh += h * jerk
-        self._q_prev = q
-        return self._make_estimate(self._dynamics.compute(q, x2.copy()), dh.copy())
+        self._op.substeps[0] = n
+        self._op.s[3] = dt / n

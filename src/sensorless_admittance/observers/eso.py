@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import LinearObserver
+from .linear import LinearObserver
 
 
 class ExtendedStateObserver(LinearObserver):

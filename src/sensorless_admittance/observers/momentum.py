@@ -3,13 +3,94 @@
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
+from .._jit import kernel, take, take2
 from .._validation import positive_real
-from ..dynamics import RobotState
+from ..dynamics import DynamicsState, DynamicsWork, PinocchioViews, solve_mass
+from ..friction import FrictionParams, add_friction
 from ..robot import RobotModel
-from .base import Observer, ObserverEstimate
+from .base import EstimateState, Observer, observer_residual, observer_update
+
+
+class MomentumParams(NamedTuple):
+    """Attributes: ``s = [β_v, e^{−Kh}, h]``: the velocity filter, the residual's lag, the period."""
+
+    s: np.ndarray
+
+
+class MomentumState(NamedTuple):
+    """Attributes: ``x`` rows ``q_prev, v, r, p_prev, β_prev`` (5 x n); scratch ``p``, ``beta``, ``f``."""
+
+    x: np.ndarray
+    p: np.ndarray
+    beta: np.ndarray
+    f: np.ndarray
+
+
+@kernel
+def momentum_views(
+    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, order: int
+) -> tuple[MomentumParams, MomentumState, int, int]:
+    """The momentum observer's records in the step's buffers."""
+    s, ob = take(B, ob, 3)
+    x, ob = take2(B, ob, 5, n)
+    p, ob = take(B, ob, n)
+    beta, ob = take(B, ob, n)
+    f, ob = take(B, ob, n)
+    return MomentumParams(s), MomentumState(x, p, beta, f), ob, oi
+
+
+@observer_update.register(MomentumParams)
+def momentum_update(op: MomentumParams, os: MomentumState, q: np.ndarray, acc: np.ndarray,
+                    v: np.ndarray, dist: np.ndarray) -> None:  # fmt: skip
+    """The filtered finite difference ``v_k = β v_{k-1} + (1 − β)(q_k − q_{k-1}) / h``."""
+    x, filt, h = os.x, op.s[0], op.s[2]
+    for j in range(v.size):
+        x[1, j] = filt * x[1, j] + (1.0 - filt) * (q[j] - x[0, j]) / h
+        x[0, j] = q[j]
+        v[j] = x[1, j]
+
+
+@kernel
+def momentum_terms(ds: DynamicsState, fp: FrictionParams, pv: PinocchioViews, os: MomentumState,
+                   p: np.ndarray, beta: np.ndarray) -> None:  # fmt: skip
+    """Momentum ``p = M v`` and drift ``β = Cᵀ v − G − τ_f(v)`` at the state."""
+    n = ds.v.size
+    for i in range(n):
+        s = 0.0
+        c = 0.0
+        for j in range(n):
+            s += ds.M[i, j] * ds.v[j]
+            c += pv.Ct[i, j] * ds.v[j]
+        p[i] = s
+        beta[i] = c - pv.g[i]
+    if fp.form[0]:
+        f = os.f
+        for i in range(n):
+            f[i] = 0.0
+        add_friction(fp, ds.v, f)
+        for i in range(n):
+            beta[i] -= f[i]
+
+
+@observer_residual.register(MomentumParams)
+def momentum_residual(op: MomentumParams, os: MomentumState, ds: DynamicsState, dw: DynamicsWork,
+                      fp: FrictionParams, est: EstimateState, tau: np.ndarray,
+                      pv: PinocchioViews) -> None:  # fmt: skip
+    """``r_k = e^{−Kh} r_{k-1} + (1 − e^{−Kh}) ((p_k − p_{k-1})/h − u_{k-1} − β_{k-1})``; ``d̂ = M⁻¹ r``."""
+    x, lag, h = os.x, op.s[1], op.s[2]
+    momentum_terms(ds, fp, pv, os, os.p, os.beta)
+    for i in range(ds.v.size):
+        rate = (os.p[i] - x[3, i]) / h - tau[i] - x[4, i]
+        x[2, i] = lag * x[2, i] + (1.0 - lag) * rate
+        x[3, i] = os.p[i]
+        x[4, i] = os.beta[i]
+        est.torque[i] = x[2, i]
+        est.dist[i] = x[2, i]
+    solve_mass(ds, dw, est.dist)
 
 
 class MomentumObserver(Observer):
@@ -42,16 +123,15 @@ class MomentumObserver(Observer):
             at 1 kHz, ω_v = 1000 does not.
     """
 
+    views = staticmethod(momentum_views)
+    needs_coriolis = True
+
     def __init__(self, robot: RobotModel, gain: float, velocity_cutoff: float | None = None):
-        super().__init__(robot)
         self._gain = positive_real(gain, "gain")
         self._cutoff = positive_real(
             10.0 * self._gain if velocity_cutoff is None else velocity_cutoff, "velocity_cutoff"
         )
-        self._h = self._filt = self._lag = 0.0
-        self._q_prev, self._v, self._r = np.zeros(self._n), np.zeros(self._n), np.zeros(self._n)
-        self._p_prev: np.ndarray | None = None
-        self._beta_prev = np.zeros(self._n)
+        super().__init__(robot)
 
     @property
     def gain(self) -> float:
@@ -69,37 +149,15 @@ class MomentumObserver(Observer):
         return self._cutoff
 
     def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
-        self._q_prev = q0.copy()
-        self._v = v0.copy()
-        self._r = np.zeros(self._n)
-        self._p_prev = None
+        x = self._os.x
+        x[0], x[1], x[2] = q0, v0, 0.0
+        momentum_terms(self._ds, self._fp, self._pv, self._os, x[3], x[4])
 
     def _set_period(self, dt: float) -> None:
-        self._h = dt
-        self._filt = math.exp(-self._cutoff * dt)
-        self._lag = math.exp(-self._gain * dt)
+        self._op.s[:] = math.exp(-self._cutoff * dt), math.exp(-self._gain * dt), dt
 
-    def _rebased(
-        self, state: RobotState, shift: np.ndarray, disturbance: np.ndarray
-    ) -> ObserverEstimate:
+    def _rebased(self, shift: np.ndarray, disturbance: np.ndarray) -> None:
         # the residual is τ̂_ext itself; momentum and drift restart on the new model
-        self._r = state.M @ disturbance
-        self._p_prev, self._beta_prev = self._momentum_terms(state)
-        return self._make_estimate(state, disturbance, self._r.copy())
-
-    def _momentum_terms(self, st: RobotState) -> tuple[np.ndarray, np.ndarray]:
-        """Momentum ``p = M v`` and drift ``β = Cᵀv − G`` at a state."""
-        return st.M @ st.v, self._dynamics.momentum_terms(st.q, st.v)
-
-    def _update(self, q: np.ndarray, tau: np.ndarray, accel: np.ndarray) -> ObserverEstimate:
-        if self._p_prev is None:
-            self._p_prev, self._beta_prev = self._momentum_terms(self.estimate.state)
-        h = self._h
-        self._v = self._filt * self._v + (1.0 - self._filt) * (q - self._q_prev) / h
-        self._q_prev = q
-        st = self._dynamics.compute(q, self._v)  # a new array each step: the state keeps it
-        p, beta = self._momentum_terms(st)
-        rate = (p - self._p_prev) / h - tau - self._beta_prev
-        self._r = self._lag * self._r + (1.0 - self._lag) * rate
-        self._p_prev, self._beta_prev = p, beta
-        return self._make_estimate(st, st.solve_mass(self._r), self._r)
+        x = self._os.x
+        x[2] = self._ds.M @ disturbance
+        momentum_terms(self._ds, self._fp, self._pv, self._os, x[3], x[4])

@@ -27,7 +27,12 @@ from typing import Any
 
 import numpy as np
 
-from .._kernels import _chol_solve, _cholesky, _take, _take2, jit, numba
+from .._jit import compile_entry, entry_point, kernel
+from .._jit import take as _take
+from .._jit import take2 as _take2
+from .._linalg import chol_solve as _chol_solve
+from .._linalg import cholesky as _cholesky
+from ..friction import FrictionParams, add_friction
 from .environments import ENV_PLANE, ENV_SCRIPT, ENV_STEP
 
 # ------------------------------------------------------------------ int buffer
@@ -54,7 +59,7 @@ Views = namedtuple(
         # the end effector and the environment
         "pos", "rot", "twist", "wrench",
         # the dynamics' results and RK4
-        "M", "L", "qdd", "rhs", "q0", "v0", "qs", "vs", "kq", "kv", "tau",
+        "M", "L", "qdd", "rhs", "q0", "v0", "qs", "vs", "kq", "kv", "tau", "tmp",
     ],
 )  # fmt: skip
 
@@ -98,10 +103,11 @@ def views(F: np.ndarray, n: int, env_size: int) -> tuple[Any, int]:
     kq, o = _take(F, o, n)
     kv, o = _take(F, o, n)
     tau, o = _take(F, o, n)
+    tmp, o = _take(F, o, n)
     views = Views(
         axis, Rj, pj, mass, com, inertia, armature, R_f, p_f, grav, fric, env,
         oR, op, S, vel, acc, frc, cm, ch, cI, pos, rot, twist, wrench,
-        M, L, qdd, rhs, q0, v0, qs, vs, kq, kv, tau,
+        M, L, qdd, rhs, q0, v0, qs, vs, kq, kv, tau, tmp,
     )  # fmt: skip
     return views, o
 
@@ -390,12 +396,13 @@ def _accelerate(t: float, q: np.ndarray, v: np.ndarray, F: np.ndarray, ints: np.
             ch[par, 2] += hz
             for k in range(9):
                 cI[par, k] += Io[k]
-    if ints[I_FRICTION] == 1:
+    if ints[I_FRICTION]:
+        tmp = w.tmp
         for j in range(n):
-            rhs[j] -= fr[0, j] * v[j] + fr[1, j] * math.tanh(v[j] * fr[2, j]) + fr[3, j]
-    elif ints[I_FRICTION] == 2:
+            tmp[j] = 0.0
+        add_friction(FrictionParams(ints[I_FRICTION : I_FRICTION + 1], fr), v, tmp)
         for j in range(n):
-            rhs[j] -= fr[0, j] / (1.0 + math.exp(-fr[1, j] * (v[j] + fr[2, j]))) - fr[3, j]
+            rhs[j] -= tmp[j]
     # (joints off each other's paths couple nothing: the recursion never writes their
     # entries, zero since the buffer was made)
     _cholesky(M, w.L, n)
@@ -463,18 +470,41 @@ def integrate(t: float, h: float, steps: int, q: np.ndarray, v: np.ndarray, tau:
         vs[j] = v0[j]
 
 
-if numba is not None:
-    views = jit(views, forceinline=True)  # (Python cuts the buffer with it too)
-    _v = jit(_v, forceinline=True)
-    _kinematics = jit(_kinematics)
-    _wrench = jit(_wrench)
-    _inertia_times = jit(_inertia_times, forceinline=True)
-    _accelerate = jit(_accelerate)
-    # the entry points, compiled for these types only
-    _VEC = "float64[::1]"
-    motion = jit(motion, f"void({_VEC}, {_VEC}, {_VEC}, int64[::1])")
-    wrench = jit(wrench, f"void(float64, {_VEC}, {_VEC}, {_VEC}, int64[::1])")
-    acceleration = jit(acceleration, f"void(float64, {_VEC}, {_VEC}, {_VEC}, {_VEC}, int64[::1])")
-    integrate = jit(
-        integrate, f"void(float64, float64, int64, {_VEC}, {_VEC}, {_VEC}, {_VEC}, int64[::1])"
+for _fn in (views, _v, _kinematics, _wrench, _inertia_times, _accelerate, motion, wrench,
+            acceleration, integrate):  # fmt: skip
+    kernel(_fn)
+
+_VEC = "float64[::1]"
+_ENTRIES = f'''"""Entry points of the compiled plant (generated: sensorless_admittance.simulation)."""
+from sensorless_admittance.simulation import _plant_kernels as _k
+
+
+@njit("void({_VEC}, {_VEC}, {_VEC}, int64[::1])")
+def motion(q, v, F, ints):
+    _k.motion(q, v, F, ints)
+
+
+@njit("void(float64, {_VEC}, {_VEC}, {_VEC}, int64[::1])")
+def wrench(t, q, v, F, ints):
+    _k.wrench(t, q, v, F, ints)
+
+
+@njit("void(float64, {_VEC}, {_VEC}, {_VEC}, {_VEC}, int64[::1])")
+def acceleration(t, q, v, tau, F, ints):
+    _k.acceleration(t, q, v, tau, F, ints)
+
+
+@njit("void(float64, float64, int64, {_VEC}, {_VEC}, {_VEC}, {_VEC}, int64[::1])")
+def integrate(t, h, steps, q, v, tau, F, ints):
+    _k.integrate(t, h, steps, q, v, tau, F, ints)
+'''
+
+
+def compiled() -> tuple[Any, Any, Any, Any]:
+    """The entry points compiled (numba's cache when it has them): motion, wrench, acceleration,
+    integrate."""
+    module = compile_entry(_ENTRIES, "plant")
+    return tuple(  # type: ignore[return-value]
+        entry_point(getattr(module, name))
+        for name in ("motion", "wrench", "acceleration", "integrate")
     )

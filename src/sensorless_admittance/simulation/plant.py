@@ -135,7 +135,7 @@ class Plant:
 
     def _robot_unsupported(self) -> str | None:
         """Why the kernels cannot integrate this robot (any environment), or ``None``."""
-        from ..compiled import numba_available
+        from .._jit import numba_available
 
         if not numba_available():
             return "numba is not installed"
@@ -304,13 +304,10 @@ class _CompiledPlant:
     """
 
     def __init__(self, robot: RobotModel, form: CompiledForm):
-        from .._kernels import entry_point
         from . import _plant_kernels as kern
 
         self._kern = kern
-        self._motion, self._wrench, self._acc, self._integrate = (
-            entry_point(f) for f in (kern.motion, kern.wrench, kern.acceleration, kern.integrate)
-        )
+        self._motion, self._wrench, self._acc, self._integrate = kern.compiled()
         model = robot.model
         self._n = n = robot.nv
         data = model.createData()
@@ -361,7 +358,6 @@ class _CompiledPlant:
 
     def set_environment(self, form: CompiledForm) -> None:
         """This environment's parameters; new buffers if its parts are others."""
-        from ..compiled import _numpy_views
 
         kern, n = self._kern, self._n
         env = np.concatenate([p for _, p in form]) if form else np.zeros(0)
@@ -384,7 +380,7 @@ class _CompiledPlant:
         bound = 64 + 100 * n + 2 * n * n + env.size  # more than the views take (never read)
         size = kern.views(np.empty(bound), n, env.size)[1]
         F = np.zeros(size)
-        w = _numpy_views(F, kern.views(F, n, env.size)[0])
+        w = kern.views(F, n, env.size)[0]
         for name, value in self._fixed.items():
             getattr(w, name)[:] = value
         w.env[:] = env

@@ -1,0 +1,418 @@
+"""The control step, in the order of the block diagram, as kernels over the parts' records.
+
+One step of :class:`~sensorless_admittance.AdmittanceController`::
+
+    measure q ─▶ supervise ─▶ observe (x̂2) ─▶ [Pinocchio: rnea, crba at (q, x̂2)]
+      ─▶ dynamics (M, n, J, J⁺, σ) ─▶ estimate (τ̂_ext, F̂) ─▶ tare / detect (reflex)
+      ─▶ deadband, contact stability ─▶ shape the reference ─▶ admittance (x_c)
+      ─▶ lead check ─▶ inner loop (eq. 14) ─▶ joint-limit guard ─▶ torque limits ─▶ τ
+
+:func:`observe` runs up to the observer, :func:`control` from the dynamics
+on; between them the caller runs Pinocchio's two algorithms on its
+``pin.Data``. Every part's records live in two flat buffers, floats and
+integers, cut by :func:`step_views` (the observer's records follow, cut by the
+observer's own layout kernel). Run as Python or compiled (:func:`compile_step`),
+the step is these functions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ._jit import compile_entry, entry_point, kernel, take
+from .admittance import (
+    AdmittanceParams,
+    AdmittanceRecord,
+    admittance_step,
+    admittance_views,
+    deadband,
+    level_of,
+)
+from .backstepping import InnerParams, InnerState, inner, inner_views
+from .detection import DetectorParams, detect, detector_views
+from .dynamics import (
+    DynamicsParams,
+    DynamicsState,
+    DynamicsWork,
+    PinocchioViews,
+    dynamics_param_views,
+    dynamics_update,
+    dynamics_views,
+)
+from .friction import FrictionParams, friction_views
+from .limits import (
+    GuardParams,
+    GuardWork,
+    LimiterParams,
+    applied_acceleration,
+    guard,
+    guard_views,
+    limit_torque,
+    limiter_views,
+)
+from .observers.base import EstimateState, estimate, estimate_views, observer_update
+from .reference import (
+    CAUGHT,
+    HELD_BACK,
+    REF,
+    REFLEX,
+    SIGMA_FALLING,
+    TARGET,
+    ReferenceParams,
+    ReferenceState,
+    hold_back,
+    lead_excess,
+    lead_ratio,
+    new_id,
+    reference_views,
+    shape,
+)
+from .stability import StabilizerParams, StabilizerState, stabilize, stabilizer_views
+from .status import (
+    COLLISION,
+    CONTACT,
+    DAMPING_RAISED,
+    FAULT,
+    JOINT_LIMIT,
+    NEAR_SINGULAR,
+    REFERENCE_SATURATED,
+    SAMPLE_REJECTED,
+)
+from .supervision import SupervisorParams, SupervisorState, supervise, supervisor_views
+from .tare import TareParams, TareState, tare_views, tared
+from .task import TaskParams, TaskWork, displace, pose_error, task_views
+
+# what observe() returns
+GO = 0  # run Pinocchio and control()
+HOLD = 1  # faulted: the last torque stands
+NON_FINITE = 2  # q has a NaN or an infinity: the caller raises
+
+# the integer buffer's header: the dimensions, and where Pinocchio's addresses are
+H_N, H_NQ, H_M, H_ORDER, H_LEVELS, H_PIN = range(6)
+HEADER = 6
+
+
+class ControlState(NamedTuple):
+    """What the step hands from one part to the next, and from one period to the next.
+
+    Attributes:
+        status: The Status bits of the step (1,) (int).
+        tau: The torque of the last step, as applied (n,) [N·m].
+        acc: The joint acceleration it commands, ``M⁻¹(τ − n)`` (n,): the
+            observer's model term for the next period.
+        wrench: What the admittance was given (m,) [N, N·m].
+        hand: The hand's task velocity ``J x̂2`` (m,).
+        dt: The period (1,) [s].
+    """
+
+    status: np.ndarray
+    tau: np.ndarray
+    acc: np.ndarray
+    wrench: np.ndarray
+    hand: np.ndarray
+    dt: np.ndarray
+
+
+class Step(NamedTuple):
+    """Every part's records but the observer's (see :func:`step_views`)."""
+
+    task: TaskParams
+    tw: TaskWork
+    dp: DynamicsParams
+    fp: FrictionParams
+    ds: DynamicsState
+    dw: DynamicsWork
+    est: EstimateState
+    sp: SupervisorParams
+    ss: SupervisorState
+    tp: TareParams
+    ts: TareState
+    det: DetectorParams
+    stp: StabilizerParams
+    sts: StabilizerState
+    rp: ReferenceParams
+    rs: ReferenceState
+    ap: AdmittanceParams
+    ar: AdmittanceRecord
+    ip: InnerParams
+    ist: InnerState
+    gp: GuardParams
+    gw: GuardWork
+    lp: LimiterParams
+    ctl: ControlState
+
+
+@kernel
+def step_views(B: np.ndarray, I: np.ndarray) -> tuple[Step, int, int]:
+    """The parts' records in the buffers, and where the observer's begin."""
+    n, nq, m, levels = I[H_N], I[H_NQ], I[H_M], I[H_LEVELS]
+    ob, oi = 0, HEADER
+    task, tw, ob, oi = task_views(B, I, ob, oi, m)
+    dp, ob = dynamics_param_views(B, ob, n)
+    fp, ob, oi = friction_views(B, I, ob, oi, n)
+    ds, dw, ob = dynamics_views(B, ob, n, nq, m)
+    est, ob = estimate_views(B, ob, n, m)
+    sp, ss, ob, oi = supervisor_views(B, I, ob, oi, n)
+    tp, ts, ob, oi = tare_views(B, I, ob, oi, n)
+    det, ob, oi = detector_views(B, I, ob, oi, n, m)
+    stp, sts, ob, oi = stabilizer_views(B, I, ob, oi, m)
+    rp, rs, ob, oi = reference_views(B, I, ob, oi, m)
+    ap, ar, ob, oi = admittance_views(B, I, ob, oi, m, levels)
+    ip, ist, ob, oi = inner_views(B, I, ob, oi, n, m)
+    gp, gw, ob, oi = guard_views(B, I, ob, oi, n, m)
+    lp, ob, oi = limiter_views(B, I, ob, oi, n)
+    status, oi = take(I, oi, 1)
+    tau, ob = take(B, ob, n)
+    acc, ob = take(B, ob, n)
+    wrench, ob = take(B, ob, m)
+    hand, ob = take(B, ob, m)
+    dt, ob = take(B, ob, 1)
+    ctl = ControlState(status, tau, acc, wrench, hand, dt)
+    step = Step(
+        task, tw, dp, fp, ds, dw, est, sp, ss, tp, ts, det, stp, sts, rp, rs, ap, ar, ip, ist,
+        gp, gw, lp, ctl,
+    )  # fmt: skip
+    return step, ob, oi
+
+
+# ---------------------------------------------------------------- the step
+@kernel
+def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
+    """Measure, supervise, observe: ``GO`` (``s.ds.q``, ``s.ds.v`` to evaluate), or not."""
+    total = 0.0
+    for j in range(q.size):
+        total += q[j]
+    if not math.isfinite(total):
+        return NON_FINITE
+    ctl = s.ctl
+    if ctl.status[0] & FAULT:  # hold the last safe torque until reset
+        return HOLD
+    ctl.status[0] = 0
+    ds, est = s.ds, s.est
+    if supervise(s.sp, s.ss, q, ds.q, ds.v, ctl.acc, est.dist, ctl.dt[0]):
+        ctl.status[0] |= SAMPLE_REJECTED
+        if s.ss.rejections[0] >= s.sp.max_rejections[0]:
+            ctl.status[0] |= FAULT
+            return HOLD
+    q_used = s.ss.q_used
+    observer_update(op, os, q_used, ctl.acc, ds.v, est.dist)
+    ds.q[:] = q_used
+    return GO
+
+
+@kernel
+def enter_reflex(s: Step) -> None:
+    """Stop the task where the hand is caught, and stay compliant.
+
+    The commanded pose stays continuous: the reference restarts at
+    ``hand ⊖ e`` (``e`` the admittance's displacement, ``x_c = x_d ⊕ e``),
+    at the hand's speed less ``ė``, and goes within its limits to the pose
+    where the hand was caught, where it stops. The admittance keeps
+    yielding to the force estimate. Holding the hand still instead (the
+    admittance stopped, the estimate still cancelled) is an integrator
+    against an obstacle: each newton the obstacle pushes back with is
+    echoed by the compensation, and a UR5 pinned on a MuJoCo wall was
+    pushing 420 N after 1.3 s. Pinned, the arm now lets go to the force
+    the reference leaves (none once it is back at the caught pose); pushed
+    in free space, it yields ``F/K`` from there.
+    """
+    rs, ds, x = s.rs, s.ds, s.ar.x
+    m = rs.e.size
+    for a in range(m):
+        rs.e[a] = -x[a]
+    displace(s.task, s.tw, ds.pos, ds.rot, rs.e, rs.ref.pos, rs.ref.rot)
+    for a in range(m):
+        rs.ref.vel[a] = s.ctl.hand[a] - x[m + a]
+        rs.ref.acc[a] = 0.0
+    rs.ids[REF] = new_id(rs)
+    rs.caught.pos[:] = ds.pos
+    rs.caught.rot[:, :] = ds.rot
+    rs.ids[CAUGHT] = new_id(rs)
+    rs.flags[REFLEX] = 1
+
+
+@kernel
+def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> None:
+    """Everything after Pinocchio: the torque into ``out`` (see the module docstring)."""
+    ds, dw, est, ctl, rs, ar = s.ds, s.dw, s.est, s.ctl, s.rs, s.ar
+    n, m = ds.v.size, rs.e.size
+    status = ctl.status
+    # dynamics and the force estimate at (q, x̂2)
+    dynamics_update(s.dp, s.fp, s.task, ds, dw, pv)
+    estimate(op, os, ds, dw, s.fp, est, ctl.tau, pv)
+    for a in range(m):  # the hand's task velocity J x̂2
+        acc_a = 0.0
+        for j in range(n):
+            acc_a += ds.J[a, j] * ds.v[j]
+        ctl.hand[a] = acc_a
+    # what the admittance is given: tared, checked for contact, deadbanded
+    tared(s.tp, s.ts, est.torque, est.wrench, ds.J_pinv, ctl.wrench)
+    if s.det.on[0]:
+        level = detect(s.det, s.ts.torque, ctl.wrench)
+        if level >= 1:
+            status[0] |= CONTACT
+            if level == 2 and not rs.flags[REFLEX]:
+                enter_reflex(s)
+    if rs.flags[REFLEX]:
+        status[0] |= COLLISION
+    deadband(s.ap, ctl.wrench)
+    # contact stability: the damping's level
+    if s.stp.on[0]:
+        factor = stabilize(s.stp, s.sts, ctl.wrench, ctl.hand)
+        if factor != ar.asked[0]:
+            ar.asked[0] = factor
+            ar.level[0] = level_of(factor)
+            if 2.0 ** (ar.level[0] / 8) > 1.0:
+                status[0] |= DAMPING_RAISED
+        elif 2.0 ** (ar.level[0] / 8) > 1.0:
+            status[0] |= DAMPING_RAISED
+    # the reference: slowed near a singularity as (σ/σ_t)², stopped while σ keeps falling
+    # (with a hysteresis of 0.1 % of the threshold: σ's ripple must not start and stop it
+    # every period) or while it is held back; in the reflex, to where the hand was caught
+    sigma, threshold = ds.sigma[0], s.dp.sigma_thr[0]
+    near = sigma < threshold
+    scale = max((sigma / threshold) ** 2, 0.01) if near else 1.0
+    band = s.rp.s[2]
+    if sigma < rs.sigma_anchor[0] - band:
+        rs.flags[SIGMA_FALLING] = 1
+        rs.sigma_anchor[0] = sigma
+    elif sigma > rs.sigma_anchor[0] + band:
+        rs.flags[SIGMA_FALLING] = 0
+        rs.sigma_anchor[0] = sigma
+    stop = (near and rs.flags[SIGMA_FALLING] != 0) or rs.flags[HELD_BACK] != 0
+    if rs.flags[REFLEX] and rs.ids[TARGET] != rs.ids[CAUGHT]:
+        rs.target.pos[:] = rs.caught.pos
+        rs.target.rot[:, :] = rs.caught.rot
+        for a in range(m):
+            rs.target.vel[a] = 0.0
+            rs.target.acc[a] = 0.0
+        rs.ids[TARGET] = rs.ids[CAUGHT]
+    if shape(s.rp, rs, s.task, s.tw, 0.0 if stop else scale):
+        status[0] |= REFERENCE_SATURATED
+    # the admittance: x_c = x_d ⊕ e
+    admittance_step(s.ap, ar, ctl.wrench)
+    x, ref, cmd = ar.x, rs.ref, rs.cmd
+    displace(s.task, s.tw, ref.pos, ref.rot, x[:m], cmd.pos, cmd.rot)
+    for a in range(m):
+        cmd.vel[a] = ref.vel[a] + x[m + a]
+        cmd.acc[a] = ref.acc[a] + x[2 * m + a]
+    # out of reach (past the lead): the reference is held back and the hand stops, until
+    # it is within half its lead again; in the reflex the reference follows the hand closely
+    pose_error(s.task, s.tw, ds.pos, ds.rot, cmd.pos, cmd.rot, rs.z1)
+    lead_scale = scale * s.rp.s[1] if rs.flags[REFLEX] else scale
+    excess = lead_excess(s.rp, rs.z1, lead_scale, rs.excess)
+    if not excess and rs.flags[HELD_BACK]:
+        rs.flags[HELD_BACK] = 1 if lead_ratio(s.rp, rs.z1, lead_scale) > 0.5 else 0
+    else:
+        rs.flags[HELD_BACK] = 1 if excess else 0
+    if excess:
+        hold_back(s.rp, rs, s.task, s.tw)
+        displace(s.task, s.tw, cmd.pos, cmd.rot, rs.excess, cmd.pos, cmd.rot)
+        for a in range(m):
+            cmd.vel[a] = ref.vel[a] + x[m + a]
+            cmd.acc[a] = ref.acc[a] + x[2 * m + a]
+            rs.z1[a] -= rs.excess[a]
+        status[0] |= REFERENCE_SATURATED
+    if near:
+        status[0] |= NEAR_SINGULAR
+    # the inner loop, the joint limits, the torque limits
+    inner(s.ip, s.ist, ds, est.dist, rs.z1, cmd.vel, cmd.acc, ctl.hand)
+    if s.gp.on[0] and guard(s.gp, s.gw, s.dp, ds, s.ist, est.dist):
+        status[0] |= JOINT_LIMIT
+    apply(s, False)
+    out[:] = ctl.tau
+
+
+@kernel
+def apply(s: Step, first: bool) -> None:
+    """The inner loop's torque within the limits (no rate limit for the ``first``) as applied.
+
+    A limited torque no longer produces the commanded acceleration: the
+    observer is told the acceleration of the torque actually applied.
+    """
+    ctl, ist = s.ctl, s.ist
+    if first:
+        for j in range(ctl.tau.size):
+            ctl.tau[j] = ist.tau[j]  # no rate limit from a previous torque
+    bits = limit_torque(s.lp, ist.tau, ctl.tau)
+    ctl.status[0] |= bits
+    ctl.tau[:] = ist.tau
+    if bits:
+        applied_acceleration(s.ds, s.dw, ctl.tau, ctl.acc)
+    else:
+        ctl.acc[:] = ist.qdd
+
+
+@kernel
+def start(s: Step) -> None:
+    """The torque that holds the pose at :meth:`reset` (the reference at the hand, at rest)."""
+    ds, rs, ctl = s.ds, s.rs, s.ctl
+    n, m = ds.v.size, rs.e.size
+    for a in range(m):
+        acc_a = 0.0
+        for j in range(n):
+            acc_a += ds.J[a, j] * ds.v[j]
+        ctl.hand[a] = acc_a
+    pose_error(s.task, s.tw, ds.pos, ds.rot, ds.pos, ds.rot, rs.z1)
+    for a in range(m):
+        rs.e[a] = 0.0
+    inner(s.ip, s.ist, ds, s.est.dist, rs.z1, rs.e, rs.e, ctl.hand)
+    apply(s, True)
+
+
+# ------------------------------------------------------------- compiling
+_TEMPLATE = '''"""Entry points of the compiled control step (generated: sensorless_admittance.pipeline)."""
+from sensorless_admittance import pipeline as _pipeline
+from sensorless_admittance._jit import read as _read
+from sensorless_admittance.dynamics import PinocchioViews
+from {module} import {views} as _observer_views
+
+_H_N, _H_NQ, _H_ORDER, _H_PIN = _pipeline.H_N, _pipeline.H_NQ, _pipeline.H_ORDER, _pipeline.H_PIN
+
+
+@njit(inline="always")
+def _records(B, I):
+    s, ob, oi = _pipeline.step_views(B, I)
+    op, os, _, _ = _observer_views(B, I, ob, oi, I[_H_N], I[_H_ORDER])
+    return s, op, os
+
+
+@njit("int64(float64[:], float64[::1], int64[::1])")
+def observe(q, B, I):
+    s, op, os = _records(B, I)
+    return _pipeline.observe(q, s, op, os)
+
+
+@njit("void(float64[::1], int64[::1], float64[::1])")
+def control(B, I, out):
+    s, op, os = _records(B, I)
+    n, a = I[_H_N], I[I[_H_PIN] :]
+    pv = PinocchioViews(
+        _read(a[0], n, n), _read(a[1], 1, n)[0], _read(a[2], n, 6), _read(a[3], 3, 3),
+        _read(a[4], 1, 3)[0], _read(a[5], 1, 6)[0], _read(a[6], 1, 6)[0], _read(a[7], n, n),
+        _read(a[8], 1, n)[0],
+    )
+    _pipeline.control(s, op, os, pv, out)
+'''
+
+
+class CompiledStep(NamedTuple):
+    """The two compiled entry points (see :func:`compile_step`)."""
+
+    observe: Callable[[np.ndarray, np.ndarray, np.ndarray], int]
+    control: Callable[[np.ndarray, np.ndarray, np.ndarray], None]
+
+
+def compile_step(observer_views: Callable[..., Any]) -> CompiledStep:
+    """The step compiled for an observer (its layout kernel), from numba's cache if it has it.
+
+    The first build on a machine takes tens of seconds; numba caches the
+    machine code (see :func:`~sensorless_admittance._jit.compile_entry`).
+    """
+    source = _TEMPLATE.format(module=observer_views.__module__, views=observer_views.__name__)
+    module = compile_entry(source, "step")
+    return CompiledStep(entry_point(module.observe), entry_point(module.control))

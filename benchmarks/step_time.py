@@ -4,20 +4,23 @@ For the 2-DOF arm and the Panda (3 and 6 task axes) it records a closed-loop
 run once, then replays the measured joint positions through
 
 - the library's compiled step (``AdmittanceController(compiled=True)``),
-- the library's numpy step, the reference it is checked against
-  (``compiled=False``),
 - a straightforward reference implementation of the same step, written the
-  way a user would first write it with Pinocchio and numpy (kept below), and
+  way a user would first write it with Pinocchio and numpy (kept below),
 - the rigid-body floor: the two Pinocchio calls the compiled step makes,
-  ``rnea(q, v, 0)`` and ``crba(q, WORLD)``, alone,
+  ``rnea(q, v, 0)`` and ``crba(q, WORLD)``, alone, and
+- with ``--baseline DIR`` (the ``src`` folder of another checkout of the
+  library, an older main say), that checkout's compiled step, in a process of
+  its own fed the same positions,
 
 interleaving them so that all see the same machine load, and prints the
 median time per step of each and the ratios the speed targets are stated in.
-It also times the first build of a compiled controller in a fresh process,
-with an empty numba cache and with the cache that build left. Machines here
-are shared and noisy: compare the ratios, not the absolute numbers across runs.
+The same kernels run as Python (``compiled=False``) are timed once, on the
+first 200 steps. It also times the first build of a compiled controller in a
+fresh process, with an empty numba cache and with the cache that build left
+(and the baseline's, with an empty cache of its own). Machines here are shared
+and noisy: compare the ratios, not the absolute numbers across runs.
 
-    python benchmarks/step_time.py [--repeats 7]
+    python benchmarks/step_time.py [--repeats 7] [--baseline ../old/src]
 """
 
 from __future__ import annotations
@@ -28,11 +31,12 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from sensorless_admittance import RobotDynamics, RobotModel
+from sensorless_admittance import RobotModel
 from sensorless_admittance.app import scenarios
 
 LWA = pin.LOCAL_WORLD_ALIGNED
@@ -117,7 +121,7 @@ class ReferenceStep:
 
 
 def cases():
-    """(label, compiled controller, numpy controller, reference step, recorded positions)."""
+    """(label, compiled controller, Python-run controller, reference step, recorded positions)."""
     out = []
     sc = scenarios.paper_2dof("proposed")
     qs = sc.run(0.6).q_measured
@@ -184,21 +188,6 @@ class Floor:
         pin.crba(self.model, self.data, q, pin.Convention.WORLD)
 
 
-def pinocchio_floor(robot: RobotModel, q) -> float:
-    """Median time of the Pinocchio calls alone in one numpy-step of the library [s]."""
-    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
-    v = np.zeros(robot.nv)
-    times = []
-    for _ in range(2000):
-        t0 = time.perf_counter()
-        pin.computeAllTerms(model, data, q, v)
-        pin.updateFramePlacement(model, data, fid)
-        pin.getFrameJacobian(model, data, fid, LWA)
-        pin.getFrameClassicalAcceleration(model, data, fid, LWA)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
-
-
 _BUILD = """
 import time
 t0 = time.perf_counter()
@@ -209,51 +198,71 @@ scenarios.panda_controller(robot, compiled=True)
 print(time.perf_counter() - t1)
 """
 
+# the baseline's step, in a process of its own: the label and the positions in on stdin
+# (one replay per line asked for), the median step time out
+_BASELINE = """
+import sys, time
+import numpy as np
+from sensorless_admittance.app import scenarios
+cases = {}
+for line in sys.stdin:
+    label, path = line.split("|")
+    if label not in cases:
+        if label.startswith("2-DOF"):
+            robot = scenarios.paper_2dof("proposed").robot
+            ctrl = scenarios.paper_controller(robot, compiled=True)
+        else:
+            axes = ("x", "y", "z") if "3 axes" in label else ("x", "y", "z", "rx", "ry", "rz")
+            ctrl = scenarios.panda_controller(scenarios.panda_robot(axes), compiled=True)
+        cases[label] = (ctrl, np.load(path.strip()))
+    ctrl, qs = cases[label]
+    ctrl.reset(qs[0])
+    step, clock, times = ctrl.step, time.perf_counter, []
+    for q in qs[1:]:
+        t0 = clock()
+        step(q)
+        times.append(clock() - t0)
+    print(float(np.median(times)), flush=True)
+"""
 
-def first_build(cache: str) -> float:
+
+def first_build(cache: str, src: str | None = None) -> float:
     """Seconds a fresh process takes to build its first compiled controller."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache, XDG_CACHE_HOME=cache)
+    if src is not None:
+        env["PYTHONPATH"] = src
     res = subprocess.run(
         [sys.executable, "-c", _BUILD], env=env, capture_output=True, text=True, check=True
     )
     return float(res.stdout.strip().splitlines()[-1])
 
 
-def breakdown(ctrl, qs, n: int = 3000) -> dict[str, float]:
-    """Median time of each part of one library step at a recorded state [s]."""
-    ctrl.reset(qs[0])
-    for q in qs[1:50]:
-        ctrl.step(q)
-    q = qs[50]
-    obs, adm, robot, task = ctrl.observer, ctrl.admittance, ctrl.robot, ctrl.robot.task
-    st, est, cmd = obs.state, ctrl.estimate, ctrl.commanded
-    dynamics = RobotDynamics(robot)
-    accel = st.acceleration(ctrl.tau)
-    z1 = task.pose_error(st.position, st.rotation, cmd.position, cmd.rotation)
-    parts = {
-        "check q": lambda: robot.check_q(q),
-        "pinocchio calls": None,
-        "robot state (all)": lambda: dynamics.compute(q, st.v),
-        "observer update (all)": lambda: obs.advance(q, ctrl.tau, accel, ctrl.dt),
-        "admittance": lambda: adm.step(est.wrench, ctrl.dt),
-        "commanded pose": lambda: task.displace(cmd.position, cmd.rotation, adm.displacement),
-        "task error": lambda: task.pose_error(st.position, st.rotation, cmd.position, cmd.rotation),
-        "inner loop": lambda: ctrl.inner_loop.torque(
-            st, est.disturbance, z1, cmd.velocity, cmd.acceleration
-        ),
-    }
-    out = {}
-    for name, fn in parts.items():
-        if fn is None:
-            out[name] = pinocchio_floor(robot, q)
-            continue
-        times = []
-        for _ in range(n):
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
-        out[name] = float(np.median(times))
-    return out
+class Baseline:
+    """Another checkout's compiled step, replaying in its own process."""
+
+    def __init__(self, src: str, folder: str):
+        env = dict(os.environ, PYTHONPATH=src)
+        self.folder = Path(folder)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", _BASELINE], env=env, stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+
+    def time(self, label: str, qs: np.ndarray) -> float:
+        """Median step time of a replay of ``qs`` [s]."""
+        path = self.folder / f"{abs(hash(label))}.npy"
+        if not path.exists():
+            np.save(path, qs)
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.proc.stdin.write(f"{label}|{path}\n")
+        self.proc.stdin.flush()
+        return float(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        """End the process."""
+        if self.proc.stdin is not None:
+            self.proc.stdin.close()
+        self.proc.wait(timeout=60)
 
 
 def main(argv=None) -> int:
@@ -264,36 +273,45 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--repeats", type=int, default=7, help="interleaved replays per implementation"
     )
-    parser.add_argument("--no-breakdown", action="store_true", help="skip the per-part timing")
     parser.add_argument("--no-build", action="store_true", help="skip the first-build timing")
+    parser.add_argument("--baseline", help="another checkout's src folder, timed alongside")
     args = parser.parse_args(argv)
     print(f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; medians per step [us]")
     all_cases = cases()
-    head = f"{'case':<15} {'compiled':>9} {'numpy':>7} {'plain':>7} {'floor':>6}"
-    print(f"{head} {'compiled/plain':>15} {'compiled/floor':>15} {'numpy/compiled':>15}")
-    for label, fast, numpy_ctrl, ref, qs in all_cases:
-        floor = Floor(fast.robot)
-        times: dict[str, list[float]] = {"fast": [], "numpy": [], "ref": [], "floor": []}
-        for _ in range(args.repeats):
-            times["fast"].append(time_replay(fast, qs))
-            times["numpy"].append(time_replay(numpy_ctrl, qs))
-            times["ref"].append(time_replay(ref, qs))
-            times["floor"].append(time_replay(floor, qs))
-        med = {k: float(np.median(v)) * 1e6 for k, v in times.items()}
-        row = f"{label:<15} {med['fast']:9.2f} {med['numpy']:7.1f} {med['ref']:7.1f}"
-        row += f" {med['floor']:6.2f} {med['fast'] / med['ref']:15.3f}"
-        print(f"{row} {med['fast'] / med['floor']:15.2f} {med['numpy'] / med['fast']:15.1f}")
+    with tempfile.TemporaryDirectory() as folder:
+        base = Baseline(args.baseline, folder) if args.baseline else None
+        head = f"{'case':<15} {'compiled':>9} {'python':>8} {'plain':>7} {'floor':>6}"
+        head += f" {'compiled/plain':>15} {'compiled/floor':>15}"
+        print(head + (f" {'baseline':>9} {'compiled/baseline':>18}" if base else ""))
+        for label, fast, python_ctrl, ref, qs in all_cases:
+            floor = Floor(fast.robot)
+            times: dict[str, list[float]] = {"fast": [], "ref": [], "floor": [], "base": []}
+            for _ in range(args.repeats):
+                times["fast"].append(time_replay(fast, qs))
+                times["ref"].append(time_replay(ref, qs))
+                times["floor"].append(time_replay(floor, qs))
+                if base is not None:
+                    times["base"].append(base.time(label, qs))
+            python = time_replay(python_ctrl, qs[:200]) * 1e6
+            med = {k: float(np.median(v)) * 1e6 for k, v in times.items() if v}
+            row = f"{label:<15} {med['fast']:9.2f} {python:8.0f} {med['ref']:7.1f}"
+            row += f" {med['floor']:6.2f} {med['fast'] / med['ref']:15.3f}"
+            row += f" {med['fast'] / med['floor']:15.2f}"
+            if base is not None:
+                row += f" {med['base']:9.2f} {med['fast'] / med['base']:18.3f}"
+            print(row)
+        if base is not None:
+            base.close()
     if not args.no_build:
         with tempfile.TemporaryDirectory() as cache:
             cold = first_build(cache)
             warm = first_build(cache)
         print(f"\nfirst compiled controller in a fresh process: {cold:.1f} s with an empty numba")
         print(f"cache, {warm:.2f} s with the cache that build left")
-    if not args.no_breakdown:
-        label, _, ctrl, _, qs = all_cases[-1]
-        print(f"\nwhere the numpy step's time goes, {label} (each part alone, median) [us]:")
-        for name, sec in breakdown(ctrl, qs).items():
-            print(f"  {name:<24} {sec * 1e6:6.1f}")
+        if args.baseline:
+            with tempfile.TemporaryDirectory() as cache:
+                old = first_build(cache, args.baseline)
+            print(f"the baseline's, with an empty cache: {old:.1f} s (ratio {cold / old:.3f})")
     print(f"load after: {os.getloadavg()[0]:.2f}")
     return 0
 

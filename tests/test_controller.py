@@ -287,7 +287,7 @@ def test_a_smooth_path_within_the_limits_passes_unshaped(planar):
         ctrl.set_reference(position=p0 + [0.01 * s * s, 0, 0], velocity=[0.02 * s / 0.2, 0])
         ctrl.step(q0)
         assert not ctrl.status & sa.Status.REFERENCE_SATURATED
-        assert ctrl.reference is ctrl.target  # followed exactly
+        assert ctrl.landed  # followed exactly: the reference is the target
 
 
 @pytest.mark.parametrize("glitch", [0.01, 1.0, 2 * np.pi])  # [rad]; the last is a wrap-around
@@ -419,24 +419,28 @@ def test_a_large_rotation_is_shaped_stably_onto_its_target(axis):
     # before: turning the reference 2.5 rad about z, the shaper's per-axis steps did not
     # commute with the rotation error; its x, y components grew from rounding (1e-19) to
     # 6e-4 rad in 0.2 s and the Panda reference diverged (stopped by the monitor at 1.15 s)
+    from sensorless_admittance import reference as shaping
+
     task = sa.TaskSpace(("x", "y", "z", "rx", "ry", "rz"))
     limits = sa.ReferenceLimits()
-    shaper = sa.ReferenceShaper(task, limits, 1e-3)
-    zeros = np.zeros(6)
+    params, rs, _, _ = shaping.reference_views(np.zeros(4096), np.zeros(64, np.int64), 0, 0, 6)
+    for value, view in zip(shaping.reference_params(task, limits, 1e-3, 0.03, 0.0), params):
+        view[...] = value
+    task_params, task_work = task.records()
     r0 = pin.exp3(np.array([2.9, 0.4, -0.3]))  # rounding seeds every component
-    start = sa.TaskTarget(np.zeros(3), r0, zeros, zeros)
     axis = np.asarray(axis) / np.linalg.norm(axis)
-    target = sa.TaskTarget(np.zeros(3), pin.exp3(2.5 * axis) @ r0, zeros, zeros)
-    shaper.reset(start)
-    previous, remaining = start, np.inf
+    rs.ref.rot[:], rs.target.rot[:] = r0, pin.exp3(2.5 * axis) @ r0
+    rs.ids[:] = (1, 2, 0, 2)  # the reference is not the target
+    previous, remaining = r0, np.inf
     for _ in range(4000):
-        ref, _ = shaper.step(target)
-        error = pin.log3(target.rotation @ ref.rotation.T)  # still to turn [rad]
+        shaping.shape(params, rs, task_params, task_work, 1.0)
+        ref = rs.ref.rot.copy()
+        error = pin.log3(rs.target.rot @ ref.T)  # still to turn [rad]
         assert np.linalg.norm(error) <= remaining + 1e-12  # never turns away from it
         remaining = np.linalg.norm(error)
         if axis[0] == 0.0:  # about z: exactly about z, x and y stay at rounding level
-            assert np.abs(pin.log3(ref.rotation @ r0.T)[:2]).max() < 1e-9  # [rad]
-        omega = pin.log3(ref.rotation @ previous.rotation.T) / 1e-3  # [rad/s]
+            assert np.abs(pin.log3(ref @ r0.T)[:2]).max() < 1e-9  # [rad]
+        omega = pin.log3(ref @ previous.T) / 1e-3  # [rad/s]
         assert np.linalg.norm(omega) <= np.sqrt(3) * limits.angular_velocity * (1 + 1e-9)
         previous = ref
-    assert ref is target  # landed
+    assert rs.ids[0] == rs.ids[1] and np.array_equal(rs.ref.rot, rs.target.rot)  # landed

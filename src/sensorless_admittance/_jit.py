@@ -45,13 +45,15 @@ __all__ = [
 _F = TypeVar("_F", bound=Callable[..., Any])
 _KERNELS: list[Callable[..., Any]] = []
 _DISPATCHES: list[Dispatch] = []
-_REGISTERED: list[bool] = [False]  # the registry went to numba (once a process)
+_REGISTERED: list[int] = [0, 0]  # kernels and dispatches handed to numba so far
+_VIEWS: list[bool] = [False]  # the views' numba implementations are registered
 
 
 def kernel(fn: _F) -> _F:
     """Mark ``fn`` as a kernel: Python as it is, compiled inside a compiled entry point."""
     _KERNELS.append(fn)
     return fn
+
 
 
 class Dispatch:
@@ -114,10 +116,23 @@ def register() -> Any:
     """Hand every kernel, dispatch and view to numba (once); return the ``numba`` module."""
     import numba
 
-    if _REGISTERED[0]:
-        return numba
+    if not _VIEWS[0]:
+        _register_views(numba)
+        _VIEWS[0] = True
+    from numba.extending import overload, register_jitable
+
+    for fn in _KERNELS[_REGISTERED[0] :]:  # those of modules imported since, too
+        register_jitable(fn)
+    for op in _DISPATCHES[_REGISTERED[1] :]:
+        _overload_dispatch(op, overload)
+    _REGISTERED[:] = len(_KERNELS), len(_DISPATCHES)
+    return numba
+
+
+def _register_views(numba: Any) -> None:
+    """The views (:func:`take` and friends, :func:`read`) as numba implements them."""
     from numba.core import cgutils, types
-    from numba.extending import intrinsic, overload, register_jitable
+    from numba.extending import intrinsic, overload
 
     def pointer_typing(typingctx: Any, address: Any) -> Any:
         def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
@@ -167,12 +182,6 @@ def register() -> Any:
 
         return impl
 
-    for fn in _KERNELS:
-        register_jitable(fn)
-    for op in _DISPATCHES:
-        _overload_dispatch(op, overload)
-    _REGISTERED[0] = True
-    return numba
 
 
 def _overload_dispatch(op: Dispatch, overload: Any) -> None:
@@ -199,7 +208,7 @@ def address(buf: np.ndarray) -> int:
 def _sources() -> str:
     """A digest of every module that holds a kernel (the compiled code depends on all)."""
     digest = hashlib.sha256()
-    for name in sorted({fn.__module__ for fn in _KERNELS}):
+    for name in sorted({fn.__module__ for fn in _KERNELS} | {__name__}):
         module = sys.modules[name]
         digest.update(name.encode())
         digest.update(Path(module.__file__ or "").read_bytes())

@@ -205,7 +205,10 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
 
 
 @kernel
-def enter_reflex(s: Step) -> None:
+def enter_reflex(
+    task: TaskParams, tw: TaskWork, rs: ReferenceState, ds: DynamicsState, x: np.ndarray,
+    hand: np.ndarray,
+) -> None:
     """Stop the task where the hand is caught, and stay compliant.
 
     The commanded pose stays continuous: the reference restarts at
@@ -220,13 +223,12 @@ def enter_reflex(s: Step) -> None:
     the reference leaves (none once it is back at the caught pose); pushed
     in free space, it yields ``F/K`` from there.
     """
-    rs, ds, x = s.rs, s.ds, s.ar.x
     m = rs.e.size
     for a in range(m):
         rs.e[a] = -x[a]
-    displace(s.task, s.tw, ds.pos, ds.rot, rs.e, rs.ref.pos, rs.ref.rot)
+    displace(task, tw, ds.pos, ds.rot, rs.e, rs.ref.pos, rs.ref.rot)
     for a in range(m):
-        rs.ref.vel[a] = s.ctl.hand[a] - x[m + a]
+        rs.ref.vel[a] = hand[a] - x[m + a]
         rs.ref.acc[a] = 0.0
     rs.ids[REF] = new_id(rs)
     rs.caught.pos[:] = ds.pos
@@ -256,7 +258,7 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
         if level >= 1:
             status[0] |= CONTACT
             if level == 2 and not rs.flags[REFLEX]:
-                enter_reflex(s)
+                enter_reflex(s.task, s.tw, rs, ds, ar.x, ctl.hand)
     if rs.flags[REFLEX]:
         status[0] |= COLLISION
     deadband(s.ap, ctl.wrench)
@@ -323,26 +325,28 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
     inner(s.ip, s.ist, ds, est.dist, rs.z1, cmd.vel, cmd.acc, ctl.hand)
     if s.gp.on[0] and guard(s.gp, s.gw, s.dp, ds, s.ist, est.dist):
         status[0] |= JOINT_LIMIT
-    apply(s, False)
+    apply(s.lp, ctl, s.ist, ds, dw, False)
     out[:] = ctl.tau
 
 
 @kernel
-def apply(s: Step, first: bool) -> None:
+def apply(
+    lp: LimiterParams, ctl: ControlState, ist: InnerState, ds: DynamicsState, dw: DynamicsWork,
+    first: bool,
+) -> None:
     """The inner loop's torque within the limits (no rate limit for the ``first``) as applied.
 
     A limited torque no longer produces the commanded acceleration: the
     observer is told the acceleration of the torque actually applied.
     """
-    ctl, ist = s.ctl, s.ist
     if first:
         for j in range(ctl.tau.size):
             ctl.tau[j] = ist.tau[j]  # no rate limit from a previous torque
-    bits = limit_torque(s.lp, ist.tau, ctl.tau)
+    bits = limit_torque(lp, ist.tau, ctl.tau)
     ctl.status[0] |= bits
     ctl.tau[:] = ist.tau
     if bits:
-        applied_acceleration(s.ds, s.dw, ctl.tau, ctl.acc)
+        applied_acceleration(ds, dw, ctl.tau, ctl.acc)
     else:
         ctl.acc[:] = ist.qdd
 
@@ -361,7 +365,7 @@ def start(s: Step) -> None:
     for a in range(m):
         rs.e[a] = 0.0
     inner(s.ip, s.ist, ds, s.est.dist, rs.z1, rs.e, rs.e, ctl.hand)
-    apply(s, True)
+    apply(s.lp, ctl, s.ist, ds, s.dw, True)
 
 
 # ------------------------------------------------------------- compiling

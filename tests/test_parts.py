@@ -1,0 +1,384 @@
+"""Five parts of the step on their own (their kernels run as Python on records of arrays),
+against numbers worked out by hand from their docstrings; each also on read-only params."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import sensorless_admittance as sa
+from sensorless_admittance import dynamics, limits, reference, stability, supervision
+from sensorless_admittance.backstepping import BacksteppingLoop
+from sensorless_admittance.status import RATE_LIMITED, TORQUE_SATURATED
+from sensorless_admittance.task import TaskSpace
+
+EXACT = 0.0  # the kernel copies or clips to the very number
+ROUND = 1e-12  # a few roundings of numbers of order one
+H = 1e-3  # the period [s]
+XYZ = ("x", "y", "z")
+
+
+def close(actual, expected, tol):
+    np.testing.assert_allclose(actual, expected, rtol=0.0, atol=tol)
+
+
+def frozen(record):
+    arrays = [np.array(a, copy=True) for a in record]
+    for a in arrays:
+        a.setflags(write=False)
+    return type(record)(*arrays)
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return sa.RobotModel.from_urdf(sa.planar_2dof_urdf(), "ee", axes=("x", "z"))
+
+
+# ------------------------------------------------------------------ reference shaper
+def pose(m, pos=(0.0, 0.0, 0.0), rot=None):
+    rot = np.eye(3) if rot is None else np.array(rot)
+    return reference.Pose(np.array(pos, float), rot, np.zeros(m), np.zeros(m))
+
+
+def ref_state(m, target, ref):
+    # ids [target 1, reference 0, caught 0, last given 1]: a new target, not landed
+    ids, flags, z = np.array([1, 0, 0, 1], np.int64), np.zeros(3, np.int64), np.zeros((4, m))
+    return reference.ReferenceState(target, ref, pose(m), pose(m), ids, flags, np.zeros(1), *z)
+
+
+def shaper(axes=XYZ, **lim):
+    task = TaskSpace(axes)
+    rp = reference.reference_params(task, reference.ReferenceLimits(**lim), H, 0.5, 1e-4)
+    return rp, *task.records()
+
+
+def test_shape_accelerates_cruises_at_v_max_and_lands_on_the_target():
+    rp, task, tw = shaper(velocity=0.25, acceleration=2.5)
+    rs = ref_state(3, pose(3, (1.0, 0.0, 0.0)), pose(3))
+    xs, vs = [0.0], [0.0]
+    while reference.shape(rp, rs, task, tw, 1.0):
+        xs.append(rs.ref.pos[0])
+        vs.append(rs.ref.vel[0])
+        if len(xs) == 2:  # the first period from rest: a_max h = 2.5e-3 m/s, x moves by v h
+            close(rs.ref.vel, [2.5e-3, 0.0, 0.0], ROUND)
+            close(rs.ref.pos, [2.5e-6, 0.0, 0.0], 1e-15)
+            close(rs.ref.acc, [2.5, 0.0, 0.0], ROUND)
+            assert rs.ids[1] != rs.ids[0]
+        assert len(xs) < 6000
+    # 0.1 s up to v_max (0.0125 m), 0.975 m at 0.25 m/s (3.9 s), 0.1 s down: 4100 periods
+    assert abs(len(xs) - 1 - 4100) <= 1
+    close(max(vs), 0.25, EXACT)  # saturates at exactly v_max, and cruises there
+    close(vs[101:3900], 0.25, EXACT)
+    close(np.max(np.abs(np.diff(vs))) / H, 2.5, ROUND)  # never beyond a_max
+    assert np.all(np.diff(xs) >= -ROUND) and max(xs) <= 1.0 + ROUND  # monotone, no overshoot
+    assert rs.ids[1] == rs.ids[0]  # landed: the reference is the target
+    close(rs.ref.pos, [1.0, 0.0, 0.0], EXACT)
+    close(rs.ref.vel, 0.0, EXACT)
+    assert not reference.shape(rp, rs, task, tw, 1.0)
+    close(rs.ref.rot, np.eye(3), EXACT)
+
+
+def test_shape_with_speed_scale_zero_brakes_by_a_max_h_to_rest():
+    rp, task, tw = shaper(velocity=0.25, acceleration=2.5)
+    rs = ref_state(3, pose(3, (1.0, 0.0, 0.0)), pose(3))
+    rs.ref.vel[0] = 0.1
+    for k in range(1, 40):  # 0.1 m/s down by 2.5e-3 m/s a period: at rest after 40
+        assert reference.shape(rp, rs, task, tw, 0.0)  # held
+        close(rs.ref.vel[0], 0.1 - k * 2.5e-3, ROUND)
+    assert reference.shape(rp, rs, task, tw, 0.0) and reference.shape(rp, rs, task, tw, 0.0)
+    close(rs.ref.vel, 0.0, EXACT)  # at rest, not past it, and stays
+    x = rs.ref.pos.copy()
+    assert reference.shape(rp, rs, task, tw, 0.0)
+    close(rs.ref.pos, x, EXACT)
+
+
+def test_lead_excess_lead_ratio_and_hold_back():
+    rp, _, _ = shaper(lead=0.01)
+    excess = np.full(3, 7.0)
+    assert not reference.lead_excess(rp, np.array([0.009, -0.01, 0.0]), 1.0, excess)
+    close(excess, 7.0, EXACT)  # within the lead: untouched
+    z1 = np.array([0.015, -0.002, 0.0])
+    assert reference.lead_excess(rp, z1, 1.0, excess)
+    close(excess, [0.005, 0.0, 0.0], ROUND)  # 0.015 - 0.01; the others within
+    close(reference.lead_ratio(rp, z1, 1.0), 1.5, ROUND)  # 0.015 / 0.01
+    close(reference.lead_ratio(rp, z1, 0.5), 3.0, ROUND)  # lead 0.5 · 0.01
+    assert reference.lead_excess(rp, np.array([0.0, -0.007, 0.0]), 0.5, excess)
+    close(excess, [0.0, -0.002, 0.0], ROUND)  # -0.007 + 0.005
+    # hold_back: the reference moves by the excess and brakes (a_max h) on those axes only
+    rp, task, tw = shaper(velocity=0.25, acceleration=2.5)
+    rs = ref_state(3, pose(3, (1.0, 0.0, 0.0)), pose(3, (0.2, 0.1, 0.0)))
+    rs.ref.vel[:] = [0.1, 0.001, 0.0]
+    rs.excess[:] = [0.005, 0.0, 0.0]
+    reference.hold_back(rp, rs, task, tw)
+    close(rs.ref.pos, [0.205, 0.1, 0.0], ROUND)
+    close(rs.ref.vel, [0.1 - 2.5e-3, 0.001, 0.0], ROUND)  # x brakes by a_max h, y goes on
+    close(rs.ref.acc, [-2.5, 0.0, 0.0], 1e-9)
+
+
+def test_shape_turns_about_z_within_the_angular_limits_and_lands():
+    rp, task, tw = shaper(("x", "y", "z", "rz"))  # 1 rad/s, 10 rad/s²
+    c, s = math.cos(0.5), math.sin(0.5)
+    rs = ref_state(4, pose(4, rot=[[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), pose(4))
+    angles, rates = [0.0], [0.0]
+    while reference.shape(rp, rs, task, tw, 1.0):
+        R = rs.ref.rot
+        close([R[2], R[:, 2]], [[0.0, 0.0, 1.0]] * 2, 1e-15)  # about z it stays
+        angles.append(math.atan2(R[1, 0], R[0, 0]))
+        rates.append(rs.ref.vel[3])
+        if len(angles) == 2:  # α_max h = 0.01 rad/s, turned by 1e-5 rad
+            close(rs.ref.vel, [0.0, 0.0, 0.0, 0.01], ROUND)
+            close(angles[1], 1e-5, 1e-15)
+        assert len(angles) < 2000
+    # 0.1 s up to 1 rad/s (0.05 rad), 0.4 rad at 1 rad/s, 0.1 s down: 600 periods
+    assert abs(len(angles) - 1 - 600) <= 1
+    close(max(rates), 1.0, EXACT)
+    close(np.max(np.abs(np.diff(rates))) / H, 10.0, 1e-9)
+    assert np.all(np.diff(angles) >= -ROUND) and max(angles) <= 0.5 + ROUND
+    assert rs.ids[1] == rs.ids[0]
+    close(rs.ref.rot, rs.target.rot, EXACT)
+
+
+def test_reference_kernels_read_params_only():
+    rp, task, tw = shaper(("x", "y", "z", "rz"))
+    rp, task = frozen(rp), frozen(task)
+    rs = ref_state(4, pose(4, (0.1, 0.0, 0.0)), pose(4))
+    for scale in (1.0, 0.5, 0.0):
+        assert reference.shape(rp, rs, task, tw, scale)
+    z1 = np.array([0.02, 0.0, 0.0, 0.0])
+    assert reference.lead_excess(rp, z1, 1.0, rs.excess)
+    close(reference.lead_ratio(rp, z1, 1.0), 2.0, ROUND)
+    reference.hold_back(rp, rs, task, tw)
+
+
+# ------------------------------------------------------------------ joint-limit guard
+def guard_case(robot, q, v, qdd, asked):
+    """Dynamics at (q, v), the inner loop's q̈, a task asking J · asked, the guard's scratch."""
+    dp, _, _, ds, _ = dynamics.records(robot)
+    st = dynamics.RobotDynamics(robot).compute(np.array(q, float), np.array(v, float))
+    for name, value in zip(ds._fields[:-2], st[:-1], strict=True):  # q v M ... pos rot
+        getattr(ds, name)[...] = value
+    ds.sigma[0] = st.sigma_min
+    ist = BacksteppingLoop(robot, 100.0, 100.0).state
+    ist.qdd[:], ist.qdd0[:], ist.tau[:] = qdd, 0.0, 0.0
+    ist.rhs[:] = st.J @ np.array(asked, float)
+    _, gw, _, _ = limits.guard_views(np.zeros(10000), np.zeros(100, np.int64), 0, 0, 2, 2)
+    return dp, ds, ist, gw, st
+
+
+def test_guard_far_from_the_limits_and_slow_changes_nothing(planar):
+    close([planar.lower_limits, planar.upper_limits], [[-3.14159] * 2, [3.14159] * 2], EXACT)
+    gp = limits.JointLimitGuard(planar, 0.05, 2.0, 100.0, H).params
+    dp, ds, ist, gw, _ = guard_case(planar, [0.3, 1.0], [0.1, -0.2], [1.0, -1.0], [1.0, -1.0])
+    # nearest bound 3.09159 - 1 = 2.09159 away: 100 (√(4 · 2.09159) - 0.2) = 269 > |q̈ + d| = 1.5
+    assert not limits.guard(gp, gw, dp, ds, ist, np.array([0.5, 0.5]))
+    close(ist.qdd, [1.0, -1.0], EXACT)
+    close(ist.tau, 0.0, EXACT)
+
+
+def test_guard_bounds_a_joint_moving_to_its_limit_and_pushes_one_past_it_back(planar):
+    gp = limits.JointLimitGuard(planar, 0.05, 2.0, 100.0, H).params
+    close([gp.upper, gp.vlim], [[3.09159] * 2, [9.0] * 2], 1e-15)  # 3.14159 - 0.05; 0.9 · 10
+    d, v, dist = 0.02, 0.1, np.array([1.0, -0.5])
+    q = [3.09159 - d, 1.0]
+    dp, ds, ist, gw, st = guard_case(planar, q, [v, 0.0], [50.0, 0.0], [51.0, -0.5])
+    assert limits.guard(gp, gw, dp, ds, ist, dist)
+    a_hi = 100.0 * (min(math.sqrt(2 * 2.0 * d), 9.0) - v)  # g (√(2 a_b d) - v)
+    close(a_hi, 18.284271247, 1e-9)  # 100 (√0.08 - 0.1)
+    close(ist.qdd[0] + dist[0], a_hi, ROUND)  # what the arm will do: on the bound
+    close(ist.tau, st.nle + st.M @ ist.qdd, ROUND)  # τ = n + M q̈
+    # joint 1 (1 rad, at rest) within its own bounds ±100 √(4 · 2.09159) = ±289.2
+    assert abs(ist.qdd[1] + dist[1]) <= 100.0 * math.sqrt(4.0 * (3.09159 - 1.0))
+    q = [3.09159 + 0.01, 1.0]  # d = -0.01: v̄ = -√(2 a_b |d|) = -0.2, a_hi = 100 (-0.2 - 0)
+    dp, ds, ist, gw, _ = guard_case(planar, q, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
+    assert limits.guard(gp, gw, dp, ds, ist, np.zeros(2))
+    close([gw.a_hi[0], ist.qdd[0]], [-20.0, -20.0], ROUND)  # back towards the range
+
+
+def test_guard_reads_params_only(planar):
+    gp = frozen(limits.JointLimitGuard(planar, 0.05, 2.0, 100.0, H).params)
+    dp, ds, ist, gw, _ = guard_case(planar, [3.07, 1.0], [0.1, 0.0], [50.0, 0.0], [51.0, 0.0])
+    assert limits.guard(gp, gw, frozen(dp), ds, ist, np.zeros(2))
+
+
+# ------------------------------------------------------------ measurement supervisor
+Q_PREV, V, ACC, DIST = [0.5, -0.2], [1.0, 2.0], [10.0, -20.0], [2.0, 4.0]
+# q̂ = q_prev + h v + h²/2 (a + d): 0.5 + 1e-3 + 5e-7 · 12, -0.2 + 2e-3 + 5e-7 · (-16)
+Q_HAT = [0.501006, -0.198008]
+
+
+def supervisor(planar, params=None):
+    sup = supervision.MeasurementSupervisor(planar, H, max_jump=0.01, max_rejections=3)
+    return sup, sup.params if params is None else params(sup.params)
+
+
+def check(sup, sp, q, q_prev=Q_PREV, v=V, acc=ACC, dist=DIST):
+    args = (np.array(x, float) for x in (q, q_prev, v, acc, dist))
+    return supervision.supervise(sp, sup.state, *args, H)
+
+
+def test_supervise_accepts_near_the_prediction_and_replaces_a_jump_by_it(planar):
+    sup, sp = supervisor(planar)
+    sup.state.rejections[0] = 2
+    q = [0.506006, -0.203008]  # q̂ ± 0.005, within 0.01
+    assert not check(sup, sp, q)
+    close(sup.state.q_used, q, EXACT)
+    assert sup.rejections == 0
+    assert check(sup, sp, [0.501006, -0.198008 + 0.0101])  # joint 1 off by 0.0101 > 0.01
+    close(sup.state.q_used, Q_HAT, 1e-15)
+    assert sup.rejections == 1
+    assert check(sup, sp, [0.521006, -0.198008])  # joint 0 off by 0.02
+    assert sup.rejections == 2
+
+
+def test_supervise_rejects_beyond_the_limits_and_faults_after_max_rejections(planar):
+    sup, sp = supervisor(planar)
+    close(sp.upper, [3.15159, 3.15159], 1e-15)  # 3.14159 + 0.01
+    zero = [0.0, 0.0]  # each sample as predicted
+    assert not check(sup, sp, [3.15, 0.0], [3.15, 0.0], zero, zero, zero)  # 0.0084 out
+    assert check(sup, sp, [3.16, 0.0], [3.16, 0.0], zero, zero, zero)  # 0.0184 out
+    assert check(sup, sp, [0.0, -3.16], [0.0, -3.16], zero, zero, zero)
+    assert sup.rejections == 2 and not sup.faulted
+    assert check(sup, sp, [1.0, 1.0])  # the third in a row: max_rejections
+    assert sup.rejections == 3 and sup.faulted
+    assert not check(sup, sp, Q_HAT)  # a good sample clears the count
+    assert not sup.faulted
+
+
+def test_supervise_reads_params_only(planar):
+    sup, sp = supervisor(planar, frozen)
+    assert not check(sup, sp, Q_HAT)
+    assert check(sup, sp, [1.0, 1.0])
+
+
+# ------------------------------------------------------------------ contact stabilizer
+TAU_LOW, TAU_HIGH = 1.0 / (2 * math.pi * 10.0), 1.0 / (2 * math.pi * 60.0)  # band 10-60 Hz
+HP, LP = TAU_LOW / (TAU_LOW + H), H / (TAU_HIGH + H)  # 0.940883, 0.273779
+Z3, FX = np.zeros(3), np.array([10.0, 0.0, 0.0])
+
+
+def stabilizer(**settings):
+    return stability.ContactStabilizer(stability.ContactStability(**settings), TaskSpace(XYZ), H)
+
+
+def prime(cs, octaves, touched, wrench):
+    cs.state.last[:] = cs.state.mean[:] = wrench
+    cs.state.scalars[:] = [0.0, octaves, 0.0]
+    cs.state.flags[:] = [touched, 1]
+
+
+def test_stabilizer_ignores_a_constant_wrench():
+    cs = stabilizer()
+    for _ in range(20):  # primed on the first sample: no step from zero into the high-pass
+        close(cs.update(np.array([5.0, -3.0, 2.0]), Z3), 1.0, EXACT)
+        close(cs.envelope, 0.0, EXACT)
+    assert not cs.touched_down
+
+
+def test_stabilizer_step_raises_the_damping_up_to_max_factor():
+    cs = stabilizer()  # threshold 1 N, rate 60 /s, max_factor 2
+    cs.update(Z3, Z3)
+    cs.update(Z3, Z3)
+    close([HP, LP], [0.9408826, 0.2737789], 1e-7)
+    factor = cs.update(FX, Z3)  # a step of 10 N
+    high1 = HP * 10.0  # 9.40883
+    band1 = LP * high1  # 2.57594 = envelope (threshold 1)
+    octaves1 = 60.0 * H * math.log2(band1)  # 0.0819059
+    close([cs.envelope, cs.octaves, factor], [band1, octaves1, 2.0**octaves1], ROUND)
+    cs.update(FX, Z3)  # the high-pass decays by HP, the band follows
+    band2 = band1 + LP * (HP * high1 - band1)  # 4.29436
+    close([cs.envelope, cs.octaves], [band2, octaves1 + 60.0 * H * math.log2(band2)], ROUND)
+    for _ in range(20):
+        factor = cs.update(FX, Z3)
+    close([cs.octaves, factor], [1.0, 2.0], EXACT)  # log2(max_factor), max_factor
+
+
+@pytest.mark.parametrize(
+    ("force", "hand", "touch"),
+    [
+        ([10.0, 0.0, 0.0], [-0.01, 0.0, 0.0], True),  # into the force at 0.01 > 0.005 m/s
+        ([10.0, 0.0, 0.0], [-0.004, 0.0, 0.0], False),  # 0.004 m/s: slower
+        ([10.0, 0.0, 0.0], [0.01, 0.0, 0.0], False),  # away from it
+        ([6.0, 8.0, 0.0], [-0.006, -0.008, 0.0], True),  # -F·v/|F| = 0.1 / 10 = 0.01
+        ([6.0, 8.0, 0.0], [0.0, 0.0, -1.0], False),  # across it
+    ],
+)
+def test_stabilizer_touch_down_iff_the_hand_ran_into_the_force(force, hand, touch):
+    cs = stabilizer(approach_speed=0.005)
+    cs.update(Z3, Z3)
+    cs.update(np.array(force), np.array(hand))  # envelope LP HP max|F| >= 2.06: it starts
+    assert cs.octaves > 0.0
+    assert cs.touched_down is touch
+
+
+def run(cs, wrench, periods):
+    for _ in range(periods):
+        cs.update(wrench, Z3)
+    return cs.octaves
+
+
+def test_stabilizer_releases_after_quiet_without_excess():
+    cs = stabilizer(quiet=0.3, release=0.15)
+    prime(cs, 0.5, 0, Z3)
+    close(run(cs, Z3, 299), 0.5, EXACT)  # 0.299 s quiet: still held
+    previous = run(cs, Z3, 2)
+    assert previous < 0.5
+    for _ in range(10):  # then down by h / release = 1/150 octave a period
+        close(previous - run(cs, Z3, 1), H / 0.15, ROUND)
+        previous = cs.octaves
+    assert run(cs, Z3, 370 - 311) > 0.0
+    # the user's again after quiet + release log2(factor) = 0.3 + 0.15 · 0.5 = 0.375 s
+    close([run(cs, Z3, 7), cs.factor], [0.0, 1.0], EXACT)
+
+
+def test_stabilizer_holds_in_a_contact_it_touched_down_on():
+    cs = stabilizer(quiet=0.3, contact_force=1.0)
+    press = np.array([5.0, 0.0, 0.0])  # |mean| 5 N >= 1 N: in contact
+    prime(cs, 0.5, 1, press)
+    close(run(cs, press, 1000), 0.5, EXACT)
+    assert cs.touched_down
+    light = np.array([0.5, 0.0, 0.0])  # out of contact: the hold ends, then quiet, release
+    prime(cs, 0.5, 1, light)
+    run(cs, light, 1)
+    assert not cs.touched_down
+    close(run(cs, light, 400), 0.0, EXACT)
+
+
+def test_stabilize_reads_params_only():
+    cs = stabilizer()
+    sp = frozen(cs.params)
+    stability.stabilize(sp, cs.state, Z3, Z3)
+    factor = stability.stabilize(sp, cs.state, FX, np.array([-0.01, 0.0, 0.0]))
+    close(factor, 2.0 ** (60.0 * H * math.log2(LP * HP * 10.0)), ROUND)
+
+
+# ------------------------------------------------------------------ torque limiter
+INF, SAT, RATE = math.inf, TORQUE_SATURATED, RATE_LIMITED
+
+
+@pytest.mark.parametrize(
+    ("lim", "rate", "tau", "previous", "expected", "bits"),
+    [
+        # clipped to ±10 on joint 0 (inf: never on joint 1); within 1000 N·m/s · h = 1 N·m
+        ([10.0, INF], [1e3, 1e3], [15.0, -50.0], [9.5, -49.5], [10.0, -50.0], SAT),
+        ([10.0, INF], [1e3, 1e3], [12.0, 0.0], [5.0, 0.0], [6.0, 0.0], SAT | RATE),  # 10, 5 + 1
+        ([10.0, 10.0], [1e3, INF], [-3.0, 500.0], [0.0, 0.0], [-1.0, 10.0], SAT | RATE),
+        (None, [1e3, INF], [5.0, 100.0], [0.0, 0.0], [1.0, 100.0], RATE),
+        ([10.0, 10.0], None, [-12.0, 3.0], [0.0, 0.0], [-10.0, 3.0], SAT),
+        ([10.0, 10.0], [1e3, 1e3], [10.0, -1.0], [9.0, 0.0], [10.0, -1.0], 0),  # on the edges
+        (None, None, [1e6, -1e6], [0.0, 0.0], [1e6, -1e6], 0),
+    ],
+)
+def test_limit_torque_clips_then_limits_the_rate(lim, rate, tau, previous, expected, bits):
+    lp = limits.limiter_params(2, *(None if x is None else np.array(x) for x in (lim, rate)), H)
+    tau = np.array(tau)
+    assert limits.limit_torque(lp, tau, np.array(previous)) == bits
+    close(tau, expected, ROUND)
+
+
+def test_limit_torque_reads_params_only():
+    lp = frozen(limits.limiter_params(2, np.array([10.0, 10.0]), np.array([1e3, 1e3]), H))
+    tau = np.array([12.0, 0.0])
+    assert limits.limit_torque(lp, tau, np.array([8.0, 0.0])) == SAT | RATE
+    close(tau, [9.0, 0.0], ROUND)  # clipped to 10, then to 8 + 1

@@ -19,6 +19,10 @@ least-squares solve. The sigmoid model (Gaz et al. 2019) is not: a bounded
 nonlinear least-squares fit (``scipy.optimize.least_squares``) starting from the
 linear one. The last ``holdout`` share of the samples is kept out of the fit and
 used to validate it.
+
+scipy is imported by the functions that use it, not with this module: importing
+``scipy.signal`` takes about 1.5 s, and ``import sensorless_admittance`` loads
+this module whether or not anything is identified.
 """
 
 from __future__ import annotations
@@ -30,8 +34,6 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
-from scipy import signal
-from scipy.optimize import least_squares
 
 from .._validation import positive_real
 from ..exceptions import FrameNotFoundError, ParameterError
@@ -201,6 +203,8 @@ def _derivatives(
     nyquist = 0.5 / dt
     if not 0 < cutoff < nyquist:
         raise ParameterError("cutoff", cutoff, f"between 0 and {nyquist:g} Hz")
+    from scipy import signal  # here, not at the top (see the module's doc)
+
     b, a = signal.butter(4, cutoff, fs=1.0 / dt)
     qf = signal.filtfilt(b, a, q, axis=0)
     tauf = signal.filtfilt(b, a, tau, axis=0)
@@ -297,6 +301,8 @@ def identify(
     errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True))
 
     if friction == "sigmoid":
+        from scipy.optimize import least_squares  # here, not at the top (see the module's doc)
+
         # unknowns: payload, then per joint φ1, φ2, φ3 (zero at rest by construction)
         phi1 = np.maximum(2.0 * fric_lin[:, 1], 1e-3)
         x0 = np.concatenate((pi_p, np.column_stack((phi1, np.full(n, 10.0), np.zeros(n))).ravel()))

@@ -15,7 +15,6 @@ import pytest
 
 import sensorless_admittance as sa
 from sensorless_admittance.app import scenarios
-from sensorless_admittance.simulation import environments
 
 RNG = np.random.default_rng(7)
 
@@ -212,13 +211,52 @@ def test_environment_changes_reach_the_kernels(panda):
     plant = sa.Plant(panda, table + push)
     assert plant.compiled
     np.testing.assert_allclose(plant.wrench(0.5, q, v), [1.0, 0, 1.0, 0, 0, 0], atol=1e-9)
-    before = environments.generation()
+    before = plant.environment.generation()
     table.stiffness = 3000.0  # set on a part of the sum: the plant reads it again
-    assert environments.generation() != before
+    assert plant.environment.generation() != before
     np.testing.assert_allclose(plant.wrench(0.5, q, v), [1.0, 0, 3.0, 0, 0, 0], atol=1e-9)
     for arr in (table.point, table.normal, push.times, push.values, sa.StepForce([1, 0, 0]).value):
         with pytest.raises(ValueError, match="read-only"):
             arr[0] = 1.0
+
+
+def test_a_change_to_one_environment_is_not_one_to_another(panda):
+    """Each environment counts its own changes: a plant re-reads only its own."""
+
+    class Counted(sa.StepForce):  # a built-in (compiled) that counts how often it is read
+        reads = 0
+
+        def compiled_form(self):
+            type(self).reads += 1
+            return super().compiled_form()
+
+    q, v = scenarios.PANDA_Q0, np.zeros(7)
+    mine = Counted([0, 0, 1.0])
+    other = sa.StepForce([0, 0, 2.0])
+    table = sa.SpringDamperPlane([0, 0, -1.0], [0, 0, 1], 1000.0)  # far below: no contact
+    plant = sa.Plant(panda, mine + table, compiled=True)
+    neighbour = sa.Plant(panda, other, compiled=True)
+    assert plant.wrench(0.0, q, v)[2] == pytest.approx(1.0)
+    read, generation = Counted.reads, plant.environment.generation()
+    for z in (3.0, 4.0, 5.0):
+        other.value = np.array([0, 0, z, 0, 0, 0])  # another plant's environment
+        assert neighbour.wrench(0.0, q, v)[2] == pytest.approx(z)  # which that plant sees
+        assert plant.wrench(0.0, q, v)[2] == pytest.approx(1.0)
+    assert Counted.reads == read and plant.environment.generation() == generation
+    mine.time = 0.0  # its own part: read again, once
+    assert plant.wrench(0.0, q, v)[2] == pytest.approx(1.0)
+    assert plant.wrench(0.0, q, v)[2] == pytest.approx(1.0)
+    assert Counted.reads > read and plant.environment.generation() > generation
+    read = Counted.reads
+    other.time = 1.0
+    plant.integrate(0.0, q, v, np.zeros(7), 1e-4, 2)
+    assert Counted.reads == read
+    # new parts that counted fewer changes than the old ones: the sum's generation still grows
+    composite = plant.environment
+    before = composite.generation()
+    composite.parts = (sa.StepForce([0, 0, 6.0]),)
+    assert composite.generation() > before
+    assert plant.wrench(0.0, q, v)[2] == pytest.approx(6.0)
 
 
 def test_bad_states_are_refused_and_lists_accepted(panda):

@@ -8,8 +8,9 @@ convention of :mod:`sensorless_admittance.robot`). Environments add up:
 The built-in environments also have a compiled form
 (:meth:`Environment.compiled_form`), which the plant's kernels evaluate; an
 environment of the user's own is evaluated in Python, and the plant with it.
-Their array parameters are read-only, and setting any attribute of any
-environment tells the plants to read their environments again.
+Their array parameters are read-only, and setting an attribute of an
+environment tells the plants on it (or on a sum holding it) to read it again:
+each environment counts its own changes (:meth:`Environment.generation`).
 """
 
 from __future__ import annotations
@@ -38,20 +39,26 @@ ENV_PLANE = 3  # [point (3), normal (3), stiffness, damping]
 CompiledForm = list[tuple[int, np.ndarray]]
 """An environment's parts as the plant's kernels take them: ``(kind, parameters)`` each."""
 
-_generation = [0]  # counts attribute changes of environments (plants compare it)
-
-
-def generation() -> int:
-    """A number that changes whenever an attribute of an environment is set."""
-    return _generation[0]
-
 
 class Environment(ABC):
     """Something that pushes on the end effector."""
 
+    _changes = 0  # attributes set on this instance (each instance counts its own)
+
     def __setattr__(self, name: str, value: object) -> None:
         super().__setattr__(name, value)
-        _generation[0] += 1
+        object.__setattr__(self, "_changes", self._changes + 1)
+
+    def generation(self) -> int:
+        """A number that grows whenever an attribute of this environment is set.
+
+        A plant compares it with the one it read the environment at, and reads
+        the environment again when it differs. A sum of environments adds its
+        parts' (so a change to a part is a change to the sum). An environment
+        of the user's own that holds others outside a sum should add theirs in
+        the same way, if a plant is to see their changes.
+        """
+        return self._changes
 
     def compiled_form(self) -> CompiledForm | None:
         """The parts the plant's kernels evaluate, or ``None`` if there is no compiled form.
@@ -107,6 +114,23 @@ class CompositeEnvironment(Environment):
         for p in parts:
             flat.extend(p.parts if isinstance(p, CompositeEnvironment) else [p])
         self.parts = tuple(flat)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if name != "parts":
+            super().__setattr__(name, value)
+            return
+        try:  # the sum's generation so far: the new parts may have counted fewer changes
+            before = self.generation()
+        except (AttributeError, TypeError):  # no parts yet (or parts that are not environments)
+            before = self._changes
+        super().__setattr__(name, value)
+        object.__setattr__(self, "_changes", before + 1)  # so it still only grows
+
+    def generation(self) -> int:  # noqa: D102 - see base class
+        total = self._changes  # (a loop: read at every plant call, twice as fast as sum())
+        for p in self.parts:
+            total += p.generation()
+        return total
 
     def compiled_form(self) -> CompiledForm | None:  # noqa: D102 - see base class
         if type(self).wrench is not CompositeEnvironment.wrench:

@@ -34,7 +34,6 @@ from .._validation import positive_real
 from ..exceptions import ParameterError, SensorlessAdmittanceError, ShapeError
 from ..friction import DryFriction
 from ..robot import RobotModel
-from . import environments
 from .environments import CompiledForm, CompositeEnvironment, Environment, NoContact
 
 __all__ = ["Encoder", "EndEffectorMotion", "Plant"]
@@ -92,7 +91,7 @@ class Plant:
         self._want = compiled
         self._robot_reason = self._robot_unsupported()
         self._kernels: _CompiledPlant | None = None
-        self._seen = -1  # the environments' generation the kernels were given
+        self._seen = -1  # the generation of its environment when it was last read
         self.environment = environment if environment is not None else NoContact()
 
     @property
@@ -147,7 +146,7 @@ class Plant:
 
     def _configure(self) -> None:
         """Give the kernels the environment (or choose Python), per ``compiled``."""
-        seen = environments.generation()
+        seen = self._environment.generation()
         if self._want is not False:
             reason = self.unsupported()
             if reason is not None:
@@ -164,8 +163,8 @@ class Plant:
         self._seen = seen
 
     def _refresh(self) -> None:
-        """Read the environment again if any environment's attribute was set since."""
-        if environments.generation() != self._seen:
+        """Read the environment again if one of its attributes (or its parts') was set since."""
+        if self._environment.generation() != self._seen:
             self._configure()
 
     def ee_motion(self, q: np.ndarray, v: np.ndarray) -> EndEffectorMotion:

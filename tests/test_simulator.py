@@ -210,3 +210,30 @@ def test_divergence_watch_checks_each_bound_exactly(panda):
 def pin_rotate_z(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_simulation_interrupted_is_not_an_exception():
+    # Ctrl-C during a run must get through `except Exception:` (and the library's base)
+    try:
+        raise sa.SimulationInterrupted(0.5, None)
+    except Exception:  # noqa: BLE001 - what is being checked
+        pytest.fail("SimulationInterrupted was caught by `except Exception:`")
+    except KeyboardInterrupt:
+        pass
+    assert issubclass(sa.SimulationInterrupted, KeyboardInterrupt)
+    assert not issubclass(sa.SimulationInterrupted, sa.SensorlessAdmittanceError)
+
+
+def test_ctrl_c_in_a_run_is_a_simulation_interrupted_with_the_run_so_far(planar):
+    def ctrl_c(t, q, wrench, ctrl):
+        if t >= 0.01:
+            raise KeyboardInterrupt
+
+    sim = sa.Simulator(planar_controller(planar))
+    with pytest.raises(sa.SimulationInterrupted) as info:
+        try:
+            sim.run(0.1, scenarios.planar_ik(0.46, 0.15), callback=ctrl_c)
+        except Exception:  # noqa: BLE001 - what is being checked
+            pytest.fail("the interrupt was caught by `except Exception:`")
+    assert info.value.time == pytest.approx(0.01)
+    assert len(info.value.log.t) == 10 and "interrupted at t = 0.010 s" in str(info.value)

@@ -2,7 +2,9 @@
 
 Every error the library raises derives from :class:`SensorlessAdmittanceError`
 and carries the offending values as attributes, so callers can catch one base
-class or inspect what went wrong.
+class or inspect what went wrong. :class:`SimulationInterrupted` (Ctrl-C during
+a run) does not: it is a ``KeyboardInterrupt`` only, so that ``except
+Exception:`` does not swallow it.
 """
 
 from __future__ import annotations
@@ -209,8 +211,12 @@ class LogFileError(SensorlessAdmittanceError, ValueError):
         super().__init__(f"log file {path}: {problem}")
 
 
-class SimulationInterrupted(SensorlessAdmittanceError, KeyboardInterrupt):
-    """A simulation was interrupted (Ctrl-C); still a ``KeyboardInterrupt``.
+class SimulationInterrupted(KeyboardInterrupt):
+    """A simulation was interrupted (Ctrl-C): a ``KeyboardInterrupt``, with the run so far.
+
+    Not a :class:`SensorlessAdmittanceError`: that is an ``Exception``, and an
+    ``except Exception:`` (or ``except SensorlessAdmittanceError:``) would then
+    swallow the user's Ctrl-C. Catch it by name, or as ``KeyboardInterrupt``.
 
     Attributes:
         time: Simulated time reached [s].

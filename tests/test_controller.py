@@ -424,7 +424,9 @@ def test_a_large_rotation_is_shaped_stably_onto_its_target(axis):
     task = sa.TaskSpace(("x", "y", "z", "rx", "ry", "rz"))
     limits = sa.ReferenceLimits()
     params, rs, _, _ = shaping.reference_views(np.zeros(4096), np.zeros(64, np.int64), 0, 0, 6)
-    for value, view in zip(shaping.reference_params(task, limits, 1e-3, 0.03, 0.0), params):
+    for value, view in zip(
+        shaping.reference_params(task, limits, 1e-3, 0.03, 0.0), params, strict=True
+    ):
         view[...] = value
     task_params, task_work = task.records()
     r0 = pin.exp3(np.array([2.9, 0.4, -0.3]))  # rounding seeds every component

@@ -35,6 +35,7 @@ __all__ = [
     "compile_entry",
     "dispatch",
     "kernel",
+    "layout",
     "numba_available",
     "read",
     "take",
@@ -44,9 +45,13 @@ __all__ = [
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 _KERNELS: list[Callable[..., Any]] = []
+_LAYOUTS: set[Callable[..., Any]] = set()
 _DISPATCHES: list[Dispatch] = []
 _REGISTERED: list[int] = [0, 0]  # kernels and dispatches handed to numba so far
 _VIEWS: list[bool] = [False]  # the views' numba implementations are registered
+# the kernels allocate nothing and their views count no references: without numba's
+# runtime (reference counting at every call) the machine code is a fraction, and builds so
+_OPTIONS = {"_nrt": False}
 
 
 def kernel(fn: _F) -> _F:
@@ -54,6 +59,15 @@ def kernel(fn: _F) -> _F:
     _KERNELS.append(fn)
     return fn
 
+
+def layout(fn: _F) -> _F:
+    """Mark ``fn`` as a layout kernel: one that returns views of a buffer (:func:`take`).
+
+    (Compiled with numba's runtime, which returning a new array needs; the
+    other kernels allocate nothing and are compiled without it.)
+    """
+    _LAYOUTS.add(fn)
+    return kernel(fn)
 
 
 class Dispatch:
@@ -122,7 +136,10 @@ def register() -> Any:
     from numba.extending import overload, register_jitable
 
     for fn in _KERNELS[_REGISTERED[0] :]:  # those of modules imported since, too
-        register_jitable(fn)
+        if fn in _LAYOUTS:
+            register_jitable(fn)
+        else:
+            register_jitable(**_OPTIONS)(fn)
     for op in _DISPATCHES[_REGISTERED[1] :]:
         _overload_dispatch(op, overload)
     _REGISTERED[:] = len(_KERNELS), len(_DISPATCHES)
@@ -140,7 +157,7 @@ def _register_views(numba: Any) -> None:
 
         return types.voidptr(address), codegen
 
-    pointer = intrinsic(pointer_typing)
+    pointer: Any = intrinsic(pointer_typing)
     carray = numba.carray
 
     def dtype_of(buf: Any) -> Any:
@@ -183,13 +200,12 @@ def _register_views(numba: Any) -> None:
         return impl
 
 
-
 def _overload_dispatch(op: Dispatch, overload: Any) -> None:
     table = op.table
 
-    @overload(op)
+    @overload(op, jit_options=_OPTIONS)
     def _typed(rec: Any, *args: Any) -> Any:
-        impl = table.get(getattr(rec, "instance_class", None))
+        impl = table.get(getattr(rec, "instance_class", type(None)))
         if impl is None:
             return None
 
@@ -209,9 +225,10 @@ def _sources() -> str:
     """A digest of every module that holds a kernel (the compiled code depends on all)."""
     digest = hashlib.sha256()
     for name in sorted({fn.__module__ for fn in _KERNELS} | {__name__}):
-        module = sys.modules[name]
+        file = getattr(sys.modules.get(name), "__file__", None)
         digest.update(name.encode())
-        digest.update(Path(module.__file__ or "").read_bytes())
+        if file is not None and Path(file).is_file():  # (kernels of a script have none)
+            digest.update(Path(file).read_bytes())
     return digest.hexdigest()[:20]
 
 
@@ -280,10 +297,10 @@ def _njit(numba: Any, cache: bool) -> Callable[..., Any]:
         def build(fn: _F) -> _F:
             if cache:
                 try:
-                    return numba.njit(*signature, cache=True, **options)(fn)  # type: ignore[no-any-return]
+                    return numba.njit(*signature, cache=True, **options)(fn)
                 except RuntimeError:  # numba found no cache locator after all
                     pass
-            return numba.njit(*signature, **options)(fn)  # type: ignore[no-any-return]
+            return numba.njit(*signature, **options)(fn)
 
         return build
 
@@ -297,6 +314,6 @@ def entry_point(dispatcher: Any) -> Callable[..., Any]:
     the caller guarantees; the dispatcher itself where numba does not expose it.
     """
     try:
-        return dispatcher.overloads[dispatcher.signatures[0]].entry_point  # type: ignore[no-any-return]
+        return dispatcher.overloads[dispatcher.signatures[0]].entry_point
     except (AttributeError, IndexError, KeyError):  # pragma: no cover - another numba
-        return dispatcher  # type: ignore[no-any-return]
+        return dispatcher

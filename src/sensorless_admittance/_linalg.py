@@ -12,6 +12,7 @@ import numpy as np
 
 from ._jit import kernel
 
+
 @kernel
 def cholesky(A: np.ndarray, L: np.ndarray, size: int) -> None:
     """Lower Cholesky factor of the SPD ``A`` into ``L``, its diagonal stored inverted.
@@ -299,3 +300,18 @@ def matmul3(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
     for i in range(3):
         for j in range(3):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@kernel
+def copy(src: np.ndarray, dst: np.ndarray) -> None:
+    """``dst ← src`` (vectors; a loop: slice assignment needs numba's runtime)."""
+    for i in range(src.size):
+        dst[i] = src[i]
+
+
+@kernel
+def copy2(src: np.ndarray, dst: np.ndarray) -> None:
+    """``dst ← src`` (matrices)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._discrete import zoh
-from ._jit import kernel, take, take3
+from ._jit import kernel, layout, take, take3
 from ._validation import as_gain_matrix, as_vector, positive_real, readonly
 from .exceptions import ParameterError
 
@@ -49,17 +49,17 @@ class AdmittanceRecord(NamedTuple):
     asked: np.ndarray
 
 
-@kernel
+@layout
 def admittance_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, m: int, levels: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, m: int, levels: int
 ) -> tuple[AdmittanceParams, AdmittanceRecord, int, int]:
     """The filter's records in the step's buffers."""
     ladder, ob = take3(B, ob, levels, 3 * m, 3 * m)
     band, ob = take(B, ob, m)
-    flags, oi = take(I, oi, 2)
+    flags, oi = take(ints, oi, 2)
     x, ob = take(B, ob, 3 * m)
     x_in, ob = take(B, ob, 3 * m)
-    level, oi = take(I, oi, 1)
+    level, oi = take(ints, oi, 1)
     asked, ob = take(B, ob, 1)
     return AdmittanceParams(ladder, band, flags), AdmittanceRecord(x, x_in, level, asked), ob, oi
 

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._jit import kernel, take, take2
+from ._jit import kernel, layout, take, take2
 from ._validation import as_gain_matrix, as_vector, readonly
 from .dynamics import DynamicsState, RobotState
 from .exceptions import ParameterWarning
@@ -57,9 +57,9 @@ class InnerState(NamedTuple):
     tm: np.ndarray
 
 
-@kernel
+@layout
 def inner_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, m: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int, m: int
 ) -> tuple[InnerParams, InnerState, int, int]:
     """The loop's records in the step's buffers."""
     k1, ob = take2(B, ob, m, m)
@@ -68,7 +68,7 @@ def inner_views(
     k_prod, ob = take(B, ob, m)
     kn, ob = take(B, ob, n)
     dn, ob = take(B, ob, n)
-    flags, oi = take(I, oi, 2)
+    flags, oi = take(ints, oi, 2)
     sigma_thr, ob = take(B, ob, 1)
     posture, ob = take(B, ob, n)
     rhs, ob = take(B, ob, m)

@@ -283,12 +283,12 @@ class AdmittanceController:
         ints[: pipeline.HEADER] = header
         _, ob, oi = pipeline.step_views(big, ints)
         _, _, ob, oi = obs.layout(big, ints, ob, oi)
-        B, I = np.zeros(ob), np.zeros(oi + 9, np.int64)
+        B, ints = np.zeros(ob), np.zeros(oi + 9, np.int64)
         header[pipeline.H_PIN] = oi
-        I[: pipeline.HEADER] = header
-        s, ob, oi = pipeline.step_views(B, I)
-        op, os_, _, _ = obs.layout(B, I, ob, oi)
-        self._B, self._I, self._s = B, I, s
+        ints[: pipeline.HEADER] = header
+        s, ob, oi = pipeline.step_views(B, ints)
+        op, os_, _, _ = obs.layout(B, ints, ob, oi)
+        self._B, self._I, self._s = B, ints, s
         # the settings
         task, _ = self._task.records()
         dp, fp = dynamics_params(robot)
@@ -298,14 +298,17 @@ class AdmittanceController:
         rp = reference_params(self._task, self._reference_limits, self._dt, self._REFLEX_LEAD,
                               sigma_band)  # fmt: skip
         lp = limiter_params(n, self._limits, self._rate_limit, self._dt)
-        parts = [(task, s.task), (dp, s.dp), (fp, s.fp), (self._supervisor.params, s.sp),
-                 (tare, s.tp), (rp, s.rp), (self._admittance.params, s.ap),
-                 (self._inner.params, s.ip), (lp, s.lp)]  # fmt: skip
-        for part, on, views in (
+        parts: list[tuple[Any, Any]] = [
+            (task, s.task), (dp, s.dp), (fp, s.fp), (self._supervisor.params, s.sp),
+            (tare, s.tp), (rp, s.rp), (self._admittance.params, s.ap),
+            (self._inner.params, s.ip), (lp, s.lp),
+        ]  # fmt: skip
+        optional: list[tuple[Any, np.ndarray, Any]] = [
             (self._detector, s.det.on, s.det),
             (self._stabilizer, s.stp.on, s.stp),
             (self._joint_guard, s.gp.on, s.gp),
-        ):
+        ]
+        for part, on, views in optional:
             if part is None:
                 on[0] = 0
             else:
@@ -356,7 +359,7 @@ class AdmittanceController:
     def _bind(self) -> None:
         """The step over the buffers, as a closure (no attribute look-ups in the step)."""
         robot, model, data = self._robot, self._robot.model, self._data
-        s, op, os_, pv, B, I = self._s, self._op, self._os, self._pv, self._B, self._I
+        s, op, os_, pv, B, ints = self._s, self._op, self._os, self._pv, self._B, self._I
         q_used, v, tau = s.ds.q, s.ds.v, s.ctl.tau
         zero, shape, n = np.zeros(robot.nv), (robot.nq,), robot.nv
         coriolis = self._observer.needs_coriolis
@@ -381,12 +384,12 @@ class AdmittanceController:
             def step(q: Any) -> np.ndarray:
                 if not (type(q) is ndarray and q.shape == shape and q.dtype == f64):
                     q = robot.check_q(q)
-                code = observe(q, B, I)
+                code = observe(q, B, ints)
                 if code:
                     return held(code)
                 pinocchio()
                 out = empty(n)
-                control(B, I, out)
+                control(B, ints, out)
                 out.setflags(write=False)
                 return out
 
@@ -443,7 +446,7 @@ class AdmittanceController:
 
     @property
     def observer(self) -> Observer:
-        """The observer (its state is the controller's: what is changed counts from the next step)."""
+        """The observer (its state is the controller's; a change counts from the next step)."""
         return self._observer
 
     @property

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import kernel, take
+from ._jit import kernel, layout, take
 from ._validation import readonly
 from .exceptions import ParameterError
 from .robot import RobotModel
@@ -77,16 +77,16 @@ class DetectorParams(NamedTuple):
     on: np.ndarray
 
 
-@kernel
+@layout
 def detector_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, m: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int, m: int
 ) -> tuple[DetectorParams, int, int]:
     """The detector's record in the step's buffers."""
     jc, ob = take(B, ob, n)
     jcol, ob = take(B, ob, n)
     ac, ob = take(B, ob, m)
     acol, ob = take(B, ob, m)
-    on, oi = take(I, oi, 1)
+    on, oi = take(ints, oi, 1)
     return DetectorParams(jc, jcol, ac, acol, on), ob, oi
 
 

@@ -17,9 +17,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ._jit import kernel, take, take2
+from ._jit import kernel, layout, take, take2
 from ._linalg import chol_solve, cholesky, lowest_eigenvalue, matmul3
-from ._validation import as_vector, readonly
+from ._validation import as_vector
 from .friction import FrictionParams, add_friction
 from .robot import RobotModel
 from .task import TaskParams
@@ -363,7 +363,7 @@ def records(
     return dp, fp, task, ds, dw
 
 
-@kernel
+@layout
 def dynamics_views(
     B: np.ndarray, ob: int, n: int, nq: int, m: int
 ) -> tuple[DynamicsState, DynamicsWork, int]:
@@ -394,10 +394,8 @@ def dynamics_views(
     return ds, dw, ob
 
 
-@kernel
-def dynamics_param_views(
-    B: np.ndarray, ob: int, n: int
-) -> tuple[DynamicsParams, int]:
+@layout
+def dynamics_param_views(B: np.ndarray, ob: int, n: int) -> tuple[DynamicsParams, int]:
     """The settings record in a float buffer."""
     R_f, ob = take2(B, ob, 3, 3)
     p_f, ob = take(B, ob, 3)

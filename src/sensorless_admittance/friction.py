@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import robot_data
-from ._jit import kernel, take, take2
+from ._jit import kernel, layout, take, take2
 from ._validation import readonly
 from .exceptions import ParameterError, ShapeError
 
@@ -79,12 +79,12 @@ class FrictionParams(NamedTuple):
     coef: np.ndarray
 
 
-@kernel
+@layout
 def friction_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int
 ) -> tuple[FrictionParams, int, int]:
     """The friction model's record in the step's buffers."""
-    form, oi = take(I, oi, 1)
+    form, oi = take(ints, oi, 1)
     coef, ob = take2(B, ob, 4, n)
     return FrictionParams(form, coef), ob, oi
 

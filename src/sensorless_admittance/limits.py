@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._jit import kernel, take, take2
+from ._jit import kernel, layout, take, take2
 from ._linalg import chol_solve, cholesky, smallest_eigenvalue
 from ._validation import positive_real, readonly
 from .backstepping import InnerState, torque_of
@@ -40,9 +40,12 @@ from .status import RATE_LIMITED, TORQUE_SATURATED
 
 
 class GuardParams(NamedTuple):
-    """The bounds per joint (n,): ``upper``, ``lower`` (the limits less the margin),
+    """The guard's bounds.
+
+    Per joint (n,): ``upper``, ``lower`` (the limits less the margin),
     ``vlim`` (the held velocity limits), ``watch_upper``, ``watch_lower`` and ``slow``
-    (beyond which the guard looks); ``s = [2 a_b, g]`` (2,); ``on`` (1,) (int)."""
+    (beyond which the guard looks); ``s = [2 a_b, g]`` (2,); ``on`` (1,) (int).
+    """
 
     upper: np.ndarray
     lower: np.ndarray
@@ -75,9 +78,9 @@ class GuardWork(NamedTuple):
     t2: np.ndarray
 
 
-@kernel
+@layout
 def guard_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, m: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int, m: int
 ) -> tuple[GuardParams, GuardWork, int, int]:
     """The guard's records in the step's buffers."""
     upper, ob = take(B, ob, n)
@@ -87,7 +90,7 @@ def guard_views(
     watch_lower, ob = take(B, ob, n)
     slow, ob = take(B, ob, n)
     s, ob = take(B, ob, 2)
-    on, oi = take(I, oi, 1)
+    on, oi = take(ints, oi, 1)
     actual, ob = take(B, ob, n)
     a_lo, ob = take(B, ob, n)
     a_hi, ob = take(B, ob, n)
@@ -113,7 +116,7 @@ def guard_views(
 
 @kernel
 def saturate(dp: DynamicsParams, ds: DynamicsState, gw: GuardWork, ist: InnerState) -> None:
-    r"""Joint accelerations within the bounds that do as much of the task as they can, into ``gw.best``.
+    r"""Joint accelerations within the bounds that do the most of the task, into ``gw.best``.
 
     Saturation in the null space with task scaling (Flacco, De Luca and
     Khatib, ICRA 2012), at the acceleration level:
@@ -348,20 +351,25 @@ class JointLimitGuard:
 
 
 class LimiterParams(NamedTuple):
-    """Per joint (n,): the torque limits [N·m] and the largest change per period [N·m];
-    ``flags = [limits on, rate limit on]`` (2,) (int)."""
+    """The torque limiter.
+
+    Per joint (n,): the torque limits [N·m] and the largest change per period [N·m];
+    ``flags = [limits on, rate limit on]`` (2,) (int).
+    """
 
     limits: np.ndarray
     change: np.ndarray
     flags: np.ndarray
 
 
-@kernel
-def limiter_views(B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int) -> tuple[LimiterParams, int, int]:
+@layout
+def limiter_views(
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int
+) -> tuple[LimiterParams, int, int]:
     """The limiter's record in the step's buffers."""
     limits, ob = take(B, ob, n)
     change, ob = take(B, ob, n)
-    flags, oi = take(I, oi, 2)
+    flags, oi = take(ints, oi, 2)
     return LimiterParams(limits, change, flags), ob, oi
 
 

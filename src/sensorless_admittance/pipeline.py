@@ -23,7 +23,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._jit import compile_entry, entry_point, kernel, take
+from ._jit import compile_entry, entry_point, kernel, layout, take
+from ._linalg import copy, copy2
 from .admittance import (
     AdmittanceParams,
     AdmittanceRecord,
@@ -146,26 +147,26 @@ class Step(NamedTuple):
     ctl: ControlState
 
 
-@kernel
-def step_views(B: np.ndarray, I: np.ndarray) -> tuple[Step, int, int]:
+@layout
+def step_views(B: np.ndarray, ints: np.ndarray) -> tuple[Step, int, int]:
     """The parts' records in the buffers, and where the observer's begin."""
-    n, nq, m, levels = I[H_N], I[H_NQ], I[H_M], I[H_LEVELS]
+    n, nq, m, levels = ints[H_N], ints[H_NQ], ints[H_M], ints[H_LEVELS]
     ob, oi = 0, HEADER
-    task, tw, ob, oi = task_views(B, I, ob, oi, m)
+    task, tw, ob, oi = task_views(B, ints, ob, oi, m)
     dp, ob = dynamics_param_views(B, ob, n)
-    fp, ob, oi = friction_views(B, I, ob, oi, n)
+    fp, ob, oi = friction_views(B, ints, ob, oi, n)
     ds, dw, ob = dynamics_views(B, ob, n, nq, m)
     est, ob = estimate_views(B, ob, n, m)
-    sp, ss, ob, oi = supervisor_views(B, I, ob, oi, n)
-    tp, ts, ob, oi = tare_views(B, I, ob, oi, n)
-    det, ob, oi = detector_views(B, I, ob, oi, n, m)
-    stp, sts, ob, oi = stabilizer_views(B, I, ob, oi, m)
-    rp, rs, ob, oi = reference_views(B, I, ob, oi, m)
-    ap, ar, ob, oi = admittance_views(B, I, ob, oi, m, levels)
-    ip, ist, ob, oi = inner_views(B, I, ob, oi, n, m)
-    gp, gw, ob, oi = guard_views(B, I, ob, oi, n, m)
-    lp, ob, oi = limiter_views(B, I, ob, oi, n)
-    status, oi = take(I, oi, 1)
+    sp, ss, ob, oi = supervisor_views(B, ints, ob, oi, n)
+    tp, ts, ob, oi = tare_views(B, ints, ob, oi, n)
+    det, ob, oi = detector_views(B, ints, ob, oi, n, m)
+    stp, sts, ob, oi = stabilizer_views(B, ints, ob, oi, m)
+    rp, rs, ob, oi = reference_views(B, ints, ob, oi, m)
+    ap, ar, ob, oi = admittance_views(B, ints, ob, oi, m, levels)
+    ip, ist, ob, oi = inner_views(B, ints, ob, oi, n, m)
+    gp, gw, ob, oi = guard_views(B, ints, ob, oi, n, m)
+    lp, ob, oi = limiter_views(B, ints, ob, oi, n)
+    status, oi = take(ints, oi, 1)
     tau, ob = take(B, ob, n)
     acc, ob = take(B, ob, n)
     wrench, ob = take(B, ob, m)
@@ -200,13 +201,17 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
             return HOLD
     q_used = s.ss.q_used
     observer_update(op, os, q_used, ctl.acc, ds.v, est.dist)
-    ds.q[:] = q_used
+    copy(q_used, ds.q)
     return GO
 
 
 @kernel
 def enter_reflex(
-    task: TaskParams, tw: TaskWork, rs: ReferenceState, ds: DynamicsState, x: np.ndarray,
+    task: TaskParams,
+    tw: TaskWork,
+    rs: ReferenceState,
+    ds: DynamicsState,
+    x: np.ndarray,
     hand: np.ndarray,
 ) -> None:
     """Stop the task where the hand is caught, and stay compliant.
@@ -231,8 +236,8 @@ def enter_reflex(
         rs.ref.vel[a] = hand[a] - x[m + a]
         rs.ref.acc[a] = 0.0
     rs.ids[REF] = new_id(rs)
-    rs.caught.pos[:] = ds.pos
-    rs.caught.rot[:, :] = ds.rot
+    copy(ds.pos, rs.caught.pos)
+    copy2(ds.rot, rs.caught.rot)
     rs.ids[CAUGHT] = new_id(rs)
     rs.flags[REFLEX] = 1
 
@@ -287,8 +292,8 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
         rs.sigma_anchor[0] = sigma
     stop = (near and rs.flags[SIGMA_FALLING] != 0) or rs.flags[HELD_BACK] != 0
     if rs.flags[REFLEX] and rs.ids[TARGET] != rs.ids[CAUGHT]:
-        rs.target.pos[:] = rs.caught.pos
-        rs.target.rot[:, :] = rs.caught.rot
+        copy(rs.caught.pos, rs.target.pos)
+        copy2(rs.caught.rot, rs.target.rot)
         for a in range(m):
             rs.target.vel[a] = 0.0
             rs.target.acc[a] = 0.0
@@ -326,12 +331,16 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
     if s.gp.on[0] and guard(s.gp, s.gw, s.dp, ds, s.ist, est.dist):
         status[0] |= JOINT_LIMIT
     apply(s.lp, ctl, s.ist, ds, dw, False)
-    out[:] = ctl.tau
+    copy(ctl.tau, out)
 
 
 @kernel
 def apply(
-    lp: LimiterParams, ctl: ControlState, ist: InnerState, ds: DynamicsState, dw: DynamicsWork,
+    lp: LimiterParams,
+    ctl: ControlState,
+    ist: InnerState,
+    ds: DynamicsState,
+    dw: DynamicsWork,
     first: bool,
 ) -> None:
     """The inner loop's torque within the limits (no rate limit for the ``first``) as applied.
@@ -344,11 +353,11 @@ def apply(
             ctl.tau[j] = ist.tau[j]  # no rate limit from a previous torque
     bits = limit_torque(lp, ist.tau, ctl.tau)
     ctl.status[0] |= bits
-    ctl.tau[:] = ist.tau
+    copy(ist.tau, ctl.tau)
     if bits:
         applied_acceleration(ds, dw, ctl.tau, ctl.acc)
     else:
-        ctl.acc[:] = ist.qdd
+        copy(ist.qdd, ctl.acc)
 
 
 @kernel
@@ -369,7 +378,7 @@ def start(s: Step) -> None:
 
 
 # ------------------------------------------------------------- compiling
-_TEMPLATE = '''"""Entry points of the compiled control step (generated: sensorless_admittance.pipeline)."""
+_TEMPLATE = '''"""The compiled step's entry points (made by sensorless_admittance.pipeline)."""
 from sensorless_admittance import pipeline as _pipeline
 from sensorless_admittance._jit import read as _read
 from sensorless_admittance.dynamics import PinocchioViews

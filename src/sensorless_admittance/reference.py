@@ -34,7 +34,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import kernel, take, take2
+from ._jit import kernel, layout, take, take2
+from ._linalg import copy, copy2
 from ._validation import positive_real, readonly
 from .task import TaskParams, TaskSpace, TaskWork, displace, pose_error
 
@@ -116,8 +117,10 @@ class ReferenceParams(NamedTuple):
 
 
 class Pose(NamedTuple):
-    """A :class:`TaskTarget` as arrays: position (3,), rotation (3 x 3), velocity and
-    acceleration (m,)."""
+    """A :class:`TaskTarget` as arrays.
+
+    Position (3,), rotation (3 x 3), velocity and acceleration (m,).
+    """
 
     pos: np.ndarray
     rot: np.ndarray
@@ -155,7 +158,7 @@ TARGET, REF, CAUGHT, LAST = 0, 1, 2, 3  # ReferenceState.ids
 REFLEX, HELD_BACK, SIGMA_FALLING = 0, 1, 2  # ReferenceState.flags
 
 
-@kernel
+@layout
 def pose_views(B: np.ndarray, ob: int, m: int) -> tuple[Pose, int]:
     """A pose record in a float buffer."""
     pos, ob = take(B, ob, 3)
@@ -165,9 +168,9 @@ def pose_views(B: np.ndarray, ob: int, m: int) -> tuple[Pose, int]:
     return Pose(pos, rot, vel, acc), ob
 
 
-@kernel
+@layout
 def reference_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, m: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, m: int
 ) -> tuple[ReferenceParams, ReferenceState, int, int]:
     """The shaping's records in the step's buffers."""
     vmax, ob = take(B, ob, m)
@@ -175,13 +178,13 @@ def reference_views(
     two_ah2, ob = take(B, ob, m)
     lead, ob = take(B, ob, m)
     s, ob = take(B, ob, 3)
-    on, oi = take(I, oi, 1)
+    on, oi = take(ints, oi, 1)
     target, ob = pose_views(B, ob, m)
     ref, ob = pose_views(B, ob, m)
     cmd, ob = pose_views(B, ob, m)
     caught, ob = pose_views(B, ob, m)
-    ids, oi = take(I, oi, 4)
-    flags, oi = take(I, oi, 3)
+    ids, oi = take(ints, oi, 4)
+    flags, oi = take(ints, oi, 3)
     anchor, ob = take(B, ob, 1)
     e, ob = take(B, ob, m)
     v, ob = take(B, ob, m)
@@ -195,10 +198,10 @@ def reference_views(
 @kernel
 def copy_pose(src: Pose, dst: Pose) -> None:
     """``dst ← src``."""
-    dst.pos[:] = src.pos
-    dst.rot[:, :] = src.rot
-    dst.vel[:] = src.vel
-    dst.acc[:] = src.acc
+    copy(src.pos, dst.pos)
+    copy2(src.rot, dst.rot)
+    copy(src.vel, dst.vel)
+    copy(src.acc, dst.acc)
 
 
 @kernel

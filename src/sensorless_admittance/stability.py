@@ -49,7 +49,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import kernel, take
+from ._jit import kernel, layout, take
 from ._validation import positive_real, readonly
 from .exceptions import ParameterError
 from .task import TaskSpace
@@ -130,9 +130,12 @@ class StabilizerParams(NamedTuple):
 
 
 class StabilizerState(NamedTuple):
-    """Attributes: the filters' ``last``, ``high``, ``band`` and ``mean`` (m,);
+    """The mechanism's state.
+
+    Attributes: the filters' ``last``, ``high``, ``band`` and ``mean`` (m,);
     ``scalars = [envelope, octaves, quiet time]`` (3,); ``flags = [touched down, primed]``
-    (2,) (int)."""
+    (2,) (int).
+    """
 
     last: np.ndarray
     high: np.ndarray
@@ -142,21 +145,21 @@ class StabilizerState(NamedTuple):
     flags: np.ndarray
 
 
-@kernel
+@layout
 def stabilizer_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, m: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, m: int
 ) -> tuple[StabilizerParams, StabilizerState, int, int]:
     """The mechanism's records in the step's buffers."""
     s, ob = take(B, ob, 10)
     weight, ob = take(B, ob, m)
     linear, ob = take(B, ob, m)
-    on, oi = take(I, oi, 1)
+    on, oi = take(ints, oi, 1)
     last, ob = take(B, ob, m)
     high, ob = take(B, ob, m)
     band, ob = take(B, ob, m)
     mean, ob = take(B, ob, m)
     scalars, ob = take(B, ob, 3)
-    flags, oi = take(I, oi, 2)
+    flags, oi = take(ints, oi, 2)
     return (
         StabilizerParams(s, weight, linear, on),
         StabilizerState(last, high, band, mean, scalars, flags),
@@ -279,7 +282,7 @@ class ContactStabilizer:
     @property
     def factor(self) -> float:
         """The factor on the user's damping (≥ 1)."""
-        return float(2.0 ** self.octaves)
+        return float(2.0**self.octaves)
 
     def update(self, wrench: np.ndarray, hand_velocity: np.ndarray) -> float:
         """Take this period's force estimate; return the damping factor (:func:`stabilize`)."""

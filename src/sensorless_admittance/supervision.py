@@ -24,15 +24,18 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._jit import kernel, take
+from ._jit import kernel, layout, take
 from ._validation import readonly
 from .exceptions import ParameterError
 from .robot import RobotModel
 
 
 class SupervisorParams(NamedTuple):
-    """Attributes: ``jump``, ``lower``, ``upper`` per joint (n,); ``half_h2`` ``[h²/2]``;
-    ``max_rejections`` (1,) (int)."""
+    """The supervisor's bounds.
+
+    Attributes: ``jump``, ``lower``, ``upper`` per joint (n,); ``half_h2`` ``[h²/2]``;
+    ``max_rejections`` (1,) (int).
+    """
 
     jump: np.ndarray
     lower: np.ndarray
@@ -48,17 +51,17 @@ class SupervisorState(NamedTuple):
     q_used: np.ndarray
 
 
-@kernel
+@layout
 def supervisor_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int
 ) -> tuple[SupervisorParams, SupervisorState, int, int]:
     """The supervisor's records in the step's buffers."""
     jump, ob = take(B, ob, n)
     lower, ob = take(B, ob, n)
     upper, ob = take(B, ob, n)
     half_h2, ob = take(B, ob, 1)
-    max_rejections, oi = take(I, oi, 1)
-    rejections, oi = take(I, oi, 1)
+    max_rejections, oi = take(ints, oi, 1)
+    rejections, oi = take(ints, oi, 1)
     q_used, ob = take(B, ob, n)
     return (
         SupervisorParams(jump, lower, upper, half_h2, max_rejections),

@@ -1,4 +1,4 @@
-"""Tare and the model hand-over: what of the force estimate the admittance is not given.
+r"""Tare and the model hand-over: what of the force estimate the admittance is not given.
 
 :meth:`~sensorless_admittance.AdmittanceController.tare` takes the residual's
 short-time mean (about 50 ms) as the estimate's zero, a joint torque; a model
@@ -6,8 +6,8 @@ change (``set_payload``) moves the estimate by what the new model explains, and
 that change reaches the admittance faded in over ``handover`` seconds. The
 admittance is given
 
-.. math:: \\tau = \\hat\\tau_{ext} - o, \\qquad F = \\hat F - J^{+T} o, \\qquad
-          o = \\tau_{tare} - \\Delta\\tau\\,\\frac{t_{left}}{T_{handover}}
+.. math:: \tau = \hat\tau_{ext} - o, \qquad F = \hat F - J^{+T} o, \qquad
+          o = \tau_{tare} - \Delta\tau\,\frac{t_{left}}{T_{handover}}
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import kernel, take
+from ._jit import kernel, layout, take
 
 
 class TareParams(NamedTuple):
@@ -46,15 +46,15 @@ class TareState(NamedTuple):
     torque: np.ndarray
 
 
-@kernel
+@layout
 def tare_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int
 ) -> tuple[TareParams, TareState, int, int]:
     """The records in the step's buffers."""
     s, ob = take(B, ob, 3)
     torque_mean, ob = take(B, ob, n)
     tare, ob = take(B, ob, n)
-    has_tare, oi = take(I, oi, 1)
+    has_tare, oi = take(ints, oi, 1)
     handover, ob = take(B, ob, n)
     handover_left, ob = take(B, ob, 1)
     offset, ob = take(B, ob, n)

@@ -22,8 +22,8 @@ from typing import NamedTuple, TypeVar
 
 import numpy as np
 
-from ._jit import kernel, take, take2
-from ._linalg import exp3, log3, matmul3
+from ._jit import kernel, layout, take, take2
+from ._linalg import copy2, exp3, log3, matmul3
 from .exceptions import InvalidAxisError
 
 AXIS_NAMES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
@@ -148,7 +148,8 @@ class TaskSpace:
         """Task error ``[p − p_ref, log(R R_refᵀ)]`` of a pose, task rows [m, rad]."""
         par, work = self.records()
         out = np.zeros(self.dim)
-        pose_error(par, work, *_floats(position, rotation, position_ref, rotation_ref), out)
+        p, R, p_ref, R_ref = _floats(position, rotation, position_ref, rotation_ref)
+        pose_error(par, work, p, R, p_ref, R_ref, out)
         return out
 
     def displace(
@@ -157,7 +158,8 @@ class TaskSpace:
         """The pose ``(p + e_p, exp(e_r) R)`` moved by a task displacement ``e`` (m,)."""
         par, work = self.records()
         p, R = np.zeros(3), np.zeros((3, 3))
-        displace(par, work, *_floats(position, rotation, displacement), p, R)
+        p0, R0, e = _floats(position, rotation, displacement)
+        displace(par, work, p0, R0, e, p, R)
         return p, R
 
     def records(self) -> tuple[TaskParams, TaskWork]:
@@ -203,13 +205,13 @@ class TaskWork(NamedTuple):
     v3: np.ndarray
 
 
-@kernel
+@layout
 def task_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, m: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, m: int
 ) -> tuple[TaskParams, TaskWork, int, int]:
     """The task's records in the step's buffers (floats ``B``, integers ``I``)."""
-    rows, oi = take(I, oi, m)
-    rotation, oi = take(I, oi, 1)
+    rows, oi = take(ints, oi, m)
+    rotation, oi = take(ints, oi, 1)
     e6, ob = take(B, ob, 6)
     R1, ob = take2(B, ob, 3, 3)
     R2, ob = take2(B, ob, 3, 3)
@@ -264,8 +266,8 @@ def displace(
     if task.rotation[0]:
         exp3(e6[3:], work.R1)
         matmul3(work.R1, R, work.R2)
-        R_out[:, :] = work.R2
+        copy2(work.R2, R_out)
     else:
-        R_out[:, :] = R
+        copy2(R, R_out)
     for i in range(3):
         p_out[i] = p[i] + e6[i]

@@ -11,9 +11,9 @@ state it computed them at.
 """
 
 from .base import Observer, ObserverEstimate
-from .linear import LinearObserver
 from .esmo import ExtendedSlidingModeObserver
 from .eso import ExtendedStateObserver
+from .linear import LinearObserver
 from .momentum import MomentumObserver
 from .nonlinear import NonlinearObserver
 from .registry import OBSERVERS, available_observers, make_observer

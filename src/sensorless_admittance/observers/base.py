@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .._jit import dispatch, kernel, take
+from .._jit import dispatch, kernel, layout, take
 from .._validation import as_vector, positive_real, readonly
 from ..dynamics import (
     DynamicsState,
@@ -38,7 +38,6 @@ from ..dynamics import (
     records,
     solve_mass,
 )
-from ..friction import FrictionParams
 from ..exceptions import (
     InvalidArgumentError,
     ModelMismatchError,
@@ -46,6 +45,7 @@ from ..exceptions import (
     OwnershipError,
     ParameterWarning,
 )
+from ..friction import FrictionParams
 from ..robot import RobotModel
 
 observer_update = dispatch("observer_update")
@@ -71,7 +71,7 @@ class EstimateState(NamedTuple):
     wrench: np.ndarray
 
 
-@kernel
+@layout
 def estimate_views(B: np.ndarray, ob: int, n: int, m: int) -> tuple[EstimateState, int]:
     """The estimate's record in a float buffer."""
     dist, ob = take(B, ob, n)
@@ -201,15 +201,17 @@ class Observer(ABC):
         self._pv = pinocchio_views(self._data, self._joint)
         self._dp, self._fp, self._task, self._ds, self._dw = records(robot)
 
-    def _cut(self, B: np.ndarray, I: np.ndarray) -> tuple[Any, Any, EstimateState, int, int]:
+    def _cut(self, B: np.ndarray, ints: np.ndarray) -> tuple[Any, Any, EstimateState, int, int]:
         """The observer's own records in buffers of its own."""
-        op, os, ob, oi = self.layout(B, I, 0, 0)
+        op, os, ob, oi = self.layout(B, ints, 0, 0)
         est, ob = estimate_views(B, ob, self._n, self._robot.task_dim)
         return op, os, est, ob, oi
 
-    def layout(self, B: np.ndarray, I: np.ndarray, ob: int, oi: int) -> tuple[Any, Any, int, int]:
+    def layout(
+        self, B: np.ndarray, ints: np.ndarray, ob: int, oi: int
+    ) -> tuple[Any, Any, int, int]:
         """The observer's parameter and state records in the buffers ``B`` and ``I``."""
-        return type(self).views(B, I, ob, oi, self._n, self.order)  # type: ignore[no-any-return]
+        return type(self).views(B, ints, ob, oi, self._n, self.order)
 
     @property
     def order(self) -> int:
@@ -421,4 +423,3 @@ class Observer(ABC):
     @abstractmethod
     def _set_period(self, dt: float) -> None:
         """Write the parameter record for period ``dt``."""
-

@@ -7,7 +7,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import kernel, take, take2
+from .._jit import layout, take, take2
 from .._validation import positive_real
 from ..exceptions import ParameterError
 from ..robot import RobotModel
@@ -31,14 +31,14 @@ class EsmoState(NamedTuple):
     nu: np.ndarray
 
 
-@kernel
+@layout
 def esmo_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, order: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int, order: int
 ) -> tuple[EsmoParams, EsmoState, int, int]:
     """The ESMO's records in the step's buffers."""
     s, ob = take(B, ob, 4)
-    substeps, oi = take(I, oi, 1)
-    norm, oi = take(I, oi, 1)
+    substeps, oi = take(ints, oi, 1)
+    norm, oi = take(ints, oi, 1)
     x, ob = take2(B, ob, 4, n)
     nu, ob = take(B, ob, n)
     return EsmoParams(s, substeps, norm), EsmoState(x, nu), ob, oi

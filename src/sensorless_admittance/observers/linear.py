@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._discrete import foh_zoh
-from .._jit import kernel, take2
+from .._jit import layout, take2
 from .._validation import positive_real
 from ..robot import RobotModel
 from .base import Observer, observer_residual, observer_update, torque_of_disturbance
@@ -48,9 +48,9 @@ class LinearState(NamedTuple):
     y: np.ndarray
 
 
-@kernel
+@layout
 def linear_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, order: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int, order: int
 ) -> tuple[LinearParams, LinearState, int, int]:
     """The records of a linear observer of order ``order`` in the step's buffers."""
     gain, ob = take2(B, ob, order, order + 3)

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import kernel, take, take2
+from .._jit import kernel, layout, take, take2
 from .._validation import positive_real
 from ..dynamics import DynamicsState, DynamicsWork, PinocchioViews, solve_mass
 from ..friction import FrictionParams, add_friction
@@ -16,13 +16,13 @@ from .base import EstimateState, Observer, observer_residual, observer_update
 
 
 class MomentumParams(NamedTuple):
-    """Attributes: ``s = [β_v, e^{−Kh}, h]``: the velocity filter, the residual's lag, the period."""
+    """Attributes: ``s = [β_v, e^{−Kh}, h]``: the velocity filter, the lag, the period."""
 
     s: np.ndarray
 
 
 class MomentumState(NamedTuple):
-    """Attributes: ``x`` rows ``q_prev, v, r, p_prev, β_prev`` (5 x n); scratch ``p``, ``beta``, ``f``."""
+    """Attributes: ``x`` rows ``q_prev, v, r, p_prev, β_prev`` (5 x n); scratch p, beta, f."""
 
     x: np.ndarray
     p: np.ndarray
@@ -30,9 +30,9 @@ class MomentumState(NamedTuple):
     f: np.ndarray
 
 
-@kernel
+@layout
 def momentum_views(
-    B: np.ndarray, I: np.ndarray, ob: int, oi: int, n: int, order: int
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int, order: int
 ) -> tuple[MomentumParams, MomentumState, int, int]:
     """The momentum observer's records in the step's buffers."""
     s, ob = take(B, ob, 3)
@@ -80,7 +80,7 @@ def momentum_terms(ds: DynamicsState, fp: FrictionParams, pv: PinocchioViews, os
 def momentum_residual(op: MomentumParams, os: MomentumState, ds: DynamicsState, dw: DynamicsWork,
                       fp: FrictionParams, est: EstimateState, tau: np.ndarray,
                       pv: PinocchioViews) -> None:  # fmt: skip
-    """``r_k = e^{−Kh} r_{k-1} + (1 − e^{−Kh}) ((p_k − p_{k-1})/h − u_{k-1} − β_{k-1})``; ``d̂ = M⁻¹ r``."""
+    """The residual ``r_k`` (see :class:`MomentumObserver`); ``τ̂_ext = r``, ``d̂ = M⁻¹ r``."""
     x, lag, h = os.x, op.s[1], op.s[2]
     momentum_terms(ds, fp, pv, os, os.p, os.beta)
     for i in range(ds.v.size):

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .._jit import compile_entry, entry_point, kernel
+from .._jit import compile_entry, entry_point, kernel, layout
 from .._jit import take as _take
 from .._jit import take2 as _take2
 from .._linalg import chol_solve as _chol_solve
@@ -470,12 +470,14 @@ def integrate(t: float, h: float, steps: int, q: np.ndarray, v: np.ndarray, tau:
         vs[j] = v0[j]
 
 
-for _fn in (views, _v, _kinematics, _wrench, _inertia_times, _accelerate, motion, wrench,
-            acceleration, integrate):  # fmt: skip
+layout(views)
+layout(_v)
+for _fn in (_kinematics, _wrench, _inertia_times, _accelerate, motion, wrench, acceleration,
+            integrate):  # fmt: skip
     kernel(_fn)
 
 _VEC = "float64[::1]"
-_ENTRIES = f'''"""Entry points of the compiled plant (generated: sensorless_admittance.simulation)."""
+_ENTRIES = f'''"""Entry points of the compiled plant (made by sensorless_admittance.simulation)."""
 from sensorless_admittance.simulation import _plant_kernels as _k
 
 
@@ -501,8 +503,10 @@ def integrate(t, h, steps, q, v, tau, F, ints):
 
 
 def compiled() -> tuple[Any, Any, Any, Any]:
-    """The entry points compiled (numba's cache when it has them): motion, wrench, acceleration,
-    integrate."""
+    """The entry points, compiled (from numba's cache when it has them).
+
+    Motion, wrench, acceleration, integrate.
+    """
     module = compile_entry(_ENTRIES, "plant")
     return tuple(  # type: ignore[return-value]
         entry_point(getattr(module, name))

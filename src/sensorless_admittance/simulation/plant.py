@@ -357,7 +357,6 @@ class _CompiledPlant:
 
     def set_environment(self, form: CompiledForm) -> None:
         """This environment's parameters; new buffers if its parts are others."""
-
         kern, n = self._kern, self._n
         env = np.concatenate([p for _, p in form]) if form else np.zeros(0)
         layout = [(kind, params.size) for kind, params in form]

@@ -41,8 +41,8 @@ def runs(model: sa.RobotModel, plant: sa.RobotModel, observer: str, omega: float
             w, s = 2 * np.pi * 0.5, 1.0 - np.exp(-t / 0.2)
             return {"position": start + s * 0.05 * np.array([np.sin(w * t), 1 - np.cos(w * t), 0])}
 
-        env = sa.StepForce([0.0, 0.0, -10.0], time=1.0) if case == "push" else None
-        sim = sa.Simulator(ctrl, env, plant=plant, encoder_resolution=TWENTY_BITS)
+        env = sa.simulation.StepForce([0.0, 0.0, -10.0], time=1.0) if case == "push" else None
+        sim = sa.simulation.Simulator(ctrl, env, plant=plant, encoder_resolution=TWENTY_BITS)
         log = sim.run(3.0, scenarios.PANDA_Q0, reference=circle if case == "free" else None)
         err = log.wrench_est[:, :3] - log.wrench[:, :3]
         if case == "free":
@@ -58,13 +58,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--observers", default="proposed@250,proposed@150,eso,esmo,momentum")
     args = parser.parse_args(argv)
     robot = scenarios.panda_robot()
-    plant = robot.with_friction(sa.panda_friction()).with_payload(PAYLOAD_MASS, PAYLOAD_COM)
+    plant = robot.with_friction(sa.friction.panda_friction()).with_payload(
+        PAYLOAD_MASS, PAYLOAD_COM
+    )
 
     t0 = time.perf_counter()
-    traj = sa.excitation_trajectory(robot, args.duration, seed=0)
-    record = sa.record_excitation(plant, robot, traj, encoder=sa.Encoder(resolution=TWENTY_BITS))
+    traj = sa.identification.excitation_trajectory(robot, args.duration, seed=0)
+    record = sa.identification.record_excitation(
+        plant, robot, traj, encoder=sa.simulation.Encoder(resolution=TWENTY_BITS)
+    )
     t1 = time.perf_counter()
-    result = sa.identify(robot, record.t, record.q, record.tau, friction="sigmoid",
+    result = sa.identification.identify(robot, record.t, record.q, record.tau, friction="sigmoid",
                          payload_frame=robot.ee_frame)  # fmt: skip
     t2 = time.perf_counter()
     identified = result.apply(robot)
@@ -88,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 free, rest, push = runs(model, plant, name, omega)
                 print(f"{spec:16s} {label:11s} {free:14.3f} {rest:14.3f} {push:14.3f}")
-            except sa.DivergenceError as exc:
+            except sa.exceptions.DivergenceError as exc:
                 print(f"{spec:16s} {label:11s} diverged at {exc.time:.2f} s ({exc.quantity})")
     dry_friction(robot)
     return 0
@@ -96,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def dry_friction(robot: sa.RobotModel) -> None:
     """At rest, dry friction hides whatever torque it can hold: the least error there is."""
-    dry = sa.DryFriction(0.3, nv=robot.nv)
+    dry = sa.friction.DryFriction(0.3, nv=robot.nv)
     plant = robot.with_friction(dry)
     st = robot.compute(scenarios.PANDA_Q0, np.zeros(robot.nv))
     # any joint torque within ±0.3 N·m is held without motion, so it cannot be seen:
@@ -107,8 +111,8 @@ def dry_friction(robot: sa.RobotModel) -> None:
     print("  the force it can hide, per axis x, y, z [N]:", np.round(bound[:3], 2))
     for label, model in (("URDF", robot), ("smooth dry model", plant)):
         ctrl = scenarios.panda_controller(model)
-        env = sa.StepForce([0.0, 0.0, -10.0], time=1.0)
-        sim = sa.Simulator(ctrl, env, plant=plant, encoder_resolution=TWENTY_BITS)
+        env = sa.simulation.StepForce([0.0, 0.0, -10.0], time=1.0)
+        sim = sa.simulation.Simulator(ctrl, env, plant=plant, encoder_resolution=TWENTY_BITS)
         log = sim.run(3.0, scenarios.PANDA_Q0)
         err = (log.wrench_est[:, :3] - log.wrench[:, :3])[log.t > 2.5].mean(axis=0)
         sag = (log.position[-1, 2] - log.position[0, 2]) * 1e3

@@ -12,7 +12,7 @@ Each cell is one closed-loop run of the Panda with the library's presets
 
 A run the divergence monitor stops is printed ``diverged@t`` (the time [s]).
 
-The cells run through ``sa.sweep`` (a local process pool, one process per core).
+The cells run through ``sa.simulation.sweep`` (a local process pool, one process per core).
 
     python benchmarks/margins.py [--observers proposed,eso] [--markdown]
 """
@@ -36,14 +36,16 @@ def guarded(fn: Callable[[], str]) -> str:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return fn()
-    except sa.DivergenceError as exc:
+    except sa.exceptions.DivergenceError as exc:
         return f"diverged@{exc.time:.2f}"
 
 
 def delay_cell(observer: str, periods: int) -> str:
     def run() -> str:
         ctrl = scenarios.panda_controller(scenarios.panda_robot(), observer)
-        sim = sa.Simulator(ctrl, sa.StepForce([10.0, 0, 0], 0.2), delay=periods)
+        sim = sa.simulation.Simulator(
+            ctrl, sa.simulation.StepForce([10.0, 0, 0], 0.2), delay=periods
+        )
         log = sim.run(1.0, Q0)
         return f"{log.wrench_est[-1, 0]:.2f} N"
 
@@ -53,7 +55,7 @@ def delay_cell(observer: str, periods: int) -> str:
 def encoder_cell(observer: str, bits: int, noise: float) -> str:
     def run() -> str:
         ctrl = scenarios.panda_controller(scenarios.panda_robot(), observer)
-        sim = sa.Simulator(
+        sim = sa.simulation.Simulator(
             ctrl, encoder_resolution=2 * np.pi / 2**bits, encoder_noise=noise, seed=1
         )
         log = sim.run(0.8, Q0)
@@ -70,7 +72,7 @@ def payload_cell(observer: str, mass: float) -> str:
         robot = scenarios.panda_robot()
         ctrl = scenarios.panda_controller(robot, observer)
         plant = scenarios.with_payload(robot, mass) if mass > 0 else None
-        log = sa.Simulator(ctrl, plant=plant).run(1.5, Q0)
+        log = sa.simulation.Simulator(ctrl, plant=plant).run(1.5, Q0)
         return f"{log.wrench_est[-1, 2]:.2f} N"
 
     return guarded(run)
@@ -82,9 +84,9 @@ def wall_cell(observer: str, stiffness: float) -> str:
         ctrl = scenarios.panda_controller(robot, observer)
         p0 = robot.compute(Q0, np.zeros(7)).position
         # a table touching the hand; the reference goes 5 mm into it (shaped, as any)
-        wall = sa.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=stiffness)
+        wall = sa.simulation.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=stiffness)
         press = {"position": p0 - [0, 0, 0.005]}
-        log = sa.Simulator(ctrl, wall).run(1.5, Q0, reference=lambda t: press)
+        log = sa.simulation.Simulator(ctrl, wall).run(1.5, Q0, reference=lambda t: press)
         tail = log.t > 1.0
         return f"{np.ptp(log.wrench[tail, 2]):.3g} N (mean {log.wrench[tail, 2].mean():.3g})"
 
@@ -116,7 +118,7 @@ def cell(case: dict) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print the margins table (its cells run through ``sa.sweep``: one process per core)."""
+    """Print the margins table (cells through ``sa.simulation.sweep``: a process per core)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--observers", default=",".join(sa.available_observers()))
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
@@ -126,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [r for r in ROWS if not args.only or args.only in r[0]]
     cases = [{"kind": kind, "args": params, "observer": o}
              for _, kind, params in rows for o in observers]  # fmt: skip
-    values = sa.sweep(cell, cases).column("cell")
+    values = sa.simulation.sweep(cell, cases).column("cell")
     if args.markdown:
         print("| case | " + " | ".join(observers) + " |")
         print("|---" * (len(observers) + 1) + "|")

@@ -28,10 +28,10 @@ OBSERVERS = ("proposed", "eso", "esmo", "momentum")
 def mismatches(robot: sa.RobotModel) -> dict[str, tuple[sa.RobotModel, sa.RobotModel]]:
     """Name -> (plant, compensated model)."""
     n = robot.nv
-    gaz = robot.with_friction(sa.panda_friction())
-    visc = robot.with_friction(sa.ViscousCoulomb(viscous=0.5, nv=n))
-    coul = robot.with_friction(sa.ViscousCoulomb(coulomb=0.5, velocity_scale=0.01, nv=n))
-    dry = robot.with_friction(sa.DryFriction(0.3, nv=n))
+    gaz = robot.with_friction(sa.friction.panda_friction())
+    visc = robot.with_friction(sa.friction.ViscousCoulomb(viscous=0.5, nv=n))
+    coul = robot.with_friction(sa.friction.ViscousCoulomb(coulomb=0.5, velocity_scale=0.01, nv=n))
+    dry = robot.with_friction(sa.friction.DryFriction(0.3, nv=n))
     light, heavy = robot.with_payload(0.5, [0, 0, 0.1]), robot.with_payload(2.0, [0, 0, 0.1])
     masses = robot.with_scaled_masses(1.1)
     return {
@@ -57,12 +57,12 @@ def measure(
         return {"position": start + s * 0.05 * np.array([np.sin(w * t), 1 - np.cos(w * t), 0])}
 
     ctrl = scenarios.panda_controller(model, observer)
-    log = sa.Simulator(ctrl, plant=plant).run(3.0, scenarios.PANDA_Q0, reference=circle)
+    log = sa.simulation.Simulator(ctrl, plant=plant).run(3.0, scenarios.PANDA_Q0, reference=circle)
     tail = log.t > 0.5
     free = float(np.sqrt(np.mean(np.sum(log.wrench_est[tail, :3] ** 2, axis=1))))
     ctrl = scenarios.panda_controller(model, observer)
-    env = sa.StepForce([0.0, 0.0, -10.0], time=1.0)
-    log = sa.Simulator(ctrl, env, plant=plant).run(3.0, scenarios.PANDA_Q0)
+    env = sa.simulation.StepForce([0.0, 0.0, -10.0], time=1.0)
+    log = sa.simulation.Simulator(ctrl, env, plant=plant).run(3.0, scenarios.PANDA_Q0)
     rest = log.t > 2.5
     push = float(np.linalg.norm((log.wrench_est[rest, :3] - log.wrench[rest, :3]).mean(axis=0)))
     moved = float((log.position[-1, 2] - log.position[int(0.9 / 1e-3), 2]) * 1e3)
@@ -93,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
                 try:
                     free, push, moved = measure(model, plant, obs)
                     cells.append(f"{free:.3g} / {push:.3g} N, {-moved:.2f} mm")
-                except sa.DivergenceError as exc:
+                except sa.exceptions.DivergenceError as exc:
                     cells.append(f"diverged@{exc.time:.2f}")
             row = f"{name} ({label})" if known is not robot else name
             if args.markdown:

@@ -38,11 +38,13 @@ def library_table(arm: str, observer: str) -> tuple[scenarios.Scenario, float]:
     plant = mj.simulator.plant
     k, c = plant.contact_stiffness(plant.surfaces[0])
     p0 = mj.robot.compute(mj.q0, np.zeros(mj.robot.nv)).position
-    plane = sa.SpringDamperPlane(p0 - [0.0, 0.0, 0.01], [0.0, 0.0, 1.0], k, c)  # 10 mm below
+    plane = sa.simulation.SpringDamperPlane(
+        p0 - [0.0, 0.0, 0.01], [0.0, 0.0, 1.0], k, c
+    )  # 10 mm below
     ctrl = scenarios.default_controller(
         mj.robot, observer, damping_ratio=scenarios.PANDA_DAMPING_RATIO
     )
-    sim = sa.Simulator(ctrl, plane)
+    sim = sa.simulation.Simulator(ctrl, plane)
     return scenarios.Scenario(mj.name, sim, mj.q0, mj.duration, mj.reference), k
 
 
@@ -80,7 +82,9 @@ def main() -> int:
             ctrl = scenarios.default_controller(
                 mj_push.robot, observer, damping_ratio=scenarios.PANDA_DAMPING_RATIO
             )
-            sim = sa.Simulator(ctrl, sa.StepForce([0.0, 0.0, -10.0], time=0.2))
+            sim = sa.simulation.Simulator(
+                ctrl, sa.simulation.StepForce([0.0, 0.0, -10.0], time=0.2)
+            )
             lib_push = scenarios.Scenario("push", sim, mj_push.q0, mj_push.duration)
             pl = push_numbers(lib_push)
             tm = table_numbers(scenarios.mujoco_table(arm, observer))
@@ -109,7 +113,7 @@ def main() -> int:
     print("\n3. wall time per simulated second (Panda presets)")
     for engine in ("pinocchio", "mujoco"):
         ctrl = scenarios.panda_controller(scenarios.panda_robot())
-        sim = sa.Simulator(ctrl, engine=engine)
+        sim = sa.simulation.Simulator(ctrl, engine=engine)
         t0 = time.perf_counter()
         sim.run(2.0, scenarios.PANDA_Q0)
         wall = (time.perf_counter() - t0) / 2.0

@@ -37,7 +37,7 @@ def panda_ctrl(robot=None) -> sa.AdmittanceController:
     return scenarios.panda_controller(robot or scenarios.panda_robot())
 
 
-def torque_figure(log: sa.SimulationLog, robot: sa.RobotModel) -> str:
+def torque_figure(log: sa.simulation.SimulationLog, robot: sa.RobotModel) -> str:
     peak = np.abs(log.tau).max()
     ratio = (np.abs(log.tau) / robot.effort_limits).max()
     return f"peak |tau| {peak:.3g} N·m ({ratio:.2f} x effort limit)"
@@ -55,7 +55,9 @@ def run_guarded(fn: Callable[[], str]) -> str:
 # ------------------------------------------------------------------- cases
 def one_axis() -> str:
     robot = scenarios.panda_robot(("z",))
-    log = sa.Simulator(panda_ctrl(robot), sa.StepForce([0, 0, 10.0], 0.1)).run(0.5, Q0_PANDA)
+    log = sa.simulation.Simulator(
+        panda_ctrl(robot), sa.simulation.StepForce([0, 0, 10.0], 0.1)
+    ).run(0.5, Q0_PANDA)
     return f"F_est {log.wrench_est[-1, 0]:.3f} N, e {log.displacement[-1, 0] * 1e3:.3f} mm"
 
 
@@ -67,7 +69,7 @@ def one_joint() -> str:
     ctrl = sa.AdmittanceController(
         robot, sa.NonlinearObserver(robot, 100.0), dt=1e-3, **scenarios.PAPER_GAINS
     )
-    log = sa.Simulator(ctrl, sa.StepForce([5.0, 0, 0], 0.1)).run(0.5, [0.95])
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([5.0, 0, 0], 0.1)).run(0.5, [0.95])
     return f"F_est {log.wrench_est[-1, 0]:.3f} N"
 
 
@@ -92,7 +94,7 @@ def glitch(size: float) -> Callable[[], str]:
 def reference_step_2dof() -> str:
     ctrl = planar_ctrl()
     target = [0.46 + 0.05, 0.0, 0.15]
-    log = sa.Simulator(ctrl).run(0.6, Q0_2DOF, reference=lambda t: {"position": target})
+    log = sa.simulation.Simulator(ctrl).run(0.6, Q0_2DOF, reference=lambda t: {"position": target})
     err = np.linalg.norm(log.position[-1] - target)
     return f"{torque_figure(log, ctrl.robot)}, final error {err * 1e3:.3f} mm"
 
@@ -101,7 +103,7 @@ def reference_step_panda() -> str:
     ctrl = panda_ctrl()
     p0 = ctrl.robot.compute(Q0_PANDA, np.zeros(7)).position
     target = p0 + [0.1, 0.0, 0.0]
-    log = sa.Simulator(ctrl).run(0.8, Q0_PANDA, reference=lambda t: {"position": target})
+    log = sa.simulation.Simulator(ctrl).run(0.8, Q0_PANDA, reference=lambda t: {"position": target})
     phantom = np.abs(log.wrench_est[:, :3]).max()
     err = np.linalg.norm(log.position[-1] - target)
     return f"{torque_figure(log, ctrl.robot)}, phantom {phantom:.3g} N, error {err * 1e3:.2f} mm"
@@ -110,14 +112,14 @@ def reference_step_panda() -> str:
 def out_of_reach() -> str:
     ctrl = planar_ctrl()
     target = [0.8, 0.0, 0.15]  # the arm reaches 0.6 m
-    log = sa.Simulator(ctrl).run(1.0, Q0_2DOF, reference=lambda t: {"position": target})
+    log = sa.simulation.Simulator(ctrl).run(1.0, Q0_2DOF, reference=lambda t: {"position": target})
     return f"{torque_figure(log, ctrl.robot)}, reach {np.linalg.norm(log.position[-1]):.3f} m"
 
 
 def through_singularity() -> str:
     ctrl = planar_ctrl()
     target = [0.599, 0.0, 0.0]  # just short of the stretched pose
-    log = sa.Simulator(ctrl).run(1.5, Q0_2DOF, reference=lambda t: {"position": target})
+    log = sa.simulation.Simulator(ctrl).run(1.5, Q0_2DOF, reference=lambda t: {"position": target})
     return f"{torque_figure(log, ctrl.robot)}, final q2 {log.q[-1, 1]:.3f} rad"
 
 
@@ -126,7 +128,7 @@ def joint_limits() -> str:
     robot = ctrl.robot
     p0 = robot.compute(Q0_PANDA, np.zeros(7)).position
     target = p0 - [0.0, 0.0, 0.6]
-    log = sa.Simulator(ctrl).run(2.0, Q0_PANDA, reference=lambda t: {"position": target})
+    log = sa.simulation.Simulator(ctrl).run(2.0, Q0_PANDA, reference=lambda t: {"position": target})
     over = np.maximum(log.q - robot.upper_limits, robot.lower_limits - log.q).max()
     return f"largest excursion past a joint limit {over:.4f} rad ({torque_figure(log, robot)})"
 
@@ -136,7 +138,9 @@ def panda_out_of_reach(offset: list[float]) -> Callable[[], str]:
         ctrl = panda_ctrl()
         robot = ctrl.robot
         target = robot.compute(Q0_PANDA, np.zeros(7)).position + offset
-        log = sa.Simulator(ctrl).run(3.5, Q0_PANDA, reference=lambda t: {"position": target})
+        log = sa.simulation.Simulator(ctrl).run(
+            3.5, Q0_PANDA, reference=lambda t: {"position": target}
+        )
         short = np.linalg.norm(log.position[-1] - target)
         still = np.abs(log.v[log.t > 3.0]).max()
         return f"{torque_figure(log, robot)}, {short * 1e3:.0f} mm short, |v| {still:.1e} rad/s"
@@ -149,7 +153,7 @@ def panda_turn() -> str:
     robot = ctrl.robot
     start = robot.compute(Q0_PANDA, np.zeros(7)).rotation
     turned = pin.exp3(np.array([0.0, 0.0, 2.5])) @ start
-    log = sa.Simulator(ctrl).run(3.0, Q0_PANDA, reference=lambda t: {"rotation": turned})
+    log = sa.simulation.Simulator(ctrl).run(3.0, Q0_PANDA, reference=lambda t: {"rotation": turned})
     left = np.linalg.norm(pin.log3(turned @ log.rotation[-1].reshape(3, 3).T))
     return f"{torque_figure(log, robot)}, {left * 1e3:.2f} mrad from the target"
 
@@ -157,8 +161,8 @@ def panda_turn() -> str:
 def twist_into_joint_limit() -> str:
     robot = scenarios.panda_robot()
     ctrl = scenarios.hand_guiding_controller(robot, "rz")
-    twist = sa.StepForce([0, 0, 0, 0, 0, 1.0], time=0.1)
-    log = sa.Simulator(ctrl, twist).run(8.0, Q0_PANDA)
+    twist = sa.simulation.StepForce([0, 0, 0, 0, 0, 1.0], time=0.1)
+    log = sa.simulation.Simulator(ctrl, twist).run(8.0, Q0_PANDA)
     inside = np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()
     return f"{torque_figure(log, robot)}, closest to a limit {inside:.4f} rad over 8 s"
 
@@ -169,7 +173,7 @@ def big_push(robot_name: str) -> Callable[[], str]:
             ctrl, q0, f = panda_ctrl(), Q0_PANDA, [1000.0, 0, 0]
         else:
             ctrl, q0, f = planar_ctrl(), Q0_2DOF, [1e4, 0, 0]
-        log = sa.Simulator(ctrl, sa.StepForce(f, 0.1)).run(1.0, q0)
+        log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce(f, 0.1)).run(1.0, q0)
         return torque_figure(log, ctrl.robot)
 
     return case
@@ -177,9 +181,9 @@ def big_push(robot_name: str) -> Callable[[], str]:
 
 def payload() -> str:
     ctrl = panda_ctrl()
-    log = sa.Simulator(ctrl, plant=scenarios.with_payload(scenarios.panda_robot(), 2.0)).run(
-        2.0, Q0_PANDA
-    )
+    log = sa.simulation.Simulator(
+        ctrl, plant=scenarios.with_payload(scenarios.panda_robot(), 2.0)
+    ).run(2.0, Q0_PANDA)
     drop = np.linalg.norm(log.position[-1] - log.position[0])
     return f"{torque_figure(log, ctrl.robot)}, hand moved {drop * 1e3:.1f} mm"
 
@@ -187,7 +191,9 @@ def payload() -> str:
 def delay(periods: int) -> Callable[[], str]:
     def case() -> str:
         ctrl = panda_ctrl()
-        sim = sa.Simulator(ctrl, sa.StepForce([10.0, 0, 0], 0.2), delay=periods)
+        sim = sa.simulation.Simulator(
+            ctrl, sa.simulation.StepForce([10.0, 0, 0], 0.2), delay=periods
+        )
         log = sim.run(1.0, Q0_PANDA)
         return f"{torque_figure(log, ctrl.robot)}, F_est {log.wrench_est[-1, 0]:.2f} N"
 
@@ -197,7 +203,7 @@ def delay(periods: int) -> Callable[[], str]:
 def noise(bits: int, extra: float) -> Callable[[], str]:
     def case() -> str:
         ctrl = panda_ctrl()
-        sim = sa.Simulator(
+        sim = sa.simulation.Simulator(
             ctrl, encoder_resolution=2 * np.pi / 2**bits, encoder_noise=extra, seed=1
         )
         log = sim.run(1.0, Q0_PANDA)
@@ -213,9 +219,9 @@ def wall(stiffness: float) -> Callable[[], str]:
     def case() -> str:
         ctrl = panda_ctrl()
         p0 = ctrl.robot.compute(Q0_PANDA, np.zeros(7)).position
-        env = sa.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=stiffness)  # touching
+        env = sa.simulation.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=stiffness)  # touching
         ref = {"position": p0 - [0.0, 0.0, 0.005]}  # pressed 5 mm into it
-        log = sa.Simulator(ctrl, env).run(1.5, Q0_PANDA, reference=lambda t: ref)
+        log = sa.simulation.Simulator(ctrl, env).run(1.5, Q0_PANDA, reference=lambda t: ref)
         tail = log.t > 1.0
         p2p = np.ptp(log.wrench[tail, 2])
         return f"contact force peak-to-peak over the last 0.5 s {p2p:.3g} N"
@@ -229,14 +235,14 @@ def zero_stiffness() -> str:
         robot, sa.NonlinearObserver(robot, 100.0), dt=1e-3,
         mass=2.0, damping=100.0, stiffness=[0.0, 1000.0], k1=200.0, k2=200.0,
     )  # fmt: skip
-    log = sa.Simulator(ctrl, sa.StepForce([5.0, 0, 0], 0.1)).run(1.0, Q0_2DOF)
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([5.0, 0, 0], 0.1)).run(1.0, Q0_2DOF)
     speed = np.gradient(log.position[:, 0], log.t)[-100:].mean()
     return f"hand speed along x {speed:.4f} m/s (F / C_d = 0.05)"
 
 
 def esmo_tiny_eps() -> str:
     robot = scenarios.planar_robot()
-    obs = sa.ExtendedSlidingModeObserver(robot, 100.0, eps=1e-7)
+    obs = sa.observers.ExtendedSlidingModeObserver(robot, 100.0, eps=1e-7)
     obs.reset(Q0_2DOF)
     t0 = time.perf_counter()
     obs.update(Q0_2DOF, robot.gravity(Q0_2DOF), 1e-3)
@@ -253,7 +259,7 @@ def shared_observer() -> str:
 
 def bad_log(kind: str) -> Callable[[], str]:
     def case() -> str:
-        log = sa.Simulator(planar_ctrl()).run(0.01, Q0_2DOF)
+        log = sa.simulation.Simulator(planar_ctrl()).run(0.01, Q0_2DOF)
         with tempfile.TemporaryDirectory() as tmp:
             path = log.save(Path(tmp) / "log.npz")
             data = path.read_bytes()
@@ -264,7 +270,7 @@ def bad_log(kind: str) -> Callable[[], str]:
             else:
                 log.tau = log.tau[:-3]
                 log.save(path)
-            sa.SimulationLog.load(path)
+            sa.simulation.SimulationLog.load(path)
         return "loaded without error"
 
     return case

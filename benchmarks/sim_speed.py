@@ -34,7 +34,7 @@ def demo(substeps: int, compiled: bool, duration: float) -> scenarios.Scenario:
     """The contact demo on the Panda presets, its plant as asked."""
     ctrl = scenarios.panda_controller(scenarios.panda_robot())
     sc = scenarios.contact_demo(ctrl, scenarios.PANDA_Q0, duration=duration, substeps=substeps)
-    sc.simulator.plant = sa.Plant(ctrl.robot, sc.environment, compiled=compiled)
+    sc.simulator.plant = sa.simulation.Plant(ctrl.robot, sc.environment, compiled=compiled)
     return sc
 
 
@@ -50,7 +50,7 @@ def breakdown(duration: float) -> None:
     )  # fmt: skip
     spent = np.zeros(len(names))
     q, v = sc.q0.copy(), np.zeros(ctrl.robot.nv)
-    log = sa.SimulationLog.for_robot(n, ctrl.robot)
+    log = sa.simulation.SimulationLog.for_robot(n, ctrl.robot)
     ctrl.reset(q)
     clock = time.perf_counter
     for k in range(n):
@@ -95,7 +95,7 @@ def main() -> int:
     print(f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; the {args.duration:g} s "
           f"Panda contact demo, {args.repeats} runs each, interleaved")  # fmt: skip
     walls: dict[tuple, list[float]] = {case: [] for case in cases}
-    logs: dict[tuple, sa.SimulationLog] = {}
+    logs: dict[tuple, sa.simulation.SimulationLog] = {}
     for _ in range(args.repeats):
         for case, sc in runs.items():
             t0 = time.perf_counter()

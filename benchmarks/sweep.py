@@ -38,17 +38,17 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", type=int, default=64)
     args = parser.parse_args()
-    cases = sa.grid(
+    cases = sa.simulation.grid(
         observer=["proposed", "eso", "esmo", "momentum"],
         angle=list(np.linspace(0.0, 2 * np.pi, 8, endpoint=False)),
         force=[5.0, 10.0],
     )[: args.cases]
     print(f"{len(cases)} cases, {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
     t0 = time.perf_counter()
-    serial = sa.sweep(push, cases, ThreadPoolExecutor(1))
+    serial = sa.simulation.sweep(push, cases, ThreadPoolExecutor(1))
     t_serial = time.perf_counter() - t0
     t0 = time.perf_counter()
-    pooled = sa.sweep(push, cases)  # a local process pool, one process per core
+    pooled = sa.simulation.sweep(push, cases)  # a local process pool, one process per core
     t_pool = time.perf_counter() - t0
     print(f"serial: {t_serial:.1f} s, process pool: {t_pool:.1f} s, "
           f"pool / serial = {t_pool / t_serial:.3f} (1/{t_serial / t_pool:.2f})")  # fmt: skip

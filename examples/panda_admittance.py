@@ -69,9 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     # The world: a table, a side push and a reference path; a simulated Panda in it.
     demo = scenarios.contact_demo(ctrl, scenarios.PANDA_Q0, duration=args.duration,
                                   engine=args.plant)  # fmt: skip
-    plant = demo.simulator.plant  # sa.Plant, or a MujocoPlant
+    plant = demo.simulator.plant  # sa.simulation.Plant, or a MujocoPlant
     n = round(args.duration / dt) + 1
-    log = sa.SimulationLog.for_robot(n, robot, {"observer": args.observer})
+    log = sa.simulation.SimulationLog.for_robot(n, robot, {"observer": args.observer})
     viewer = Viewer(robot) if args.live else None
     show = outputs.live_callback(viewer) if viewer else None  # draws frames at real-time pace
     if viewer:

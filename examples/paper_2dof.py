@@ -26,7 +26,9 @@ GAINS = {"mass": 2.0, "damping": 50.0, "stiffness": 1000.0, "k1": 200.0, "k2": 2
 FORCE, T_STEP = (10.0, 0.0, 10.0), 0.2  # step force in world x and z [N], at [s]
 
 
-def run(name: str, duration: float, dt: float, plant: str = "pinocchio") -> sa.SimulationLog:
+def run(
+    name: str, duration: float, dt: float, plant: str = "pinocchio"
+) -> sa.simulation.SimulationLog:
     """One observer on the paper's scenario (``plant``: ``"pinocchio"`` or ``"mujoco"``)."""
     robot = sa.RobotModel.from_urdf(sa.planar_2dof_urdf(), "ee", axes=("x", "z"))
     params = {"gain": 100.0} if name == "momentum" else {"omega": 100.0}  # [1/s], [rad/s]
@@ -35,7 +37,9 @@ def run(name: str, duration: float, dt: float, plant: str = "pinocchio") -> sa.S
         robot, observer, dt=dt, torque_limits=None, torque_rate_limit=None,
         contact_stability=None, **GAINS,
     )  # fmt: skip  # the paper has no torque limits, nor a contact-stability mechanism
-    sim = sa.Simulator(ctrl, sa.StepForce(FORCE, time=T_STEP), engine=plant)  # RK4 at dt / 10
+    sim = sa.simulation.Simulator(
+        ctrl, sa.simulation.StepForce(FORCE, time=T_STEP), engine=plant
+    )  # RK4 at dt / 10
     return sim.run(duration, q0=planar_ik(0.46, 0.15))  # tip at x = 0.46 m, z = 0.15 m
 
 

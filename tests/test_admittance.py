@@ -9,7 +9,9 @@ import sensorless_admittance as sa
 
 
 def test_static_displacement_is_f_over_k():
-    filt = sa.AdmittanceFilter(mass=[2, 2], damping=[50, 50], stiffness=[1000, 400], dim=2)
+    filt = sa.admittance.AdmittanceFilter(
+        mass=[2, 2], damping=[50, 50], stiffness=[1000, 400], dim=2
+    )
     f = np.array([10.0, -4.0])
     for _ in range(3000):
         e = filt.step(f, 1e-3).displacement
@@ -20,7 +22,7 @@ def test_static_displacement_is_f_over_k():
 
 def test_step_response_matches_analytic_solution():
     m, c, k, f = 2.0, 50.0, 1000.0, 10.0
-    filt = sa.AdmittanceFilter(m, c, k, 1)
+    filt = sa.admittance.AdmittanceFilter(m, c, k, 1)
     dt = 1e-3
     wn, zeta = np.sqrt(k / m), c / (2 * np.sqrt(k * m))
     wd = wn * np.sqrt(1 - zeta**2)
@@ -37,7 +39,7 @@ def test_step_response_matches_analytic_solution():
 
 def test_coupled_matrix_gains():
     k = np.array([[1000.0, 200.0], [200.0, 800.0]])
-    filt = sa.AdmittanceFilter(np.eye(2), 80.0 * np.eye(2), k, 2)
+    filt = sa.admittance.AdmittanceFilter(np.eye(2), 80.0 * np.eye(2), k, 2)
     f = np.array([3.0, 1.0])
     for _ in range(5000):
         filt.step(f, 1e-3)
@@ -45,32 +47,38 @@ def test_coupled_matrix_gains():
 
 
 def test_bad_gains():
-    with pytest.raises(sa.ParameterError, match="stiffness must be positive semi-definite"):
-        sa.AdmittanceFilter(2.0, 50.0, [1000.0, -1.0], 2)  # (zero is allowed: hand guiding)
-    with pytest.raises(sa.ParameterError, match="symmetric"):
-        sa.AdmittanceFilter(2.0, 50.0, [[1.0, 2.0], [0.0, 1.0]], 2)
-    with pytest.raises(sa.ShapeError):
-        sa.AdmittanceFilter([1.0, 2.0, 3.0], 50.0, 1000.0, 2)
-    with pytest.raises(sa.NonFiniteError):
-        sa.AdmittanceFilter(np.nan, 50.0, 1000.0, 2)
+    with pytest.raises(
+        sa.exceptions.ParameterError, match="stiffness must be positive semi-definite"
+    ):
+        sa.admittance.AdmittanceFilter(
+            2.0, 50.0, [1000.0, -1.0], 2
+        )  # (zero is allowed: hand guiding)
+    with pytest.raises(sa.exceptions.ParameterError, match="symmetric"):
+        sa.admittance.AdmittanceFilter(2.0, 50.0, [[1.0, 2.0], [0.0, 1.0]], 2)
+    with pytest.raises(sa.exceptions.ShapeError):
+        sa.admittance.AdmittanceFilter([1.0, 2.0, 3.0], 50.0, 1000.0, 2)
+    with pytest.raises(sa.exceptions.NonFiniteError):
+        sa.admittance.AdmittanceFilter(np.nan, 50.0, 1000.0, 2)
 
 
 def test_zero_stiffness_is_hand_guiding_a_constant_force_moves_at_f_over_c():
     # stiffness 0 on an axis was refused ("must be positive definite")
-    filt = sa.AdmittanceFilter(mass=2.0, damping=[50.0, 50.0], stiffness=[0.0, 1000.0], dim=2)
+    filt = sa.admittance.AdmittanceFilter(
+        mass=2.0, damping=[50.0, 50.0], stiffness=[0.0, 1000.0], dim=2
+    )
     f = np.array([5.0, 10.0])
     for _ in range(2000):
         st = filt.step(f, 1e-3)
     np.testing.assert_allclose(st.velocity[0], 5.0 / 50.0, rtol=1e-9)  # F / C_d [m/s]
     np.testing.assert_allclose(st.displacement[1], 0.01, rtol=1e-9)  # F / K_d [m]
-    with pytest.raises(sa.ParameterError, match="rest displacement"):
+    with pytest.raises(sa.exceptions.ParameterError, match="rest displacement"):
         filt.static_displacement(f)
-    with pytest.raises(sa.ParameterError, match="semi-definite"):
-        sa.AdmittanceFilter(2.0, 50.0, [-1.0, 1000.0], 2)
-    with pytest.raises(sa.ParameterError, match="damping"):
-        sa.AdmittanceFilter(2.0, [0.0, 50.0], [0.0, 1000.0], 2)  # nothing holds x
-    with pytest.raises(sa.ParameterError, match="mass"):
-        sa.AdmittanceFilter([0.0, 2.0], 50.0, 1000.0, 2)
+    with pytest.raises(sa.exceptions.ParameterError, match="semi-definite"):
+        sa.admittance.AdmittanceFilter(2.0, 50.0, [-1.0, 1000.0], 2)
+    with pytest.raises(sa.exceptions.ParameterError, match="damping"):
+        sa.admittance.AdmittanceFilter(2.0, [0.0, 50.0], [0.0, 1000.0], 2)  # nothing holds x
+    with pytest.raises(sa.exceptions.ParameterError, match="mass"):
+        sa.admittance.AdmittanceFilter([0.0, 2.0], 50.0, 1000.0, 2)
 
 
 def test_hand_guiding_the_2dof_arm(planar):
@@ -80,7 +88,7 @@ def test_hand_guiding_the_2dof_arm(planar):
         planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
         mass=2.0, damping=100.0, stiffness=[0.0, 1000.0], k1=200.0, k2=200.0,
     )  # fmt: skip
-    log = sa.Simulator(ctrl, sa.StepForce([5.0, 0, 0], 0.1)).run(
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([5.0, 0, 0], 0.1)).run(
         1.3, scenarios.planar_ik(0.46, 0.15)
     )
     # the step in the force raised the damping (ContactStability) for 0.7 s: then it is

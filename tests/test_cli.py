@@ -53,7 +53,7 @@ def test_simulate_on_the_planar_urdf(tmp_path, capsys):
     for name in ("log.npz", "forces.png", "positions.png", "torques.png", "velocity_error.png",
                  "status.png"):  # fmt: skip
         assert (tmp_path / name).stat().st_size > 0
-    log = sa.SimulationLog.load(tmp_path / "log.npz")
+    log = sa.simulation.SimulationLog.load(tmp_path / "log.npz")
     assert log.axes == ("x", "z")
     assert abs(log.t[-1] - 3.0) < 1e-9
     assert float(log.info["plant_dt"]) == pytest.approx(1e-4)  # (info comes back as text)
@@ -62,7 +62,7 @@ def test_simulate_on_the_planar_urdf(tmp_path, capsys):
     fast = tmp_path / "fast"
     args = ["--out", str(fast), "--no-replay", "--no-plots", "--substeps", "1"]
     assert cli.main([*PLANAR_ARGS, "--duration", "3", *args]) == 0
-    quick = sa.SimulationLog.load(fast / "log.npz")
+    quick = sa.simulation.SimulationLog.load(fast / "log.npz")
     assert float(quick.info["plant_dt"]) == pytest.approx(1e-3)
     assert np.abs(quick.q - log.q).max() < 1e-4  # [rad]
 
@@ -108,7 +108,7 @@ def test_panda_example_runs_on_mujoco(tmp_path):
     out = run_script("examples/panda_admittance.py", "--plant", "mujoco", "--duration", "3",
                      "--out", str(tmp_path), "--no-plots")  # fmt: skip
     assert "contact force at rest (true)" in out
-    log = sa.SimulationLog.load(tmp_path / "log.npz")
+    log = sa.simulation.SimulationLog.load(tmp_path / "log.npz")
     assert log.wrench[:, 2].max() > 5.0  # it rested on MuJoCo's table [N]
     assert (tmp_path / "replay.html").stat().st_size > 1_000_000
 
@@ -276,7 +276,7 @@ def test_a_diverged_run_exits_3_with_the_message_and_keeps_the_log(tmp_path, cap
     captured = capsys.readouterr()
     assert code == 3, captured.out + captured.err
     assert "simulation diverged at t = " in captured.err and "lower --k" in captured.err
-    assert sa.SimulationLog.load(tmp_path / "log.npz").t[-1] > 0.1
+    assert sa.simulation.SimulationLog.load(tmp_path / "log.npz").t[-1] > 0.1
 
 
 def test_ctrl_c_saves_what_ran_and_exits_130(tmp_path):
@@ -299,7 +299,7 @@ def test_ctrl_c_saves_what_ran_and_exits_130(tmp_path):
     assert proc.returncode == 130, err
     assert "Traceback" not in err
     assert "interrupted at t = " in err
-    log = sa.SimulationLog.load(tmp_path / "log.npz")
+    log = sa.simulation.SimulationLog.load(tmp_path / "log.npz")
     assert 0.1 < log.t[-1] < 20.0
 
 

@@ -74,9 +74,9 @@ def robots(panda: sa.RobotModel, planar: sa.RobotModel) -> dict[str, sa.RobotMod
         "panda": panda,
         "panda, payload and sigmoid friction": panda.with_payload(
             1.2, [0.01, 0.02, 0.1]
-        ).with_friction(sa.SigmoidFriction([0.5] * 7, [30.0] * 7, [0.01] * 7)),
+        ).with_friction(sa.friction.SigmoidFriction([0.5] * 7, [30.0] * 7, [0.01] * 7)),
         "ur5, viscous-Coulomb": scenarios.ur5_robot().with_friction(
-            sa.ViscousCoulomb(viscous=0.3, coulomb=0.8, offset=0.05, nv=6)
+            sa.friction.ViscousCoulomb(viscous=0.3, coulomb=0.8, offset=0.05, nv=6)
         ),
         "2-DOF fixture": planar,
         "tree": tree_robot(),
@@ -89,13 +89,15 @@ def state(robot: sa.RobotModel) -> tuple[np.ndarray, ...]:
     return RNG.uniform(-1.5, 1.5, n), RNG.normal(0.0, 1.5, n), RNG.normal(0.0, 20.0, n)
 
 
-def touching(robot: sa.RobotModel, q: np.ndarray) -> sa.Environment:
+def touching(robot: sa.RobotModel, q: np.ndarray) -> sa.simulation.Environment:
     """A table 2 mm into the hand at ``q``, a step force and a side push: all in play."""
     p = robot.compute(q, np.zeros(robot.nv)).position
     return (
-        sa.SpringDamperPlane(p + [0.0, 0.0, 0.002], [0.1, 0.0, 1.0], 5000.0, 50.0)
-        + sa.StepForce([1.0, -2.0, 3.0, 0.1, 0.2, -0.3], time=0.125, duration=0.125)  # to 0.25
-        + sa.ScriptedPush([0.0, 0.05, 0.2], [[0, 0, 0], [4.0, 1.0, 0], [0, -3.0, 2.0]])
+        sa.simulation.SpringDamperPlane(p + [0.0, 0.0, 0.002], [0.1, 0.0, 1.0], 5000.0, 50.0)
+        + sa.simulation.StepForce(
+            [1.0, -2.0, 3.0, 0.1, 0.2, -0.3], time=0.125, duration=0.125
+        )  # to 0.25
+        + sa.simulation.ScriptedPush([0.0, 0.05, 0.2], [[0, 0, 0], [4.0, 1.0, 0], [0, -3.0, 2.0]])
     )
 
 
@@ -104,8 +106,8 @@ def test_dynamics_equal_pinocchio_on_every_robot(panda, planar):
         for _ in range(20):
             q, v, tau = state(robot)
             env = touching(robot, q)
-            fast = sa.Plant(robot, env, compiled=True)
-            ref = sa.Plant(robot, env, compiled=False)
+            fast = sa.simulation.Plant(robot, env, compiled=True)
+            ref = sa.simulation.Plant(robot, env, compiled=False)
             assert fast.compiled and not ref.compiled
             for got, want in zip(fast.ee_motion(q, v), ref.ee_motion(q, v), strict=True):
                 np.testing.assert_allclose(got, want, rtol=0, atol=1e-12, err_msg=name)
@@ -124,8 +126,8 @@ def test_rk4_equals_the_python_plant(panda, planar):
     for name, robot in robots(panda, planar).items():
         q, v, tau = state(robot)
         env = touching(robot, q)
-        fast = sa.Plant(robot, env, compiled=True)
-        ref = sa.Plant(robot, env, compiled=False)
+        fast = sa.simulation.Plant(robot, env, compiled=True)
+        ref = sa.simulation.Plant(robot, env, compiled=False)
         for steps, h in ((1, 1e-3), (10, 1e-4), (3, 2.5e-3)):
             qf, vf = fast.integrate(0.09, q, v, tau, h, steps)
             qr, vr = ref.integrate(0.09, q, v, tau, h, steps)
@@ -142,7 +144,7 @@ def test_closed_loop_contact_demo_equals_the_python_plant(panda):
     for compiled in (True, False):
         ctrl = scenarios.panda_controller(panda)
         demo = scenarios.contact_demo(ctrl, scenarios.PANDA_Q0, duration=6.0)
-        demo.simulator.plant = sa.Plant(panda, demo.environment, compiled=compiled)
+        demo.simulator.plant = sa.simulation.Plant(panda, demo.environment, compiled=compiled)
         runs.append(demo.run(2.2))  # free motion, approach and touch-down
     fast, ref = runs
     assert np.abs(ref.wrench[:, 2]).max() > 5.0  # [N] it touched the table
@@ -165,57 +167,65 @@ def test_substeps_option_and_its_accuracy(panda):
     assert np.abs(logs[1].q - logs[10].q).max() < 1e-5  # [rad]
     ctrl = scenarios.panda_controller(panda)
     for bad in (0, 1.5, True, -2):
-        with pytest.raises(sa.ParameterError, match="substeps"):
-            sa.Simulator(ctrl, substeps=bad)
-    with pytest.raises(sa.ParameterError, match="substeps"):
-        sa.Simulator(ctrl, substeps=2, plant_dt=5e-4)
+        with pytest.raises(sa.exceptions.ParameterError, match="substeps"):
+            sa.simulation.Simulator(ctrl, substeps=bad)
+    with pytest.raises(sa.exceptions.ParameterError, match="substeps"):
+        sa.simulation.Simulator(ctrl, substeps=2, plant_dt=5e-4)
 
 
 def test_what_the_kernels_cannot_do_runs_in_python(panda):
-    class Breeze(sa.Environment):  # the user's own environment
+    class Breeze(sa.simulation.Environment):  # the user's own environment
         def wrench(self, t, position, rotation, twist):
             return np.array([0.0, 0.0, 0.5 * t, 0.0, 0.0, 0.0])
 
-    class SoftPlane(sa.SpringDamperPlane):  # a built-in with its wrench changed
+    class SoftPlane(sa.simulation.SpringDamperPlane):  # a built-in with its wrench changed
         def wrench(self, t, position, rotation, twist):
             return 0.5 * super().wrench(t, position, rotation, twist)
 
-    dry = panda.with_friction(sa.DryFriction(static=0.3, coulomb=0.2, nv=7))
+    dry = panda.with_friction(sa.friction.DryFriction(static=0.3, coulomb=0.2, nv=7))
     plane = SoftPlane([0, 0, 0.3], [0, 0, 1], 1000.0)
     cases = {
-        "Breeze has no compiled form": sa.Plant(panda, Breeze()),
-        "SoftPlane has no compiled form": sa.Plant(panda, plane + sa.NoContact()),
-        "stick-slip friction": sa.Plant(dry),
+        "Breeze has no compiled form": sa.simulation.Plant(panda, Breeze()),
+        "SoftPlane has no compiled form": sa.simulation.Plant(
+            panda, plane + sa.simulation.NoContact()
+        ),
+        "stick-slip friction": sa.simulation.Plant(dry),
     }
     q, v = scenarios.PANDA_Q0, np.zeros(7)
     for reason, plant in cases.items():
         assert not plant.compiled and reason in plant.unsupported()
-        with pytest.raises(sa.ParameterError, match=reason):
-            sa.Plant(plant.robot, plant.environment, compiled=True)
+        with pytest.raises(sa.exceptions.ParameterError, match=reason):
+            sa.simulation.Plant(plant.robot, plant.environment, compiled=True)
     assert cases["Breeze has no compiled form"].wrench(2.0, q, v)[2] == pytest.approx(1.0)
     # an environment replaced by one the kernels know: compiled again
     plant = cases["Breeze has no compiled form"]
-    plant.environment = sa.StepForce([0, 0, 1.0])
+    plant.environment = sa.simulation.StepForce([0, 0, 1.0])
     assert plant.compiled
-    with pytest.raises(sa.ParameterError, match="Environment"):
+    with pytest.raises(sa.exceptions.ParameterError, match="Environment"):
         plant.environment = "table"
-    with pytest.raises(sa.ParameterError, match="compiled"):
-        sa.Plant(panda, compiled="yes")
+    with pytest.raises(sa.exceptions.ParameterError, match="compiled"):
+        sa.simulation.Plant(panda, compiled="yes")
 
 
 def test_environment_changes_reach_the_kernels(panda):
     q, v = scenarios.PANDA_Q0, np.zeros(7)
     p = panda.compute(q, v).position
-    table = sa.SpringDamperPlane(p + [0, 0, 0.001], [0, 0, 1], 1000.0)
-    push = sa.ScriptedPush([0.0, 1.0], [[0, 0, 0], [2.0, 0, 0]])
-    plant = sa.Plant(panda, table + push)
+    table = sa.simulation.SpringDamperPlane(p + [0, 0, 0.001], [0, 0, 1], 1000.0)
+    push = sa.simulation.ScriptedPush([0.0, 1.0], [[0, 0, 0], [2.0, 0, 0]])
+    plant = sa.simulation.Plant(panda, table + push)
     assert plant.compiled
     np.testing.assert_allclose(plant.wrench(0.5, q, v), [1.0, 0, 1.0, 0, 0, 0], atol=1e-9)
     before = plant.environment.generation()
     table.stiffness = 3000.0  # set on a part of the sum: the plant reads it again
     assert plant.environment.generation() != before
     np.testing.assert_allclose(plant.wrench(0.5, q, v), [1.0, 0, 3.0, 0, 0, 0], atol=1e-9)
-    for arr in (table.point, table.normal, push.times, push.values, sa.StepForce([1, 0, 0]).value):
+    for arr in (
+        table.point,
+        table.normal,
+        push.times,
+        push.values,
+        sa.simulation.StepForce([1, 0, 0]).value,
+    ):
         with pytest.raises(ValueError, match="read-only"):
             arr[0] = 1.0
 
@@ -223,7 +233,9 @@ def test_environment_changes_reach_the_kernels(panda):
 def test_a_change_to_one_environment_is_not_one_to_another(panda):
     """Each environment counts its own changes: a plant re-reads only its own."""
 
-    class Counted(sa.StepForce):  # a built-in (compiled) that counts how often it is read
+    class Counted(
+        sa.simulation.StepForce
+    ):  # a built-in (compiled) that counts how often it is read
         reads = 0
 
         def compiled_form(self):
@@ -232,10 +244,12 @@ def test_a_change_to_one_environment_is_not_one_to_another(panda):
 
     q, v = scenarios.PANDA_Q0, np.zeros(7)
     mine = Counted([0, 0, 1.0])
-    other = sa.StepForce([0, 0, 2.0])
-    table = sa.SpringDamperPlane([0, 0, -1.0], [0, 0, 1], 1000.0)  # far below: no contact
-    plant = sa.Plant(panda, mine + table, compiled=True)
-    neighbour = sa.Plant(panda, other, compiled=True)
+    other = sa.simulation.StepForce([0, 0, 2.0])
+    table = sa.simulation.SpringDamperPlane(
+        [0, 0, -1.0], [0, 0, 1], 1000.0
+    )  # far below: no contact
+    plant = sa.simulation.Plant(panda, mine + table, compiled=True)
+    neighbour = sa.simulation.Plant(panda, other, compiled=True)
     assert plant.wrench(0.0, q, v)[2] == pytest.approx(1.0)
     read, generation = Counted.reads, plant.environment.generation()
     for z in (3.0, 4.0, 5.0):
@@ -254,19 +268,19 @@ def test_a_change_to_one_environment_is_not_one_to_another(panda):
     # new parts that counted fewer changes than the old ones: the sum's generation still grows
     composite = plant.environment
     before = composite.generation()
-    composite.parts = (sa.StepForce([0, 0, 6.0]),)
+    composite.parts = (sa.simulation.StepForce([0, 0, 6.0]),)
     assert composite.generation() > before
     assert plant.wrench(0.0, q, v)[2] == pytest.approx(6.0)
 
 
 def test_bad_states_are_refused_and_lists_accepted(panda):
-    plant = sa.Plant(panda, sa.StepForce([0, 0, 1.0]))
+    plant = sa.simulation.Plant(panda, sa.simulation.StepForce([0, 0, 1.0]))
     q = list(scenarios.PANDA_Q0)
     motion = plant.ee_motion(q, [0.0] * 7)
     np.testing.assert_allclose(motion.position, panda.compute(np.array(q), np.zeros(7)).position)
-    with pytest.raises(sa.ShapeError, match="q"):
+    with pytest.raises(sa.exceptions.ShapeError, match="q"):
         plant.ee_motion(np.zeros(6), np.zeros(7))
-    with pytest.raises(sa.ShapeError, match="tau"):
+    with pytest.raises(sa.exceptions.ShapeError, match="tau"):
         plant.integrate(0.0, np.array(q), np.zeros(7), np.zeros(3), 1e-4, 10)
     # a non-contiguous view is taken as what it holds
     wide = np.zeros((7, 2))
@@ -278,24 +292,26 @@ def test_bad_states_are_refused_and_lists_accepted(panda):
 
 def test_a_plant_given_to_the_simulator(panda):
     ctrl = scenarios.panda_controller(panda)
-    plant = sa.Plant(panda, compiled=False)
-    sim = sa.Simulator(ctrl, sa.StepForce([0, 0, -5.0], time=0.05), engine=plant)
+    plant = sa.simulation.Plant(panda, compiled=False)
+    sim = sa.simulation.Simulator(
+        ctrl, sa.simulation.StepForce([0, 0, -5.0], time=0.05), engine=plant
+    )
     assert sim.plant is plant and sim.engine == "pinocchio" and not plant.compiled
     log = sim.run(0.2, scenarios.PANDA_Q0)
     assert log.wrench[-1, 2] == pytest.approx(-5.0)
-    with pytest.raises(sa.ParameterError, match="engine"):
-        sa.Simulator(ctrl, engine=sa.Plant(scenarios.ur5_robot()))
+    with pytest.raises(sa.exceptions.ParameterError, match="engine"):
+        sa.simulation.Simulator(ctrl, engine=sa.simulation.Plant(scenarios.ur5_robot()))
 
 
 def test_compiled_true_keeps_its_last_environment_when_refused(panda):
-    class Breeze(sa.Environment):
+    class Breeze(sa.simulation.Environment):
         def wrench(self, t, position, rotation, twist):
             return np.zeros(6)
 
     q, v = scenarios.PANDA_Q0, np.zeros(7)
-    step = sa.StepForce([0, 0, 2.0])
-    plant = sa.Plant(panda, step + sa.NoContact(), compiled=True)
-    with pytest.raises(sa.ParameterError, match="Breeze has no compiled form"):
+    step = sa.simulation.StepForce([0, 0, 2.0])
+    plant = sa.simulation.Plant(panda, step + sa.simulation.NoContact(), compiled=True)
+    with pytest.raises(sa.exceptions.ParameterError, match="Breeze has no compiled form"):
         plant.environment = Breeze()
     assert plant.environment.compiled_form() is not None and plant.compiled
     assert plant.wrench(0.0, q, v)[2] == pytest.approx(2.0)
@@ -303,61 +319,66 @@ def test_compiled_true_keeps_its_last_environment_when_refused(panda):
     composite = plant.environment
     composite.parts = (step, Breeze())
     for _ in range(2):
-        with pytest.raises(sa.ParameterError, match="Breeze"):
+        with pytest.raises(sa.exceptions.ParameterError, match="Breeze"):
             plant.wrench(0.0, q, v)
-    composite.parts = (sa.StepForce([0, 0, 3.0]),)
+    composite.parts = (sa.simulation.StepForce([0, 0, 3.0]),)
     assert plant.wrench(0.0, q, v)[2] == pytest.approx(3.0)
 
 
 def test_a_friction_model_whose_torque_was_changed_is_not_compiled(panda):
-    class Stronger(sa.ViscousCoulomb):
+    class Stronger(sa.friction.ViscousCoulomb):
         def torque(self, v):
             return 10.0 * super().torque(v)
 
     robot = panda.with_friction(Stronger(viscous=1.0, coulomb=0.5, nv=7))
-    plant = sa.Plant(robot)
+    plant = sa.simulation.Plant(robot)
     assert not plant.compiled and "Stronger" in plant.unsupported()
     assert not scenarios.panda_controller(robot).compiled  # nor the controller's step
     q, v = scenarios.PANDA_Q0, np.full(7, 0.5)
-    ref = sa.Plant(panda.with_friction(sa.ViscousCoulomb(viscous=10.0, coulomb=5.0, nv=7)))
+    ref = sa.simulation.Plant(
+        panda.with_friction(sa.friction.ViscousCoulomb(viscous=10.0, coulomb=5.0, nv=7))
+    )
     np.testing.assert_allclose(plant.acceleration(0.0, q, v, np.zeros(7)),
                                ref.acceleration(0.0, q, v, np.zeros(7)), atol=1e-9)  # fmt: skip
 
 
 def test_environment_attributes_set_are_checked_and_used(panda):
     q, v = scenarios.PANDA_Q0, np.zeros(7)
-    push = sa.ScriptedPush([0.0, 1.0], [[1.0, 0, 0], [2.0, 0, 0]])
-    plant = sa.Plant(panda, push, compiled=True)
+    push = sa.simulation.ScriptedPush([0.0, 1.0], [[1.0, 0, 0], [2.0, 0, 0]])
+    plant = sa.simulation.Plant(panda, push, compiled=True)
     push.times = np.array([0.0, 2.0, 4.0])  # a new script, not yet its values
-    with pytest.raises(sa.ShapeError, match="values"):
+    with pytest.raises(sa.exceptions.ShapeError, match="values"):
         plant.wrench(1.0, q, v)
     push.values = np.array([[0, 0, 0, 0, 0, 0], [4.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]])
     assert plant.wrench(1.0, q, v)[0] == pytest.approx(2.0)
     push.times = np.arange(2_000_000.0)  # far more knots than values: refused, not read
-    with pytest.raises(sa.ShapeError):
+    with pytest.raises(sa.exceptions.ShapeError):
         plant.wrench(1.5, q, v)
-    step = sa.StepForce([0.0, 0.0, 1.0])
-    plant.environment = sa.ScriptedPush([0.0, 1.0], [[0, 0, 0], [0, 0, 0]])  # mended
+    step = sa.simulation.StepForce([0.0, 0.0, 1.0])
+    plant.environment = sa.simulation.ScriptedPush([0.0, 1.0], [[0, 0, 0], [0, 0, 0]])  # mended
     plant.environment = step
     step.value = np.array([1.0, 2.0, 3.0, 4.0])
-    with pytest.raises(sa.ShapeError, match="value"):
+    with pytest.raises(sa.exceptions.ShapeError, match="value"):
         plant.wrench(0.0, q, v)
     step.value = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
     for mode in (None, True):  # a bad one offered is refused, the last one kept
-        plant = sa.Plant(panda, step, compiled=mode)
-        bad = sa.SpringDamperPlane([0, 0, 0.3], [0, 0, 1], 1000.0)
+        plant = sa.simulation.Plant(panda, step, compiled=mode)
+        bad = sa.simulation.SpringDamperPlane([0, 0, 0.3], [0, 0, 1], 1000.0)
         bad.point = np.array([0.0, 0.0, np.nan])
-        with pytest.raises(sa.NonFiniteError, match="point"):
+        with pytest.raises(sa.exceptions.NonFiniteError, match="point"):
             plant.environment = bad
         assert plant.environment is step and plant.wrench(0.0, q, v)[2] == pytest.approx(1.0)
 
 
 def test_the_environments_edges_as_the_python_ones(panda):
     q, v = scenarios.PANDA_Q0, np.zeros(7)
-    forever = sa.StepForce([0.0, 0.0, 1.0], time=0.5)
-    steep = sa.ScriptedPush([0.0, 1.0, 2.0], [[-1e308, 0, 0], [1e308, 0, 0], [0, 0, 0]])
+    forever = sa.simulation.StepForce([0.0, 0.0, 1.0], time=0.5)
+    steep = sa.simulation.ScriptedPush([0.0, 1.0, 2.0], [[-1e308, 0, 0], [1e308, 0, 0], [0, 0, 0]])
     for env in (forever, steep):
-        fast, ref = sa.Plant(panda, env, compiled=True), sa.Plant(panda, env, compiled=False)
+        fast, ref = (
+            sa.simulation.Plant(panda, env, compiled=True),
+            sa.simulation.Plant(panda, env, compiled=False),
+        )
         for t in (0.0, 0.5, 1.0, 1.5, 2.0, np.inf):
             with np.errstate(over="ignore", invalid="ignore"):
                 np.testing.assert_array_equal(fast.wrench(t, q, v), ref.wrench(t, q, v))
@@ -370,15 +391,18 @@ def test_a_singular_mass_matrix_diverges_with_a_log(planar):
     model.inertias[2] = pin.Inertia.Zero()  # the last link weighs nothing: M is singular
     robot = sa.RobotModel(model, "ee", axes=("x", "z"))
     for compiled in (True, False):
-        plant = sa.Plant(robot, compiled=compiled)
+        plant = sa.simulation.Plant(robot, compiled=compiled)
         q, v = np.array([0.95, -1.27]), np.zeros(2)
         with np.errstate(all="ignore"):
             a = plant.acceleration(0.0, q, v, np.zeros(2))
         assert not np.all(np.isfinite(a))
     ctrl = scenarios.paper_controller(planar)
-    sim = sa.Simulator(ctrl, engine=sa.Plant(robot))
-    with pytest.raises(sa.DivergenceError, match="non-finite") as info, np.errstate(all="ignore"):
+    sim = sa.simulation.Simulator(ctrl, engine=sa.simulation.Plant(robot))
+    with (
+        pytest.raises(sa.exceptions.DivergenceError, match="non-finite") as info,
+        np.errstate(all="ignore"),
+    ):
         sim.run(0.1, [0.95, -1.27])
     assert info.value.log.t.size >= 1
-    with pytest.raises(sa.ParameterError, match="plant"):
-        sa.Simulator(ctrl, engine=sa.Plant(robot), plant=robot)
+    with pytest.raises(sa.exceptions.ParameterError, match="plant"):
+        sa.simulation.Simulator(ctrl, engine=sa.simulation.Plant(robot), plant=robot)

@@ -22,7 +22,7 @@ def test_inner_loop_commands_the_backstepping_task_acceleration(planar):
     # eq. (14) with d̂ = 0 gives q̈ = J⁻¹(α̇1 − J̇x̂2 − k2 ẑ2): check J q̈ + J̇ q̇ against it
     rng = np.random.default_rng(11)
     k1, k2 = 200.0, 150.0
-    loop = sa.BacksteppingLoop(planar, k1, k2)
+    loop = sa.backstepping.BacksteppingLoop(planar, k1, k2)
     for _ in range(20):
         q = scenarios.planar_ik(0.46, 0.15) + rng.normal(0, 0.2, 2)
         v = rng.normal(0, 1, 2)
@@ -30,7 +30,7 @@ def test_inner_loop_commands_the_backstepping_task_acceleration(planar):
         z1, xc_dot, xc_ddot = rng.normal(0, 0.01, 2), rng.normal(0, 0.1, 2), rng.normal(0, 1, 2)
         u, qdd = loop.torque(st, np.zeros(2), z1, xc_dot, xc_ddot)
         np.testing.assert_allclose(
-            sa.RobotDynamics(planar).forward_dynamics(q, v, u), qdd, atol=1e-9
+            sa.dynamics.RobotDynamics(planar).forward_dynamics(q, v, u), qdd, atol=1e-9
         )
         alpha_dot = xc_ddot - k1 * (st.J @ v - xc_dot)
         z2 = st.J @ v - (xc_dot - k1 * z1)
@@ -44,14 +44,14 @@ def test_inner_loop_commands_the_backstepping_task_acceleration(planar):
 def test_disturbance_compensation_cancels_a_known_wrench(planar):
     q, v = scenarios.planar_ik(0.46, 0.15), np.array([0.3, -0.2])
     st = planar.compute(q, v)
-    loop = sa.BacksteppingLoop(planar, 200.0, 200.0)
+    loop = sa.backstepping.BacksteppingLoop(planar, 200.0, 200.0)
     f = np.array([7.0, -3.0])  # world x, z [N]
     d = np.linalg.solve(st.M, st.J.T @ f)  # what a perfect observer would report
     u0, qdd0 = loop.torque(st, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
     u1, _ = loop.torque(st, d, np.zeros(2), np.zeros(2), np.zeros(2))
     wrench = np.array([f[0], 0, f[1], 0, 0, 0])
     np.testing.assert_allclose(
-        sa.RobotDynamics(planar).forward_dynamics(q, v, u1, wrench), qdd0, atol=1e-9
+        sa.dynamics.RobotDynamics(planar).forward_dynamics(q, v, u1, wrench), qdd0, atol=1e-9
     )
 
 
@@ -60,8 +60,12 @@ def test_null_space_term_leaves_the_task_alone(panda):
     v = np.linspace(-0.3, 0.3, 7)
     st = panda.compute(q, v)
     args = (st, np.zeros(7), np.full(6, 1e-3), np.zeros(6), np.zeros(6))
-    free = sa.BacksteppingLoop(panda, 100.0, 100.0, null_stiffness=0.0, null_damping=0.0)
-    held = sa.BacksteppingLoop(panda, 100.0, 100.0, null_stiffness=50.0, null_damping=20.0)
+    free = sa.backstepping.BacksteppingLoop(
+        panda, 100.0, 100.0, null_stiffness=0.0, null_damping=0.0
+    )
+    held = sa.backstepping.BacksteppingLoop(
+        panda, 100.0, 100.0, null_stiffness=50.0, null_damping=20.0
+    )
     held.set_posture(scenarios.PANDA_Q0)
     _, qdd_free = free.torque(*args)
     _, qdd_held = held.torque(*args)
@@ -75,7 +79,7 @@ def test_null_space_term_leaves_the_task_alone(panda):
 
 def test_reference_moves_the_end_effector(planar):
     ctrl = planar_controller(planar)
-    sim = sa.Simulator(ctrl)
+    sim = sa.simulation.Simulator(ctrl)
     target = np.array([0.44, 0.0, 0.17])
     log = sim.run(0.8, scenarios.planar_ik(0.46, 0.15), reference=lambda t: {"position": target})
     np.testing.assert_allclose(log.position[-1], target, atol=1e-5)  # [m]
@@ -84,8 +88,8 @@ def test_reference_moves_the_end_effector(planar):
 
 def test_rotation_reference_with_se3(panda):
     ctrl = scenarios.panda_controller(panda)
-    sim = sa.Simulator(ctrl)
-    start = sa.RobotDynamics(panda).ee_pose(scenarios.PANDA_Q0)
+    sim = sa.simulation.Simulator(ctrl)
+    start = sa.dynamics.RobotDynamics(panda).ee_pose(scenarios.PANDA_Q0)
     turned = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.05])) @ start.rotation, start.translation)
     log = sim.run(0.8, scenarios.PANDA_Q0, reference=lambda t: {"position": turned})
     err = pin.log3(log.rotation[-1] @ turned.rotation.T)
@@ -105,39 +109,39 @@ def test_controller_state_is_not_aliased(planar):
 
 
 def test_controller_errors(planar, panda):
-    with pytest.raises(sa.NotResetError, match="reset"):
+    with pytest.raises(sa.exceptions.NotResetError, match="reset"):
         planar_controller(planar).step([0.0, 0.0])
     for compiled in (True, False):  # a whole pose before reset too (reset would drop it)
         fresh = scenarios.paper_controller(planar, compiled=compiled)
-        with pytest.raises(sa.NotResetError, match="reset"):
+        with pytest.raises(sa.exceptions.NotResetError, match="reset"):
             fresh.set_reference(position=[0.46, 0.0, 0.15], rotation=np.eye(3))
-    with pytest.raises(sa.ModelMismatchError, match="different RobotModel"):
+    with pytest.raises(sa.exceptions.ModelMismatchError, match="different RobotModel"):
         sa.AdmittanceController(
             planar, sa.NonlinearObserver(planar.copy(), 100.0), dt=1e-3, **scenarios.PAPER_GAINS
         )
     ctrl = planar_controller(planar)
     ctrl.reset(scenarios.planar_ik(0.46, 0.15))
-    with pytest.raises(sa.ShapeError):
+    with pytest.raises(sa.exceptions.ShapeError):
         ctrl.set_reference(velocity=[0.0, 0.0, 0.0])
-    with pytest.raises(sa.ParameterError, match="rotation"):
+    with pytest.raises(sa.exceptions.ParameterError, match="rotation"):
         ctrl.set_reference(rotation=2 * np.eye(3))
 
 
 def test_torque_limits_clip_and_the_observer_still_converges(planar):
     q0 = scenarios.planar_ik(0.46, 0.15)
     free = planar_controller(planar)
-    log_free = sa.Simulator(free, sa.StepForce([10, 0, 10], 0.2)).run(0.6, q0)
+    log_free = sa.simulation.Simulator(free, sa.simulation.StepForce([10, 0, 10], 0.2)).run(0.6, q0)
     peak = np.abs(log_free.tau).max(axis=0)
     limits = 0.9 * peak  # tighter than what the unlimited controller used
     obs = sa.NonlinearObserver(planar, 100.0)
     ctrl = sa.AdmittanceController(
         planar, obs, dt=1e-3, torque_limits=limits, **scenarios.PAPER_GAINS
     )
-    log = sa.Simulator(ctrl, sa.StepForce([10, 0, 10], 0.2)).run(1.0, q0)
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([10, 0, 10], 0.2)).run(1.0, q0)
     assert np.all(np.abs(log.tau) <= limits + 1e-12)
     assert np.any(np.isclose(np.abs(log.tau), limits)), "the limits never bit"
     np.testing.assert_allclose(log.wrench_est[-1], [10.0, 10.0], rtol=0.01)
-    with pytest.raises(sa.ParameterError):
+    with pytest.raises(sa.exceptions.ParameterError):
         sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
                                 torque_limits="max", **scenarios.PAPER_GAINS)  # fmt: skip
     urdf = sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3,
@@ -147,7 +151,7 @@ def test_torque_limits_clip_and_the_observer_still_converges(planar):
 
 def test_near_singular_start_warns(planar):
     ctrl = planar_controller(planar)
-    with pytest.warns(sa.SingularityWarning, match="near-singular"):
+    with pytest.warns(sa.exceptions.SingularityWarning, match="near-singular"):
         ctrl.reset([0.0, 0.0])  # arm stretched out along x
     import warnings
 
@@ -157,9 +161,9 @@ def test_near_singular_start_warns(planar):
 
 
 def test_estimate_diagnostics(planar):
-    log = sa.Simulator(planar_controller(planar), sa.StepForce([4.0, 0, 0], 0.05)).run(
-        0.6, scenarios.planar_ik(0.46, 0.15)
-    )
+    log = sa.simulation.Simulator(
+        planar_controller(planar), sa.simulation.StepForce([4.0, 0, 0], 0.05)
+    ).run(0.6, scenarios.planar_ik(0.46, 0.15))
     ctrl = planar_controller(planar)
     ctrl.reset(log.q[0])
     for q in log.q[1:]:
@@ -224,7 +228,9 @@ def test_one_axis_task_yields_force_over_stiffness(panda):
     robot = panda.with_axes(("z",))
     ctrl = scenarios.panda_controller(robot)
     # 1.5 s: the force step raises the damping for about 0.7 s (ContactStability)
-    log = sa.Simulator(ctrl, sa.StepForce([0.0, 0.0, 10.0], time=0.1)).run(1.5, scenarios.PANDA_Q0)
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([0.0, 0.0, 10.0], time=0.1)).run(
+        1.5, scenarios.PANDA_Q0
+    )
     assert log.wrench_est[-1, 0] == pytest.approx(10.0, rel=0.02)  # [N]
     assert log.displacement[-1, 0] == pytest.approx(10.0 / 1000.0, rel=0.02)  # F/K [m]
 
@@ -235,10 +241,12 @@ def test_one_joint_robot_yields_force_over_stiffness():
     ctrl = sa.AdmittanceController(
         robot, sa.NonlinearObserver(robot, 100.0), dt=1e-3, **scenarios.PAPER_GAINS
     )
-    log = sa.Simulator(ctrl, sa.StepForce([5.0, 0.0, 0.0], time=0.1)).run(1.0, [0.95])
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([5.0, 0.0, 0.0], time=0.1)).run(
+        1.0, [0.95]
+    )
     assert log.wrench_est[-1, 0] == pytest.approx(5.0, rel=0.01)  # [N]
     assert log.displacement[-1, 0] == pytest.approx(5.0 / 1000.0, rel=0.01)  # [m]
-    dyn = sa.RobotDynamics(robot)
+    dyn = sa.dynamics.RobotDynamics(robot)
     assert dyn.frame_jacobian([0.95]).shape == (6, 1)
     assert dyn.jacobian([0.95]).shape == (1, 1)
 
@@ -264,7 +272,7 @@ def test_a_reference_step_is_shaped_not_a_torque_step(planar):
     # the tutorial's 5 cm step gave 705 N·m on an arm with 200 N·m effort limits
     ctrl = planar_controller(planar)
     target = np.array([0.51, 0.0, 0.15])
-    log = sa.Simulator(ctrl).run(0.8, scenarios.planar_ik(0.46, 0.15),
+    log = sa.simulation.Simulator(ctrl).run(0.8, scenarios.planar_ik(0.46, 0.15),
                                  reference=lambda t: {"position": target})  # fmt: skip
     assert np.abs(log.tau).max() < 0.1 * planar.effort_limits.min()  # [N·m]
     np.testing.assert_allclose(log.position[-1], target, atol=1e-5)  # [m]
@@ -344,25 +352,28 @@ def test_no_sample_is_rejected_in_normal_runs(planar):
 
 def test_parameter_sanity_warnings_and_errors(planar):
     gains = dict(scenarios.PAPER_GAINS)
-    with pytest.warns(sa.ParameterWarning, match="k1 has an eigenvalue 0.4"):
-        sa.BacksteppingLoop(planar, 0.4, 200.0)  # Theorem 2 needs k1 > 1/2
-    with pytest.warns(sa.ParameterWarning, match="k2 has an eigenvalue 1"):
-        sa.BacksteppingLoop(planar, 200.0, 1.0)  # ... and k2 > 1
-    with pytest.warns(sa.ParameterWarning, match="bandwidth x dt = 0.50"):
+    with pytest.warns(sa.exceptions.ParameterWarning, match="k1 has an eigenvalue 0.4"):
+        sa.backstepping.BacksteppingLoop(planar, 0.4, 200.0)  # Theorem 2 needs k1 > 1/2
+    with pytest.warns(sa.exceptions.ParameterWarning, match="k2 has an eigenvalue 1"):
+        sa.backstepping.BacksteppingLoop(planar, 200.0, 1.0)  # ... and k2 > 1
+    with pytest.warns(sa.exceptions.ParameterWarning, match="bandwidth x dt = 0.50"):
         sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 500.0), dt=1e-3, **gains)
-    with pytest.warns(sa.ParameterWarning, match="inner-loop gain x dt = 0.40"):
+    with pytest.warns(sa.exceptions.ParameterWarning, match="inner-loop gain x dt = 0.40"):
         sa.AdmittanceController(planar, sa.NonlinearObserver(planar, 100.0), dt=2e-3, **gains)
     # the ESMO with a thin boundary layer took 200,000 sub-steps (2 s) per 1 ms step
-    with pytest.raises(sa.ParameterError, match=r"eps must be at least about 2\.0e-05"):
+    with pytest.raises(sa.exceptions.ParameterError, match=r"eps must be at least about 2\.0e-05"):
         sa.AdmittanceController(
-            planar, sa.ExtendedSlidingModeObserver(planar, 100.0, eps=1e-7), dt=1e-3, **gains
+            planar,
+            sa.observers.ExtendedSlidingModeObserver(planar, 100.0, eps=1e-7),
+            dt=1e-3,
+            **gains,
         )
 
 
 def test_one_observer_cannot_drive_two_controllers(planar):
     obs = sa.NonlinearObserver(planar, 100.0)
     first = sa.AdmittanceController(planar, obs, dt=1e-3, **scenarios.PAPER_GAINS)
-    with pytest.raises(sa.OwnershipError, match="another controller"):
+    with pytest.raises(sa.exceptions.OwnershipError, match="another controller"):
         sa.AdmittanceController(planar, obs, dt=1e-3, **scenarios.PAPER_GAINS)
     del first  # once its controller is gone, the observer may serve another
     import gc
@@ -375,7 +386,7 @@ def test_a_reference_out_of_reach_saturates_at_the_boundary(planar):
     # before: diverged after 10 ms (no torque limits) / 0.56 s (caught as divergence)
     ctrl = planar_controller(planar)
     target = [0.8, 0.0, 0.15]  # the arm reaches 0.6 m
-    log = sa.Simulator(ctrl).run(1.5, scenarios.planar_ik(0.46, 0.15),
+    log = sa.simulation.Simulator(ctrl).run(1.5, scenarios.planar_ik(0.46, 0.15),
                                  reference=lambda t: {"position": target})  # fmt: skip
     reach = np.linalg.norm(log.position[-200:][:, [0, 2]], axis=1)
     assert np.all(np.abs(reach - 0.6) < 2e-3)  # at rest on the boundary [m]
@@ -388,7 +399,7 @@ def test_passing_near_the_stretched_pose_stays_bounded(planar):
     # before: 3.6 kN·m and the elbow spun through 43 rad
     ctrl = planar_controller(planar)
     target = [0.599, 0.0, 0.0]
-    log = sa.Simulator(ctrl).run(1.5, scenarios.planar_ik(0.46, 0.15),
+    log = sa.simulation.Simulator(ctrl).run(1.5, scenarios.planar_ik(0.46, 0.15),
                                  reference=lambda t: {"position": target})  # fmt: skip
     assert np.abs(log.tau).max() < 0.1 * planar.effort_limits.min()  # [N·m]
     assert np.all(log.q[:, 1] < 0.15)  # the elbow does not flip over [rad]
@@ -400,12 +411,12 @@ def test_joints_stay_inside_their_limits_with_a_margin(panda):
     # hand guiding about z (no stiffness, 1 N·m·s/rad of damping) under a 1 N·m twist turns
     # the hand at 1 rad/s until the last joint (limit -2.897 rad) reaches its limit
     ctrl = scenarios.hand_guiding_controller(panda, "rz")
-    twist = sa.StepForce([0, 0, 0, 0, 0, 1.0], time=0.1)  # moment about world z [N·m]
+    twist = sa.simulation.StepForce([0, 0, 0, 0, 0, 1.0], time=0.1)  # moment about world z [N·m]
     # the joint stops at 6.1 s (the twist's step raised the damping for its first 0.7 s) and
     # holds 0.05 rad from its limit while the twist goes on (before: past 5.3 s the
     # held-back reference, the guard and the saturated wrist started an oscillation the
     # divergence monitor stopped at 5.6 s)
-    log = sa.Simulator(ctrl, twist).run(8.5, scenarios.PANDA_Q0)
+    log = sa.simulation.Simulator(ctrl, twist).run(8.5, scenarios.PANDA_Q0)
     margin = np.minimum(log.q - panda.lower_limits, panda.upper_limits - log.q).min()
     assert margin > 0.5 * 0.05  # never closer than half the 0.05 rad margin [rad]
     assert log.flagged(sa.Status.JOINT_LIMIT).any()
@@ -421,7 +432,7 @@ def test_a_large_rotation_is_shaped_stably_onto_its_target(axis):
     # 6e-4 rad in 0.2 s and the Panda reference diverged (stopped by the monitor at 1.15 s)
     from sensorless_admittance import reference as shaping
 
-    task = sa.TaskSpace(("x", "y", "z", "rx", "ry", "rz"))
+    task = sa.task.TaskSpace(("x", "y", "z", "rx", "ry", "rz"))
     limits = sa.ReferenceLimits()
     params, rs, _, _ = shaping.reference_views(np.zeros(4096), np.zeros(64, np.int64), 0, 0, 6)
     for value, view in zip(

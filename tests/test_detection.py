@@ -10,17 +10,19 @@ from sensorless_admittance.app import scenarios
 
 
 def test_thresholds_default_to_frankas(panda, planar):
-    det = sa.CollisionDetector(panda, sa.CollisionThresholds())
-    below = np.array(sa.FRANKA_JOINT_THRESHOLDS) - 0.1
+    det = sa.detection.CollisionDetector(panda, sa.CollisionThresholds())
+    below = np.array(sa.detection.FRANKA_JOINT_THRESHOLDS) - 0.1
     assert det.check(below, np.full(6, 19.9)) == (False, False)
     assert det.check(np.r_[20.5, np.zeros(6)], np.zeros(6)) == (True, False)  # joint 1 contact
     assert det.check(np.zeros(7), np.r_[0, 0, 41.0, 0, 0, 0]) == (True, True)  # 41 N > 2 x 20
     assert det.check(np.zeros(7), np.r_[0, 0, 0, 0, 0, 30.0]) == (True, False)  # 30 > 25 N·m
-    two = sa.CollisionDetector(planar, sa.CollisionThresholds())
+    two = sa.detection.CollisionDetector(planar, sa.CollisionThresholds())
     assert two.check(np.array([1e3, 1e3]), np.zeros(2)) == (False, False)  # no joint levels
-    with pytest.raises(sa.ParameterError):
-        sa.CollisionDetector(planar, sa.CollisionThresholds(joint_contact=(1.0, 2.0, 3.0)))
-    with pytest.raises(sa.ParameterError):
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.detection.CollisionDetector(
+            planar, sa.CollisionThresholds(joint_contact=(1.0, 2.0, 3.0))
+        )
+    with pytest.raises(sa.exceptions.ParameterError):
         sa.CollisionThresholds(collision_factor=1.0)
 
 
@@ -33,8 +35,8 @@ def _push(force, seconds=1.5, deadband=None):
             mass=ctrl.admittance.mass, damping=ctrl.admittance.damping,
             stiffness=ctrl.admittance.stiffness, k1=100.0, k2=100.0, deadband=deadband,
         )  # fmt: skip
-    env = sa.StepForce([0.0, 0.0, force], time=0.2)
-    return ctrl, sa.Simulator(ctrl, env).run(seconds, scenarios.PANDA_Q0)
+    env = sa.simulation.StepForce([0.0, 0.0, force], time=0.2)
+    return ctrl, sa.simulation.Simulator(ctrl, env).run(seconds, scenarios.PANDA_Q0)
 
 
 def test_a_contact_is_flagged_and_the_hand_yields():
@@ -49,11 +51,11 @@ def test_a_collision_stops_the_task_and_the_hand_stays_compliant():
     robot = scenarios.panda_robot()
     ctrl = scenarios.panda_controller(robot)
     # a push growing to 60 N over 1 s, held to 2.5 s: past 40 N the reflex stops the task
-    ramp = sa.ScriptedPush([0.2, 1.2, 2.5], [np.zeros(6), [0, 0, -60.0, 0, 0, 0],
+    ramp = sa.simulation.ScriptedPush([0.2, 1.2, 2.5], [np.zeros(6), [0, 0, -60.0, 0, 0, 0],
                                             [0, 0, -60.0, 0, 0, 0]])  # fmt: skip
     p0 = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position
     away = {"position": p0 + [0.1, 0.0, 0.0]}  # asked for during the reflex: ignored
-    log = sa.Simulator(ctrl, ramp).run(
+    log = sa.simulation.Simulator(ctrl, ramp).run(
         4.0, scenarios.PANDA_Q0, reference=lambda t: away if t > 1.5 else {}
     )
     hit = np.flatnonzero(log.flagged(sa.Status.COLLISION))[0]
@@ -94,9 +96,9 @@ def test_the_reflex_lets_go_of_what_pins_the_hand():
     robot = scenarios.panda_robot()
     ctrl = scenarios.panda_controller(robot)
     p0 = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position
-    wall = sa.SpringDamperPlane(p0 + [0.0, 0.0, -0.01], [0.0, 0.0, 1.0], 1e5, 100.0)
+    wall = sa.simulation.SpringDamperPlane(p0 + [0.0, 0.0, -0.01], [0.0, 0.0, 1.0], 1e5, 100.0)
     down = lambda t: {"position": p0 - [0.0, 0.0, min(0.07, 0.05 * t)]}  # noqa: E731
-    log = sa.Simulator(ctrl, wall).run(3.0, scenarios.PANDA_Q0, reference=down)
+    log = sa.simulation.Simulator(ctrl, wall).run(3.0, scenarios.PANDA_Q0, reference=down)
     hit = np.flatnonzero(log.flagged(sa.Status.COLLISION))[0]
     assert ctrl.in_collision and log.flagged(sa.Status.COLLISION)[hit:].all()
     force = log.wrench[:, 2]
@@ -110,5 +112,5 @@ def test_a_deadband_keeps_a_small_force_from_moving_the_arm():
     _, log = _push(-10.0, seconds=1.5, deadband=2.0)
     sag = log.position[-1, 2] - log.position[0, 2]
     assert sag == pytest.approx(-(10.0 - 2.0) / scenarios.PANDA_STIFFNESS[2], rel=0.02)
-    with pytest.raises(sa.ParameterError):
+    with pytest.raises(sa.exceptions.ParameterError):
         _push(-1.0, deadband=-1.0)

@@ -15,7 +15,7 @@ GAZ_PHI3 = [0.039533, 0.025882, -0.04607, 0.036194, 0.026226, -0.021047, 0.00355
 
 
 def test_viscous_coulomb_against_hand_computed_values():
-    f = sa.ViscousCoulomb(viscous=[0.5, 0.0], coulomb=[0.3, 1.0], offset=[0.1, 0.0],
+    f = sa.friction.ViscousCoulomb(viscous=[0.5, 0.0], coulomb=[0.3, 1.0], offset=[0.1, 0.0],
                           velocity_scale=0.02)  # fmt: skip
     # joint 1 at 0.01 rad/s: 0.5 * 0.01 + 0.3 * tanh(0.5) + 0.1 = 0.2436351472 N·m
     # joint 2 at -1 rad/s: 1.0 * tanh(-50), -1 to double precision
@@ -24,7 +24,7 @@ def test_viscous_coulomb_against_hand_computed_values():
 
 
 def test_sigmoid_friction_is_gaz_et_al_and_zero_at_rest():
-    f = sa.panda_friction()
+    f = sa.friction.panda_friction()
     np.testing.assert_array_equal(f.phi1, GAZ_PHI1)
     np.testing.assert_array_equal(f.phi2, GAZ_PHI2)
     np.testing.assert_array_equal(f.phi3, GAZ_PHI3)
@@ -43,7 +43,10 @@ def test_sigmoid_friction_is_gaz_et_al_and_zero_at_rest():
 
 @pytest.mark.parametrize(
     "friction",
-    [sa.ViscousCoulomb(0.3, 0.5, 0.05, velocity_scale=0.05, nv=7), sa.panda_friction()],
+    [
+        sa.friction.ViscousCoulomb(0.3, 0.5, 0.05, velocity_scale=0.05, nv=7),
+        sa.friction.panda_friction(),
+    ],
     ids=["viscous_coulomb", "sigmoid"],
 )
 def test_friction_derivative_and_round_trip(friction):
@@ -51,33 +54,33 @@ def test_friction_derivative_and_round_trip(friction):
     h = 1e-6
     fd = (friction.torque(v + h) - friction.torque(v - h)) / (2 * h)
     np.testing.assert_allclose(friction.derivative(v), fd, rtol=1e-6, atol=1e-8)
-    again = sa.friction_from_dict(friction.to_dict())
+    again = sa.friction.friction_from_dict(friction.to_dict())
     assert again == friction
     np.testing.assert_array_equal(again.torque(v), friction.torque(v))
 
 
 def test_friction_errors():
-    with pytest.raises(sa.ParameterError):
-        sa.ViscousCoulomb(viscous=-1.0, nv=2)  # friction does not push
-    with pytest.raises(sa.ParameterError):
-        sa.ViscousCoulomb(viscous=0.1)  # how many joints?
-    with pytest.raises(sa.ShapeError):
-        sa.ViscousCoulomb(viscous=[0.1, 0.2], coulomb=[0.1, 0.2, 0.3])
-    with pytest.raises(sa.ParameterError):
-        sa.ViscousCoulomb(coulomb=0.1, velocity_scale=0.0, nv=2)
-    with pytest.raises(sa.ParameterError):
-        sa.friction_from_dict({"model": "lugre"})
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.friction.ViscousCoulomb(viscous=-1.0, nv=2)  # friction does not push
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.friction.ViscousCoulomb(viscous=0.1)  # how many joints?
+    with pytest.raises(sa.exceptions.ShapeError):
+        sa.friction.ViscousCoulomb(viscous=[0.1, 0.2], coulomb=[0.1, 0.2, 0.3])
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.friction.ViscousCoulomb(coulomb=0.1, velocity_scale=0.0, nv=2)
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.friction.friction_from_dict({"model": "lugre"})
 
 
 def test_a_robot_carries_its_friction(panda, planar):
-    rough = panda.with_friction(sa.panda_friction())
-    assert rough.friction == sa.panda_friction() and panda.friction is None
+    rough = panda.with_friction(sa.friction.panda_friction())
+    assert rough.friction == sa.friction.panda_friction() and panda.friction is None
     assert rough.with_axes(("z",)).friction == rough.friction  # kept by every copy
     assert rough.singularity_threshold == panda.singularity_threshold
-    with pytest.raises(sa.ShapeError):
-        planar.with_friction(sa.panda_friction())
+    with pytest.raises(sa.exceptions.ShapeError):
+        planar.with_friction(sa.friction.panda_friction())
     q, v = scenarios.PANDA_Q0, np.linspace(-0.5, 0.5, 7)
-    tau_f = sa.panda_friction().torque(v)
+    tau_f = sa.friction.panda_friction().torque(v)
     # the model term everywhere: the step's state, the single quantity, the plant
     np.testing.assert_allclose(rough.compute(q, v).nle, panda.compute(q, v).nle + tau_f,
                                atol=1e-12)  # fmt: skip
@@ -87,7 +90,7 @@ def test_a_robot_carries_its_friction(panda, planar):
     tau = np.full(7, 2.0)
     np.testing.assert_allclose(dyn.forward_dynamics(q, v, tau),
                                plain.forward_dynamics(q, v, tau - tau_f), atol=1e-9)  # fmt: skip
-    np.testing.assert_allclose(sa.Plant(rough).acceleration(0.0, q, v, tau),
+    np.testing.assert_allclose(sa.simulation.Plant(rough).acceleration(0.0, q, v, tau),
                                plain.forward_dynamics(q, v, tau - tau_f), atol=1e-9)  # fmt: skip
     np.testing.assert_allclose(dyn.momentum_terms(q, v), plain.momentum_terms(q, v) - tau_f,
                                atol=1e-12)  # fmt: skip
@@ -114,11 +117,11 @@ def test_a_payload_weighs_its_mass_at_its_centre_of_mass(panda):
     spun = panda.with_payload(mass, com, inertia=np.diag([0.01, 0.02, 0.03]))
     np.testing.assert_allclose(spun.gravity(q), loaded.gravity(q), atol=1e-12)
     assert np.linalg.norm(spun.mass_matrix(q) - loaded.mass_matrix(q)) > 1e-3
-    with pytest.raises(sa.ParameterError):
+    with pytest.raises(sa.exceptions.ParameterError):
         panda.with_payload(-1.0, com)
-    with pytest.raises(sa.FrameNotFoundError):
+    with pytest.raises(sa.exceptions.FrameNotFoundError):
         panda.with_payload(mass, com, frame="no_such_frame")
-    with pytest.raises(sa.ParameterError):
+    with pytest.raises(sa.exceptions.ParameterError):
         panda.with_payload(mass, com, inertia=-np.eye(3))
 
 
@@ -134,14 +137,14 @@ def _free_motion_force_error(controller_robot, plant_robot, duration=2.0):
             "position": start + s * 0.05 * np.array([np.sin(w * t), 1.0 - np.cos(w * t), 0.0]),
         }
 
-    log = sa.Simulator(ctrl, plant=plant_robot).run(duration, scenarios.PANDA_Q0,
+    log = sa.simulation.Simulator(ctrl, plant=plant_robot).run(duration, scenarios.PANDA_Q0,
                                                     reference=reference)  # fmt: skip
     tail = log.t > 0.5
     return float(np.sqrt(np.mean(np.sum(log.wrench_est[tail, :3] ** 2, axis=1))))
 
 
 def test_a_model_with_the_plant_friction_removes_its_force_error(panda):
-    rough = panda.with_friction(sa.panda_friction())
+    rough = panda.with_friction(sa.friction.panda_friction())
     blind = _free_motion_force_error(panda, rough)
     told = _free_motion_force_error(rough, rough)
     ideal = _free_motion_force_error(panda, panda)
@@ -154,7 +157,7 @@ def test_a_model_with_the_plant_friction_removes_its_force_error(panda):
 
 def test_tare_zeroes_an_unknown_payload_and_a_push_still_reads_right(panda):
     # an unknown 0.5 kg payload reads as a 4.9 N push down and the hand sags 4.9 mm
-    plant = sa.Plant(panda.with_payload(0.5, [0.0, 0.0, 0.1]))
+    plant = sa.simulation.Plant(panda.with_payload(0.5, [0.0, 0.0, 0.1]))
     ctrl = scenarios.panda_controller(panda)
     q, v = scenarios.PANDA_Q0.copy(), np.zeros(7)
     tau = ctrl.reset(q)
@@ -162,7 +165,7 @@ def test_tare_zeroes_an_unknown_payload_and_a_push_still_reads_right(panda):
 
     def run(seconds, push=0.0):
         nonlocal q, v, tau
-        plant.environment = sa.StepForce([0.0, 0.0, push], time=0.0)
+        plant.environment = sa.simulation.StepForce([0.0, 0.0, push], time=0.0)
         for _ in range(int(seconds / 1e-3)):
             q, v = plant.integrate(0.0, q, v, tau, 1e-4, 10)
             tau = ctrl.step(q)
@@ -182,15 +185,15 @@ def test_tare_zeroes_an_unknown_payload_and_a_push_still_reads_right(panda):
     v = np.full(7, 0.3)  # knocked: moving at 0.3 rad/s, no tare
     run(0.02)
     assert np.abs(ctrl.estimate.velocity).max() > 0.01
-    with pytest.raises(sa.NotAtRestError):
+    with pytest.raises(sa.exceptions.NotAtRestError):
         ctrl.tare()
-    with pytest.raises(sa.NotResetError):
+    with pytest.raises(sa.exceptions.NotResetError):
         scenarios.panda_controller(panda).tare()
 
 
 def test_dry_friction_holds_a_joint_below_its_static_level_and_slides_above(panda):
-    dry = sa.DryFriction(static=0.3, coulomb=0.2, nv=7)
-    plant = sa.Plant(panda.with_friction(dry))
+    dry = sa.friction.DryFriction(static=0.3, coulomb=0.2, nv=7)
+    plant = sa.simulation.Plant(panda.with_friction(dry))
     q0 = scenarios.PANDA_Q0.copy()
 
     def push_first_joint(extra, seconds=0.5):
@@ -210,7 +213,7 @@ def test_dry_friction_holds_a_joint_below_its_static_level_and_slides_above(pand
     a0 = plant.acceleration(0.0, q0, np.array([1e-2, 0, 0, 0, 0, 0, 0]), panda.gravity(q0)
                             + np.array([0.4, 0, 0, 0, 0, 0, 0]))  # fmt: skip
     assert a0[0] == pytest.approx((0.4 - 0.2) / M11, rel=1e-3)
-    assert sa.friction_from_dict(dry.to_dict()) == dry
+    assert sa.friction.friction_from_dict(dry.to_dict()) == dry
     # as a model term it is smooth: the most a function of the velocity can say
     np.testing.assert_allclose(dry.torque(np.array([1.0] * 7)), 0.2, rtol=1e-6)
 
@@ -220,14 +223,14 @@ def test_scaled_masses_scale_gravity_and_inertia(panda):
     q = scenarios.PANDA_Q0
     np.testing.assert_allclose(heavy.gravity(q), 1.1 * panda.gravity(q), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(heavy.mass_matrix(q), 1.1 * panda.mass_matrix(q), rtol=1e-12)
-    with pytest.raises(sa.ParameterError):
+    with pytest.raises(sa.exceptions.ParameterError):
         panda.with_scaled_masses(0.0)
 
 
 @pytest.mark.parametrize("observer", ["proposed", "eso", "esmo", "momentum"])
 def test_set_payload_takes_the_weight_off_the_estimate_without_a_torque_bump(panda, observer):
     com = [0.0, 0.0, 0.1]
-    plant = sa.Plant(panda.with_payload(0.5, com))
+    plant = sa.simulation.Plant(panda.with_payload(0.5, com))
     ctrl = scenarios.panda_controller(panda, observer)
     q, v = scenarios.PANDA_Q0.copy(), np.zeros(7)
     tau = ctrl.reset(q)
@@ -248,7 +251,7 @@ def test_set_payload_takes_the_weight_off_the_estimate_without_a_torque_bump(pan
 
 
 def test_set_payload_after_a_tare_leaves_the_admittance_input_alone(panda):
-    plant = sa.Plant(panda.with_payload(0.5, [0.0, 0.0, 0.1]))
+    plant = sa.simulation.Plant(panda.with_payload(0.5, [0.0, 0.0, 0.1]))
     ctrl = scenarios.panda_controller(panda)
     q, v = scenarios.PANDA_Q0.copy(), np.zeros(7)
     tau = ctrl.reset(q)
@@ -269,12 +272,12 @@ def test_set_payload_after_a_tare_leaves_the_admittance_input_alone(panda):
 
 def test_rebase_refuses_another_arm(panda, planar):
     obs = sa.NonlinearObserver(panda, 250.0)
-    with pytest.raises(sa.NotResetError):
+    with pytest.raises(sa.exceptions.NotResetError):
         obs.rebase(panda.with_payload(1.0, [0, 0, 0.1]), np.zeros(7))
     obs.reset(scenarios.PANDA_Q0)
-    with pytest.raises(sa.ModelMismatchError):
+    with pytest.raises(sa.exceptions.ModelMismatchError):
         obs.rebase(planar, np.zeros(2))
-    with pytest.raises(sa.ModelMismatchError):
+    with pytest.raises(sa.exceptions.ModelMismatchError):
         obs.rebase(panda.with_axes(("z",)), np.zeros(7))
     est = obs.rebase(panda.with_payload(1.0, [0, 0, 0.1]), panda.gravity(scenarios.PANDA_Q0))
     # at rest under the URDF's gravity torque, the heavier model sees the missing weight

@@ -75,7 +75,7 @@ def test_every_step_gives_bounded_torques_or_a_library_error(robots, case):
     q0 = lo + np.array(case["unit_q"][:n]) * (hi - lo)
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", sa.SensorlessAdmittanceWarning)
+            warnings.simplefilter("ignore", sa.exceptions.SensorlessAdmittanceWarning)
             params = {"gain": case["omega"]} if case["observer"] == "momentum" else {
                 "omega": case["omega"]}  # fmt: skip
             ctrl = sa.AdmittanceController(

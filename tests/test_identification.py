@@ -16,16 +16,16 @@ COM = np.array([0.02, -0.01, 0.08])  # in the TCP frame [m]
 def excited():
     """A Panda with Gaz friction and an unknown 0.5 kg payload, excited for 16 s."""
     robot = scenarios.panda_robot()
-    traj = sa.excitation_trajectory(robot, 16.0, seed=3, candidates=8)
-    plant = robot.with_friction(sa.panda_friction()).with_payload(0.5, COM)
-    record = sa.record_excitation(plant, robot, traj, substeps=4,
-                                  encoder=sa.Encoder(resolution=TWENTY_BITS))  # fmt: skip
+    traj = sa.identification.excitation_trajectory(robot, 16.0, seed=3, candidates=8)
+    plant = robot.with_friction(sa.friction.panda_friction()).with_payload(0.5, COM)
+    encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+    record = sa.identification.record_excitation(plant, robot, traj, substeps=4, encoder=encoder)
     return robot, traj, record
 
 
 def test_excitation_stays_in_the_limits_and_starts_and_ends_at_rest(panda):
-    traj = sa.excitation_trajectory(panda, 12.0, seed=1, candidates=4)
-    again = sa.excitation_trajectory(panda, 12.0, seed=1, candidates=4)
+    traj = sa.identification.excitation_trajectory(panda, 12.0, seed=1, candidates=4)
+    again = sa.identification.excitation_trajectory(panda, 12.0, seed=1, candidates=4)
     np.testing.assert_array_equal(traj.a, again.a)  # the seed fixes it
     t = np.linspace(0.0, 12.0, 12001)
     q, v, a = traj.sample(t)
@@ -44,20 +44,20 @@ def test_excitation_stays_in_the_limits_and_starts_and_ends_at_rest(panda):
     np.testing.assert_allclose(np.gradient(q, t, axis=0)[1:-1], v[1:-1], atol=2e-5)
     np.testing.assert_allclose(np.gradient(v, t, axis=0)[smooth], a[smooth], atol=2e-4)
     assert 1.0 <= traj.condition_number < 50.0
-    with pytest.raises(sa.ParameterError):
-        sa.excitation_trajectory(panda, 1.0)  # shorter than its ramps and one period
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.identification.excitation_trajectory(panda, 1.0)  # shorter than its ramps and one period
 
 
 def test_identification_recovers_the_payload_and_the_friction(excited):
     robot, _, record = excited
-    result = sa.identify(robot, record.t, record.q, record.tau, friction="sigmoid",
+    result = sa.identification.identify(robot, record.t, record.q, record.tau, friction="sigmoid",
                          payload_frame=robot.ee_frame)  # fmt: skip
     # measured: 0.50007 kg, 0.6 mm, torque residual 0.001-0.012 N·m, friction within
     # 0.029 N·m of the truth over ±1 rad/s (16 s of excitation, 20-bit encoders)
     assert result.payload.mass == pytest.approx(0.5, rel=0.03)  # [kg]
     assert np.linalg.norm(result.payload.com - COM) < 0.005  # [m]
     v = np.linspace(-1.0, 1.0, 201)[:, None] * np.ones(7)
-    truth = sa.panda_friction().torque(v)
+    truth = sa.friction.panda_friction().torque(v)
     assert np.abs(result.friction.torque(v) - truth).max() < 0.05  # [N·m] over ±1 rad/s
     rep = result.report
     assert np.all(rep.rms_per_joint < 0.05) and np.all(rep.rms_per_joint < 0.1 * rep.rms_before)
@@ -65,38 +65,42 @@ def test_identification_recovers_the_payload_and_the_friction(excited):
     assert rep.standard_errors["payload_m"] < 0.005  # [kg]
     model = result.apply(robot)
     q = scenarios.PANDA_Q0
-    truth_model = robot.with_friction(sa.panda_friction()).with_payload(0.5, COM)
+    truth_model = robot.with_friction(sa.friction.panda_friction()).with_payload(0.5, COM)
     np.testing.assert_allclose(model.gravity(q), truth_model.gravity(q), atol=0.02)  # [N·m]
 
 
 def test_viscous_coulomb_fit_and_errors(excited):
     robot, _, record = excited
-    result = sa.identify(robot, record.t, record.q, record.tau, friction="viscous_coulomb",
-                         payload_frame=robot.ee_frame)  # fmt: skip
-    assert isinstance(result.friction, sa.ViscousCoulomb)
+    result = sa.identification.identify(
+        robot, record.t, record.q, record.tau, friction="viscous_coulomb",
+        payload_frame=robot.ee_frame,
+    )  # fmt: skip
+    assert isinstance(result.friction, sa.friction.ViscousCoulomb)
     assert result.payload.mass == pytest.approx(0.5, rel=0.03)
     # a sigmoid seen as Coulomb + viscous + offset: close, not exact (measured: residual
     # 0.03-0.09 N·m, 2-22 % of the error before; 0.49 kg; the sigmoid fit: 0.001-0.012 N·m)
     rep = result.report
     assert np.all(rep.rms_per_joint < 0.1) and np.all(rep.rms_per_joint < 0.25 * rep.rms_before)
-    none = sa.identify(robot, record.t, record.q, record.tau, friction="viscous_coulomb")
+    none = sa.identification.identify(
+        robot, record.t, record.q, record.tau, friction="viscous_coulomb"
+    )
     assert none.payload is None
-    with pytest.raises(sa.ParameterError):
-        sa.identify(robot, record.t, record.q, record.tau, friction="lugre")
-    with pytest.raises(sa.ParameterError):
-        sa.identify(robot, record.t[:-1], record.q, record.tau)
-    with pytest.raises(sa.FrameNotFoundError):
-        sa.identify(robot, record.t, record.q, record.tau, payload_frame="nowhere")
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.identification.identify(robot, record.t, record.q, record.tau, friction="lugre")
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.identification.identify(robot, record.t[:-1], record.q, record.tau)
+    with pytest.raises(sa.exceptions.FrameNotFoundError):
+        sa.identification.identify(robot, record.t, record.q, record.tau, payload_frame="nowhere")
 
 
 def test_records_round_trip_and_bad_files(excited, tmp_path):
     _, _, record = excited
     path = record.save(tmp_path / "excitation.npz")
-    again = sa.ExcitationRecord.load(path)
+    again = sa.identification.ExcitationRecord.load(path)
     np.testing.assert_array_equal(again.q, record.q)
     np.testing.assert_array_equal(again.tau, record.tau)
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
-    with pytest.raises(sa.LogFileError):
-        sa.ExcitationRecord.load(tmp_path / "junk.npz")
-    with pytest.raises(sa.LogFileError):
-        sa.ExcitationRecord.load(tmp_path / "missing.npz")
+    with pytest.raises(sa.exceptions.LogFileError):
+        sa.identification.ExcitationRecord.load(tmp_path / "junk.npz")
+    with pytest.raises(sa.exceptions.LogFileError):
+        sa.identification.ExcitationRecord.load(tmp_path / "missing.npz")

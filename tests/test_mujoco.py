@@ -37,17 +37,19 @@ def test_joint_armature_damping_and_frictionloss_are_settable(panda):
                                atol=1e-10)  # fmt: skip
     np.testing.assert_allclose(plant.model.dof_damping, 0.5)
     np.testing.assert_allclose(plant.model.dof_frictionloss, 0.2)
-    with pytest.raises(sa.ParameterError, match="armature"):
+    with pytest.raises(sa.exceptions.ParameterError, match="armature"):
         MujocoPlant(panda, armature=-1.0)
 
 
 def test_the_closed_loop_on_mujoco_yields_force_over_stiffness():
     robot = scenarios.panda_robot()
-    push = sa.StepForce([0.0, 0.0, -10.0], time=0.2)
+    push = sa.simulation.StepForce([0.0, 0.0, -10.0], time=0.2)
     logs = {}
     for engine in ("pinocchio", "mujoco"):
         ctrl = scenarios.panda_controller(robot)
-        logs[engine] = sa.Simulator(ctrl, push, engine=engine).run(2.0, scenarios.PANDA_Q0)
+        logs[engine] = sa.simulation.Simulator(ctrl, push, engine=engine).run(
+            2.0, scenarios.PANDA_Q0
+        )
     log = logs["mujoco"]
     assert log.wrench_est[-1, 2] == pytest.approx(-10.0, rel=0.03)  # [N]
     sag = log.position[-1, 2] - log.position[0, 2]
@@ -59,22 +61,22 @@ def test_the_closed_loop_on_mujoco_yields_force_over_stiffness():
 
 
 def test_dry_friction_becomes_frictionloss_and_smooth_friction_a_passive_torque(panda):
-    xml = mjcf_from_robot(panda.with_friction(sa.DryFriction(0.3, viscous=0.1, nv=7)))
+    xml = mjcf_from_robot(panda.with_friction(sa.friction.DryFriction(0.3, viscous=0.1, nv=7)))
     assert xml.count('frictionloss="0.29999999999999999"') == 7 and 'damping="0.1' in xml
-    rough = panda.with_friction(sa.panda_friction())
+    rough = panda.with_friction(sa.friction.panda_friction())
     plant = MujocoPlant(rough, timestep=1e-4)
     q, v = scenarios.PANDA_Q0.copy(), np.full(7, 0.3)
     tau = rough.gravity(q)
     q1, v1 = plant.integrate(0.0, q, v, tau, 1e-4, 1)
-    lib = sa.Plant(rough)
+    lib = sa.simulation.Plant(rough)
     q2, v2 = lib.integrate(0.0, q, v, tau, 1e-4, 1)
     # one 0.1 ms step: MuJoCo holds the friction torque over its step, the library's RK4
     # evaluates it at every stage (measured: 7e-6 rad/s apart on joint 7)
     np.testing.assert_allclose(v1, v2, atol=2e-5)  # [rad/s]
     _, v0 = MujocoPlant(panda, timestep=1e-4).integrate(0.0, q, v, tau, 1e-4, 1)
     assert np.abs(v0 - v1).max() > 50 * 2e-5  # without the friction: far off [rad/s]
-    with pytest.raises(sa.ParameterError):
-        sa.Simulator(scenarios.panda_controller(panda), engine="bullet")
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.simulation.Simulator(scenarios.panda_controller(panda), engine="bullet")
 
 
 def test_cli_runs_the_demo_on_mujoco(tmp_path, capsys):
@@ -182,7 +184,7 @@ def test_a_push_at_a_body_point_is_mujocos_and_the_wall_is_where_it_was_placed(p
     from sensorless_admittance.simulation.mujoco_plant import MujocoPush, MujocoWall
 
     q0 = scenarios.PANDA_Q0
-    push = sa.StepForce([0.0, 5.0, -10.0], time=0.0)
+    push = sa.simulation.StepForce([0.0, 5.0, -10.0], time=0.0)
     # at the end-effector frame, MuJoCo's mj_applyFT and the library's J^T w agree
     a = MujocoPlant(panda, pushes=[MujocoPush(push, panda.ee_frame)])
     b = MujocoPlant(panda, push)
@@ -195,7 +197,7 @@ def test_a_push_at_a_body_point_is_mujocos_and_the_wall_is_where_it_was_placed(p
     elbow = MujocoPlant(panda, pushes=[MujocoPush(push, "panda_link4", (0.0, 0.0, 0.05))])
     _, ve = elbow.integrate(0.0, q0, np.zeros(7), tau, 1e-4, 50)
     assert np.abs(ve).max() > 1e-3 and not elbow.wrench(0.0, q0, np.zeros(7)).any()
-    with pytest.raises(sa.ParameterError, match="frame"):
+    with pytest.raises(sa.exceptions.ParameterError, match="frame"):
         MujocoPlant(panda, pushes=[MujocoPush(push, "no_such_link")])
     # a wall placed 10 mm from the hand is 10 mm from it; its face's width is horizontal
     p0 = panda.compute(q0, np.zeros(7)).position
@@ -206,7 +208,7 @@ def test_a_push_at_a_body_point_is_mujocos_and_the_wall_is_where_it_was_placed(p
     assert placed.point[0] < wall.point[0] and placed.normal == (-1.0, 0.0, 0.0)
     np.testing.assert_allclose(wall.axes()[:, 0], [0.0, -1.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(wall.axes()[:, 1], [0.0, 0.0, 1.0], atol=1e-12)
-    with pytest.raises(sa.ParameterError, match="normal"):
+    with pytest.raises(sa.exceptions.ParameterError, match="normal"):
         MujocoWall((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    with pytest.raises(sa.ParameterError, match="solref"):
+    with pytest.raises(sa.exceptions.ParameterError, match="solref"):
         MujocoWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), solref=(-0.02, 1.0))

@@ -19,9 +19,9 @@ VEL_TOL = 0.05  # steady-state velocity error, fraction of the peak joint speed
 def make(name, robot, omega):
     return {
         "proposed": lambda: sa.NonlinearObserver(robot, omega),
-        "eso": lambda: sa.ExtendedStateObserver(robot, omega),
-        "esmo": lambda: sa.ExtendedSlidingModeObserver(robot, omega, eta=2.0, eps=0.01),
-        "momentum": lambda: sa.MomentumObserver(robot, omega),
+        "eso": lambda: sa.observers.ExtendedStateObserver(robot, omega),
+        "esmo": lambda: sa.observers.ExtendedSlidingModeObserver(robot, omega, eta=2.0, eps=0.01),
+        "momentum": lambda: sa.observers.MomentumObserver(robot, omega),
     }[name]()
 
 
@@ -44,7 +44,11 @@ def drive(robot, observer, dt, duration=1.5, force=FORCE, t_force=0.3):
         rows.append((t + dt, est.wrench.copy(), f_true, est.velocity.copy(), v.copy()))
         wiggle = 0.3 * np.array([np.sin(2 * np.pi * 1.0 * t), np.cos(2 * np.pi * 1.5 * t)])
         hold = 20.0 * (Q0 - q) - 2.0 * v
-        comp = sa.RobotDynamics(robot).jacobian(q).T @ force[[0, 2]] if t + dt >= t_force else 0.0
+        comp = (
+            sa.dynamics.RobotDynamics(robot).jacobian(q).T @ force[[0, 2]]
+            if t + dt >= t_force
+            else 0.0
+        )
         tau = robot.gravity(q) - comp + hold + wiggle
     t = np.array([r[0] for r in rows])
     return t, *(np.array([r[i] for r in rows]) for i in range(1, 5))
@@ -87,9 +91,9 @@ def test_proposed_errors_shrink_with_omega(planar):
 def test_update_signature_has_no_velocity_input():
     for cls in (
         sa.NonlinearObserver,
-        sa.ExtendedStateObserver,
-        sa.ExtendedSlidingModeObserver,
-        sa.MomentumObserver,
+        sa.observers.ExtendedStateObserver,
+        sa.observers.ExtendedSlidingModeObserver,
+        sa.observers.MomentumObserver,
     ):
         assert list(inspect.signature(cls.update).parameters) == ["self", "q", "tau", "dt"]
 
@@ -107,7 +111,7 @@ def test_estimate_is_read_only_and_not_aliased(planar):
 
 
 def test_torque_is_mass_times_disturbance_and_wrench_inverts_jt(planar):
-    obs = sa.ExtendedStateObserver(planar, 100.0)
+    obs = sa.observers.ExtendedStateObserver(planar, 100.0)
     t, f_est, f_true, _, _ = drive(planar, obs, 1e-3, duration=0.6)
     st, est = obs.state, obs.estimate
     np.testing.assert_allclose(est.torque, st.M @ est.disturbance, rtol=1e-12, atol=1e-12)
@@ -119,26 +123,26 @@ def test_torque_is_mass_times_disturbance_and_wrench_inverts_jt(planar):
 
 def test_bad_input_is_refused(planar):
     obs = sa.NonlinearObserver(planar, 100.0)
-    with pytest.raises(sa.NotResetError, match="reset"):
+    with pytest.raises(sa.exceptions.NotResetError, match="reset"):
         obs.update(Q0, np.zeros(2), 1e-3)
     obs.reset(Q0)
-    with pytest.raises(sa.ShapeError, match=r"q must have shape \(2,\)"):
+    with pytest.raises(sa.exceptions.ShapeError, match=r"q must have shape \(2,\)"):
         obs.update(np.zeros(3), np.zeros(2), 1e-3)
-    with pytest.raises(sa.NonFiniteError):
+    with pytest.raises(sa.exceptions.NonFiniteError):
         obs.update(np.array([np.nan, 0.0]), np.zeros(2), 1e-3)
-    with pytest.raises(sa.ParameterError, match="dt"):
+    with pytest.raises(sa.exceptions.ParameterError, match="dt"):
         obs.update(Q0, np.zeros(2), 0.0)
-    with pytest.raises(sa.ParameterError, match="omega"):
+    with pytest.raises(sa.exceptions.ParameterError, match="omega"):
         sa.NonlinearObserver(planar, -1.0)
-    with pytest.raises(sa.ParameterError, match="mode"):
-        sa.ExtendedSlidingModeObserver(planar, 100.0, mode="max")
-    with pytest.raises(sa.InvalidArgumentError, match="robot must be a RobotModel"):
+    with pytest.raises(sa.exceptions.ParameterError, match="mode"):
+        sa.observers.ExtendedSlidingModeObserver(planar, 100.0, mode="max")
+    with pytest.raises(sa.exceptions.InvalidArgumentError, match="robot must be a RobotModel"):
         sa.NonlinearObserver("not a robot", 100.0)
-    assert issubclass(sa.InvalidArgumentError, TypeError)
+    assert issubclass(sa.exceptions.InvalidArgumentError, TypeError)
 
 
 def test_esmo_norm_mode_converges(planar):
-    obs = sa.ExtendedSlidingModeObserver(planar, 100.0, mode="norm")
+    obs = sa.observers.ExtendedSlidingModeObserver(planar, 100.0, mode="norm")
     t, f_est, f_true, _, _ = drive(planar, obs, 1e-3)
     tail = t > t[-1] - 0.3
     assert np.linalg.norm(f_est[tail] - f_true[tail], axis=1).max() < FORCE_TOL * np.linalg.norm(

@@ -77,7 +77,9 @@ def test_reference_step_of_10_cm_stays_within_effort_limits():
     robot = scenarios.panda_robot()
     ctrl = scenarios.panda_controller(robot)
     target = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position + [0.1, 0.0, 0.0]
-    log = sa.Simulator(ctrl).run(0.8, scenarios.PANDA_Q0, reference=lambda t: {"position": target})
+    log = sa.simulation.Simulator(ctrl).run(
+        0.8, scenarios.PANDA_Q0, reference=lambda t: {"position": target}
+    )
     assert np.all(np.abs(log.tau) <= robot.effort_limits)
     assert np.abs(log.wrench_est[:, :3]).max() < 1.0  # phantom force [N]
     np.testing.assert_allclose(log.position[-1], target, atol=1e-4)  # [m]
@@ -94,7 +96,9 @@ def test_presets_hold_an_unknown_2_kg_payload():
     # the unknown payload is seen as a 19.6 N downward force: the hand yields F/K, stably
     robot = scenarios.panda_robot()
     heavy = scenarios.with_payload(robot, 2.0, offset=0.1)  # 10 cm past the TCP
-    log = sa.Simulator(scenarios.panda_controller(robot), plant=heavy).run(1.5, scenarios.PANDA_Q0)
+    log = sa.simulation.Simulator(scenarios.panda_controller(robot), plant=heavy).run(
+        1.5, scenarios.PANDA_Q0
+    )
     assert np.all(np.abs(log.tau) <= robot.effort_limits)
     weight = 2.0 * 9.81  # [N]
     np.testing.assert_allclose(log.wrench_est[-1, 2], -weight, rtol=0.02)
@@ -106,12 +110,12 @@ def test_presets_press_a_stiff_wall_without_a_limit_cycle():
     # with critical damping the hand limit-cycled on walls of 1e5 N/m (30 N peak to peak)
     robot = scenarios.panda_robot()
     p0 = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position
-    wall = sa.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=1e5)  # touching the hand
+    wall = sa.simulation.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=1e5)  # touching the hand
     # the reference 5 mm into it at 20 mm/s (stepped there at the reference's limits it
     # peaks at 50 N, past the collision level, where it peaked at 30 N before the
     # contact-stability mechanism: damping raised in contact costs force, C_d v)
     press = lambda t: {"position": p0 - [0, 0, min(0.005, 0.02 * t)]}  # noqa: E731
-    log = sa.Simulator(scenarios.panda_controller(robot), wall).run(
+    log = sa.simulation.Simulator(scenarios.panda_controller(robot), wall).run(
         1.5, scenarios.PANDA_Q0, reference=press
     )
     assert not log.flagged(sa.Status.COLLISION).any()
@@ -127,7 +131,7 @@ def test_a_reference_far_down_keeps_every_joint_inside_its_limits():
     # before: a reference 0.6 m down took a joint 0.055 rad past its limit (then diverged)
     robot = scenarios.panda_robot()
     target = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position - [0.0, 0.0, 0.6]
-    log = sa.Simulator(scenarios.panda_controller(robot)).run(
+    log = sa.simulation.Simulator(scenarios.panda_controller(robot)).run(
         3.0, scenarios.PANDA_Q0, reference=lambda t: {"position": target}
     )
     inside = np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()
@@ -142,7 +146,7 @@ def test_a_reference_turned_far_about_z_is_followed():
     robot = scenarios.panda_robot()
     start = robot.compute(scenarios.PANDA_Q0, np.zeros(7))
     turned = pin.exp3(np.array([0.0, 0.0, 2.5])) @ start.rotation
-    log = sa.Simulator(scenarios.panda_controller(robot)).run(
+    log = sa.simulation.Simulator(scenarios.panda_controller(robot)).run(
         3.0, scenarios.PANDA_Q0, reference=lambda t: {"rotation": turned}
     )
     final = log.rotation[-1].reshape(3, 3)
@@ -158,7 +162,7 @@ def test_a_reference_out_of_reach_stops_the_hand_short_and_holds(offset):
     # rate limit the arm then oscillated and the run was stopped (out: 1.9 s, aside_up: 1.6 s)
     robot = scenarios.panda_robot()
     target = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position + offset
-    log = sa.Simulator(scenarios.panda_controller(robot)).run(
+    log = sa.simulation.Simulator(scenarios.panda_controller(robot)).run(
         3.5, scenarios.PANDA_Q0, reference=lambda t: {"position": target}
     )
     assert log.flagged(sa.Status.REFERENCE_SATURATED)[-1]  # it is out of reach

@@ -45,7 +45,7 @@ def test_compiled_is_chosen_by_default_and_by_the_environment(monkeypatch):
     monkeypatch.setenv("SENSORLESS_ADMITTANCE_STEP", "python")
     assert not scenarios.default_controller(robot).compiled
     monkeypatch.setenv("SENSORLESS_ADMITTANCE_STEP", "fast")
-    with pytest.raises(sa.ParameterError, match="SENSORLESS_ADMITTANCE_STEP"):
+    with pytest.raises(sa.exceptions.ParameterError, match="SENSORLESS_ADMITTANCE_STEP"):
         scenarios.default_controller(robot)
 
 
@@ -66,7 +66,7 @@ def test_both_speeds_step_alike():
 
 
 def test_a_part_without_a_kernel_keeps_the_python_step():
-    class Odd(sa.Friction):  # a friction model of no compiled form
+    class Odd(sa.friction.Friction):  # a friction model of no compiled form
         nv = 2
 
         def torque(self, v):
@@ -79,7 +79,7 @@ def test_a_part_without_a_kernel_keeps_the_python_step():
             return {"model": "odd"}
 
     robot = scenarios.planar_robot().with_friction(Odd())
-    with pytest.raises(sa.ParameterError, match="cannot evaluate Odd"):
+    with pytest.raises(sa.exceptions.ParameterError, match="cannot evaluate Odd"):
         sa.AdmittanceController(robot, sa.NonlinearObserver(robot, 100.0), dt=1e-3,
                                 compiled=True, **scenarios.PAPER_GAINS)  # fmt: skip
 
@@ -93,9 +93,9 @@ def test_a_bad_sample_is_refused_and_changes_nothing():
         ctrl.step(q0 + 1e-4)
     bad = q0.copy()
     bad[3] = np.nan
-    with pytest.raises(sa.NonFiniteError):
+    with pytest.raises(sa.exceptions.NonFiniteError):
         a.step(bad)
-    with pytest.raises(sa.ShapeError):
+    with pytest.raises(sa.exceptions.ShapeError):
         a.step(q0[:3])
     tau = a.step(list(q0))  # any sequence of numbers is a sample
     assert np.array_equal(tau, b.step(q0))  # as if the refused samples had not come

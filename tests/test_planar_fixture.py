@@ -56,12 +56,18 @@ def test_dynamics_match_closed_form(planar, states):
         np.testing.assert_allclose(st.M, mass, rtol=0, atol=TOL)
         np.testing.assert_allclose(planar.mass_matrix(q), mass, rtol=0, atol=TOL)
         np.testing.assert_allclose(
-            sa.RobotDynamics(planar).inverse_mass_matrix(q) @ mass, np.eye(2), rtol=0, atol=TOL
+            sa.dynamics.RobotDynamics(planar).inverse_mass_matrix(q) @ mass,
+            np.eye(2),
+            rtol=0,
+            atol=TOL,
         )
         np.testing.assert_allclose(st.nle, coriolis @ dq + gravity, rtol=0, atol=TOL)
         np.testing.assert_allclose(planar.gravity(q), gravity, rtol=0, atol=TOL)
         np.testing.assert_allclose(
-            sa.RobotDynamics(planar).coriolis_matrix(q, dq) @ dq, coriolis @ dq, rtol=0, atol=TOL
+            sa.dynamics.RobotDynamics(planar).coriolis_matrix(q, dq) @ dq,
+            coriolis @ dq,
+            rtol=0,
+            atol=TOL,
         )
 
 
@@ -72,17 +78,19 @@ def test_kinematics_match_closed_form(planar, states):
         np.testing.assert_allclose(st.position[[0, 2]], pos, rtol=0, atol=TOL)
         assert abs(st.position[1]) < TOL  # the arm stays in the x-z plane
         np.testing.assert_allclose(st.J, jac, rtol=0, atol=TOL)
-        np.testing.assert_allclose(sa.RobotDynamics(planar).jacobian(q), jac, rtol=0, atol=TOL)
+        np.testing.assert_allclose(
+            sa.dynamics.RobotDynamics(planar).jacobian(q), jac, rtol=0, atol=TOL
+        )
         np.testing.assert_allclose(st.Jdot_v, jdot_dq, rtol=0, atol=TOL)
         np.testing.assert_allclose(
-            sa.RobotDynamics(planar).jacobian_dot_times_v(q, dq), jdot_dq, rtol=0, atol=TOL
+            sa.dynamics.RobotDynamics(planar).jacobian_dot_times_v(q, dq), jdot_dq, rtol=0, atol=TOL
         )
 
 
 def test_mdot_minus_2c_is_skew(planar, states):
     for q, dq in states:
         _, _, _, _, _, _, mdot = closed_form(q, dq)
-        c = sa.RobotDynamics(planar).coriolis_matrix(q, dq)
+        c = sa.dynamics.RobotDynamics(planar).coriolis_matrix(q, dq)
         n = mdot - 2 * c
         np.testing.assert_allclose(n, -n.T, rtol=0, atol=TOL)
 
@@ -94,6 +102,6 @@ def test_forward_dynamics_with_wrench_matches_closed_form(planar, states):
         tau = rng.normal(size=2)
         f_xz = rng.normal(size=2) * 10
         wrench = np.array([f_xz[0], 0.0, f_xz[1], 0.0, 0.0, 0.0])
-        ddq = sa.RobotDynamics(planar).forward_dynamics(q, dq, tau, wrench)
+        ddq = sa.dynamics.RobotDynamics(planar).forward_dynamics(q, dq, tau, wrench)
         expected = np.linalg.solve(mass, tau + jac.T @ f_xz - coriolis @ dq - gravity)
         np.testing.assert_allclose(ddq, expected, rtol=0, atol=1e-9)

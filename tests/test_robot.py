@@ -31,8 +31,8 @@ def test_axis_selection_picks_rows(panda):
     sub = sa.RobotModel.from_example_robot_data("panda", axes=("z", "x", "rz"))
     q = pin.randomConfiguration(panda.model)
     np.testing.assert_allclose(
-        sa.RobotDynamics(sub).jacobian(q),
-        sa.RobotDynamics(panda).frame_jacobian(q)[[2, 0, 5]],
+        sa.dynamics.RobotDynamics(sub).jacobian(q),
+        sa.dynamics.RobotDynamics(panda).frame_jacobian(q)[[2, 0, 5]],
         atol=1e-14,
     )
     sub2 = sa.RobotModel.from_example_robot_data("panda", axes="x,y,z")
@@ -47,7 +47,7 @@ def test_jacobian_and_jdot_match_finite_differences(panda):
         v = rng.normal(size=7)
         st = panda.compute(q, v)
         q_plus = pin.integrate(panda.model, q, v * h)
-        p_plus = sa.RobotDynamics(panda).ee_pose(q_plus)
+        p_plus = sa.dynamics.RobotDynamics(panda).ee_pose(q_plus)
         lin = (p_plus.translation - st.position) / h
         ang = pin.log3(p_plus.rotation @ st.rotation.T) / h
         np.testing.assert_allclose(st.J @ v, np.concatenate((lin, ang)), rtol=0, atol=FD_TOL * 10)
@@ -62,15 +62,21 @@ def test_state_matches_individual_calls(panda):
     st = panda.compute(q, v)
     np.testing.assert_allclose(st.M, panda.mass_matrix(q), atol=1e-12)
     np.testing.assert_allclose(
-        sa.RobotDynamics(panda).inverse_mass_matrix(q) @ st.M, np.eye(7), atol=1e-9
+        sa.dynamics.RobotDynamics(panda).inverse_mass_matrix(q) @ st.M, np.eye(7), atol=1e-9
     )
     tau = np.linspace(2.0, -3.0, 7)
     np.testing.assert_allclose(
-        st.acceleration(tau), sa.RobotDynamics(panda).forward_dynamics(q, v, tau), atol=1e-9
+        st.acceleration(tau),
+        sa.dynamics.RobotDynamics(panda).forward_dynamics(q, v, tau),
+        atol=1e-9,
     )
-    np.testing.assert_allclose(st.nle, sa.RobotDynamics(panda).nonlinear_effects(q, v), atol=1e-12)
     np.testing.assert_allclose(
-        st.nle, sa.RobotDynamics(panda).coriolis_matrix(q, v) @ v + panda.gravity(q), atol=1e-10
+        st.nle, sa.dynamics.RobotDynamics(panda).nonlinear_effects(q, v), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        st.nle,
+        sa.dynamics.RobotDynamics(panda).coriolis_matrix(q, v) @ v + panda.gravity(q),
+        atol=1e-10,
     )
     sigma = np.linalg.svd(st.J, compute_uv=False).min()
     assert st.sigma_min == pytest.approx(sigma, rel=1e-6, abs=1e-9)
@@ -93,26 +99,28 @@ def test_callers_model_is_copied(planar):
 
 
 def test_missing_urdf():
-    with pytest.raises(sa.ModelLoadError, match="not found"):
+    with pytest.raises(sa.exceptions.ModelLoadError, match="not found"):
         sa.RobotModel.from_urdf("/no/such/robot.urdf", "ee")
 
 
 def test_unparsable_urdf(tmp_path):
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'></robot>")
-    with pytest.raises(sa.ModelLoadError):
+    with pytest.raises(sa.exceptions.ModelLoadError):
         sa.RobotModel.from_urdf(bad, "a")
 
 
 def test_unknown_frame_lists_valid_ones():
-    with pytest.raises(sa.FrameNotFoundError, match='frame "tool0" not in model') as info:
+    with pytest.raises(
+        sa.exceptions.FrameNotFoundError, match='frame "tool0" not in model'
+    ) as info:
         sa.RobotModel.from_urdf(PLANAR_URDF, "tool0")
     assert "ee" in info.value.valid
     assert "ee" in str(info.value)
 
 
 def test_unknown_locked_joint():
-    with pytest.raises(sa.FrameNotFoundError, match="joint"):
+    with pytest.raises(sa.exceptions.FrameNotFoundError, match="joint"):
         sa.RobotModel.from_urdf(PLANAR_URDF, "ee", locked_joints=["elbow"])
 
 
@@ -122,25 +130,25 @@ def test_locked_joint_reduces_model():
 
 
 def test_unknown_robot_name():
-    with pytest.raises(sa.ModelLoadError, match="robots are"):
+    with pytest.raises(sa.exceptions.ModelLoadError, match="robots are"):
         sa.RobotModel.from_example_robot_data("no_such_robot", "ee")
 
 
 @pytest.mark.parametrize("axes", [("x", "w"), ("x", "x"), ()])
 def test_bad_axes(axes):
-    with pytest.raises(sa.InvalidAxisError):
+    with pytest.raises(sa.exceptions.InvalidAxisError):
         sa.RobotModel.from_urdf(PLANAR_URDF, "ee", axes=axes)
 
 
 def test_wrong_length_and_non_finite(planar):
-    with pytest.raises(sa.ShapeError, match=r"\(2,\)"):
+    with pytest.raises(sa.exceptions.ShapeError, match=r"\(2,\)"):
         planar.compute(np.zeros(3), np.zeros(2))
-    with pytest.raises(sa.ShapeError):
+    with pytest.raises(sa.exceptions.ShapeError):
         planar.compute(np.zeros(2), np.zeros(1))
-    with pytest.raises(sa.NonFiniteError):
+    with pytest.raises(sa.exceptions.NonFiniteError):
         planar.compute(np.array([0.0, np.inf]), np.zeros(2))
-    with pytest.raises(sa.ShapeError):
-        sa.RobotDynamics(planar).forward_dynamics(
+    with pytest.raises(sa.exceptions.ShapeError):
+        sa.dynamics.RobotDynamics(planar).forward_dynamics(
             np.zeros(2), np.zeros(2), np.zeros(2), wrench=np.zeros(5)
         )
 
@@ -151,7 +159,7 @@ def test_continuous_joint_refused(tmp_path):
     )
     path = tmp_path / "cont.urdf"
     path.write_text(text)
-    with pytest.raises(sa.UnsupportedJointError, match="joint2") as info:
+    with pytest.raises(sa.exceptions.UnsupportedJointError, match="joint2") as info:
         sa.RobotModel.from_urdf(path, "ee")
     assert info.value.joints == ["joint2"]
 
@@ -163,11 +171,11 @@ def test_ints_accepted(planar):
 
 def test_robot_data_folder_override(monkeypatch, tmp_path):
     monkeypatch.setenv(robot_data.ENV_VAR, str(tmp_path / "missing"))
-    with pytest.raises(sa.ModelLoadError, match="not a folder"):
+    with pytest.raises(sa.exceptions.ModelLoadError, match="not a folder"):
         robot_data.robots_dir()
     monkeypatch.setenv(robot_data.ENV_VAR, str(tmp_path))
     assert robot_data.robots_dir() == tmp_path
-    with pytest.raises(sa.ModelLoadError, match="robots are"):
+    with pytest.raises(sa.exceptions.ModelLoadError, match="robots are"):
         robot_data.urdf_path("panda")  # not in the empty override folder
 
 
@@ -197,8 +205,8 @@ def test_every_public_error_derives_from_the_library_base():
     assert len(errors) >= 12
     for cls in errors:
         assert issubclass(cls, sa.SensorlessAdmittanceError), cls
-    assert issubclass(sa.NotResetError, RuntimeError)
-    assert issubclass(sa.DivergenceError, FloatingPointError)
+    assert issubclass(sa.exceptions.NotResetError, RuntimeError)
+    assert issubclass(sa.exceptions.DivergenceError, FloatingPointError)
 
 
 def test_robot_model_is_not_mutated_by_its_users(panda):

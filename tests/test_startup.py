@@ -45,9 +45,9 @@ def test_numba_loads_with_the_first_compiled_plant():
         "import sys\n"
         "import sensorless_admittance as sa\n"
         f"robot = sa.RobotModel.from_urdf({URDF!r}, 'ee', axes=('x', 'z'))\n"
-        "plant = sa.Plant(robot, sa.StepForce([0, 0, 1.0]), compiled=False)\n"
+        "plant = sa.simulation.Plant(robot, sa.simulation.StepForce([0, 0, 1.0]), compiled=False)\n"
         "print(plant.unsupported(), 'numba' in sys.modules)\n"
-        "plant = sa.Plant(robot, sa.StepForce([0, 0, 1.0]))\n"
+        "plant = sa.simulation.Plant(robot, sa.simulation.StepForce([0, 0, 1.0]))\n"
         "print(plant.compiled, 'numba' in sys.modules)\n"
     )
     assert fresh(code) == ["None False", "True True"]
@@ -60,11 +60,11 @@ def test_without_numba_the_plant_says_so_and_runs_in_python():
         "import numpy as np\n"
         "import sensorless_admittance as sa\n"
         f"robot = sa.RobotModel.from_urdf({URDF!r}, 'ee', axes=('x', 'z'))\n"
-        "plant = sa.Plant(robot, sa.StepForce([0, 0, 1.0]))\n"
+        "plant = sa.simulation.Plant(robot, sa.simulation.StepForce([0, 0, 1.0]))\n"
         "print(plant.compiled, plant.unsupported())\n"
         "try:\n"
-        "    sa.Plant(robot, compiled=True)\n"
-        "except sa.ParameterError as exc:\n"
+        "    sa.simulation.Plant(robot, compiled=True)\n"
+        "except sa.exceptions.ParameterError as exc:\n"
         "    print('numba is not installed' in str(exc))\n"
         "print(plant.wrench(0.0, np.zeros(2), np.zeros(2))[2])\n"
     )

@@ -20,7 +20,7 @@ def push(case):
     )
     ctrl = sa.AdmittanceController(robot, obs, mass=2.0, damping=100.0, stiffness=case["k"],
                                    k1=200.0, k2=200.0, dt=1e-3, contact_stability=None)  # fmt: skip
-    log = sa.Simulator(ctrl, sa.StepForce([10.0, 0.0, 0.0], time=0.1)).run(
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([10.0, 0.0, 0.0], time=0.1)).run(
         1.2, scenarios.planar_ik(*scenarios.PAPER_TARGET)
     )
     return {"displacement": float(log.displacement[-1, 0]), "force": float(log.wrench_est[-1, 0])}

@@ -158,7 +158,7 @@ def test_live_viewer_starts_serves_and_stops(planar_run):
 def test_missing_meshcat_gives_install_hint(planar, monkeypatch):
     monkeypatch.setitem(sys.modules, "meshcat", None)  # import meshcat now raises ImportError
     with pytest.raises(
-        sa.OptionalDependencyError, match=r"pip install \"sensorless-admittance\[viz\]\""
+        sa.exceptions.OptionalDependencyError, match=r"pip install \"sensorless-admittance\[viz\]\""
     ):
         Viewer(planar)
 
@@ -167,7 +167,7 @@ def test_environment_drawing_and_display_validate(planar_run):
     robot, scenario, _ = planar_run
     with Viewer(robot) as viewer:
         viewer.draw_environment(scenario.environment)
-        with pytest.raises(sa.ShapeError):
+        with pytest.raises(sa.exceptions.ShapeError):
             viewer.display(np.zeros(5))
 
 
@@ -177,7 +177,7 @@ def test_no_server_at_the_given_address_is_a_clear_error(planar):
     with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    with pytest.raises(sa.ViewerError, match="no meshcat server answers"):
+    with pytest.raises(sa.exceptions.ViewerError, match="no meshcat server answers"):
         Viewer(planar, zmq_url=f"tcp://127.0.0.1:{port}", timeout=0.5)
 
 
@@ -206,7 +206,7 @@ def test_missing_meshes_are_a_clear_error(tmp_path):
     path.write_text(text)
     robot = sa.RobotModel.from_urdf(path, "ee", axes=("x", "z"))  # dynamics need no meshes
     before = subprocess.run(["pgrep", "-fc", "meshcat.servers"], capture_output=True, text=True)
-    with pytest.raises(sa.ModelLoadError, match="package_dirs"):
+    with pytest.raises(sa.exceptions.ModelLoadError, match="package_dirs"):
         Viewer(robot)
     after = subprocess.run(["pgrep", "-fc", "meshcat.servers"], capture_output=True, text=True)
     assert after.stdout == before.stdout  # no server was started for nothing

@@ -7,97 +7,44 @@ positions only: an observer returns the velocity ``x̂2`` and the disturbance
 estimate into a commanded trajectory ``x_c``; an inner backstepping loop
 makes the end effector follow it (Dao, Kwak & Ahn, ICMT 2022).
 
-Layout: the control core at the top level (robot model, task space,
-dynamics, observers, admittance, backstepping, controller);
-:mod:`sensorless_admittance.simulation` closes the loop in simulation;
-:mod:`sensorless_admittance.visualization` draws it in meshcat (optional);
+The top level holds what a control loop needs: the robot model, the
+controller and its settings, an observer (by name, or the paper's), the
+status and the targets. The rest is in its module: the observers
+(:mod:`~sensorless_admittance.observers`), errors
+(:mod:`~sensorless_admittance.exceptions`), friction models
+(:mod:`~sensorless_admittance.friction`), identification
+(:mod:`~sensorless_admittance.identification`), simulation
+(:mod:`~sensorless_admittance.simulation`), the parts of the step
+(:mod:`~sensorless_admittance.pipeline` lists them) and the meshcat viewer
+(:mod:`~sensorless_admittance.visualization`, optional);
 :mod:`sensorless_admittance.app` holds the scenarios, summaries, plots and the
 command line, and is not loaded by ``import sensorless_admittance``.
 """
 
 import logging
 
-from .admittance import AdmittanceFilter, AdmittanceState
-from .backstepping import BacksteppingLoop, InnerLoopOutput
+from . import admittance as admittance  # the modules the rest is reached through
+from . import backstepping as backstepping
+from . import detection as detection
+from . import dynamics as dynamics
+from . import exceptions as exceptions
+from . import friction as friction
+from . import identification as identification
+from . import observers as observers
+from . import pipeline as pipeline
+from . import simulation as simulation
+from . import stability as stability
+from . import task as task
 from .controller import AdmittanceController
-from .detection import FRANKA_JOINT_THRESHOLDS, CollisionDetector, CollisionThresholds
-from .dynamics import RobotDynamics, RobotState
-from .exceptions import (
-    DivergenceError,
-    FrameNotFoundError,
-    InvalidArgumentError,
-    InvalidAxisError,
-    LogFileError,
-    ModelLoadError,
-    ModelMismatchError,
-    NonFiniteError,
-    NotAtRestError,
-    NotResetError,
-    OptionalDependencyError,
-    OwnershipError,
-    ParameterError,
-    ParameterWarning,
-    SensorlessAdmittanceError,
-    SensorlessAdmittanceWarning,
-    ShapeError,
-    SimulationInterrupted,
-    SingularityWarning,
-    UnsupportedJointError,
-    ViewerError,
-)
-from .friction import (
-    DryFriction,
-    Friction,
-    SigmoidFriction,
-    ViscousCoulomb,
-    friction_from_dict,
-    panda_friction,
-)
-from .identification import (
-    ExcitationRecord,
-    ExcitationTrajectory,
-    IdentificationResult,
-    IdentifiedPayload,
-    ValidationReport,
-    excitation_trajectory,
-    identify,
-    record_excitation,
-)
-from .observers import (
-    OBSERVERS,
-    ExtendedSlidingModeObserver,
-    ExtendedStateObserver,
-    MomentumObserver,
-    NonlinearObserver,
-    Observer,
-    ObserverEstimate,
-    available_observers,
-    make_observer,
-)
+from .detection import CollisionThresholds
+from .exceptions import SensorlessAdmittanceError
+from .observers import NonlinearObserver, ObserverEstimate, available_observers, make_observer
 from .reference import ReferenceLimits, TaskTarget
 from .robot import RobotModel
 from .robot_data import planar_2dof_urdf
-from .simulation import (
-    CompositeEnvironment,
-    DivergenceMonitor,
-    DivergenceWatch,
-    Encoder,
-    Environment,
-    NoContact,
-    Plant,
-    ScriptedPush,
-    SimulationLog,
-    Simulator,
-    SpringDamperPlane,
-    StepForce,
-    SweepCaseError,
-    SweepResult,
-    grid,
-    sweep,
-)
-from .stability import ContactStability, ContactStabilizer
+from .stability import ContactStability
 from .status import Status
-from .task import AXIS_NAMES, TaskSpace
+from .task import AXIS_NAMES
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -105,82 +52,17 @@ __version__ = "0.1.0"
 
 __all__ = [
     "AXIS_NAMES",
-    "FRANKA_JOINT_THRESHOLDS",
-    "OBSERVERS",
     "AdmittanceController",
-    "AdmittanceFilter",
-    "AdmittanceState",
-    "BacksteppingLoop",
-    "CollisionDetector",
     "CollisionThresholds",
-    "CompositeEnvironment",
     "ContactStability",
-    "ContactStabilizer",
-    "DivergenceError",
-    "DivergenceMonitor",
-    "DivergenceWatch",
-    "DryFriction",
-    "Encoder",
-    "Environment",
-    "ExcitationRecord",
-    "ExcitationTrajectory",
-    "ExtendedSlidingModeObserver",
-    "ExtendedStateObserver",
-    "FrameNotFoundError",
-    "Friction",
-    "IdentificationResult",
-    "IdentifiedPayload",
-    "InnerLoopOutput",
-    "InvalidArgumentError",
-    "InvalidAxisError",
-    "LogFileError",
-    "ModelLoadError",
-    "ModelMismatchError",
-    "MomentumObserver",
-    "NoContact",
-    "NonFiniteError",
     "NonlinearObserver",
-    "NotAtRestError",
-    "NotResetError",
-    "Observer",
     "ObserverEstimate",
-    "OptionalDependencyError",
-    "OwnershipError",
-    "ParameterError",
-    "ParameterWarning",
-    "Plant",
     "ReferenceLimits",
-    "RobotDynamics",
     "RobotModel",
-    "RobotState",
-    "ScriptedPush",
     "SensorlessAdmittanceError",
-    "SensorlessAdmittanceWarning",
-    "ShapeError",
-    "SigmoidFriction",
-    "SimulationInterrupted",
-    "SimulationLog",
-    "Simulator",
-    "SingularityWarning",
-    "SpringDamperPlane",
     "Status",
-    "StepForce",
-    "SweepCaseError",
-    "SweepResult",
-    "TaskSpace",
     "TaskTarget",
-    "UnsupportedJointError",
-    "ValidationReport",
-    "ViewerError",
-    "ViscousCoulomb",
     "available_observers",
-    "excitation_trajectory",
-    "friction_from_dict",
-    "grid",
-    "identify",
     "make_observer",
-    "panda_friction",
     "planar_2dof_urdf",
-    "record_excitation",
-    "sweep",
 ]

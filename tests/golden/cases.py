@@ -30,7 +30,7 @@ class Case:
     build: Callable[[bool], sa.AdmittanceController]
     q0: np.ndarray
     duration: float
-    environment: Callable[[], sa.Environment | None] = lambda: None
+    environment: Callable[[], sa.simulation.Environment | None] = lambda: None
     reference: Callable[[float], dict] | None = None
     events: dict[int, Callable[[sa.AdmittanceController], Any]] = field(default_factory=dict)
     glitches: dict[int, np.ndarray] = field(default_factory=dict)  # step: added to q
@@ -40,7 +40,7 @@ class Case:
         """The measured positions of a closed-loop run of the numpy controller."""
         ctrl = self.build(False)
         env = self.environment()
-        sim = sa.Simulator(ctrl, env, divergence=None)
+        sim = sa.simulation.Simulator(ctrl, env, divergence=None)
         # the events happen in the run too, at the step they happen in the replay
         steps = {"k": 0}
 
@@ -79,7 +79,7 @@ def _panda(observer: str = "proposed", axes=sa.AXIS_NAMES, robot=None, **kwargs)
 
 
 def _push(force, time=0.2):
-    return lambda: sa.StepForce(force, time=time)
+    return lambda: sa.simulation.StepForce(force, time=time)
 
 
 PAPER_Q0 = scenarios.planar_ik(0.4, 0.2)
@@ -87,9 +87,11 @@ PAPER_Q0 = scenarios.planar_ik(0.4, 0.2)
 
 def _cases() -> dict[str, Case]:
     panda_q0 = np.array(scenarios.PANDA_Q0, float)
-    friction_robot = scenarios.panda_robot(sa.AXIS_NAMES).with_friction(sa.panda_friction())
+    friction_robot = scenarios.panda_robot(sa.AXIS_NAMES).with_friction(
+        sa.friction.panda_friction()
+    )
     planar = scenarios.planar_robot()
-    viscous = planar.with_friction(sa.ViscousCoulomb(0.5, 0.3, 0.05, nv=2))
+    viscous = planar.with_friction(sa.friction.ViscousCoulomb(0.5, 0.3, 0.05, nv=2))
     cases = {
         f"paper-{obs}": Case(_paper(obs), PAPER_Q0, 0.8, _push([10.0, 0, -5.0, 0, 0, 0], 0.3))
         for obs in ("proposed", "eso", "esmo", "momentum")
@@ -190,7 +192,7 @@ def _cases() -> dict[str, Case]:
 
 def _esmo_norm(robot):
     def build(compiled: bool) -> sa.AdmittanceController:
-        obs = sa.ExtendedSlidingModeObserver(robot, 100.0, mode="norm")
+        obs = sa.observers.ExtendedSlidingModeObserver(robot, 100.0, mode="norm")
         return sa.AdmittanceController(robot, obs, dt=1e-3, compiled=compiled,
                                        **scenarios.PAPER_GAINS)  # fmt: skip
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .._jit import compile_entry, entry_point, kernel, layout
+from .._jit import compile_entry, entry_point, layout
 from .._jit import take as _take
 from .._jit import take2 as _take2
 from .._linalg import chol_solve as _chol_solve
@@ -470,11 +470,10 @@ def integrate(t: float, h: float, steps: int, q: np.ndarray, v: np.ndarray, tau:
         vs[j] = v0[j]
 
 
-layout(views)
-layout(_v)
-for _fn in (_kinematics, _wrench, _inertia_times, _accelerate, motion, wrench, acceleration,
-            integrate):  # fmt: skip
-    kernel(_fn)
+# every one cuts its views itself (_v): all with numba's runtime, which views need
+for _fn in (views, _v, _kinematics, _wrench, _inertia_times, _accelerate, motion, wrench,
+            acceleration, integrate):  # fmt: skip
+    layout(_fn)
 
 _VEC = "float64[::1]"
 _ENTRIES = f'''"""Entry points of the compiled plant (made by sensorless_admittance.simulation)."""

@@ -17,8 +17,20 @@ import sensorless_admittance as sa
 
 OUT = Path(__file__).resolve().parent / "api.md"
 MODULES = {
+    # None: the module's __all__
+    "sensorless_admittance.observers": None,
+    "sensorless_admittance.exceptions": None,
+    "sensorless_admittance.friction": None,
+    "sensorless_admittance.identification": None,
+    "sensorless_admittance.simulation": None,
+    "sensorless_admittance.admittance": ["AdmittanceFilter", "AdmittanceState"],
+    "sensorless_admittance.backstepping": ["BacksteppingLoop", "InnerLoopOutput"],
+    "sensorless_admittance.dynamics": ["RobotDynamics", "RobotState"],
+    "sensorless_admittance.task": ["TaskSpace"],
+    "sensorless_admittance.detection": ["CollisionDetector", "FRANKA_JOINT_THRESHOLDS"],
+    "sensorless_admittance.stability": ["ContactStabilizer"],
     "sensorless_admittance.supervision": ["MeasurementSupervisor"],
-    "sensorless_admittance.compiled": ["CompiledStep", "numba_available", "unsupported"],
+    "sensorless_admittance.pipeline": ["observe", "control", "compile_step", "Step"],
     "sensorless_admittance.limits": ["JointLimitGuard"],
     "sensorless_admittance.visualization": ["Viewer", "export_replay", "animation", "visual_model"],
     "sensorless_admittance.app.scenarios": [
@@ -107,8 +119,12 @@ def render() -> str:
     for module_name, names in MODULES.items():
         module = __import__(module_name, fromlist=["_"])
         lines += [f"## `{module_name}`", "", _doc(module), ""]
-        for name in names:
-            lines += _entry(name, getattr(module, name))
+        for name in module.__all__ if names is None else names:
+            obj = getattr(module, name)
+            if inspect.isclass(obj) or inspect.isfunction(obj):
+                lines += _entry(name, obj)
+            else:
+                lines += [f"### `{name}`", "", f"`{obj!r}`", ""]
     return "\n".join(lines).rstrip() + "\n"
 
 

@@ -135,11 +135,11 @@ def test_paper_example_short_mode(tmp_path):
 
 
 def test_benchmark_runs(tmp_path):
-    out = run_script("benchmarks/step_time.py", "--repeats", "1", "--no-breakdown", "--no-build")
-    # one row per case: compiled, numpy, plain reference and rigid-body floor medians [us] and
-    # the ratios; the numbers are printed, not asserted (shared machines are noisy)
+    out = run_script("benchmarks/step_time.py", "--repeats", "1", "--no-build")
+    # one row per case: compiled, Python-run, plain reference and rigid-body floor medians [us]
+    # and the ratios; the numbers are printed, not asserted (shared machines are noisy)
     number = r"\s+([\d.]+)"
-    rows = re.findall(r"^(2-DOF, 2 axes|Panda, 3 axes|Panda, 6 axes)" + number * 7 + "$", out, re.M)
+    rows = re.findall(r"^(2-DOF, 2 axes|Panda, 3 axes|Panda, 6 axes)" + number * 6 + "$", out, re.M)
     assert [r[0] for r in rows] == ["2-DOF, 2 axes", "Panda, 3 axes", "Panda, 6 axes"], out
     for _, *values in rows:
         assert all(float(v) > 0 for v in values)

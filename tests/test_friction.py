@@ -174,7 +174,7 @@ def test_tare_zeroes_an_unknown_payload_and_a_push_still_reads_right(panda):
     assert ctrl.wrench[2] == pytest.approx(-0.5 * 9.81, abs=0.02)  # [N]
     assert ctrl.estimate.state.position[2] - home[2] == pytest.approx(-4.9e-3, abs=2e-4)  # [m]
     bias = ctrl.tare()
-    assert np.linalg.norm(bias) > 0.5 and ctrl.tare_torque is bias  # [N·m]
+    assert np.linalg.norm(bias) > 0.5 and np.array_equal(ctrl.tare_torque, bias)  # [N·m]
     run(1.0)
     assert np.abs(ctrl.wrench).max() < 0.05  # [N] the payload no longer reads as a force
     np.testing.assert_allclose(ctrl.estimate.state.position, home, atol=2e-4)  # back [m]

@@ -201,7 +201,8 @@ def test_importing_the_package_loads_no_application_and_no_optional_dependency()
 
 
 def test_every_public_error_derives_from_the_library_base():
-    errors = [getattr(sa, n) for n in sa.__all__ if n.endswith("Error")]
+    module = sa.exceptions
+    errors = [getattr(module, n) for n in dir(module) if n.endswith("Error") and n[0] != "_"]
     assert len(errors) >= 12
     for cls in errors:
         assert issubclass(cls, sa.SensorlessAdmittanceError), cls

@@ -313,10 +313,18 @@ def pinocchio_views(data: pin.Data, joint: int) -> PinocchioViews:
         data.M, data.tau, data.J, data.oMi[joint].rotation, data.oMi[joint].translation,
         data.v[joint].vector, data.a_gf[joint].vector, data.C, data.g,
     )  # fmt: skip
-    for view in views:
+    n = data.M.shape[0] if data.M.ndim else 1
+    shapes = ((n, n), (n,), (6, n), (3, 3), (3,), (6,), (6,), (n, n), (n,))
+    out = []
+    for view, shape in zip(views, shapes, strict=True):
         if not (view.flags.f_contiguous and not view.flags.owndata):  # pragma: no cover
             raise RuntimeError("Pinocchio's data is not laid out as the kernels read it")
-    return PinocchioViews(*(view.T for view in views))
+        # (eigenpy hands a one-column matrix over as a vector: the shape, column-major)
+        shaped = view.reshape(shape, order="F")
+        if not np.shares_memory(shaped, view):  # pragma: no cover
+            raise RuntimeError("Pinocchio's data is not laid out as the kernels read it")
+        out.append(shaped.T)
+    return PinocchioViews(*out)
 
 
 def pinocchio_addresses(data: pin.Data, joint: int) -> tuple[list[int], list[np.ndarray]]:

@@ -11,6 +11,30 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+__all__ = [
+    "DivergenceError",
+    "FrameNotFoundError",
+    "InvalidArgumentError",
+    "InvalidAxisError",
+    "LogFileError",
+    "ModelLoadError",
+    "ModelMismatchError",
+    "NonFiniteError",
+    "NotAtRestError",
+    "NotResetError",
+    "OptionalDependencyError",
+    "OwnershipError",
+    "ParameterError",
+    "ParameterWarning",
+    "SensorlessAdmittanceError",
+    "SensorlessAdmittanceWarning",
+    "ShapeError",
+    "SimulationInterrupted",
+    "SingularityWarning",
+    "UnsupportedJointError",
+    "ViewerError",
+]
+
 
 class SensorlessAdmittanceError(Exception):
     """Base class of every error raised by :mod:`sensorless_admittance`."""

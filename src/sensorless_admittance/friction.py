@@ -90,22 +90,27 @@ def friction_views(
 
 
 @kernel
+def friction_of(form: int, c0: Any, c1: Any, c2: Any, c3: Any, v: Any) -> Any:
+    """One joint's ``τ_f(v)`` for a form and its four coefficients (arrays broadcast in Python)."""
+    if form == TANH_FORM:
+        return c0 * v + c1 * np.tanh(v * c2) + c3
+    if form == SIGMOID_FORM:
+        return c0 / (1.0 + np.exp(-c1 * (v + c2))) - c3
+    return 0.0 * v
+
+
+@kernel
 def add_friction(fp: FrictionParams, v: np.ndarray, out: np.ndarray) -> None:
     """``out ← out + τ_f(v)`` [N·m]."""
-    f = fp.coef
-    if fp.form[0] == TANH_FORM:
-        for j in range(v.size):
-            out[j] += f[0, j] * v[j] + f[1, j] * math.tanh(v[j] * f[2, j]) + f[3, j]
-    elif fp.form[0] == SIGMOID_FORM:
-        for j in range(v.size):
-            out[j] += f[0, j] / (1.0 + math.exp(-f[1, j] * (v[j] + f[2, j]))) - f[3, j]
+    f, form = fp.coef, fp.form[0]
+    for j in range(v.size):
+        out[j] += friction_of(form, f[0, j], f[1, j], f[2, j], f[3, j], v[j])
 
 
-def _form_torque(form: tuple[int, np.ndarray], v: np.ndarray) -> np.ndarray:
-    """``τ_f(v)`` of a form (:func:`add_friction`, the one implementation of each form)."""
-    out = np.zeros(np.shape(v))
-    add_friction(FrictionParams(np.array([form[0]]), form[1]), np.asarray(v, float), out)
-    return out
+def _form_torque(form: tuple[int, np.ndarray], v: ArrayLike) -> np.ndarray:
+    """``τ_f(v)`` of a form, for velocities of any shape ending in the joints (or a scalar)."""
+    c = form[1]
+    return np.asarray(friction_of(form[0], c[0], c[1], c[2], c[3], np.asarray(v, float)), float)
 
 
 class Friction(ABC):

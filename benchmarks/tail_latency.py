@@ -17,9 +17,9 @@ in a loop paced at 1 kHz for ``--seconds`` (60 by default) per way of running it
   that waits a millisecond between runs.
 
 It prints the median, p99, p99.9 and worst step and how many periods overran
-1 ms, for the compiled step (default) or the numpy step (``--step numpy``).
+1 ms, for the compiled step (default) or the same kernels run as Python (``--step python``).
 
-    python benchmarks/tail_latency.py [--seconds 60] [--step compiled|numpy] [--spin 2e-4]
+    python benchmarks/tail_latency.py [--seconds 60] [--step compiled|python] [--spin 2e-4]
 """
 
 from __future__ import annotations
@@ -131,7 +131,7 @@ def pin_to_one_core() -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0)
-    parser.add_argument("--step", choices=("compiled", "numpy"), default="compiled")
+    parser.add_argument("--step", choices=("compiled", "python"), default="compiled")
     parser.add_argument("--spin", type=float, default=2e-4, help="spun before each period [s]")
     args = parser.parse_args()
     record = recorded()

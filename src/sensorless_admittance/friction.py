@@ -24,7 +24,6 @@ is per joint, smooth (so observers and RK4 integrate it) and immutable.
 from __future__ import annotations
 
 import json
-import math
 from abc import ABC, abstractmethod
 from typing import Any, NamedTuple
 

@@ -51,7 +51,10 @@ _REGISTERED: list[int] = [0, 0]  # kernels and dispatches handed to numba so far
 _VIEWS: list[bool] = [False]  # the views' numba implementations are registered
 # the kernels allocate nothing and their views count no references: without numba's
 # runtime (reference counting at every call) the machine code is a fraction, and builds so
-_OPTIONS = {"_nrt": False}
+# (and inlined by LLVM into the entry point: a call passes every array of its records field
+# by field, and views no part uses are then never made)
+_OPTIONS = {"_nrt": False, "forceinline": True}
+_LAYOUT_OPTIONS = {"forceinline": True}
 
 
 def kernel(fn: _F) -> _F:
@@ -136,10 +139,7 @@ def register() -> Any:
     from numba.extending import overload, register_jitable
 
     for fn in _KERNELS[_REGISTERED[0] :]:  # those of modules imported since, too
-        if fn in _LAYOUTS:
-            register_jitable(fn)
-        else:
-            register_jitable(**_OPTIONS)(fn)
+        register_jitable(**(_LAYOUT_OPTIONS if fn in _LAYOUTS else _OPTIONS))(fn)
     for op in _DISPATCHES[_REGISTERED[1] :]:
         _overload_dispatch(op, overload)
     _REGISTERED[:] = len(_KERNELS), len(_DISPATCHES)
@@ -163,7 +163,7 @@ def _register_views(numba: Any) -> None:
     def dtype_of(buf: Any) -> Any:
         return np.int64 if isinstance(buf.dtype, types.Integer) else np.float64
 
-    @overload(take)
+    @overload(take, jit_options=_LAYOUT_OPTIONS)
     def _take(buf: Any, o: Any, size: Any) -> Any:
         dt = dtype_of(buf)
 
@@ -172,7 +172,7 @@ def _register_views(numba: Any) -> None:
 
         return impl
 
-    @overload(take2)
+    @overload(take2, jit_options=_LAYOUT_OPTIONS)
     def _take2(buf: Any, o: Any, rows: Any, cols: Any) -> Any:
         dt = dtype_of(buf)
 
@@ -182,7 +182,7 @@ def _register_views(numba: Any) -> None:
 
         return impl
 
-    @overload(take3)
+    @overload(take3, jit_options=_LAYOUT_OPTIONS)
     def _take3(buf: Any, o: Any, a: Any, b: Any, c: Any) -> Any:
         dt = dtype_of(buf)
 
@@ -192,7 +192,7 @@ def _register_views(numba: Any) -> None:
 
         return impl
 
-    @overload(read)
+    @overload(read, jit_options=_LAYOUT_OPTIONS)
     def _read(address: Any, rows: Any, cols: Any) -> Any:
         def impl(address: Any, rows: Any, cols: Any) -> Any:
             return carray(pointer(address), (rows, cols), np.float64)

@@ -53,8 +53,8 @@ _VIEWS: list[bool] = [False]  # the views' numba implementations are registered
 # runtime (reference counting at every call) the machine code is a fraction, and builds so
 # (and inlined by LLVM into the entry point: a call passes every array of its records field
 # by field, and views no part uses are then never made)
-_OPTIONS = {"_nrt": False, "forceinline": True}
-_LAYOUT_OPTIONS = {"forceinline": True}
+_OPTIONS: Any = {"_nrt": False, "forceinline": True}
+_LAYOUT_OPTIONS: Any = {"forceinline": True}
 
 
 def kernel(fn: _F) -> _F:

@@ -25,7 +25,7 @@ FOLDER = Path(__file__).resolve().parent
 
 @dataclass
 class Case:
-    """A controller (built numpy or compiled), the world it runs in and what happens."""
+    """A controller (built as Python or compiled), the world it runs in and what happens."""
 
     build: Callable[[bool], sa.AdmittanceController]
     q0: np.ndarray
@@ -37,7 +37,7 @@ class Case:
     flags: sa.Status = sa.Status(0)  # what the run must show, so that the case tests it
 
     def measured(self) -> np.ndarray:
-        """The measured positions of a closed-loop run of the numpy controller."""
+        """The measured positions of a closed-loop run of the controller built as Python."""
         ctrl = self.build(False)
         env = self.environment()
         sim = sa.simulation.Simulator(ctrl, env, divergence=None)

@@ -1,8 +1,10 @@
 """Record the golden logs: ``python tests/golden/record.py [CASE ...]``.
 
 Made once, with the numpy step of the library before the one-step rewrite
-(commit 6ac92fa): every later step is compared with them. Record again only
-for a change of behaviour that is meant, and say why in the commit.
+(commit 6ac92fa, where this script ran with ``SENSORLESS_ADMITTANCE_STEP=numpy``):
+every later step is compared with them. Recording again now uses the step's
+kernels run as Python; do it only for a change of behaviour that is meant, and
+say why in the commit.
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ def horizon(log: dict[str, np.ndarray], other: dict[str, np.ndarray]) -> int:
 
 
 def main(names: list[str]) -> None:
-    os.environ["SENSORLESS_ADMITTANCE_STEP"] = "numpy"
+    os.environ["SENSORLESS_ADMITTANCE_STEP"] = "python"
     if not names:
         closed_loop()
     for name in names or sorted(CASES):

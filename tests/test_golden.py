@@ -62,8 +62,9 @@ def test_replay_agrees_with_the_golden_log(name):
     check_replay(name, compiled=True)
 
 
-@pytest.mark.parametrize("name", ["paper-proposed", "paper-tare-payload", "panda-momentum"])
+@pytest.mark.parametrize("name", sorted(golden.CASES))
 def test_the_plain_step_agrees_too(name):
+    # the same kernels run as Python (about a millisecond a Panda step)
     check_replay(name, compiled=False)
 
 

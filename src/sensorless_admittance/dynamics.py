@@ -530,3 +530,14 @@ def pinv_damping_at(dp: DynamicsParams, sigma: float) -> float:
     """The pseudo-inverse's damping at ``σ``: ``√(λ0² + (1 − (σ/σ_t)²) λ_max²)`` below σ_t."""
     ratio = min(sigma / dp.sigma_thr[0], 1.0)
     return math.sqrt(dp.lam[0] ** 2 + (1.0 - ratio * ratio) * dp.lam[2] ** 2)
+
+
+@kernel
+def hand_velocity(ds: DynamicsState, out: np.ndarray) -> None:
+    """``out ← J v``: the hand's task velocity at the state."""
+    n = ds.v.size
+    for a in range(out.size):
+        acc = 0.0
+        for j in range(n):
+            acc += ds.J[a, j] * ds.v[j]
+        out[a] = acc

@@ -43,6 +43,7 @@ from .dynamics import (
     dynamics_param_views,
     dynamics_update,
     dynamics_views,
+    hand_velocity,
 )
 from .friction import FrictionParams, friction_views
 from .limits import (
@@ -246,16 +247,12 @@ def enter_reflex(
 def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> None:
     """Everything after Pinocchio: the torque into ``out`` (see the module docstring)."""
     ds, dw, est, ctl, rs, ar = s.ds, s.dw, s.est, s.ctl, s.rs, s.ar
-    n, m = ds.v.size, rs.e.size
+    m = rs.e.size
     status = ctl.status
     # dynamics and the force estimate at (q, x̂2)
     dynamics_update(s.dp, s.fp, s.task, ds, dw, pv)
     estimate(op, os, ds, dw, s.fp, est, ctl.tau, pv)
-    for a in range(m):  # the hand's task velocity J x̂2
-        acc_a = 0.0
-        for j in range(n):
-            acc_a += ds.J[a, j] * ds.v[j]
-        ctl.hand[a] = acc_a
+    hand_velocity(ds, ctl.hand)
     # what the admittance is given: tared, checked for contact, deadbanded
     tared(s.tp, s.ts, est.torque, est.wrench, ds.J_pinv, ctl.wrench)
     if s.det.on[0]:
@@ -364,12 +361,8 @@ def apply(
 def start(s: Step) -> None:
     """The torque that holds the pose at :meth:`reset` (the reference at the hand, at rest)."""
     ds, rs, ctl = s.ds, s.rs, s.ctl
-    n, m = ds.v.size, rs.e.size
-    for a in range(m):
-        acc_a = 0.0
-        for j in range(n):
-            acc_a += ds.J[a, j] * ds.v[j]
-        ctl.hand[a] = acc_a
+    m = rs.e.size
+    hand_velocity(ds, ctl.hand)
     pose_error(s.task, s.tw, ds.pos, ds.rot, ds.pos, ds.rot, rs.z1)
     for a in range(m):
         rs.e[a] = 0.0

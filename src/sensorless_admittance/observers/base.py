@@ -210,7 +210,7 @@ class Observer(ABC):
     def layout(
         self, B: np.ndarray, ints: np.ndarray, ob: int, oi: int
     ) -> tuple[Any, Any, int, int]:
-        """The observer's parameter and state records in the buffers ``B`` and ``I``."""
+        """The observer's parameter and state records in the buffers ``B`` and ``ints``."""
         return type(self).views(B, ints, ob, oi, self._n, self.order)
 
     @property

@@ -52,9 +52,11 @@ _VIEWS: list[bool] = [False]  # the views' numba implementations are registered
 # the kernels allocate nothing and their views count no references: without numba's
 # runtime (reference counting at every call) the machine code is a fraction, and builds so
 # (and inlined by LLVM into the entry point: a call passes every array of its records field
-# by field, and views no part uses are then never made)
-_OPTIONS: Any = {"_nrt": False, "forceinline": True}
-_LAYOUT_OPTIONS: Any = {"forceinline": True}
+# by field, and views no part uses are then never made). Python never calls a compiled
+# kernel, so none gets the wrappers that would (a fifth of the first build's time).
+_WRAPPERS: Any = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+_OPTIONS: Any = {"_nrt": False, "forceinline": True, **_WRAPPERS}
+_LAYOUT_OPTIONS: Any = {"forceinline": True, **_WRAPPERS}
 
 
 def kernel(fn: _F) -> _F:

@@ -12,16 +12,17 @@ from sensorless_admittance.simulation.mujoco_plant import MujocoPlant, mjcf_from
 pytest.importorskip("mujoco")  # the test extra installs it; a bare install may not
 
 
-@pytest.mark.parametrize("name", ["panda", "planar", "ur5"])
+@pytest.mark.parametrize("name", ["panda", "planar", "ur5", "kinova"])
 def test_mass_matrices_and_bias_forces_agree_over_random_states(name):
     robot = {
         "panda": scenarios.panda_robot,
         "planar": scenarios.planar_robot,
         "ur5": lambda: sa.RobotModel.from_example_robot_data("ur5"),
+        "kinova": lambda: sa.RobotModel.from_example_robot_data("kinova"),  # continuous joints
     }[name]()
     plant = MujocoPlant(robot)
     rng = np.random.default_rng(0)
-    lo, hi = np.maximum(robot.lower_limits, -np.pi), np.minimum(robot.upper_limits, np.pi)
+    lo, hi = np.maximum(robot.lower_limits, -3 * np.pi), np.minimum(robot.upper_limits, 3 * np.pi)
     for _ in range(50):
         q, v = rng.uniform(lo, hi), rng.uniform(-2.0, 2.0, robot.nv)
         np.testing.assert_allclose(plant.mass_matrix(q), robot.mass_matrix(q), atol=1e-10)

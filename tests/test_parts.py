@@ -4,6 +4,7 @@ against numbers worked out by hand from their docstrings; each also on read-only
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -244,6 +245,25 @@ def test_supervise_rejects_beyond_the_limits_and_faults_after_max_rejections(pla
     assert sup.rejections == 3 and sup.faulted
     assert not check(sup, sp, Q_HAT)  # a good sample clears the count
     assert not sup.faulted
+
+
+def test_supervise_reads_a_continuous_joint_on_the_turn_nearest_the_prediction(planar, tmp_path):
+    urdf = Path(planar.source["urdf"]).read_text()
+    urdf = urdf.replace('name="joint2" type="revolute"', 'name="joint2" type="continuous"')
+    (tmp_path / "cont.urdf").write_text(urdf)
+    robot = sa.RobotModel.from_urdf(tmp_path / "cont.urdf", "ee", axes="x,z")
+    assert robot.continuous_joints == ("joint2",)
+    sup = supervision.MeasurementSupervisor(robot, H, max_jump=0.01, max_rejections=3)
+    sp = sup.params
+    close(sp.turn, [0.0, 2 * math.pi], EXACT)
+    # joint 1 read 2π − 0.198008 (an encoder counting 0..2π): the prediction's angle
+    q = [0.501006, 2 * math.pi - 0.198008 + 0.003]
+    assert not check(sup, sp, q)
+    close(sup.state.q_used, [0.501006, -0.195008], 1e-15)
+    # and two turns off, too; joint 0 is revolute: 2π off is a jump
+    assert not check(sup, sp, [0.501006, -0.198008 - 4 * math.pi])
+    close(sup.state.q_used, Q_HAT, 1e-14)
+    assert check(sup, sp, [0.501006 + 2 * math.pi, -0.198008])
 
 
 def test_supervise_reads_params_only(planar):

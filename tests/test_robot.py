@@ -153,17 +153,6 @@ def test_wrong_length_and_non_finite(planar):
         )
 
 
-def test_continuous_joint_refused(tmp_path):
-    text = PLANAR_URDF.read_text().replace(
-        '<joint name="joint2" type="revolute">', '<joint name="joint2" type="continuous">'
-    )
-    path = tmp_path / "cont.urdf"
-    path.write_text(text)
-    with pytest.raises(sa.exceptions.UnsupportedJointError, match="joint2") as info:
-        sa.RobotModel.from_urdf(path, "ee")
-    assert info.value.joints == ["joint2"]
-
-
 def test_ints_accepted(planar):
     st = planar.compute([0, 0], [0, 0])
     np.testing.assert_allclose(st.position, [0.6, 0.0, 0.0], atol=1e-12)

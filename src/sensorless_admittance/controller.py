@@ -763,8 +763,6 @@ def unsupported(controller: AdmittanceController) -> str | None:
     if not numba_available():
         return "numba is not installed"
     robot = controller.robot
-    if robot.nq != robot.nv:
-        return "the compiled step needs nq == nv (no continuous or free joints)"
     if robot.friction is not None and robot.friction.compiled_form() is None:
         return f"the compiled step cannot evaluate {type(robot.friction).__name__}"
     return None

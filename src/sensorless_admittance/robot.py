@@ -57,8 +57,15 @@ class RobotModel:
 
     Build one with :meth:`from_urdf` or :meth:`from_example_robot_data`.
 
+    Every joint's position is one coordinate, what its encoder reads: a
+    continuous joint (Pinocchio's ``(cos θ, sin θ)``) is given by its angle
+    ``θ``, over any number of turns; :attr:`model` holds it as a revolute
+    joint without limits, with the same kinematics and dynamics (see
+    :attr:`continuous_joints`).
+
     Args:
-        model: The Pinocchio model (copied; the caller's model is not touched).
+        model: The Pinocchio model (copied, continuous joints made revolute
+            without limits; the caller's model is not touched).
         ee_frame: Name of the end-effector frame.
         axes: Task axes, a sequence of names from ``x, y, z, rx, ry, rz``,
             or a comma-separated string.
@@ -90,8 +97,15 @@ class RobotModel:
         source: Mapping[str, Any] | None = None,
         friction: Friction | None = None,
     ):
-        self._model = pin.Model(model)
-        self._check_joints()
+        self._model, self._continuous = _in_joint_coordinates(model)
+        self._config_size = int(model.nq)
+        self._config_rows = [
+            (model.joints[i].idx_q + k, model.joints[i].nq == 2)
+            for i in range(1, model.njoints)
+            for k in range(model.joints[i].nv)
+        ]  # per joint: where it starts in the loaded model's configuration, continuous
+        if self._model.nv == 0:
+            raise UnsupportedJointError("the model has no movable joint", [])
         if not self._model.existFrame(ee_frame):
             raise FrameNotFoundError("frame", ee_frame, [f.name for f in self._model.frames])
         self._ee_frame = ee_frame
@@ -148,7 +162,8 @@ class RobotModel:
         Raises:
             ModelLoadError: Missing or unparsable file.
             FrameNotFoundError: ``ee_frame`` or a locked joint is not in the model.
-            UnsupportedJointError: A joint is not a plain coordinate (nq ≠ nv).
+            UnsupportedJointError: A spherical, planar or free-flyer joint (see
+                :class:`RobotModel`).
         """
         path = Path(path)
         if not path.is_file():
@@ -218,23 +233,6 @@ class RobotModel:
             pinv_damping=pinv_damping,
         )
 
-    def _check_joints(self) -> None:
-        model = self._model
-        bad = [
-            model.names[i]
-            for i in range(1, model.njoints)
-            if model.joints[i].nq != model.joints[i].nv
-        ]
-        if bad:
-            raise UnsupportedJointError(
-                f"joints {bad} have nq != nv (continuous, spherical or free-flyer joints); "
-                "the observers treat q as a plain coordinate vector. Give them limits as "
-                "revolute joints in the URDF, or lock them.",
-                bad,
-            )
-        if model.nv == 0:
-            raise UnsupportedJointError("the model has no movable joint", [])
-
     # -------------------------------------------------------------- description
     @property
     def model(self) -> pin.Model:
@@ -243,7 +241,7 @@ class RobotModel:
 
     @property
     def nq(self) -> int:
-        """Number of configuration coordinates."""
+        """Number of position coordinates: one per joint, continuous joints included (= nv)."""
         return int(self._model.nq)
 
     @property
@@ -313,12 +311,12 @@ class RobotModel:
 
     @property
     def lower_limits(self) -> np.ndarray:
-        """Lower joint position limits [rad or m] (read-only)."""
+        """Lower joint position limits [rad or m] (read-only; ``−inf`` for continuous joints)."""
         return self._limits["lower"]
 
     @property
     def upper_limits(self) -> np.ndarray:
-        """Upper joint position limits [rad or m] (read-only)."""
+        """Upper joint position limits [rad or m] (read-only; ``inf`` for continuous joints)."""
         return self._limits["upper"]
 
     @property
@@ -335,6 +333,41 @@ class RobotModel:
     def source(self) -> dict[str, Any]:
         """Where the model came from (URDF path, package dirs, locked joints)."""
         return dict(self._source)
+
+    @property
+    def continuous_joints(self) -> tuple[str, ...]:
+        """The joints the URDF calls continuous (no position limits, any number of turns).
+
+        Pinocchio configures such a joint by ``(cos θ, sin θ)``; the library
+        by its angle ``θ``, as for a revolute joint (what its encoder reads),
+        with infinite limits: every position vector has one entry per joint.
+        :meth:`coordinates` converts a Pinocchio configuration of the model
+        as loaded.
+        """
+        return self._continuous
+
+    @property
+    def continuous(self) -> np.ndarray:
+        """Per joint (velocity coordinate), whether it is continuous (n,) (bool, read-only)."""
+        return readonly(np.array([unbounded for _, unbounded in self._config_rows]))
+
+    def coordinates(self, configuration: ArrayLike) -> np.ndarray:
+        """Joint positions (one per joint) from a Pinocchio configuration of the loaded model.
+
+        ``configuration`` holds ``(cos θ, sin θ)`` for each continuous joint,
+        in the order of Pinocchio's model as built from the URDF (length
+        :attr:`configuration_size`); the angles come back in ``(−π, π]``.
+        """
+        c = as_vector(configuration, self._config_size, "configuration")
+        q = np.empty(self.nv)
+        for j, (row, unbounded) in enumerate(self._config_rows):
+            q[j] = np.arctan2(c[row + 1], c[row]) if unbounded else c[row]
+        return q
+
+    @property
+    def configuration_size(self) -> int:
+        """The length of a Pinocchio configuration of the model as loaded (its ``nq``)."""
+        return self._config_size
 
     def neutral(self) -> np.ndarray:
         """Neutral configuration."""
@@ -356,7 +389,7 @@ class RobotModel:
         return as_vector(v, self.nv, name)
 
     def difference(self, q0: ArrayLike, q1: ArrayLike) -> np.ndarray:
-        """Tangent vector from ``q0`` to ``q1`` (``q1 − q0`` for plain joints)."""
+        """Tangent vector from ``q0`` to ``q1`` (``q1 − q0``: every joint is one coordinate)."""
         return np.array(pin.difference(self._model, self.check_q(q0, "q0"), self.check_q(q1, "q1")))
 
     def within_limits(self, q: ArrayLike, margin: float = 0.0) -> bool:
@@ -373,7 +406,7 @@ class RobotModel:
         friction: Friction | None | str = "same",
     ) -> RobotModel:
         """This robot with some parts replaced, every other setting kept."""
-        return RobotModel(
+        robot = RobotModel(
             self._model if model is None else model,
             self._ee_frame,
             self.axes if axes is None else axes,
@@ -383,6 +416,10 @@ class RobotModel:
             source=self._source,
             friction=self._friction if isinstance(friction, str) else friction,
         )
+        # (its model is in joint coordinates already: what was converted is said here)
+        robot._continuous, robot._config_size = self._continuous, self._config_size
+        robot._config_rows = self._config_rows
+        return robot
 
     def with_axes(self, axes: str | Iterable[str]) -> RobotModel:
         """The same robot with other task axes."""
@@ -519,3 +556,74 @@ class RobotModel:
     def gravity(self, q: ArrayLike) -> np.ndarray:
         """Generalized gravity ``G(q)`` [N·m]."""
         return self.dynamics().gravity(q)
+
+
+_UNBOUNDED = {
+    "JointModelRUBX": pin.JointModelRX,
+    "JointModelRUBY": pin.JointModelRY,
+    "JointModelRUBZ": pin.JointModelRZ,
+}
+
+
+def _in_joint_coordinates(model: pin.Model) -> tuple[pin.Model, tuple[str, ...]]:
+    """A copy of ``model`` whose continuous joints are revolute joints without limits.
+
+    A continuous joint's configuration in Pinocchio is ``(cos θ, sin θ)``
+    (nq = 2, nv = 1); the same joint as a revolute one is configured by its
+    angle ``θ``, with the same kinematics and dynamics at every angle. So
+    every joint's position is one coordinate, what its encoder reads, and
+    the library's arithmetic on positions (observers, supervision, limits,
+    plants) holds as it is, with the angle free to go round any number of
+    turns. Returns the copy and the names of the joints converted.
+
+    Raises:
+        UnsupportedJointError: A joint with several coordinates (spherical,
+            planar, free-flyer, ...), which has no such chart.
+    """
+    names = list(model.names)
+    kinds = [model.joints[i].shortname() for i in range(model.njoints)]
+    unbounded = [i for i in range(1, model.njoints) if kinds[i] in _UNBOUNDED
+                 or kinds[i] == "JointModelRevoluteUnboundedUnaligned"]  # fmt: skip
+    other = [names[i] for i in range(1, model.njoints)
+             if model.joints[i].nq != model.joints[i].nv and i not in unbounded]  # fmt: skip
+    if other:
+        raise UnsupportedJointError(
+            f"joints {other} have several position coordinates (spherical, planar or "
+            "free-flyer joints): the library needs one coordinate per joint (revolute, "
+            "prismatic or continuous). Lock them, or split them into single joints.",
+            other,
+        )
+    if not unbounded:
+        return pin.Model(model), ()
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    out = pin.Model()
+    out.name = model.name
+    out.gravity = model.gravity
+    lower, upper = [], []
+    for i in range(1, model.njoints):
+        joint = model.joints[i]
+        if i in unbounded:
+            if kinds[i] in _UNBOUNDED:
+                new = _UNBOUNDED[kinds[i]]()
+            else:  # (the bindings give no axis: the joint's motion subspace is it)
+                new = pin.JointModelRevoluteUnaligned(np.ravel(data.joints[i].S)[3:])
+            lower.append(-np.inf)
+            upper.append(np.inf)
+        else:
+            new = joint
+            rows = slice(joint.idx_q, joint.idx_q + joint.nq)
+            lower.extend(model.lowerPositionLimit[rows])
+            upper.extend(model.upperPositionLimit[rows])
+        out.addJoint(model.parents[i], new, model.jointPlacements[i], names[i])
+        out.inertias[i] = model.inertias[i]
+    for frame in list(model.frames)[1:]:  # the universe frame is there already
+        out.addFrame(pin.Frame(frame), False)
+    for name in ("effortLimit", "velocityLimit", "lowerEffortLimit", "upperEffortLimit",
+                 "lowerVelocityLimit", "upperVelocityLimit", "friction", "damping", "armature",
+                 "rotorInertia", "rotorGearRatio", "lowerDryFrictionLimit",
+                 "upperDryFrictionLimit"):  # fmt: skip
+        if hasattr(model, name):  # (per velocity coordinate: the same in both)
+            setattr(out, name, np.array(getattr(model, name)))
+    out.lowerPositionLimit, out.upperPositionLimit = np.array(lower), np.array(upper)
+    return out, tuple(names[i] for i in unbounded)

@@ -49,6 +49,10 @@ KNOWN_ROBOTS: dict[str, RobotDescription] = {
         "panda_hand_tcp",
     ),
     "ur5": RobotDescription("ur_description/urdf/ur5_robot.urdf", (), "tool0"),
+    # Kinova Jaco 2 (6 joints, 1, 4 and 6 continuous), tool frame beyond the wrist
+    "kinova": RobotDescription(
+        "kinova_description/robots/kinova.urdf", (), "j2s6s200_end_effector"
+    ),
     "double_pendulum": RobotDescription(
         "double_pendulum_description/urdf/double_pendulum.urdf", (), None
     ),

@@ -8,8 +8,11 @@ estimate,
 (``a`` the acceleration the applied torque commands, ``d̂`` the estimated
 disturbance), and rejects a measurement that differs from it by more than
 ``max_jump`` on any joint, or that lies beyond a joint's position limits by
-more than ``max_jump``. A rejected sample is replaced by the prediction: the
-observer predicts through it. ``max_rejections`` rejections in a row are a
+more than ``max_jump``. A continuous joint's angle is first moved by the
+whole turns that bring it nearest the prediction: an encoder that wraps at
+±π (or at 0 and 2π) reads a motion across the wrap as the motion it is. A
+rejected sample is replaced by the prediction: the observer predicts
+through it. ``max_rejections`` rejections in a row are a
 fault.
 
 The default ``max_jump`` is half of what the joint travels in one period at
@@ -19,6 +22,7 @@ generous): 5 mrad on the paper's arm (10 rad/s), 1.1–1.3 mrad on a Panda.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -33,22 +37,29 @@ from .robot import RobotModel
 class SupervisorParams(NamedTuple):
     """The supervisor's bounds.
 
-    Attributes: ``jump``, ``lower``, ``upper`` per joint (n,); ``half_h2`` ``[h²/2]``;
-    ``max_rejections`` (1,) (int).
+    Attributes: ``jump``, ``lower``, ``upper`` per joint (n,); ``turn`` per joint, 2π
+    for a continuous joint, 0 otherwise (n,); ``half_h2`` ``[h²/2]``; ``max_rejections``
+    (1,) (int).
     """
 
     jump: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    turn: np.ndarray
     half_h2: np.ndarray
     max_rejections: np.ndarray
 
 
 class SupervisorState(NamedTuple):
-    """Attributes: ``rejections`` in a row (1,) (int); ``q_used``, the sample used (n,)."""
+    """What the supervisor keeps.
+
+    Attributes: ``rejections`` in a row (1,) (int); ``q_used``, the sample used, and
+    ``q_in``, the sample measured, continuous joints within half a turn of the prediction (n,).
+    """
 
     rejections: np.ndarray
     q_used: np.ndarray
+    q_in: np.ndarray
 
 
 @layout
@@ -59,13 +70,15 @@ def supervisor_views(
     jump, ob = take(B, ob, n)
     lower, ob = take(B, ob, n)
     upper, ob = take(B, ob, n)
+    turn, ob = take(B, ob, n)
     half_h2, ob = take(B, ob, 1)
     max_rejections, oi = take(ints, oi, 1)
     rejections, oi = take(ints, oi, 1)
     q_used, ob = take(B, ob, n)
+    q_in, ob = take(B, ob, n)
     return (
-        SupervisorParams(jump, lower, upper, half_h2, max_rejections),
-        SupervisorState(rejections, q_used),
+        SupervisorParams(jump, lower, upper, turn, half_h2, max_rejections),
+        SupervisorState(rejections, q_used, q_in),
         ob,
         oi,
     )
@@ -87,13 +100,17 @@ def supervise(
     half_h2 = sp.half_h2[0]
     for j in range(q.size):
         q_hat = q_prev[j] + dt * v[j] + half_h2 * (acc[j] + dist[j])
+        qj = q[j]
+        if sp.turn[j] > 0.0:  # a continuous joint: the turn nearest the prediction
+            qj -= sp.turn[j] * math.floor((qj - q_hat) / sp.turn[j] + 0.5)
+        ss.q_in[j] = qj
         ss.q_used[j] = q_hat
-        if abs(q[j] - q_hat) > sp.jump[j] or q[j] < sp.lower[j] or q[j] > sp.upper[j]:
+        if abs(qj - q_hat) > sp.jump[j] or qj < sp.lower[j] or qj > sp.upper[j]:
             rejected = True
     if not rejected:
         ss.rejections[0] = 0
         for j in range(q.size):
-            ss.q_used[j] = q[j]
+            ss.q_used[j] = ss.q_in[j]
         return False
     ss.rejections[0] += 1
     return True
@@ -136,10 +153,11 @@ class MeasurementSupervisor:
             readonly(jump),
             readonly(np.where(np.isfinite(lower), lower - jump, -np.inf)),
             readonly(np.where(np.isfinite(upper), upper + jump, np.inf)),
+            readonly(np.where(robot.continuous, 2.0 * np.pi, 0.0)),
             readonly(np.array([0.5 * dt * dt])),
             readonly(np.array([max_rejections], dtype=np.int64)),
         )
-        self.state = SupervisorState(np.zeros(1, np.int64), np.zeros(n))
+        self.state = SupervisorState(np.zeros(1, np.int64), np.zeros(n), np.zeros(n))
 
     @property
     def max_jump(self) -> np.ndarray:

@@ -198,7 +198,7 @@ def test_a_push_at_a_body_point_is_mujocos_and_the_wall_is_where_it_was_placed(p
     elbow = MujocoPlant(panda, pushes=[MujocoPush(push, "panda_link4", (0.0, 0.0, 0.05))])
     _, ve = elbow.integrate(0.0, q0, np.zeros(7), tau, 1e-4, 50)
     assert np.abs(ve).max() > 1e-3 and not elbow.wrench(0.0, q0, np.zeros(7)).any()
-    with pytest.raises(sa.exceptions.ParameterError, match="frame"):
+    with pytest.raises(sa.exceptions.FrameNotFoundError, match="no_such_link"):
         MujocoPlant(panda, pushes=[MujocoPush(push, "no_such_link")])
     # a wall placed 10 mm from the hand is 10 mm from it; its face's width is horizontal
     p0 = panda.compute(q0, np.zeros(7)).position

@@ -220,3 +220,52 @@ def test_damping_grows_near_a_singularity_and_the_pinv_stays_bounded(planar):
         sigma = np.linalg.svd(st.J, compute_uv=False)
         lam = planar.pinv_damping_at(sigma.min())
         assert np.linalg.norm(st.J_pinv, 2) <= 1.0 / (2.0 * lam) * (1 + 1e-9)  # bounded gain
+
+
+# --------------------------------------------------- frames that share a name (SO-100)
+SO100 = "so_arm_description/urdf/so100.urdf"
+
+
+def test_a_link_and_a_joint_of_one_name_resolve_to_the_link_or_as_asked():
+    path = robot_data.robots_dir() / SO100  # joint "gripper" moves link "jaw"; link "gripper"
+    body = sa.RobotModel.from_urdf(path, "gripper")
+    frame = body.model.frames[body.ee_frame_id]
+    assert frame.type == pin.FrameType.BODY and body.model.names[frame.parentJoint] == "wrist_roll"
+    joint = sa.RobotModel.from_urdf(path, "gripper", frame_type="joint")
+    frame = joint.model.frames[joint.ee_frame_id]
+    assert frame.type == pin.FrameType.JOINT and joint.model.names[frame.parentJoint] == "gripper"
+    # locked, the joint's frame keeps its name (Pinocchio's reduction alone fails on it)
+    locked = sa.RobotModel.from_urdf(path, "jaw", locked_joints=["gripper"])
+    assert locked.nv == 5 and "gripper" not in locked.joint_names
+    fixed = sa.RobotModel.from_urdf(path, "gripper", locked_joints=["gripper"], frame_type="fixed")
+    assert fixed.model.frames[fixed.ee_frame_id].type == pin.FrameType.FIXED_JOINT
+    # the jaw's frame is where the gripper joint was
+    np.testing.assert_allclose(
+        locked.compute(np.zeros(5), np.zeros(5)).position,
+        fixed.compute(np.zeros(5), np.zeros(5)).position,
+        atol=1e-12,
+    )
+
+
+def test_frames_nothing_tells_apart_are_a_library_error_listing_each():
+    model = pin.buildModelFromUrdf(str(robot_data.robots_dir() / SO100))
+    jaw = model.frames[model.getFrameId("jaw")]
+    model.addFrame(pin.Frame("wrist_roll", jaw.parentJoint, jaw.placement, pin.FrameType.OP_FRAME))
+    with pytest.raises(sa.exceptions.AmbiguousFrameError, match="frame_type") as info:
+        sa.RobotModel(model, "wrist_roll")
+    assert info.value.candidates == [("joint", "wrist_roll"), ("op", "gripper")]
+    assert sa.RobotModel(model, "wrist_roll", frame_type="op").ee_frame == "wrist_roll"
+    with pytest.raises(sa.exceptions.FrameNotFoundError) as missing:
+        sa.RobotModel(model, "hand")
+    assert missing.value.valid.count("gripper") == 1  # a name listed once
+    with pytest.raises(sa.exceptions.ParameterError, match="frame_type"):
+        sa.RobotModel(model, "jaw", frame_type="link")
+
+
+def test_the_so100_is_a_known_robot_with_its_gripper_locked_and_a_position_task():
+    so100 = sa.RobotModel.from_example_robot_data("so100")
+    assert so100.nv == 5 and so100.axes == ("x", "y", "z") and so100.ee_frame == "jaw"
+    assert "so100" in robot_data.available_robots()
+    payload = so100.with_payload(0.1, [0, 0, 0], frame="gripper")  # the link, not the joint
+    st = payload.compute(np.zeros(5), np.zeros(5))
+    assert st.nle[1] != pytest.approx(so100.compute(np.zeros(5), np.zeros(5)).nle[1])

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 __all__ = [
+    "AmbiguousFrameError",
     "DivergenceError",
     "FrameNotFoundError",
     "InvalidArgumentError",
@@ -62,10 +63,33 @@ class FrameNotFoundError(SensorlessAdmittanceError, KeyError):
 
     def __init__(self, kind: str, name: str, valid: Sequence[str]):
         self.name = name
-        self.valid = list(valid)
+        self.valid = list(dict.fromkeys(valid))  # (a joint and a body may share a name)
         super().__init__(f'{kind} "{name}" not in model; {kind}s are: {self.valid}')
 
     def __str__(self) -> str:  # KeyError would repr() the message
+        return str(self.args[0])
+
+
+class AmbiguousFrameError(SensorlessAdmittanceError, KeyError):
+    """Several frames have the requested name and nothing says which is meant.
+
+    Attributes:
+        name: The requested name.
+        candidates: ``(type, joint)`` of each frame of that name: its type
+            as ``frame_type=`` names it (``"body"``, ``"joint"``, ...) and the
+            joint it moves with.
+    """
+
+    def __init__(self, name: str, candidates: Sequence[tuple[str, str]]):
+        self.name = name
+        self.candidates = list(candidates)
+        listed = ", ".join(f'"{kind}" (on joint {joint})' for kind, joint in candidates)
+        super().__init__(
+            f'{len(candidates)} frames are named "{name}": {listed}; choose one with '
+            "frame_type= (--frame-type on the command line)"
+        )
+
+    def __str__(self) -> str:
         return str(self.args[0])
 
 

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike
 from . import robot_data
 from ._validation import as_vector, positive_real, readonly
 from .exceptions import (
+    AmbiguousFrameError,
     FrameNotFoundError,
     InvalidArgumentError,
     ModelLoadError,
@@ -47,9 +48,52 @@ from .task import AXIS_NAMES, TaskSpace
 if TYPE_CHECKING:
     from .dynamics import RobotDynamics, RobotState
 
-__all__ = ["AXIS_NAMES", "RobotModel"]
+__all__ = ["AXIS_NAMES", "FRAME_TYPES", "RobotModel", "find_frame"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+FRAME_TYPES = {
+    "body": pin.FrameType.BODY,
+    "joint": pin.FrameType.JOINT,
+    "fixed": pin.FrameType.FIXED_JOINT,
+    "op": pin.FrameType.OP_FRAME,
+    "sensor": pin.FrameType.SENSOR,
+}
+"""The frame types a name may be qualified with (``frame_type=``), as Pinocchio has them."""
+
+
+def find_frame(model: pin.Model, name: str, frame_type: str | None = None) -> int:
+    """The index of the frame ``name`` in ``model``.
+
+    A URDF may give a joint and a link one name (the SO-100's ``gripper``):
+    Pinocchio then has a joint frame and a body frame of that name. Without
+    ``frame_type`` the body frame is taken where there is exactly one;
+    ``frame_type`` (a key of :data:`FRAME_TYPES`) chooses explicitly.
+
+    Raises:
+        FrameNotFoundError: No frame (of that type) has the name.
+        AmbiguousFrameError: Several do, and nothing says which.
+        ParameterError: ``frame_type`` is not one of :data:`FRAME_TYPES`.
+    """
+    if frame_type is not None and frame_type not in FRAME_TYPES:
+        raise ParameterError("frame_type", frame_type, f"one of {sorted(FRAME_TYPES)}")
+    found = [i for i, f in enumerate(model.frames) if f.name == name]
+    if frame_type is not None:
+        found = [i for i in found if model.frames[i].type == FRAME_TYPES[frame_type]]
+    if not found:
+        kind = "frame" if frame_type is None else f"{frame_type} frame"
+        valid = [f.name for f in model.frames
+                 if frame_type is None or f.type == FRAME_TYPES[frame_type]]  # fmt: skip
+        raise FrameNotFoundError(kind, name, valid)
+    if len(found) > 1:
+        bodies = [i for i in found if model.frames[i].type == pin.FrameType.BODY]
+        if frame_type is None and len(bodies) == 1:
+            return bodies[0]
+        key = {kind: key for key, kind in FRAME_TYPES.items()}
+        raise AmbiguousFrameError(name, [
+            (key[model.frames[i].type], model.names[model.frames[i].parentJoint]) for i in found
+        ])  # fmt: skip
+    return found[0]
 
 
 class RobotModel:
@@ -83,6 +127,9 @@ class RobotModel:
         friction: Joint friction ``τ_f(q̇)``
             (:mod:`~sensorless_admittance.friction`), part of the model term
             everywhere (observers, inner loop, plant); ``None``: none.
+        frame_type: Which frame ``ee_frame`` is where several have its name
+            (a URDF joint and link of one name): ``"body"``, ``"joint"``, ...
+            (:data:`FRAME_TYPES`); default the one body frame of that name.
     """
 
     def __init__(
@@ -96,6 +143,7 @@ class RobotModel:
         max_pinv_damping: float | None = None,
         source: Mapping[str, Any] | None = None,
         friction: Friction | None = None,
+        frame_type: str | None = None,
     ):
         self._model, self._continuous = _in_joint_coordinates(model)
         self._config_size = int(model.nq)
@@ -106,10 +154,8 @@ class RobotModel:
         ]  # per joint: where it starts in the loaded model's configuration, continuous
         if self._model.nv == 0:
             raise UnsupportedJointError("the model has no movable joint", [])
-        if not self._model.existFrame(ee_frame):
-            raise FrameNotFoundError("frame", ee_frame, [f.name for f in self._model.frames])
-        self._ee_frame = ee_frame
-        self._fid = int(self._model.getFrameId(ee_frame))
+        self._fid = find_frame(self._model, ee_frame, frame_type)
+        self._ee_frame, self._frame_type = ee_frame, frame_type
         self._task = TaskSpace(axes)
         self._damping = positive_real(pinv_damping, "pinv_damping")
         self._sigma_thr = positive_real(singularity_threshold, "singularity_threshold")
@@ -145,6 +191,7 @@ class RobotModel:
         locked_configuration: ArrayLike | None = None,
         package_dirs: Sequence[str | Path] = (),
         pinv_damping: float = 1e-3,
+        frame_type: str | None = None,
     ) -> RobotModel:
         """Load a fixed-base robot from a URDF file.
 
@@ -158,10 +205,13 @@ class RobotModel:
             package_dirs: Folders that resolve ``package://`` mesh URIs (only
                 needed by the viewer).
             pinv_damping: See the class docstring.
+            frame_type: See the class docstring.
 
         Raises:
             ModelLoadError: Missing or unparsable file.
             FrameNotFoundError: ``ee_frame`` or a locked joint is not in the model.
+            AmbiguousFrameError: Several frames are named ``ee_frame`` (see
+                :func:`find_frame`).
             UnsupportedJointError: A spherical, planar or free-flyer joint (see
                 :class:`RobotModel`).
         """
@@ -181,27 +231,27 @@ class RobotModel:
             q_ref = pin.neutral(full)
         else:
             q_ref = as_vector(locked_configuration, full.nq, "locked_configuration")
-        if locked:
-            model = pin.buildReducedModel(full, [full.getJointId(n) for n in locked], q_ref)
-        else:
-            model = full
+        model = _reduced(full, locked, q_ref) if locked else full
         source = {
             "urdf": str(path.resolve()),
             "package_dirs": [str(p) for p in package_dirs],
             "locked_joints": locked,
             "locked_configuration": q_ref.tolist(),
         }
-        return cls(model, ee_frame, axes, pinv_damping=pinv_damping, source=source)
+        return cls(
+            model, ee_frame, axes, pinv_damping=pinv_damping, source=source, frame_type=frame_type
+        )
 
     @classmethod
     def from_example_robot_data(
         cls,
         name: str,
         ee_frame: str | None = None,
-        axes: str | Iterable[str] = AXIS_NAMES,
+        axes: str | Iterable[str] | None = None,
         locked_joints: Sequence[str] | None = None,
         *,
         pinv_damping: float = 1e-3,
+        frame_type: str | None = None,
     ) -> RobotModel:
         """Load a robot shipped by the ``example-robot-data`` package.
 
@@ -210,10 +260,12 @@ class RobotModel:
                 :func:`sensorless_admittance.robot_data.available_robots`).
             ee_frame: End-effector frame; defaults to the robot's usual tool
                 frame where the library knows one (``panda_hand_tcp``).
-            axes: Task axes.
+            axes: Task axes; default those the robot can hold where the
+                library knows them (the SO-100's five joints: ``x, y, z``), else all six.
             locked_joints: Joints to lock; defaults to the robot's gripper
-                joints where known (the Panda's two fingers).
+                joints where known (the Panda's two fingers, the SO-100's gripper).
             pinv_damping: See the class docstring.
+            frame_type: See the class docstring.
         """
         desc = robot_data.describe(name)
         if ee_frame is None:
@@ -224,6 +276,8 @@ class RobotModel:
             ee_frame = desc.ee_frame
         if locked_joints is None:
             locked_joints = desc.locked_joints
+        if axes is None:
+            axes = AXIS_NAMES if desc.axes is None else desc.axes
         return cls.from_urdf(
             robot_data.robots_dir() / desc.urdf,
             ee_frame,
@@ -231,6 +285,7 @@ class RobotModel:
             locked_joints,
             package_dirs=[robot_data.package_dir()],
             pinv_damping=pinv_damping,
+            frame_type=frame_type,
         )
 
     # -------------------------------------------------------------- description
@@ -415,6 +470,7 @@ class RobotModel:
             max_pinv_damping=self._max_damping,
             source=self._source,
             friction=self._friction if isinstance(friction, str) else friction,
+            frame_type=self._frame_type,
         )
         # (its model is in joint coordinates already: what was converted is said here)
         robot._continuous, robot._config_size = self._continuous, self._config_size
@@ -496,6 +552,7 @@ class RobotModel:
         com: ArrayLike,
         inertia: ArrayLike | None = None,
         frame: str | None = None,
+        frame_type: str | None = None,
     ) -> RobotModel:
         """The same robot carrying a rigid payload on a frame.
 
@@ -506,6 +563,8 @@ class RobotModel:
                 ``frame`` axes (3 x 3, symmetric positive semidefinite)
                 [kg·m²]; default none (a point mass).
             frame: The frame it is fixed to; default the end-effector frame.
+            frame_type: Which frame ``frame`` is, where several have its name
+                (see :func:`find_frame`).
 
         Raises:
             FrameNotFoundError: ``frame`` is not in the model.
@@ -523,13 +582,11 @@ class RobotModel:
                 raise ParameterError("inertia", inertia, "a finite symmetric 3 x 3 matrix")
             if np.linalg.eigvalsh(inertia_).min() < -1e-12:
                 raise ParameterError("inertia", inertia, "positive semidefinite")
-        name = self._ee_frame if frame is None else frame
-        if not self._model.existFrame(name):
-            raise FrameNotFoundError("frame", name, [f.name for f in self._model.frames])
+        fid = self._fid if frame is None else find_frame(self._model, frame, frame_type)
         model = pin.Model(self._model)
-        placement = model.frames[model.getFrameId(name)].placement  # joint from frame
+        placement = model.frames[fid].placement  # joint from frame
         local = pin.Inertia(mass, com_, inertia_)
-        model.inertias[model.frames[model.getFrameId(name)].parentJoint] += placement.act(local)
+        model.inertias[model.frames[fid].parentJoint] += placement.act(local)
         return self._rebuilt(model=model)
 
     def copy(self) -> RobotModel:
@@ -556,6 +613,35 @@ class RobotModel:
     def gravity(self, q: ArrayLike) -> np.ndarray:
         """Generalized gravity ``G(q)`` [N·m]."""
         return self.dynamics().gravity(q)
+
+
+def _reduced(full: pin.Model, locked: list[str], q_ref: np.ndarray) -> pin.Model:
+    """``full`` with the ``locked`` joints fixed at ``q_ref``.
+
+    (Pinocchio's reduction finds a joint's frame by the joint's name, and
+    fails where a link has that name too, as the SO-100's ``gripper``: such
+    a joint is reduced under a name of its own, and its frame named back.)
+    """
+    full = pin.Model(full)
+    ids = [full.getJointId(name) for name in locked]
+    renamed = {}
+    for name in locked:
+        if sum(f.name == name for f in full.frames) > 1:
+            joint, unique = full.getJointId(name), f"{name}#locked"
+            full.names[joint] = unique
+            for k in range(len(full.frames)):
+                frame = full.frames[k]
+                if frame.type == pin.FrameType.JOINT and frame.parentJoint == joint:
+                    frame.name = unique
+                    full.frames[k] = frame
+            renamed[unique] = name
+    model = pin.buildReducedModel(full, ids, q_ref)
+    for k in range(len(model.frames)):
+        frame = model.frames[k]
+        if frame.name in renamed:
+            frame.name = renamed[frame.name]
+            model.frames[k] = frame
+    return model
 
 
 _UNBOUNDED = {

@@ -35,11 +35,13 @@ class RobotDescription:
         urdf: Path of the URDF, relative to the ``robots`` folder.
         locked_joints: Joints locked by default (e.g. gripper fingers).
         ee_frame: A sensible end-effector frame.
+        axes: The task axes the arm can hold (``None``: all six).
     """
 
     urdf: str
     locked_joints: tuple[str, ...] = ()
     ee_frame: str | None = None
+    axes: str | None = None
 
 
 KNOWN_ROBOTS: dict[str, RobotDescription] = {
@@ -53,6 +55,9 @@ KNOWN_ROBOTS: dict[str, RobotDescription] = {
     "kinova": RobotDescription(
         "kinova_description/robots/kinova.urdf", (), "j2s6s200_end_effector"
     ),
+    # SO-100 (5 joints and a gripper, which is locked): the hand's position only; its
+    # joint and link "gripper" share a name (the link's frame is the one meant)
+    "so100": RobotDescription("so_arm_description/urdf/so100.urdf", ("gripper",), "jaw", "x,y,z"),
     "double_pendulum": RobotDescription(
         "double_pendulum_description/urdf/double_pendulum.urdf", (), None
     ),

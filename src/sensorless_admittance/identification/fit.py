@@ -36,9 +36,9 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._validation import positive_real
-from ..exceptions import FrameNotFoundError, ParameterError
+from ..exceptions import ParameterError
 from ..friction import Friction, SigmoidFriction, ViscousCoulomb
-from ..robot import RobotModel
+from ..robot import RobotModel, find_frame
 
 __all__ = ["IdentificationResult", "IdentifiedPayload", "ValidationReport", "identify"]
 
@@ -50,9 +50,7 @@ _PAYLOAD_NAMES = [
 
 def _payload_joint(robot: RobotModel, frame: str) -> tuple[int, pin.SE3]:
     model = robot.model
-    if not model.existFrame(frame):
-        raise FrameNotFoundError("frame", frame, [f.name for f in model.frames])
-    f = model.frames[model.getFrameId(frame)]
+    f = model.frames[find_frame(model, frame)]
     return int(f.parentJoint), pin.SE3(f.placement)
 
 

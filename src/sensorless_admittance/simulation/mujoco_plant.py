@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike
 from .._validation import as_vector, positive_real
 from ..exceptions import OptionalDependencyError, ParameterError, UnsupportedJointError
 from ..friction import DryFriction
-from ..robot import RobotModel
+from ..robot import RobotModel, find_frame
 from .environments import Environment, NoContact
 from .plant import EndEffectorMotion, Plant
 
@@ -475,9 +475,7 @@ class MujocoPlant:
         self.pushes = tuple(pushes)
         self._push_at: list[tuple[int, int, int, np.ndarray]] = []  # frame, joint, body, point
         for push in self.pushes:
-            if not robot.model.existFrame(push.frame):
-                raise ParameterError("pushes", push.frame, "a frame of the robot model")
-            fid = robot.model.getFrameId(push.frame)
+            fid = find_frame(robot.model, push.frame)
             joint = int(robot.model.frames[fid].parentJoint)
             body = int(mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, names[joint]))
             self._push_at.append((fid, joint, body, as_vector(push.point, 3, "point")))

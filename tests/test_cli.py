@@ -40,6 +40,24 @@ def test_help_explains_every_option(capsys):
             assert action.help, f"{sub} {action.option_strings} has no help"
 
 
+def test_every_default_the_help_prints_is_the_default_used():
+    subparsers = cli.build_parser()._subparsers._group_actions[0]  # noqa: SLF001 - argparse
+    checked = 0
+    for sub, parser in subparsers.choices.items():
+        for action in parser._actions:  # noqa: SLF001 - argparse has no public API for these
+            said = re.search(r"\(default:? ([^()]+?)[),;:]", action.help or "")
+            if said is None or action.default is None:  # (None: the help says in words)
+                continue
+            text = said.group(1).split(" ")[0]
+            value = action.default
+            if isinstance(value, float):
+                assert float(text) == pytest.approx(value), (sub, action.option_strings, text)
+            else:
+                assert text == str(value), (sub, action.option_strings, text, value)
+            checked += 1
+    assert checked >= 25
+
+
 def test_simulate_on_the_planar_urdf(tmp_path, capsys):
     code = cli.main(
         [
@@ -50,6 +68,7 @@ def test_simulate_on_the_planar_urdf(tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 0, out
     assert "displacement p_c - p_d along the normal" in out
+    assert "orientation" not in out  # an x,z task controls no rotation
     for name in ("log.npz", "forces.png", "positions.png", "torques.png", "velocity_error.png",
                  "status.png"):  # fmt: skip
         assert (tmp_path / name).stat().st_size > 0
@@ -246,6 +265,43 @@ def test_bad_arguments_are_refused_before_anything_runs(tmp_path, capsys):
     code = cli.main([*PLANAR_ARGS, "--out", str(blocker / "out"), "--duration", "30"])
     assert code == 2 and time.monotonic() - t0 < 5  # refused before a 30 s run
     assert "--out must be a folder that can be written" in capsys.readouterr().err
+
+
+def test_simulate_names_a_robot_of_example_robot_data_and_explains_its_push(tmp_path, capsys):
+    args = ["--duration", "6", "--out", str(tmp_path), "--no-replay", "--no-plots"]
+    assert cli.main(["simulate", "--robot", "ur5", *args]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("ur5: 6 joints, axes x,y,z,rx,ry,rz at tool0")
+    # the plateau falls short of F/K because the damping was raised: the table says by how
+    # much, and what the admittance itself makes of the push (measured: 7.335 vs 7.390 mm)
+    said = re.search(r"plateau\)\s+([\d.]+) mm", out)
+    own = re.search(r"own response \(damping raised x([\d.]+)\)\s+([\d.]+) mm", out)
+    assert said and own, out
+    assert float(own.group(1)) == pytest.approx(2.0, abs=0.01)
+    assert float(said.group(1)) == pytest.approx(float(own.group(2)), rel=0.02)
+    log = sa.simulation.SimulationLog.load(tmp_path / "log.npz")
+    push = log.mask(3.0 + 0.3 * 1.2, 4.2 - 0.3 * 1.2)  # the plateau of the 3.0-4.2 s push
+    np.testing.assert_allclose(log.wrench_est[push, 1], log.wrench_task[push, 1], rtol=0.02)
+    assert "orientation error (max)" in out
+
+
+def test_a_urdf_needs_its_frame_and_a_robot_name_must_exist(tmp_path, capsys):
+    urdf = ["simulate", "--urdf", str(sa.planar_2dof_urdf()), "--out", str(tmp_path)]
+    assert cli.main(urdf) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--ee-frame" in err
+    with pytest.raises(SystemExit) as info:
+        cli.main(["simulate", "--robot", "no-such-arm", "--out", str(tmp_path)])
+    assert info.value.code == 2
+
+
+def test_status_and_robot_print_what_a_user_reads(panda):
+    assert str(sa.Status(8)) == "NEAR_SINGULAR" and str(sa.Status(0)) == "OK"
+    assert str(sa.Status.NEAR_SINGULAR | sa.Status.FAULT) == "NEAR_SINGULAR|FAULT"
+    text = str(panda)
+    assert text.splitlines()[0] == "panda.urdf: 7 joints, axes x,y,z,rx,ry,rz at panda_hand_tcp"
+    assert "panda_joint4  [-3.072, -0.070]" in text and "87 N·m" in text
+    assert "continuous" in str(sa.RobotModel.from_example_robot_data("kinova"))
 
 
 def test_the_top_level_help_shows_the_common_options(capsys):

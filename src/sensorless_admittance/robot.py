@@ -434,6 +434,31 @@ class RobotModel:
             f"urdf={self._source.get('urdf')!r})"
         )
 
+    def __str__(self) -> str:
+        """The joints with their limits, the frame and the task: what a user checks first."""
+        lines = [
+            f"{Path(self._source.get('urdf', 'robot')).name}: {self.nv} joints, "
+            f"axes {','.join(self.axes)} at {self._ee_frame}"
+        ]
+        model, rows = self._model, []
+        for i in range(1, model.njoints):  # one row per coordinate
+            joint = model.joints[i]
+            prismatic = joint.shortname().startswith(("JointModelP", "JointModelTranslation"))
+            for k in range(joint.nv):
+                name = model.names[i] + (f"[{k}]" if joint.nv > 1 else "")
+                rows.append(
+                    (name, joint.idx_v + k, ("m/s", "N") if prismatic else ("rad/s", "N·m"))
+                )
+        width = max(len(row[0]) for row in rows)
+        for name, j, (speed, effort) in rows:
+            lo, hi = self.lower_limits[j], self.upper_limits[j]
+            where = "continuous" if self.continuous[j] else f"[{lo:+.3f}, {hi:+.3f}]"
+            lines.append(
+                f"  {name:<{width}}  {where:<18}  {self.velocity_limits[j]:g} {speed}  "
+                f"{self.effort_limits[j]:g} {effort}"
+            )
+        return "\n".join(lines)
+
     # --------------------------------------------------------------- validation
     def check_q(self, q: ArrayLike, name: str = "q") -> np.ndarray:
         """Return ``q`` as a new float vector of length ``nq`` or raise."""

@@ -40,6 +40,10 @@ class Status(enum.IntFlag):
         """Names of the flags that are set."""
         return [flag.name.lower() for flag in Status if flag & self and flag.name]
 
+    def __str__(self) -> str:
+        """The flags set, ``"NEAR_SINGULAR|JOINT_LIMIT"``, or ``"OK"``: what a user reads."""
+        return "|".join(flag.name for flag in Status if flag & self and flag.name) or "OK"
+
 
 OK = Status(0)
 """No flag set."""

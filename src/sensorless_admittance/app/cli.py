@@ -2,6 +2,7 @@
 
     sensorless-admittance panda [options]
     sensorless-admittance simulate --urdf PATH --ee-frame NAME [--axes x,z] [options]
+    sensorless-admittance simulate --robot NAME [options]
     sensorless-admittance identify [--log PATH] [--duration S] [--friction MODEL]
 
 Both write ``replay.html``, PNG plots and ``log.npz`` into ``--out`` and
@@ -18,6 +19,7 @@ from types import FrameType
 
 import numpy as np
 
+from .. import robot_data
 from ..controller import AdmittanceController
 from ..exceptions import (
     DivergenceError,
@@ -27,7 +29,7 @@ from ..exceptions import (
     SimulationInterrupted,
 )
 from ..observers import available_observers
-from ..robot import RobotModel
+from ..robot import AXIS_NAMES, FRAME_TYPES, RobotModel
 from ..simulation import SimulationLog
 from ..stability import ContactStability
 from . import identify_cmd, metrics, outputs, scenarios
@@ -137,19 +139,19 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         "--stiffness",
         type=_non_negative,
         default=float(scenarios.PANDA_STIFFNESS[0]),
-        help="translational K_d [N/m] (default 1000)",
+        help="translational K_d [N/m] (default %(default)g)",
     )
     p.add_argument(
         "--rot-stiffness",
         type=_non_negative,
         default=float(scenarios.PANDA_STIFFNESS[3]),
-        help="rotational K_d [N m/rad] (default 100)",
+        help="rotational K_d [N m/rad] (default %(default)g)",
     )
     p.add_argument(
         "--k",
         type=_positive,
         default=scenarios.PANDA_K,
-        help="inner-loop gains k1 = k2 [1/s] (default 300)",
+        help="inner-loop gains k1 = k2 [1/s] (default %(default)g)",
     )
     p.add_argument(
         "--no-torque-limits",
@@ -244,44 +246,88 @@ def build_parser() -> argparse.ArgumentParser:
         help="excitation length for --realistic [s] (default 30)",
     )
     s = sub.add_parser(
-        "simulate", help="any fixed-base URDF", description="Run the contact demo on your own URDF."
+        "simulate",
+        help="any fixed-base URDF, or any arm of example-robot-data",
+        description="Run the contact demo on your own URDF (--urdf) or on an arm of "
+        "example-robot-data (--robot: its meshes, gripper, tool frame and task known).",
     )
-    s.add_argument("--urdf", type=Path, required=True, help="robot description file")
-    s.add_argument("--ee-frame", required=True, help="end-effector frame (a link or frame name)")
+    which = s.add_mutually_exclusive_group(required=True)
+    which.add_argument("--urdf", type=Path, help="robot description file")
+    which.add_argument(
+        "--robot",
+        choices=_robot_names(),
+        metavar="NAME",
+        help="a robot of example-robot-data: " + ", ".join(_robot_names()),
+    )
+    s.add_argument(
+        "--ee-frame",
+        help="end-effector frame, a link or frame name (needed with --urdf; with --robot, "
+        "default the robot's tool frame)",
+    )
+    s.add_argument(
+        "--frame-type",
+        choices=sorted(FRAME_TYPES),
+        help="which frame --ee-frame is where several share its name (default: the link's)",
+    )
     s.add_argument(
         "--axes",
-        default="x,y,z,rx,ry,rz",
-        help="task axes, comma-separated from x,y,z,rx,ry,rz (default all six)",
+        help="task axes, comma-separated from x,y,z,rx,ry,rz (default: all six, or the ones "
+        "the --robot can hold)",
     )
     s.add_argument(
-        "--locked-joints", default="", help="comma-separated joints to lock at zero (e.g. grippers)"
+        "--locked-joints",
+        help="comma-separated joints to lock at zero, e.g. grippers (default: none, or the "
+        "--robot's gripper)",
     )
     s.add_argument(
         "--package-dir",
         action="append",
         default=[],
         type=Path,
-        help="folder resolving package:// mesh URIs (repeatable)",
+        help="folder resolving package:// mesh URIs (repeatable; --robot needs none)",
     )
     s.add_argument(
         "--q0",
         type=_floats,
         default=None,
-        help="start configuration, comma-separated [rad] (default: the neutral configuration)",
+        help="start configuration, comma-separated [rad] (default: the --robot's start, "
+        "else the neutral configuration)",
     )
     _common(s, "out/simulate")
     identify_cmd.add_parser(sub, _positive, _bits)
     return parser
 
 
+def _robot_names() -> list[str]:
+    """The robots ``--robot`` accepts (none where example-robot-data is missing)."""
+    try:
+        return robot_data.available_robots()
+    except SensorlessAdmittanceError:
+        return []
+
+
 def _robot_and_start(args: argparse.Namespace) -> tuple[RobotModel, np.ndarray, str]:
     if args.command == "panda":
         return scenarios.panda_robot(), scenarios.PANDA_Q0.copy(), "Franka Panda"
-    locked = [j for j in args.locked_joints.split(",") if j]
-    robot = RobotModel.from_urdf(
-        args.urdf, args.ee_frame, args.axes, locked, package_dirs=args.package_dir
-    )
-    q0 = robot.neutral() if args.q0 is None else robot.check_q(args.q0, "--q0")
+    locked = None if args.locked_joints is None else [j for j in args.locked_joints.split(",") if j]
+    start = None
+    if args.robot is not None:
+        robot = RobotModel.from_example_robot_data(
+            args.robot, args.ee_frame, args.axes, locked, frame_type=args.frame_type
+        )
+        start = scenarios.START.get(args.robot)
+        name = args.robot
+    else:
+        if args.ee_frame is None:
+            raise ParameterError("--ee-frame", None, "the end-effector frame of the --urdf")
+        robot = RobotModel.from_urdf(
+            args.urdf, args.ee_frame, args.axes or AXIS_NAMES, locked or [],
+            package_dirs=args.package_dir, frame_type=args.frame_type,
+        )  # fmt: skip
+        name = Path(args.urdf).name
+    if args.q0 is not None:
+        start = args.q0
+    q0 = robot.neutral() if start is None else robot.check_q(start, "--q0")
     sigma = robot.compute(q0, np.zeros(robot.nv)).smallest_singular_value()
     if sigma < robot.singularity_threshold:  # where the controller would warn, refuse
         suggestion = ",".join(f"{x:.2f}" for x in _regular_configuration(robot, q0))
@@ -292,7 +338,7 @@ def _robot_and_start(args: argparse.Namespace) -> tuple[RobotModel, np.ndarray, 
             f"{sigma:.1e} < {robot.singularity_threshold:g} there); for this robot, try "
             f"--q0 {suggestion}",
         )
-    return robot, q0, Path(args.urdf).name
+    return robot, q0, name
 
 
 def _regular_configuration(robot: RobotModel, near: np.ndarray) -> np.ndarray:

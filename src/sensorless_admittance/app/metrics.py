@@ -157,7 +157,13 @@ class ContactSummary:
         expected_displacement: ``F / K_d`` along the normal at rest [m].
         push_displacement: ``p_c − p_d`` along the push at its plateau [m].
         expected_push_displacement: ``F_push / K_d`` [m].
-        orientation_error: Largest angle between actual and reference orientation [rad].
+        admitted_push_displacement: What the admittance itself makes of the true push
+            at the plateau, ``M ë + s(t) C ė + K e = F(t)`` with the damping factor
+            ``s(t)`` the run used [m]: where the contact-stability mechanism raised
+            the damping, the plateau falls short of ``F/K`` by design.
+        push_damping_scale: The largest damping factor during the push [-].
+        orientation_error: Largest angle between actual and reference orientation over
+            the controlled rotation axes [rad] (``nan`` when none is controlled).
         peak_torque: Largest ``|u|`` [N·m].
         effort_ratio: Largest ``|u_j| / effort limit_j`` over time and the joints that
             have a limit [-] (``nan`` when none has).
@@ -173,6 +179,8 @@ class ContactSummary:
     expected_displacement: float
     push_displacement: float
     expected_push_displacement: float
+    admitted_push_displacement: float
+    push_damping_scale: float
     orientation_error: float
     peak_torque: float
     effort_ratio: float
@@ -203,7 +211,16 @@ class ContactSummary:
                 "  F/K expected",
                 f"{x_p * 1e3:.3f} mm ({rel(e_p, x_p)})",
             ),
-            ("orientation error (max)", f"{self.orientation_error * 1e3:.3f} mrad"),
+        ]
+        if self.push_damping_scale > 1.0 + 1e-9:
+            a_p = self.admitted_push_displacement
+            rows.append((
+                f"  the admittance's own response (damping raised x{self.push_damping_scale:.2f})",
+                f"{a_p * 1e3:.3f} mm ({rel(e_p, a_p)})",
+            ))  # fmt: skip
+        if not np.isnan(self.orientation_error):
+            rows.append(("orientation error (max)", f"{self.orientation_error * 1e3:.3f} mrad"))
+        rows += [
             ("peak |torque|", f"{self.peak_torque:.2f} N·m"),
             (
                 "  largest fraction of a joint's effort limit",
@@ -240,11 +257,18 @@ def contact_summary(scenario: Scenario, log: SimulationLog) -> ContactSummary:
         e_rest = float(np.mean(disp[rest, n_ax]))
     else:
         f_rest = e_rest = float("nan")
+    admitted, scale = float("nan"), 1.0
     if s_ax is not None and plateau.any():
         e_push = float(np.mean(disp[plateau, s_ax]))
         f_push = float(np.mean(f_task[plateau, s_ax]))
+        adm = scenario.controller.admittance
+        response = _admitted(log.t, f_task[:, s_ax], log.damping_scale, adm.mass[s_ax, s_ax],
+                             adm.damping[s_ax, s_ax], stiff[s_ax])  # fmt: skip
+        admitted = float(np.mean(response[plateau]))
+        scale = float(np.max(log.damping_scale[log.mask(p0, p1)]))
     else:
         e_push = f_push = float("nan")
+    rotations = [a for a in robot.axes if a.startswith("r")]
     return ContactSummary(
         force_error_free=rms(free),
         force_error_contact=rms(rest),
@@ -254,7 +278,9 @@ def contact_summary(scenario: Scenario, log: SimulationLog) -> ContactSummary:
         expected_displacement=f_rest / stiff[n_ax],
         push_displacement=e_push,
         expected_push_displacement=f_push / stiff[s_ax] if s_ax is not None else float("nan"),
-        orientation_error=float(log.orientation_error().max()),
+        admitted_push_displacement=admitted,
+        push_damping_scale=scale,
+        orientation_error=_orientation_error(log, rotations) if rotations else float("nan"),
         peak_torque=float(np.abs(log.tau).max()),
         effort_ratio=_effort_ratio(log.tau, robot.effort_limits),
         limit_margin=float(
@@ -262,3 +288,31 @@ def contact_summary(scenario: Scenario, log: SimulationLog) -> ContactSummary:
         ),
         step_time=float(np.median(log.step_time[1:])),
     )
+
+
+def _admitted(t: np.ndarray, force: np.ndarray, scale: np.ndarray, mass: float,
+              damping: float, stiffness: float) -> np.ndarray:  # fmt: skip
+    """``e(t)`` of ``M ë + s(t) C ė + K e = F(t)`` from rest (semi-implicit Euler, log's steps)."""
+    e = np.zeros_like(t)
+    x, v = 0.0, 0.0
+    for k in range(1, t.size):
+        h = t[k] - t[k - 1]
+        v += h * (force[k - 1] - scale[k - 1] * damping * v - stiffness * x) / mass
+        x += h * v
+        e[k] = x
+    return e
+
+
+def _orientation_error(log: SimulationLog, rotations: list[str]) -> float:
+    """Largest rotation error about the controlled axes (world axes, as the task's) [rad]."""
+    if len(rotations) == 3:
+        return float(log.orientation_error().max())
+    rel = np.einsum("nij,nkj->nik", log.rotation, log.reference_rotation)  # R Rrefᵀ (world)
+    axis = np.stack([rel[:, 2, 1] - rel[:, 1, 2], rel[:, 0, 2] - rel[:, 2, 0],
+                     rel[:, 1, 0] - rel[:, 0, 1]], axis=1)  # fmt: skip
+    sin = np.linalg.norm(axis, axis=1) / 2.0
+    angle = np.arctan2(sin, (np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0)
+    unit = axis / np.maximum(2.0 * sin, 1e-300)[:, None]
+    rows = ["rx", "ry", "rz"]
+    about = unit[:, [rows.index(a) for a in rotations]] * angle[:, None]
+    return float(np.linalg.norm(about, axis=1).max())

@@ -210,6 +210,14 @@ def ur5_robot() -> RobotModel:
     return RobotModel.from_example_robot_data("ur5")
 
 
+START: dict[str, np.ndarray] = {
+    "panda": PANDA_Q0,
+    "ur5": UR5_Q0,
+    "kinova": np.array([0.3, 2.9, 1.3, -2.07, 1.4, 0.0]),  # the hand 0.35 m out, clear
+}
+"""Where ``simulate --robot NAME`` starts: clear of limits and singularities [rad]."""
+
+
 def panda_robot(axes: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")) -> RobotModel:
     """The Panda from example-robot-data, fingers locked, task at ``panda_hand_tcp``."""
     return RobotModel.from_example_robot_data("panda", "panda_hand_tcp", axes=axes)

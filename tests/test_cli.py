@@ -295,6 +295,28 @@ def test_a_urdf_needs_its_frame_and_a_robot_name_must_exist(tmp_path, capsys):
     assert info.value.code == 2
 
 
+def test_a_run_that_never_reached_the_table_says_so_and_exits_3(tmp_path, capsys):
+    # four times the motion: the 2-DOF arm cannot reach a table 36 cm below its start
+    code = cli.main([*PLANAR_ARGS, "--size", "4", "--duration", "3", "--out", str(tmp_path),
+                     "--no-replay", "--no-plots"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 3
+    assert err.count("\n") == 1 and "never reached the table" in err and "--q0" in err
+
+
+def test_the_so100_runs_the_contact_demo_with_a_2_n_push(tmp_path, capsys):
+    args = ["--duration", "6", "--out", str(tmp_path), "--no-replay", "--no-plots"]
+    assert cli.main(["simulate", "--robot", "so100", *args]) == 0, capsys.readouterr().err
+    out = capsys.readouterr().out
+    assert "so100: 5 joints, axes x,y,z at jaw" in out
+    log = sa.simulation.SimulationLog.load(tmp_path / "log.npz")
+    contact = log.mask(0.38 * 6 + 0.6 * 0.12 * 6, 0.5 * 6)  # at rest on the table
+    assert np.mean(log.wrench_task[contact, 2]) == pytest.approx(1000.0 * 0.01 * 5 / 6, rel=0.02)
+    push = log.mask(3.0 + 0.36, 4.2 - 0.36)
+    assert np.max(np.abs(log.wrench_task[push, 1])) == pytest.approx(2.0, rel=1e-6)
+    np.testing.assert_allclose(log.wrench_est[push, 1], log.wrench_task[push, 1], rtol=0.02)
+
+
 def test_status_and_robot_print_what_a_user_reads(panda):
     assert str(sa.Status(8)) == "NEAR_SINGULAR" and str(sa.Status(0)) == "OK"
     assert str(sa.Status.NEAR_SINGULAR | sa.Status.FAULT) == "NEAR_SINGULAR|FAULT"
@@ -316,11 +338,17 @@ def test_singular_start_suggests_a_start_for_this_robot(tmp_path, capsys):
     code = cli.main([*PLANAR_ARGS[:-2], "--out", str(tmp_path), "--no-replay"])  # q0 = 0
     err = capsys.readouterr().err
     assert code == 2
-    suggested = re.search(r"try --q0 ([-\d.]+(?:,[-\d.]+)*)", err).group(1)
-    q = np.array([float(x) for x in suggested.split(",")])
+    suggested = re.search(r"try (--q0=[-\d.]+(?:,[-\d.]+)*)", err).group(1)
+    q = np.array([float(x) for x in suggested.split("=")[1].split(",")])
     robot = sa.RobotModel.from_urdf(sa.planar_2dof_urdf(), "ee", axes=("x", "z"))
     assert robot.compute(q, np.zeros(2)).sigma_min > robot.singularity_threshold
     assert robot.within_limits(q)
+    # as printed, it runs (a value that starts with "-" needs the "=" form)
+    args = ["--out", str(tmp_path), "--no-replay", "--no-plots", "--duration", "0.2"]
+    with pytest.raises(SystemExit):  # the form the suggestion used to print
+        cli.main([*PLANAR_ARGS[:-2], "--q0", "-0.5,1.0", *args])
+    code = cli.main([*PLANAR_ARGS[:-2], suggested, *args])
+    assert code in (0, 3), capsys.readouterr().err  # (0.2 s: too short to reach the table)
 
 
 def test_a_diverged_run_exits_3_with_the_message_and_keeps_the_log(tmp_path, capsys):

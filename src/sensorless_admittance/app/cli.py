@@ -165,8 +165,14 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         help="largest torque change [N m/s] (default 1000, as libfranka; 0 to switch off)",
     )
     p.add_argument(
-        "--push", type=_non_negative, default=10.0, help="peak side push [N] (default 10)"
-    )
+        "--push", type=_non_negative, default=None,
+        help="peak side push [N] (default 10, or the --robot's: 2 N on the SO-100)",
+    )  # fmt: skip
+    p.add_argument(
+        "--size", type=_positive, default=None,
+        help="scale of the demo's motion: 1 moves 5 cm aside and 9 cm down, as for a Panda "
+        "(default 1)",
+    )  # fmt: skip
     p.add_argument(
         "--table-stiffness",
         type=_positive,
@@ -221,7 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
         + "}, --duration S, --out DIR, --live, --no-plots, --no-replay, --encoder-noise RAD, "
         "--delay N, --k K, --omega W, --no-torque-limits (see "
         "'sensorless-admittance panda --help'). Exit codes: 0 done, 2 bad input, "
-        "3 diverged, 130 interrupted.",
+        "3 diverged or the run did not do its job (the hand never on the table, most of "
+        "the run at a joint limit or near a singularity), 130 interrupted.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True)
@@ -336,7 +343,7 @@ def _robot_and_start(args: argparse.Namespace) -> tuple[RobotModel, np.ndarray, 
             q0.tolist(),
             f"a configuration where the task Jacobian is not singular (smallest singular value "
             f"{sigma:.1e} < {robot.singularity_threshold:g} there); for this robot, try "
-            f"--q0 {suggestion}",
+            f"--q0={suggestion}",
         )
     return robot, q0, name
 
@@ -397,6 +404,11 @@ def run(args: argparse.Namespace) -> int:
     if args.command == "identify":
         return identify_cmd.run(args)
     robot, ctrl, q0, name = _setup(args)
+    preset = scenarios.DEMO.get(getattr(args, "robot", None) or "", {})
+    if args.push is None:
+        args.push = preset.get("push", 10.0)
+    if args.size is None:
+        args.size = preset.get("size", 1.0)
     if args.live or not args.no_replay:
         from ..visualization import visual_model
 
@@ -404,6 +416,7 @@ def run(args: argparse.Namespace) -> int:
     demo = {
         "duration": args.duration,
         "push_force": args.push,
+        "size": args.size,
         "table_stiffness": args.table_stiffness,
         "encoder_noise": args.encoder_noise,
         "seed": args.seed,
@@ -477,6 +490,10 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if viewer is not None:
             viewer.close()
+    verdict = metrics.contact_verdict(scenario, log)
+    if verdict is not None:
+        print(f"error: {verdict}", file=sys.stderr)
+        return 3
     return 0
 
 

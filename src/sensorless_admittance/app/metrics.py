@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..simulation import SimulationLog
+from ..status import Status
 from .scenarios import Scenario
 
 
@@ -316,3 +317,37 @@ def _orientation_error(log: SimulationLog, rotations: list[str]) -> float:
     rows = ["rx", "ry", "rz"]
     about = unit[:, [rows.index(a) for a in rotations]] * angle[:, None]
     return float(np.linalg.norm(about, axis=1).max())
+
+
+def contact_verdict(scenario: Scenario, log: SimulationLog) -> str | None:
+    """Why a contact demo did not do what it is for, in one line, or ``None`` if it did.
+
+    The hand must rest on the table (the reference goes 10 mm into it: at least
+    a fifth of the ``K_d · 10 mm`` it then presses with), and the run must not
+    have spent most of its steps at a joint limit or near a singularity.
+    """
+    stiff = np.diag(scenario.controller.admittance.stiffness)
+    n_ax = scenario.directions["normal"]
+    c0, c1 = scenario.phase("contact")
+    rest = log.mask(c0 + 0.6 * (c1 - c0), c1)
+    pressed = float(np.mean(np.abs(log.wrench_task[rest, n_ax]))) if rest.any() else 0.0
+    expected = 0.01 * stiff[n_ax]
+    problems = []
+    if pressed < 0.2 * expected:
+        problems.append(
+            f"the hand never reached the table ({pressed:.2f} N at rest in contact, "
+            f"about {expected:.1f} N expected)"
+        )
+    for flag, what in ((Status.JOINT_LIMIT, "at a joint limit"),
+                       (Status.NEAR_SINGULAR, "near a singularity")):  # fmt: skip
+        share = float(np.mean(log.flagged(flag)))
+        if share > 0.5:
+            problems.append(f"{100 * share:.0f} % of the steps {what}")
+    if not problems:
+        return None
+    return (
+        "the run did not do what the contact demo is for: "
+        + "; ".join(problems)
+        + ". Try a start configuration clear of the joint limits and singularities (--q0), "
+        "with the table within reach below the hand"
+    )

@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._validation import positive_real
 from ..controller import AdmittanceController
 from ..exceptions import ParameterError
 from ..observers import NonlinearObserver, Observer, make_observer
@@ -214,8 +215,12 @@ START: dict[str, np.ndarray] = {
     "panda": PANDA_Q0,
     "ur5": UR5_Q0,
     "kinova": np.array([0.3, 2.9, 1.3, -2.07, 1.4, 0.0]),  # the hand 0.35 m out, clear
+    "so100": np.array([-0.19, 0.79, -0.78, 0.46, 1.09]),
 }
 """Where ``simulate --robot NAME`` starts: clear of limits and singularities [rad]."""
+
+DEMO: dict[str, dict[str, float]] = {"so100": {"push": 2.0}}
+"""The contact demo scaled to an arm (``push_force``, ``size``) for ``simulate --robot``."""
 
 
 def panda_robot(axes: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")) -> RobotModel:
@@ -447,6 +452,7 @@ def contact_demo(
     table_damping: float = 50.0,
     push_force: float = 10.0,
     engine: str = "pinocchio",
+    size: float = 1.0,
     **sim_kwargs: Any,
 ) -> Scenario:
     """The contact demo (see the module docstring) for any robot and controller.
@@ -461,6 +467,8 @@ def contact_demo(
         table_stiffness: Contact stiffness of the table [N/m].
         table_damping: Contact damping of the table [N·s/m].
         push_force: Peak side push [N].
+        size: Scale of the motion (1: 5 cm aside and 9 cm down to 1 cm into a table
+            4 cm below, as for a Panda; a small arm wants less).
         engine: ``"pinocchio"``: the library's plant, the table a
             :class:`~sensorless_admittance.SpringDamperPlane`; ``"mujoco"``: MuJoCo,
             the table a box the URDF's collision geometry touches (MuJoCo's
@@ -487,10 +495,11 @@ def contact_demo(
 
     p0 = robot.compute(q_start, np.zeros(robot.nv)).position
     f = {name: (a * duration, b * duration) for name, (a, b) in CONTACT_PHASES.items()}
-    p_free = p0 - 0.05 * normal + (0.05 * side if side is not None else 0.0)
-    surface = p_free - 0.04 * normal
-    p_contact = surface - 0.01 * normal
-    p_up = p_contact + 0.06 * normal
+    size = positive_real(size, "size")
+    p_free = p0 - 0.05 * size * normal + (0.05 * size * side if side is not None else 0.0)
+    surface = p_free - 0.04 * size * normal
+    p_contact = surface - 0.01 * normal  # (the press, F = K 1 cm, is the same at any size)
+    p_up = p_contact + 0.06 * size * normal
     path = Waypoints(
         p0.copy(),
         [

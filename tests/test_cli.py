@@ -317,6 +317,19 @@ def test_the_so100_runs_the_contact_demo_with_a_2_n_push(tmp_path, capsys):
     np.testing.assert_allclose(log.wrench_est[push, 1], log.wrench_task[push, 1], rtol=0.02)
 
 
+def test_a_second_run_into_a_folder_says_it_replaces_the_first(tmp_path, capsys):
+    args = [*PLANAR_ARGS, "--duration", "0.1", "--out", str(tmp_path), "--no-replay", "--no-plots"]
+    cli.main(args)
+    assert "replacing" not in capsys.readouterr().out
+    cli.main(args)
+    assert f"replacing the previous run's outputs in {tmp_path}" in capsys.readouterr().out
+    parser = cli.build_parser()
+    assert cli.output_folder(parser.parse_args(["panda", "--realistic"])) == Path(
+        "out/panda-realistic"
+    )  # not over the plain demo's out/panda
+    assert cli.output_folder(parser.parse_args(["panda"])) == Path("out/panda")
+
+
 def test_status_and_robot_print_what_a_user_reads(panda):
     assert str(sa.Status(8)) == "NEAR_SINGULAR" and str(sa.Status(0)) == "OK"
     assert str(sa.Status.NEAR_SINGULAR | sa.Status.FAULT) == "NEAR_SINGULAR|FAULT"

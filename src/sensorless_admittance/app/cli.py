@@ -95,7 +95,7 @@ def _floats(text: str) -> list[float]:
         ) from None
 
 
-def _common(p: argparse.ArgumentParser, out: str) -> None:
+def _common(p: argparse.ArgumentParser, out: str, out_note: str = "") -> None:
     p.add_argument(
         "--observer",
         choices=available_observers(),
@@ -118,7 +118,11 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
         help="residual gain K of the momentum observer [1/s] "
         f"(default {scenarios.MOMENTUM_GAIN:g})",
     )
-    p.add_argument("--out", type=Path, default=Path(out), help=f"output folder (default {out})")
+    p.add_argument(
+        "--out", type=Path, default=Path(out),
+        help=f"output folder (default {out}{out_note}); a previous run's outputs there are "
+        "replaced, and the command says so",
+    )  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     p.add_argument(
         "--no-replay", action="store_true", help="do not write replay.html (no meshcat needed)"
@@ -237,7 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the Franka Panda from example-robot-data, six axes at panda_hand_tcp",
         description="The Franka Panda demo (fingers locked, six axes at panda_hand_tcp).",
     )
-    _common(p, "out/panda")
+    _common(p, "out/panda", "; out/panda-realistic with --realistic")
     p.add_argument(
         "--realistic",
         action="store_true",
@@ -398,8 +402,18 @@ def _controller(args: argparse.Namespace, robot: RobotModel) -> AdmittanceContro
     )
 
 
+def output_folder(args: argparse.Namespace) -> Path:
+    """Where a command writes: ``--out``; the realistic demo's default is not the plain one's."""
+    if getattr(args, "realistic", False) and args.out == Path("out/panda"):
+        return Path("out/panda-realistic")
+    return Path(args.out)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the demo for parsed arguments."""
+    args.out = output_folder(args)
+    if (args.out / "log.npz").exists():
+        print(f"replacing the previous run's outputs in {args.out}")
     _check_output_folder(args.out)
     if args.command == "identify":
         return identify_cmd.run(args)

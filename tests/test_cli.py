@@ -458,6 +458,8 @@ def test_plots_read_at_a_glance(tmp_path):
     try:
         plotting.plot_positions({"run": log}, tmp_path / "p.png", scenario.phases)
         plotting.plot_torques({"run": log}, tmp_path / "t.png", scenario.phases)
+        plotting.plot_forces({"run": log}, tmp_path / "f.png", scenario.phases)
+        plotting.plot_velocity_error({"run": log}, tmp_path / "v.png")
     finally:
         plotting._save = original  # noqa: SLF001
     for fig in figures:
@@ -470,6 +472,17 @@ def test_plots_read_at_a_glance(tmp_path):
     assert "limit ±200" in texts
     phase_labels = [t.get_text() for t in figures[0].axes[0].texts]
     assert "push" in phase_labels and "contact" in phase_labels
+    # every axis says what it shows in words and its unit
+    for fig in figures:
+        for ax in fig.axes:
+            label = ax.get_ylabel()
+            if label:
+                assert re.search(r"\[[^\]]+\]$", label), label
+                assert "x̂" not in label and "F_" not in label, label
+    assert [ax.get_ylabel() for ax in figures[2].axes] == [
+        "force along x [N]", "force along z [N]", "force-estimate error [N]"
+    ]  # fmt: skip
+    assert plotting.wrench_label("rx") == "moment about x [N·m]"
     plt.close("all")
 
 

@@ -29,6 +29,15 @@ def _plt() -> ModuleType:
 
 
 _UNITS = {"x": "N", "y": "N", "z": "N", "rx": "N·m", "ry": "N·m", "rz": "N·m"}
+
+
+def wrench_label(axis: str) -> str:
+    """What a task wrench component is, in words and unit: ``force along x [N]``."""
+    if axis.startswith("r"):
+        return f"moment about {axis[1:]} [N·m]"
+    return f"force along {axis} [N]"
+
+
 _POS_UNITS = {"x": "m", "y": "m", "z": "m"}
 
 
@@ -93,19 +102,24 @@ def plot_forces(
     plt = _plt()
     first = next(iter(logs.values()))
     m = len(first.axes)
-    fig, axs = plt.subplots(m + 1, 1, figsize=(8, 2.2 * (m + 1)), sharex=True, squeeze=False)
+    kinds = [(rows, name) for rows, name in (
+        ([i for i, a in enumerate(first.axes) if not a.startswith("r")], "force-estimate error [N]"),
+        ([i for i, a in enumerate(first.axes) if a.startswith("r")], "moment-estimate error [N·m]"),
+    ) if rows]  # fmt: skip
+    rows = m + len(kinds)
+    fig, axs = plt.subplots(rows, 1, figsize=(8, 2.2 * rows), sharex=True, squeeze=False)
     for i, ax_name in enumerate(first.axes):
         ax = axs[i, 0]
         ax.plot(first.t, first.wrench_task[:, i], "k--", lw=2, label="true")
         for label, log in logs.items():
             ax.plot(log.t, log.wrench_est[:, i], lw=1.2, label=label)
-        ax.set_ylabel(f"F_{ax_name} [{_UNITS[ax_name]}]")
-    ax = axs[m, 0]
-    for label, log in logs.items():
-        ax.plot(
-            log.t, np.linalg.norm(log.wrench_est - log.wrench_task, axis=1), lw=1.0, label=label
-        )
-    ax.set_ylabel("|F̂ − F|")
+        ax.set_ylabel(wrench_label(ax_name), fontsize=8)
+    for k, (cols, name) in enumerate(kinds):  # |estimate − true|, forces and moments apart
+        ax = axs[m + k, 0]
+        for label, log in logs.items():
+            error = log.wrench_est[:, cols] - log.wrench_task[:, cols]
+            ax.plot(log.t, np.linalg.norm(error, axis=1), lw=1.0, label=label)
+        ax.set_ylabel(name, fontsize=8)
     _finish(fig, axs, "Contact force: true vs estimated, and the error", phases=phases)
     return _save(fig, Path(path))
 
@@ -187,6 +201,6 @@ def plot_velocity_error(logs: Mapping[str, SimulationLog], path: str | Path) -> 
     ax = axs[0, 0]
     for label, log in logs.items():
         ax.semilogy(log.t, np.linalg.norm(log.v_est - log.v, axis=1) + 1e-12, lw=1.0, label=label)
-    ax.set_ylabel("|x̂2 − q̇| [rad/s]")
+    ax.set_ylabel("joint-velocity estimate\nerror (norm) [rad/s]", fontsize=8)
     _finish(fig, axs, "Velocity estimate error")
     return _save(fig, Path(path))

@@ -504,6 +504,24 @@ def test_identify_on_a_simulated_panda_then_on_its_log(tmp_path, capsys):
     assert "log file" in capsys.readouterr().err
 
 
+def test_identify_any_arm_by_name_or_urdf(tmp_path, capsys):
+    out = tmp_path / "ur5"
+    code = cli.main(["identify", "--robot", "ur5", "--duration", "12", "--friction",
+                     "viscous_coulomb", "--out", str(out), "--no-plots"])  # fmt: skip
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "exciting a simulated ur5 (viscous and Coulomb friction, 0.5 kg payload" in text
+    params = __import__("json").loads((out / "parameters.json").read_text())
+    assert params["payload"]["frame"] == "tool0"  # the robot's end-effector frame
+    assert params["payload"]["mass"] == pytest.approx(0.5, rel=0.05)  # [kg]
+    robot = sa.RobotModel.from_example_robot_data("ur5")
+    coulomb = 0.01 * robot.effort_limits  # what the simulated plant has, 1 % of the limits
+    np.testing.assert_allclose(params["friction"]["coulomb"], coulomb, rtol=0.1, atol=0.05)
+    urdf = ["identify", "--urdf", str(robot.source["urdf"]), "--out", str(out)]
+    assert cli.main(urdf) == 2
+    assert "--ee-frame" in capsys.readouterr().err
+
+
 def test_panda_realistic_identifies_then_runs_on_the_identified_model(tmp_path, capsys):
     out = tmp_path / "real"
     args = ["panda", "--realistic", "--excitation", "12", "--out", str(out)]

@@ -2,8 +2,11 @@
 
 On a simulated Panda (default) the plant carries what the URDF lacks, the
 published joint friction (Gaz et al. 2019) and a payload, and the encoders
-quantise to ``--encoder-bits``; with ``--log PATH`` the procedure fits a
-recorded ``.npz`` (``t``, ``q``, ``tau``, as ``ExcitationRecord.save`` writes).
+quantise to ``--encoder-bits``; another arm (``--robot NAME`` or ``--urdf
+PATH --ee-frame NAME``) gets viscous and Coulomb friction of 1 % of each
+joint's effort limit (per rad/s, and at speed) instead. With ``--log PATH``
+the procedure fits a recorded ``.npz`` (``t``, ``q``, ``tau``, as
+``ExcitationRecord.save`` writes).
 It writes ``parameters.json`` (friction, payload, validation report),
 ``report.txt``, ``excitation.npz`` (when simulated) and ``identification.png``.
 """
@@ -18,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..friction import panda_friction
+from ..exceptions import ParameterError
+from ..friction import ViscousCoulomb, panda_friction
 from ..identification import (
     ExcitationRecord,
     IdentificationResult,
@@ -26,7 +30,7 @@ from ..identification import (
     identify,
     record_excitation,
 )
-from ..robot import RobotModel
+from ..robot import FRAME_TYPES, RobotModel
 from ..simulation import Encoder
 from . import scenarios
 
@@ -42,6 +46,16 @@ def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str],
         help="identify joint friction and a payload from joint positions and torques",
         description=__doc__.split("\n\n")[1].replace("\n", " "),
     )
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--robot", metavar="NAME",
+                       help="an arm of example-robot-data (default: the Panda)")  # fmt: skip
+    which.add_argument("--urdf", type=Path, help="the arm's description file (with --ee-frame)")
+    p.add_argument("--ee-frame", help="end-effector frame (needed with --urdf)")
+    p.add_argument(
+        "--frame-type",
+        choices=sorted(FRAME_TYPES),
+        help="which frame --ee-frame and --payload-frame are where names repeat",
+    )
     p.add_argument("--log", type=Path, default=None, help="fit this recorded .npz instead")
     p.add_argument(
         "--duration", type=positive, default=30.0, help="excitation length [s] (default 30)"
@@ -55,14 +69,13 @@ def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str],
     )
     p.add_argument(
         "--payload-frame",
-        default="panda_hand_tcp",
-        help="frame of the payload to identify (default panda_hand_tcp); 'none' for none",
+        help="frame of the payload to identify (default: the end-effector frame); 'none' for none",
     )
     p.add_argument(
         "--plant-payload",
         type=float,
         default=0.5,
-        help=f"mass of the simulated payload [kg] at {PAYLOAD_COM} m in the TCP frame "
+        help=f"mass of the simulated payload [kg] at {PAYLOAD_COM} m in the payload frame "
         "(default 0.5)",
     )
     p.add_argument(
@@ -74,18 +87,26 @@ def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str],
 
 def run(args: argparse.Namespace) -> int:
     """Run the identification for parsed arguments; print the report."""
-    robot = scenarios.panda_robot()
-    frame = None if args.payload_frame.lower() == "none" else args.payload_frame
+    robot, name = _robot(args)
+    chosen = args.payload_frame or robot.ee_frame
+    frame = None if chosen.lower() == "none" else chosen
     args.out.mkdir(parents=True, exist_ok=True)
     truth = None
     if args.log is None:
-        plant = robot.with_friction(panda_friction())
-        if args.plant_payload > 0:
-            plant = plant.with_payload(args.plant_payload, PAYLOAD_COM)
+        if name == "Panda":
+            plant, kind = robot.with_friction(panda_friction()), "Gaz friction"
+        else:
+            effort = np.where(np.isfinite(robot.effort_limits) & (robot.effort_limits > 0),
+                              robot.effort_limits, 10.0)  # fmt: skip
+            friction = ViscousCoulomb(0.01 * effort, 0.01 * effort, nv=robot.nv)
+            plant, kind = robot.with_friction(friction), "viscous and Coulomb friction"
+        if args.plant_payload > 0 and frame is not None:
+            plant = plant.with_payload(args.plant_payload, PAYLOAD_COM, frame=frame,
+                                       frame_type=args.frame_type)  # fmt: skip
         truth = plant
         traj = excitation_trajectory(robot, args.duration, seed=args.seed, payload_frame=frame)
         print(
-            f"exciting a simulated Panda (Gaz friction, {args.plant_payload:g} kg payload, "
+            f"exciting a simulated {name} ({kind}, {args.plant_payload:g} kg payload, "
             f"{args.encoder_bits}-bit encoders) for {args.duration:g} s, "
             f"regressor condition number {traj.condition_number:.1f}"
         )
@@ -106,6 +127,23 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_plots:
         print(f"  {plot(result, robot, truth, args.out / 'identification.png')}")
     return 0
+
+
+def _robot(args: argparse.Namespace) -> tuple[RobotModel, str]:
+    """The arm ``identify`` works on, and what to call it."""
+    if args.urdf is not None:
+        if args.ee_frame is None:
+            raise ParameterError("--ee-frame", None, "the end-effector frame of the --urdf")
+        robot = RobotModel.from_urdf(args.urdf, args.ee_frame, frame_type=args.frame_type)
+        return robot, args.urdf.name
+    if args.robot is not None and args.robot != "panda":
+        robot = RobotModel.from_example_robot_data(
+            args.robot, args.ee_frame, frame_type=args.frame_type
+        )
+        return robot, args.robot
+    if args.ee_frame is not None:
+        return RobotModel.from_example_robot_data("panda", args.ee_frame), "Panda"
+    return scenarios.panda_robot(), "Panda"
 
 
 def realistic(robot: RobotModel, duration: float, seed: int) -> tuple[RobotModel, RobotModel]:

@@ -102,10 +102,10 @@ def plot_forces(
     plt = _plt()
     first = next(iter(logs.values()))
     m = len(first.axes)
-    kinds = [(rows, name) for rows, name in (
-        ([i for i, a in enumerate(first.axes) if not a.startswith("r")], "force-estimate error [N]"),
-        ([i for i, a in enumerate(first.axes) if a.startswith("r")], "moment-estimate error [N·m]"),
-    ) if rows]  # fmt: skip
+    linear = [i for i, a in enumerate(first.axes) if not a.startswith("r")]
+    angular = [i for i, a in enumerate(first.axes) if a.startswith("r")]
+    named = ((linear, "force-estimate error [N]"), (angular, "moment-estimate error [N·m]"))
+    kinds = [(rows, name) for rows, name in named if rows]
     rows = m + len(kinds)
     fig, axs = plt.subplots(rows, 1, figsize=(8, 2.2 * rows), sharex=True, squeeze=False)
     for i, ax_name in enumerate(first.axes):

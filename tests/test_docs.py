@@ -55,3 +55,44 @@ def test_linked_files_exist():
     for page in PAGES:
         for target in re.findall(r"\]\(([^)#:]+)\)", page.read_text(encoding="utf-8")):
             assert (page.parent / target).exists(), f"{page.name} links to missing {target}"
+
+
+COMMAND = re.compile(r"^[ \t]*(?:\.venv/bin/)?sensorless-admittance ((?:.*\\\n)*.*)$", re.M)
+
+
+def command_lines() -> list[tuple[str, list[str]]]:
+    """Every ``sensorless-admittance ...`` command line written out in README and docs/."""
+    found = []
+    for page in PAGES:
+        for match in COMMAND.finditer(page.read_text(encoding="utf-8")):
+            text = match.group(1).replace("\\\n", " ").split("#")[0]
+            found.append((page.name, text.split()))
+    return found
+
+
+def test_every_command_line_in_the_docs_parses_as_written():
+    from sensorless_admittance.app import cli
+
+    lines = command_lines()
+    assert len(lines) >= 5
+    for page, argv in lines:
+        try:
+            cli.build_parser().parse_args(argv)
+        except SystemExit as exc:
+            pytest.fail(f"{page}: sensorless-admittance {' '.join(argv)} (exit {exc.code})")
+
+
+def test_the_readme_and_tutorial_command_runs_as_written(tmp_path):
+    from sensorless_admittance.app import cli
+
+    (tmp_path / "robots").symlink_to(ROOT / "robots")
+    written = [argv for page, argv in command_lines() if page in ("README.md", "tutorial.md")]
+    assert written and all(argv == written[0] for argv in written)  # one command, as one
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        assert cli.main(written[0]) == 0
+    finally:
+        os.chdir(cwd)
+    for name in ("log.npz", "replay.html", "forces.png"):
+        assert (tmp_path / "out" / "planar" / name).is_file()

@@ -523,14 +523,20 @@ def test_identify_any_arm_by_name_or_urdf(tmp_path, capsys):
 
 
 def test_panda_realistic_identifies_then_runs_on_the_identified_model(tmp_path, capsys):
+    # the command as docs/identification.md gives it (30 s of excitation), and what it printed
     out = tmp_path / "real"
-    args = ["panda", "--realistic", "--excitation", "12", "--out", str(out)]
+    args = ["panda", "--realistic", "--out", str(out)]
     assert cli.main([*args, "--no-replay", "--no-plots"]) == 0
     text = capsys.readouterr().out
     assert "payload on panda_hand_tcp: mass 0.50" in text
     row = re.search(r"whole run \(RMS\)\s+([\d.]+) N\s+([\d.]+) N", text)
     assert row, text
     before, after = float(row.group(1)), float(row.group(2))
-    # measured (6 s demo, 30 s excitation): 4.83 N on the URDF model, 0.51 N identified;
     # what is left is the 20-bit quantisation seen by the observer at omega = 250 rad/s
     assert before > 3.0 and after < before / 4
+    page = (ROOT / "docs" / "identification.md").read_text(encoding="utf-8")
+    quoted = page.split("identified model. It printed:\n\n```\n", 1)[1].split("```", 1)[0]
+    for line in quoted.strip().splitlines():
+        assert line in text, (
+            f"docs/identification.md quotes a line the command no longer prints: {line}"
+        )

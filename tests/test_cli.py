@@ -297,11 +297,11 @@ def test_a_urdf_needs_its_frame_and_a_robot_name_must_exist(tmp_path, capsys):
 
 def test_a_run_that_never_reached_the_table_says_so_and_exits_3(tmp_path, capsys):
     # four times the motion: the 2-DOF arm cannot reach a table 36 cm below its start
-    code = cli.main([*PLANAR_ARGS, "--size", "4", "--duration", "3", "--out", str(tmp_path),
-                     "--no-replay", "--no-plots"])  # fmt: skip
+    args = [*PLANAR_ARGS, "--size", "4", "--out", str(tmp_path), "--no-replay", "--no-plots"]
+    assert cli.main([*args, "--duration", "6"]) == 3
     err = capsys.readouterr().err
-    assert code == 3
     assert err.count("\n") == 1 and "never reached the table" in err and "--q0" in err
+    assert cli.main([*args, "--duration", "2"]) == 0  # shorter than the demo: a preview
 
 
 def test_the_so100_runs_the_contact_demo_with_a_2_n_push(tmp_path, capsys):
@@ -361,7 +361,7 @@ def test_singular_start_suggests_a_start_for_this_robot(tmp_path, capsys):
     with pytest.raises(SystemExit):  # the form the suggestion used to print
         cli.main([*PLANAR_ARGS[:-2], "--q0", "-0.5,1.0", *args])
     code = cli.main([*PLANAR_ARGS[:-2], suggested, *args])
-    assert code in (0, 3), capsys.readouterr().err  # (0.2 s: too short to reach the table)
+    assert code == 0, capsys.readouterr().err
 
 
 def test_a_diverged_run_exits_3_with_the_message_and_keeps_the_log(tmp_path, capsys):

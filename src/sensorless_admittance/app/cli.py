@@ -232,7 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--delay N, --k K, --omega W, --no-torque-limits (see "
         "'sensorless-admittance panda --help'). Exit codes: 0 done, 2 bad input, "
         "3 diverged or the run did not do its job (the hand never on the table, most of "
-        "the run at a joint limit or near a singularity), 130 interrupted.",
+        "the run at a joint limit or near a singularity; judged for runs of 6 s or more), "
+        "130 interrupted.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True)
@@ -504,7 +505,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if viewer is not None:
             viewer.close()
-    verdict = metrics.contact_verdict(scenario, log)
+    # (the demo's phases are made for its default 6 s: a shorter run is a preview)
+    verdict = metrics.contact_verdict(scenario, log) if args.duration >= 6.0 else None
     if verdict is not None:
         print(f"error: {verdict}", file=sys.stderr)
         return 3

@@ -75,6 +75,11 @@ def _without_times(text: str) -> str:
         r"^\s*(Proposed|ESO|ESMO|GMO|-+)\s", line) else line for line in lines)  # fmt: skip
 
 
+def _rows(text: str) -> list[str]:
+    """The table's lines with their runs of spaces made one (a wider column changes no digit)."""
+    return [" ".join(line.split()) for line in text.splitlines()]
+
+
 def test_closed_loop_runs_agree_and_print_the_same_tables():
     sys.path.insert(0, str(golden.FOLDER.parents[1] / "examples"))
     import paper_2dof
@@ -98,4 +103,9 @@ def test_closed_loop_runs_agree_and_print_the_same_tables():
             for label, run in paper.items()]  # fmt: skip
     tables = metrics.contact_summary(demo, log).table() + "\n\n" + metrics.format_table(rows)
     want = (golden.FOLDER / "tables.txt").read_text().rstrip("\n")
-    assert _without_times(tables) == _without_times(want)
+    # every row the old step printed, digit for digit (columns may widen), and no other row
+    # but the one added since: what the admittance makes of the push with the damping used
+    rows, old = _rows(_without_times(tables)), _rows(_without_times(want))
+    added = [row for row in rows if row not in old]
+    assert [row for row in rows if row in old] == old
+    assert len(added) == 1 and added[0].startswith("the admittance's own response"), added

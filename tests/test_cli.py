@@ -304,17 +304,24 @@ def test_a_run_that_never_reached_the_table_says_so_and_exits_3(tmp_path, capsys
     assert cli.main([*args, "--duration", "2"]) == 0  # shorter than the demo: a preview
 
 
-def test_the_so100_runs_the_contact_demo_with_a_2_n_push(tmp_path, capsys):
+@pytest.mark.parametrize(("name", "push"), [("so100", 2.0), ("ur5", 10.0), ("panda", 10.0)])
+def test_a_named_robot_runs_the_whole_contact_demo_cleanly(name, push, tmp_path, capsys):
     args = ["--duration", "6", "--out", str(tmp_path), "--no-replay", "--no-plots"]
-    assert cli.main(["simulate", "--robot", "so100", *args]) == 0, capsys.readouterr().err
-    out = capsys.readouterr().out
-    assert "so100: 5 joints, axes x,y,z at jaw" in out
+    assert cli.main(["simulate", "--robot", name, *args]) == 0, capsys.readouterr().err
     log = sa.simulation.SimulationLog.load(tmp_path / "log.npz")
-    contact = log.mask(0.38 * 6 + 0.6 * 0.12 * 6, 0.5 * 6)  # at rest on the table
-    assert np.mean(log.wrench_task[contact, 2]) == pytest.approx(1000.0 * 0.01 * 5 / 6, rel=0.02)
-    push = log.mask(3.0 + 0.36, 4.2 - 0.36)
-    assert np.max(np.abs(log.wrench_task[push, 1])) == pytest.approx(2.0, rel=1e-6)
-    np.testing.assert_allclose(log.wrench_est[push, 1], log.wrench_task[push, 1], rtol=0.02)
+    normal = log.axes.index("z")
+    rest = log.mask(0.38 * 6 + 0.6 * 0.12 * 6, 0.5 * 6)  # at rest on the table
+    # the hand on the table: K_d in series with the table, 1 cm in (1000 and 5000 N/m)
+    pressed = np.mean(log.wrench_task[rest, normal])
+    assert pressed == pytest.approx(1000.0 * 0.01 * 5 / 6, rel=0.02)
+    contact = log.mask(0.38 * 6, 0.78 * 6)  # touch-down, rest, push, rest again
+    for flag in (sa.Status.JOINT_LIMIT, sa.Status.NEAR_SINGULAR, sa.Status.FAULT):
+        assert not log.flagged(flag)[contact].any(), flag
+    plateau = log.mask(3.0 + 0.36, 4.2 - 0.36)
+    side = log.axes.index("y")
+    assert np.max(np.abs(log.wrench_task[plateau, side])) == pytest.approx(push, rel=1e-6)
+    np.testing.assert_allclose(log.wrench_est[plateau, side], log.wrench_task[plateau, side],
+                               rtol=0.02)  # fmt: skip
 
 
 def test_a_second_run_into_a_folder_says_it_replaces_the_first(tmp_path, capsys):

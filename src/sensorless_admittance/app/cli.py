@@ -173,6 +173,11 @@ def _common(p: argparse.ArgumentParser, out: str, out_note: str = "") -> None:
         help="peak side push [N] (default 10, or the --robot's: 2 N on the SO-100)",
     )  # fmt: skip
     p.add_argument(
+        "--null-damping", type=_non_negative, default=None,
+        help="posture damping in the task's null space [1/s] (redundant arms; default 10, "
+        "or the --robot's: 30 on the SO-100)",
+    )  # fmt: skip
+    p.add_argument(
         "--size", type=_positive, default=None,
         help="scale of the demo's motion: 1 moves 5 cm aside and 9 cm down, as for a Panda "
         "(default 1)",
@@ -400,6 +405,7 @@ def _controller(args: argparse.Namespace, robot: RobotModel) -> AdmittanceContro
         torque_rate_limit=args.torque_rate_limit or None,
         damping_ratio=args.damping_ratio,
         contact_stability=None if args.no_contact_stability else ContactStability(),
+        null_damping=args.null_damping,
     )
 
 
@@ -418,12 +424,11 @@ def run(args: argparse.Namespace) -> int:
     _check_output_folder(args.out)
     if args.command == "identify":
         return identify_cmd.run(args)
-    robot, ctrl, q0, name = _setup(args)
     preset = scenarios.DEMO.get(getattr(args, "robot", None) or "", {})
-    if args.push is None:
-        args.push = preset.get("push", 10.0)
-    if args.size is None:
-        args.size = preset.get("size", 1.0)
+    for name, default in (("push", 10.0), ("size", 1.0), ("null_damping", 10.0)):
+        if getattr(args, name) is None:
+            setattr(args, name, preset.get(name, default))
+    robot, ctrl, q0, name = _setup(args)
     if args.live or not args.no_replay:
         from ..visualization import visual_model
 

@@ -219,8 +219,11 @@ START: dict[str, np.ndarray] = {
 }
 """Where ``simulate --robot NAME`` starts: clear of limits and singularities [rad]."""
 
-DEMO: dict[str, dict[str, float]] = {"so100": {"push": 2.0}}
-"""The contact demo scaled to an arm (``push_force``, ``size``) for ``simulate --robot``."""
+DEMO: dict[str, dict[str, float]] = {"so100": {"push": 2.0, "null_damping": 30.0}}
+"""The contact demo fitted to an arm for ``simulate --robot`` (``push``, ``size``,
+``null_damping``): the SO-100's wrist roll, light and free in the null space of its
+position task, passed its 1 rad/s limit at touch-down under 10 /s of posture damping
+(1.15 rad/s; 0.76 under 30)."""
 
 
 def panda_robot(axes: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")) -> RobotModel:
@@ -246,6 +249,7 @@ def default_controller(
     damping_ratio: float = 1.0,
     contact_stability: ContactStability | None = ContactStability(),  # noqa: B008 - frozen
     compiled: bool | None = None,
+    null_damping: float = 10.0,
 ) -> AdmittanceController:
     """An admittance controller for any robot with critically damped task axes.
 
@@ -266,6 +270,7 @@ def default_controller(
             are critically damped).
         contact_stability: See :class:`~sensorless_admittance.AdmittanceController`.
         compiled: See :class:`~sensorless_admittance.AdmittanceController`.
+        null_damping: Null-space posture damping [1/s] (redundant arms).
     """
     rows = robot.task.rows
     lin = rows < 3
@@ -285,6 +290,7 @@ def default_controller(
         torque_rate_limit=torque_rate_limit,
         contact_stability=contact_stability,
         compiled=compiled,
+        null_damping=null_damping,
     )
 
 

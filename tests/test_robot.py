@@ -269,3 +269,51 @@ def test_the_so100_is_a_known_robot_with_its_gripper_locked_and_a_position_task(
     payload = so100.with_payload(0.1, [0, 0, 0], frame="gripper")  # the link, not the joint
     st = payload.compute(np.zeros(5), np.zeros(5))
     assert st.nle[1] != pytest.approx(so100.compute(np.zeros(5), np.zeros(5)).nle[1])
+
+
+# ------------------------------------------------------------- rotor inertia (armature)
+def test_rotor_inertia_adds_to_the_mass_matrix_diagonal_in_every_part(planar):
+    rotor = planar.with_armature([0.05, 0.02])
+    np.testing.assert_array_equal(rotor.armature, [0.05, 0.02])
+    np.testing.assert_array_equal(planar.armature, [0.0, 0.0])  # the original is untouched
+    q, v, tau = np.array([0.4, -1.1]), np.array([0.3, -0.2]), np.array([2.0, -1.0])
+    M0 = planar.mass_matrix(q)
+    np.testing.assert_allclose(rotor.mass_matrix(q), M0 + np.diag([0.05, 0.02]), atol=1e-15)
+    st = rotor.compute(q, v)  # the controller's and the observers' M
+    np.testing.assert_allclose(st.M, M0 + np.diag([0.05, 0.02]), atol=1e-15)
+    # the plants: Python (Pinocchio's aba), the compiled kernels, MuJoCo
+    want = np.linalg.solve(
+        M0 + np.diag([0.05, 0.02]), tau - planar.dynamics().nonlinear_effects(q, v)
+    )
+    for compiled in (False, True):
+        plant = sa.simulation.Plant(rotor, compiled=compiled)
+        np.testing.assert_allclose(plant.acceleration(0.0, q, v, tau), want, rtol=1e-12)
+    from sensorless_admittance.simulation.mujoco_plant import MujocoPlant
+
+    np.testing.assert_allclose(MujocoPlant(rotor).mass_matrix(q), rotor.mass_matrix(q), atol=1e-10)
+    assert rotor.with_axes("x").armature.tolist() == [0.05, 0.02]  # kept by every rebuild
+    np.testing.assert_array_equal(planar.with_armature(0.1).armature, [0.1, 0.1])
+    with pytest.raises(sa.exceptions.ParameterError, match="armature"):
+        planar.with_armature([0.1, -0.1])
+    with pytest.raises(sa.exceptions.ShapeError):
+        planar.with_armature([0.1, 0.1, 0.1])
+    with pytest.raises(sa.exceptions.NonFiniteError):
+        planar.with_armature([0.1, np.nan])
+
+
+def test_a_model_that_knows_the_rotor_inertia_reads_the_push_a_model_without_misreads(planar):
+    # a plant with rotor inertia, moving: the model without it reads M_rotor q̈ as force
+    plant = planar.with_armature([0.05, 0.05])
+    errors = {}
+    for name, model in (("without", planar), ("with", plant)):
+        ctrl = sa.AdmittanceController(model, sa.NonlinearObserver(model, 100.0), dt=1e-3,
+                                       **scenarios.PAPER_GAINS)  # fmt: skip
+        sim = sa.simulation.Simulator(ctrl, plant=plant)
+        q0 = scenarios.planar_ik(0.46, 0.15)
+        log = sim.run(
+            1.5, q0, reference=lambda t: {"position": [0.46 + 0.05 * np.sin(3 * t), 0, 0.15]}
+        )
+        moving = log.t > 0.5
+        errors[name] = float(np.abs(log.wrench_est[moving]).max())  # no contact: all error
+    assert errors["with"] < 0.01 * errors["without"], errors
+    assert errors["without"] > 0.1  # [N]: what the missing rotor inertia reads as

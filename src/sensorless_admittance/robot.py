@@ -519,6 +519,34 @@ class RobotModel:
         """
         return self._rebuilt(friction=friction)
 
+    @property
+    def armature(self) -> np.ndarray:
+        """Rotor inertia per joint [kg·m², or kg for a prismatic joint] (read-only).
+
+        What a geared joint's motor adds to the joint-space inertia, ``M(q) + diag(armature)``:
+        Pinocchio's ``crba``, ``rnea`` and ``aba`` include it, and so every part of the
+        library (observers, inner loop, plants, MuJoCo). A URDF has no field for it.
+        """
+        return readonly(np.array(self._model.armature, dtype=float))
+
+    def with_armature(self, armature: ArrayLike) -> RobotModel:
+        """The same robot with rotor inertia ``armature`` per joint (scalar or one per joint).
+
+        Raises:
+            ParameterError: A negative value.
+            NonFiniteError: A value that is not finite.
+            ShapeError: Not one value per joint.
+        """
+        values = np.asarray(armature, dtype=float)
+        if values.ndim == 0:
+            values = np.full(self.nv, float(values))
+        values = as_vector(values, self.nv, "armature")
+        if np.any(values < 0.0):
+            raise ParameterError("armature", armature, "rotor inertias >= 0 [kg·m²]")
+        model = pin.Model(self._model)
+        model.armature = values
+        return self._rebuilt(model=model)
+
     def geometry_model(self, kind: str = "visual") -> pin.GeometryModel:
         """The robot's visual or collision geometry from its URDF, reduced like the robot.
 

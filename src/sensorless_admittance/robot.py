@@ -450,9 +450,10 @@ class RobotModel:
                     (name, joint.idx_v + k, ("m/s", "N") if prismatic else ("rad/s", "N·m"))
                 )
         width = max(len(row[0]) for row in rows)
+        continuous = self.continuous
         for name, j, (speed, effort) in rows:
             lo, hi = self.lower_limits[j], self.upper_limits[j]
-            where = "continuous" if self.continuous[j] else f"[{lo:+.3f}, {hi:+.3f}]"
+            where = "continuous" if continuous[j] else f"[{lo:+.3f}, {hi:+.3f}]"
             lines.append(
                 f"  {name:<{width}}  {where:<18}  {self.velocity_limits[j]:g} {speed}  "
                 f"{self.effort_limits[j]:g} {effort}"
@@ -678,9 +679,9 @@ def _reduced(full: pin.Model, locked: list[str], q_ref: np.ndarray) -> pin.Model
     full = pin.Model(full)
     ids = [full.getJointId(name) for name in locked]
     renamed = {}
-    for name in locked:
+    for name, joint in zip(locked, ids, strict=True):
         if sum(f.name == name for f in full.frames) > 1:
-            joint, unique = full.getJointId(name), f"{name}#locked"
+            unique = f"{name}#locked"
             full.names[joint] = unique
             for k in range(len(full.frames)):
                 frame = full.frames[k]

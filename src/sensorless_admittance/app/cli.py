@@ -270,11 +270,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     which = s.add_mutually_exclusive_group(required=True)
     which.add_argument("--urdf", type=Path, help="robot description file")
+    names = _robot_names()
     which.add_argument(
         "--robot",
-        choices=_robot_names(),
+        choices=names,
         metavar="NAME",
-        help="a robot of example-robot-data: " + ", ".join(_robot_names()),
+        help="a robot of example-robot-data: " + ", ".join(names),
     )
     s.add_argument(
         "--ee-frame",

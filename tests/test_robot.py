@@ -292,7 +292,7 @@ def test_rotor_inertia_adds_to_the_mass_matrix_diagonal_in_every_part(planar):
 
     np.testing.assert_allclose(MujocoPlant(rotor).mass_matrix(q), rotor.mass_matrix(q), atol=1e-10)
     assert rotor.with_axes("x").armature.tolist() == [0.05, 0.02]  # kept by every rebuild
-    np.testing.assert_array_equal(planar.with_armature(0.1).armature, [0.1, 0.1])
+    np.testing.assert_array_equal(planar.with_armature(values=0.1).armature, [0.1, 0.1])
     with pytest.raises(sa.exceptions.ParameterError, match="armature"):
         planar.with_armature([0.1, -0.1])
     with pytest.raises(sa.exceptions.ShapeError):

@@ -530,22 +530,21 @@ class RobotModel:
         """
         return readonly(np.array(self._model.armature, dtype=float))
 
-    def with_armature(self, armature: ArrayLike) -> RobotModel:
-        """The same robot with rotor inertia ``armature`` per joint (scalar or one per joint).
+    def with_armature(self, values: ArrayLike) -> RobotModel:
+        """The same robot with rotor inertia ``values`` per joint (scalar or one per joint).
 
         Raises:
             ParameterError: A negative value.
             NonFiniteError: A value that is not finite.
             ShapeError: Not one value per joint.
         """
-        values = np.asarray(armature, dtype=float)
-        if values.ndim == 0:
-            values = np.full(self.nv, float(values))
-        values = as_vector(values, self.nv, "armature")
-        if np.any(values < 0.0):
-            raise ParameterError("armature", armature, "rotor inertias >= 0 [kg·m²]")
+        given = np.asarray(values, dtype=float)
+        rotor = as_vector(np.full(self.nv, float(given)) if given.ndim == 0 else given,
+                          self.nv, "armature")  # fmt: skip
+        if np.any(rotor < 0.0):
+            raise ParameterError("armature", values, "rotor inertias >= 0 [kg·m²]")
         model = pin.Model(self._model)
-        model.armature = values
+        model.armature = rotor
         return self._rebuilt(model=model)
 
     def geometry_model(self, kind: str = "visual") -> pin.GeometryModel:

@@ -68,7 +68,7 @@ def breakdown(duration: float) -> None:
         wrench = plant.wrench(t, q, v)
         t5 = clock()
         rec = ctrl.step_record()
-        log.record_step(k, t, q, v, q, motion, wrench, rec, t3 - t2)
+        log.record_step(k, t, q, v, q, motion.position, motion.rotation, wrench, rec, t3 - t2)
         t6 = clock()
         watch.check(t, q, v, motion.position, motion.rotation, rec)
         t7 = clock()

@@ -23,6 +23,8 @@ MODULES = {
     "sensorless_admittance.friction": None,
     "sensorless_admittance.identification": None,
     "sensorless_admittance.simulation": None,
+    "sensorless_admittance.hardware": None,
+    "sensorless_admittance.hardware.franka_sim": ["serve", "ARMATURE", "FRICTION", "HOST"],
     "sensorless_admittance.admittance": ["AdmittanceFilter", "AdmittanceState"],
     "sensorless_admittance.backstepping": ["BacksteppingLoop", "InnerLoopOutput"],
     "sensorless_admittance.dynamics": ["RobotDynamics", "RobotState"],

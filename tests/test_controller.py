@@ -325,11 +325,15 @@ def test_repeated_rejections_fault_until_reset(planar):
         tau = ctrl.step(q0 + 0.5)  # the encoder is stuck far away
         assert not ctrl.faulted if k < ctrl.supervisor.max_rejections - 1 else ctrl.faulted
     assert ctrl.status & sa.Status.FAULT
-    np.testing.assert_allclose(tau, held, atol=1e-9)  # predicted through: nothing moved [N·m]
+    # the controlled stop of an arm at rest: the torque that held it, gravity at q0 [N·m]
+    gravity = planar.compute(q0, np.zeros(2)).nle
+    np.testing.assert_allclose(tau, held, atol=1e-6)
+    np.testing.assert_allclose(tau, gravity, atol=1e-6)
+    assert ctrl.stopped
     held, e_before = tau.copy(), ctrl.admittance.displacement.copy()
-    for _ in range(20):  # whatever comes now: the last safe torque, no admittance motion
+    for _ in range(20):  # whatever comes now: the same torque, no admittance motion
         tau = ctrl.step(q0 + 0.01)
-        np.testing.assert_array_equal(tau, held)
+        np.testing.assert_allclose(tau, held, atol=1e-9)
     np.testing.assert_array_equal(ctrl.admittance.displacement, e_before)
     ctrl.reset(q0)
     assert not ctrl.faulted and ctrl.status == sa.Status(0)

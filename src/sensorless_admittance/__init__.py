@@ -9,7 +9,9 @@ makes the end effector follow it (Dao, Kwak & Ahn, ICMT 2022).
 
 The top level holds what a control loop needs: the robot model, the
 controller and its settings, an observer (by name, or the paper's), the
-status and the targets. The rest is in its module: the observers
+status and the targets, and the loop itself (:func:`run`, which drives a
+robot behind an interface: :mod:`~sensorless_admittance.hardware`). The
+rest is in its module: the observers
 (:mod:`~sensorless_admittance.observers`), errors
 (:mod:`~sensorless_admittance.exceptions`), friction models
 (:mod:`~sensorless_admittance.friction`), identification
@@ -29,6 +31,7 @@ from . import detection as detection
 from . import dynamics as dynamics
 from . import exceptions as exceptions
 from . import friction as friction
+from . import hardware as hardware
 from . import identification as identification
 from . import observers as observers
 from . import pipeline as pipeline
@@ -38,6 +41,7 @@ from . import task as task
 from .controller import AdmittanceController
 from .detection import CollisionThresholds
 from .exceptions import SensorlessAdmittanceError
+from .loop import run
 from .observers import NonlinearObserver, ObserverEstimate, available_observers, make_observer
 from .reference import ReferenceLimits, TaskTarget
 from .robot import RobotModel
@@ -65,4 +69,5 @@ __all__ = [
     "available_observers",
     "make_observer",
     "planar_2dof_urdf",
+    "run",
 ]

@@ -239,6 +239,13 @@ class AdmittanceFilter:
             top: The largest damping factor the ladder has a step for.
             deadband: Per task axis [N, N·m], or ``None``.
         """
+        self.params = self.params_for(dt, top, deadband)
+        self._dt = positive_real(dt, "dt")
+
+    def params_for(
+        self, dt: float, top: float = 1.0, deadband: np.ndarray | None = None
+    ) -> AdmittanceParams:
+        """The parameter record :meth:`set_period` makes, without making it the filter's."""
         dt = positive_real(dt, "dt")
         levels = max(level_of(float(top)), int(self.record.level[0])) + 1
         m = self._m
@@ -247,8 +254,7 @@ class AdmittanceFilter:
         per_axis = not np.any(ladder[:, axis[:, None] != axis[None, :]])
         band = np.zeros(m) if deadband is None else np.asarray(deadband, float)
         flags = np.array([per_axis, deadband is not None], np.int64)
-        self.params = AdmittanceParams(readonly(ladder), readonly(band), readonly(flags))
-        self._dt = dt
+        return AdmittanceParams(readonly(ladder), readonly(band), readonly(flags))
 
     @property
     def state(self) -> AdmittanceState:

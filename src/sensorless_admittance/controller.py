@@ -77,6 +77,9 @@ class StepRecord(NamedTuple):
         damping_scale: The factor on the admittance damping in use.
         status: The step's :class:`Status`.
         tau: The torque the step returned (n,) [N·m].
+        position: The hand position at the joint positions the step used (3,) [m]
+            (the model's forward kinematics: what a real robot's log shows).
+        rotation: The hand orientation there (3 x 3).
     """
 
     velocity: np.ndarray
@@ -90,6 +93,8 @@ class StepRecord(NamedTuple):
     damping_scale: float
     status: Status
     tau: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
 
 
 class AdmittanceController:
@@ -132,8 +137,8 @@ class AdmittanceController:
             default: half the velocity limit over a period). A rejected sample
             is replaced by the prediction.
         max_rejections: Rejected samples in a row that put the controller in
-            a fault: it then holds its last torque, stops the admittance
-            motion and reports :attr:`Status.FAULT` until :meth:`reset`.
+            a fault: it then commands a controlled stop and reports
+            :attr:`Status.FAULT` until :meth:`reset` (see ``stop_rate``).
         joint_limit_margin: Distance kept from every joint position limit
             [rad]; joints slow down smoothly before it
             (:class:`~sensorless_admittance.limits.JointLimitGuard`). ``None``
@@ -151,6 +156,13 @@ class AdmittanceController:
             estimate oscillates in contact, and holds it until the contact
             ends (:class:`~sensorless_admittance.ContactStability`; on by
             default); ``None`` keeps the damping as given.
+        stop_rate: The rate [1/s] of the controlled stop a fault starts:
+            trusting no sample, the controller carries the last trusted state
+            on with the model and commands gravity, the modelled friction and
+            the deceleration ``−rate · v``, within the torque and rate
+            limits: joint velocities fall as ``exp(−rate t)``, the hand stops
+            within its speed over the rate (12.5 mm from 0.25 m/s at the
+            default 20), and the torque that holds it there stays.
         compiled: ``True`` steps with the step's kernels compiled by numba
             (:mod:`~sensorless_admittance.pipeline`: the same functions, the
             same numbers, tens of times faster), compiled here, never inside
@@ -170,6 +182,8 @@ class AdmittanceController:
     _REST_SPEED = 0.01  # joint speed below which the arm counts as at rest [rad/s]
     _REFLEX_LEAD = 0.03  # share of the lead the command keeps from the hand in the reflex
     _HANDOVER = 0.5  # time over which a model change reaches the admittance [s]
+    _MAX_PERIOD = 3.0  # the longest period a step takes, in nominal periods (longer: a fault)
+    _PERIODS_KEPT = 1024  # periods whose records are kept (a microsecond each)
 
     def __init__(
         self,
@@ -193,6 +207,7 @@ class AdmittanceController:
         collision_thresholds: CollisionThresholds | None = CollisionThresholds(),  # noqa: B008
         deadband: ArrayLike | None = None,
         contact_stability: ContactStability | None = ContactStability(),  # noqa: B008 - frozen
+        stop_rate: float = 20.0,
         compiled: bool | None = None,
     ):
         if not isinstance(observer, Observer):
@@ -225,6 +240,8 @@ class AdmittanceController:
                 "reference_limits", "a ReferenceLimits or None", reference_limits
             )
         self._reference_limits = reference_limits
+        self._max_jump = max_jump
+        self._stop_rate = positive_real(stop_rate, "stop_rate")
         self._supervisor = MeasurementSupervisor(robot, self._dt, max_jump, max_rejections)
         self._joint_guard = (
             None
@@ -289,34 +306,30 @@ class AdmittanceController:
         s, ob, oi = pipeline.step_views(B, ints)
         op, os_, _, _ = obs.layout(B, ints, ob, oi)
         self._B, self._I, self._s = B, ints, s
-        # the settings
+        # the settings: those of the period, then the others
+        self._op, self._os = op, os_
+        self._levels = levels
+        for values, views in self._timed(self._dt, observer=False):
+            _copy(values, views)
         task, _ = self._task.records()
         dp, fp = dynamics_params(robot)
-        tare = TareParams(np.array([self._dt / (self._TARE_WINDOW + self._dt), self._HANDOVER,
-                                    self._dt]))  # fmt: skip
-        sigma_band = 1e-3 * robot.singularity_threshold
-        rp = reference_params(self._task, self._reference_limits, self._dt, self._REFLEX_LEAD,
-                              sigma_band)  # fmt: skip
-        lp = limiter_params(n, self._limits, self._rate_limit, self._dt)
         parts: list[tuple[Any, Any]] = [
-            (task, s.task), (dp, s.dp), (fp, s.fp), (self._supervisor.params, s.sp),
-            (tare, s.tp), (rp, s.rp), (self._admittance.params, s.ap),
-            (self._inner.params, s.ip), (lp, s.lp),
+            (task, s.task), (dp, s.dp), (fp, s.fp), (self._inner.params, s.ip),
         ]  # fmt: skip
         optional: list[tuple[Any, np.ndarray, Any]] = [
             (self._detector, s.det.on, s.det),
-            (self._stabilizer, s.stp.on, s.stp),
+            (self._stabilizer, s.stp.on, None),
             (self._joint_guard, s.gp.on, s.gp),
         ]
         for part, on, views in optional:
             if part is None:
                 on[0] = 0
-            else:
+            elif views is not None:
                 parts.append((part.params, views))
         for values, views in parts:
             _copy(values, views)
-        s.ctl.dt[0] = self._dt
         s.ds.lowest[0] = 1.0
+        s.ctl.stop_rate[0] = self._stop_rate
         # the state: the parts keep theirs in the buffers from now on
         _copy(self._supervisor.state, s.ss)
         self._supervisor.state = s.ss
@@ -329,11 +342,85 @@ class AdmittanceController:
             _copy(self._stabilizer.state, s.sts)
             self._stabilizer.state = s.sts
         obs.attach(op, os_, s.est, s.ds, s.dw)
-        self._op, self._os = op, os_
+        timed = self._timed(self._dt, observer=True)  # the observer's too, in the buffers now
+        self._period_views = [view for _, views in timed for view in views]
+        self._nominal = [np.array(value) for values, _ in timed for value in values]
+        self._periods: dict[int, list[np.ndarray]] = {}
+        self._period_box = [self._dt]  # the period the records are for (read by the step)
         self._views()
         self._pinocchio()
         self._engine = pipeline.compile_step(type(obs).views) if self._compiled else None
         self._bind()
+
+    def _timed(self, dt: float, observer: bool) -> list[tuple[tuple[Any, ...], tuple[Any, ...]]]:
+        """Every record of the step that depends on the period, for period ``dt``: values, views.
+
+        (The observer's record is written by its ``set_period``, into the
+        buffers once it is attached; the joint-limit guard and the inner loop
+        are continuous-time.)
+        """
+        s, robot = self._s, self._robot
+        top = 1.0 if self._stabilizer is None else self._stabilizer.settings.max_factor
+        admittance = self._admittance.params_for(dt, top, self._deadband)
+        if admittance.ladder.shape[0] != self._levels:
+            raise ParameterError("dt", dt, "a period the damping ladder was built for")
+        supervisor = (
+            self._supervisor.params
+            if dt == self._dt
+            else MeasurementSupervisor(
+                robot, dt, self._max_jump, self._supervisor.max_rejections
+            ).params
+        )
+        tare = TareParams(np.array([dt / (self._TARE_WINDOW + dt), self._HANDOVER, dt]))
+        sigma_band = 1e-3 * robot.singularity_threshold
+        rp = reference_params(self._task, self._reference_limits, dt, self._REFLEX_LEAD,
+                              sigma_band)  # fmt: skip
+        lp = limiter_params(robot.nv, self._limits, self._rate_limit, dt)
+        parts: list[tuple[tuple[Any, ...], tuple[Any, ...]]] = [
+            (supervisor, s.sp), (tare, s.tp), (rp, s.rp), (admittance, s.ap), (lp, s.lp),
+            ((np.array([dt]),), (s.ctl.dt,)),
+        ]  # fmt: skip
+        if self._stabilizer is not None:
+            stabilizer = (
+                self._stabilizer.params
+                if dt == self._dt
+                else ContactStabilizer(self._stabilizer.settings, self._task, dt).params
+            )
+            parts.append((stabilizer, s.stp))
+        if observer:  # written into the buffers by its set_period: copies
+            self._observer.set_period(dt)
+            parts.append((tuple(field.copy() for field in self._op), self._op))
+        return parts
+
+    def _retime(self, dt: float) -> bool:
+        """Make every record of the step exact for period ``dt``; ``False``: a period fault.
+
+        Periods are taken to the microsecond; each one's records are computed
+        once (exactly, as at the nominal period) and kept, so that a loop whose
+        period wanders between a few values (a Franka's are whole milliseconds)
+        pays for each only the first time.
+        """
+        if not (0.0 < dt <= self._MAX_PERIOD * self._dt):  # also NaN
+            self._s.ctl.status[0] = int(Status.FAULT | Status.PERIOD)
+            return False
+        key = round(dt * 1e6)
+        nominal = key == round(self._dt * 1e6)
+        period = self._dt if nominal else key / 1e6
+        if period == self._period_box[0]:
+            return True
+        values = self._nominal if nominal else self._periods.get(key)
+        if values is None:
+            if len(self._periods) >= self._PERIODS_KEPT:
+                self._periods.clear()
+            with warnings.catch_warnings():  # a measured period, not a chosen one
+                warnings.simplefilter("ignore", ParameterWarning)
+                timed = self._timed(period, observer=True)
+            values = [np.array(value) for values, _ in timed for value in values]
+            self._periods[key] = values
+        for view, value in zip(self._period_views, values, strict=True):
+            view[...] = value
+        self._period_box[0] = period
+        return True
 
     def _views(self) -> None:
         """Read-only views of what a log reads every step (no copies)."""
@@ -346,6 +433,7 @@ class AdmittanceController:
             ro(s.rs.ref.rot.view()), ro(s.ar.x[:m].view()),
         )  # fmt: skip
         self._tau = ro(s.ctl.tau.view())
+        self._hand = (ro(s.ds.pos.view()), ro(s.ds.rot.view()))
 
     def _pinocchio(self) -> None:
         """The step's own ``pin.Data``, and where the kernels read it."""
@@ -360,11 +448,15 @@ class AdmittanceController:
         """The step over the buffers, as a closure (no attribute look-ups in the step)."""
         robot, model, data = self._robot, self._robot.model, self._data
         s, op, os_, pv, B, ints = self._s, self._op, self._os, self._pv, self._B, self._I
-        q_used, v, tau = s.ds.q, s.ds.v, s.ctl.tau
+        q_used, v = s.ds.q, s.ds.v
         zero, shape, n = np.zeros(robot.nv), (robot.nq,), robot.nv
         coriolis = self._observer.needs_coriolis
         rnea, crba, empty, ndarray, f64 = pin.rnea, pin.crba, np.empty, np.ndarray, _FLOAT
         engine = self._engine
+        nominal, period, retime = self._dt, self._period_box, self._retime
+
+        def timed(dt: float | None) -> bool:
+            return retime(nominal if dt is None else dt)
 
         def pinocchio() -> None:
             if coriolis:  # before rnea: these overwrite the kinematics it leaves
@@ -373,20 +465,16 @@ class AdmittanceController:
             rnea(model, data, q_used, v, zero)
             crba(model, data, q_used, _WORLD)
 
-        def held(code: int) -> np.ndarray:
-            if code == pipeline.NON_FINITE:
-                raise NonFiniteError("q")
-            return readonly(tau.copy())
-
         if engine is not None:
             observe, control = engine.observe, engine.control
 
-            def step(q: Any) -> np.ndarray:
+            def step(q: Any, dt: float | None = None) -> np.ndarray:
                 if not (type(q) is ndarray and q.shape == shape and q.dtype == f64):
                     q = robot.check_q(q)
-                code = observe(q, B, ints)
-                if code:
-                    return held(code)
+                if dt is not None or period[0] != nominal:
+                    timed(dt)  # a period fault leaves the step to the controlled stop
+                if observe(q, B, ints) == pipeline.NON_FINITE:
+                    raise NonFiniteError("q")
                 pinocchio()
                 out = empty(n)
                 control(B, ints, out)
@@ -396,11 +484,12 @@ class AdmittanceController:
         else:
             py_observe, py_control = pipeline.observe, pipeline.control
 
-            def step(q: Any) -> np.ndarray:
+            def step(q: Any, dt: float | None = None) -> np.ndarray:
                 q = robot.check_q(q)
-                code = py_observe(q, s, op, os_)
-                if code:
-                    return held(code)
+                if dt is not None or period[0] != nominal:
+                    timed(dt)
+                if py_observe(q, s, op, os_) == pipeline.NON_FINITE:
+                    raise NonFiniteError("q")
                 pinocchio()
                 out = empty(n)
                 py_control(s, op, os_, pv, out)
@@ -410,7 +499,7 @@ class AdmittanceController:
         self._run = step if self._started else self._not_reset
 
     @staticmethod
-    def _not_reset(q: Any) -> np.ndarray:
+    def _not_reset(q: Any, dt: float | None = None) -> np.ndarray:
         raise NotResetError("controller")
 
     # ---------------------------------------------------------------- access
@@ -461,8 +550,13 @@ class AdmittanceController:
 
     @property
     def dt(self) -> float:
-        """Control period [s]."""
+        """The nominal control period [s]."""
         return self._dt
+
+    @property
+    def period(self) -> float:
+        """The period the last step was exact for [s] (its measured one, or :attr:`dt`)."""
+        return self._period_box[0]
 
     @property
     def estimate(self) -> ObserverEstimate:
@@ -504,6 +598,15 @@ class AdmittanceController:
     def faulted(self) -> bool:
         """Whether the controller is in its fault state (until :meth:`reset`)."""
         return bool(self.status & Status.FAULT)
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the controlled stop of a fault has brought the arm to rest (as modelled).
+
+        In a fault the controller trusts no sample: the rest is the model's,
+        carried on from the last trusted state under the torque applied.
+        """
+        return self.faulted and float(np.abs(self._s.ds.v).max()) < self._REST_SPEED
 
     @property
     def reference_limits(self) -> ReferenceLimits | None:
@@ -557,12 +660,22 @@ class AdmittanceController:
             2.0 ** (level / LEVELS_PER_OCTAVE),
             _status(int(self._s.ctl.status[0])),
             self._tau,
+            *self._hand,
         )
 
     # -------------------------------------------------------------- commands
-    def step(self, q: ArrayLike) -> np.ndarray:
-        """One control period: measured ``q`` in, joint torque out [N·m] (read-only)."""
-        return self._run(q)
+    def step(self, q: ArrayLike, dt: float | None = None) -> np.ndarray:
+        """One control period: measured ``q`` in, joint torque out [N·m] (read-only).
+
+        Args:
+            q: The joint positions measured now.
+            dt: The time since the last sample [s], as measured (a robot's own
+                time stamps): the observer, the admittance, the reference and
+                the limits are exact for it (to the microsecond); ``None``: the
+                nominal :attr:`dt`. A period longer than three nominal ones
+                (or not positive) is a fault (:attr:`Status.PERIOD`).
+        """
+        return self._run(q, dt)
 
     def reset(self, q0: ArrayLike, v0: ArrayLike | None = None) -> np.ndarray:
         """Start at ``q0``: hold the current pose; return the first torque.

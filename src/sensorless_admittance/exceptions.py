@@ -27,6 +27,9 @@ __all__ = [
     "OwnershipError",
     "ParameterError",
     "ParameterWarning",
+    "RobotCommunicationError",
+    "RobotError",
+    "RobotReflexError",
     "SensorlessAdmittanceError",
     "SensorlessAdmittanceWarning",
     "ShapeError",
@@ -257,6 +260,18 @@ class LogFileError(SensorlessAdmittanceError, ValueError):
         self.path = path
         self.problem = problem
         super().__init__(f"log file {path}: {problem}")
+
+
+class RobotError(SensorlessAdmittanceError, RuntimeError):
+    """A robot behind an interface refused, failed or stopped (its message says what to do)."""
+
+
+class RobotReflexError(RobotError):
+    """The robot stopped on a reflex of its own (collision, limit): clear it, then recover."""
+
+
+class RobotCommunicationError(RobotError):
+    """The link to the robot failed: the network, or commands that came too late."""
 
 
 class SimulationInterrupted(KeyboardInterrupt):

@@ -90,7 +90,7 @@ from .task import TaskParams, TaskWork, displace, pose_error, task_views
 
 # what observe() returns
 GO = 0  # run Pinocchio and control()
-HOLD = 1  # faulted: the last torque stands
+STOP = 1  # faulted: run Pinocchio and control(), which commands the controlled stop
 NON_FINITE = 2  # q has a NaN or an infinity: the caller raises
 
 # the integer buffer's header: the dimensions, and where Pinocchio's addresses are
@@ -109,6 +109,7 @@ class ControlState(NamedTuple):
         wrench: What the admittance was given (m,) [N, N·m].
         hand: The hand's task velocity ``J x̂2`` (m,).
         dt: The period (1,) [s].
+        stop_rate: The controlled stop's rate (1,) [1/s] (see :func:`brake`).
     """
 
     status: np.ndarray
@@ -117,6 +118,7 @@ class ControlState(NamedTuple):
     wrench: np.ndarray
     hand: np.ndarray
     dt: np.ndarray
+    stop_rate: np.ndarray
 
 
 class Step(NamedTuple):
@@ -173,7 +175,8 @@ def step_views(B: np.ndarray, ints: np.ndarray) -> tuple[Step, int, int]:
     wrench, ob = take(B, ob, m)
     hand, ob = take(B, ob, m)
     dt, ob = take(B, ob, 1)
-    ctl = ControlState(status, tau, acc, wrench, hand, dt)
+    stop_rate, ob = take(B, ob, 1)
+    ctl = ControlState(status, tau, acc, wrench, hand, dt, stop_rate)
     step = Step(
         task, tw, dp, fp, ds, dw, est, sp, ss, tp, ts, det, stp, sts, rp, rs, ap, ar, ip, ist,
         gp, gw, lp, ctl,
@@ -190,20 +193,57 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
         total += q[j]
     if not math.isfinite(total):
         return NON_FINITE
-    ctl = s.ctl
-    if ctl.status[0] & FAULT:  # hold the last safe torque until reset
-        return HOLD
+    ctl, ds = s.ctl, s.ds
+    if ctl.status[0] & FAULT:  # the controlled stop until reset, on the model alone
+        coast(ds, ctl)
+        return STOP
     ctl.status[0] = 0
-    ds, est = s.ds, s.est
+    est = s.est
     if supervise(s.sp, s.ss, q, ds.q, ds.v, ctl.acc, est.dist, ctl.dt[0]):
         ctl.status[0] |= SAMPLE_REJECTED
         if s.ss.rejections[0] >= s.sp.max_rejections[0]:
             ctl.status[0] |= FAULT
-            return HOLD
+            coast(ds, ctl)
+            return STOP
     q_used = s.ss.q_used
     observer_update(op, os, q_used, ctl.acc, ds.v, est.dist)
     copy(q_used, ds.q)
     return GO
+
+
+@kernel
+def coast(ds: DynamicsState, ctl: ControlState) -> None:
+    """One period of the model under the torque applied: the state of the controlled stop.
+
+    After a fault no sample is trusted: the state the stop acts on is the
+    last trusted one, carried on by the model (semi-implicit Euler) under
+    the torque the joints were given.
+    """
+    h = ctl.dt[0]
+    for j in range(ds.v.size):
+        ds.v[j] += h * ctl.acc[j]
+        ds.q[j] += h * ds.v[j]
+
+
+@kernel
+def brake(lp: LimiterParams, ctl: ControlState, ist: InnerState, ds: DynamicsState,
+          dw: DynamicsWork) -> None:  # fmt: skip
+    """The controlled stop: ``τ = n(q, v) + M(q) (−r v)`` at the coasting state, limited.
+
+    Gravity and the modelled friction, and a deceleration that takes every
+    joint velocity down as ``exp(−r t)`` (``r`` the stop rate): the hand
+    stops within its speed over ``r``, then the torque is what holds it there.
+    """
+    rate = ctl.stop_rate[0]
+    n = ds.v.size
+    for j in range(n):
+        ist.qdd[j] = -rate * ds.v[j]
+    for i in range(n):
+        total = ds.nle[i]
+        for j in range(n):
+            total += ds.M[i, j] * ist.qdd[j]
+        ist.tau[i] = total
+    apply(lp, ctl, ist, ds, dw, False)
 
 
 @kernel
@@ -251,6 +291,10 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
     status = ctl.status
     # dynamics and the force estimate at (q, x̂2)
     dynamics_update(s.dp, s.fp, s.task, ds, dw, pv)
+    if status[0] & FAULT:  # no estimate, no task: the controlled stop
+        brake(s.lp, ctl, s.ist, ds, dw)
+        copy(ctl.tau, out)
+        return
     estimate(op, os, ds, dw, s.fp, est, ctl.tau, pv)
     hand_velocity(ds, ctl.hand)
     # what the admittance is given: tared, checked for contact, deadbanded

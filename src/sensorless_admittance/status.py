@@ -26,7 +26,8 @@ class Status(enum.IntFlag):
     REFERENCE_SATURATED = 32
     """The reference was held back: shaped (velocity or acceleration limit) or out of reach."""
     FAULT = 64
-    """The controller is in a fault state: it holds its last safe torque until ``reset``."""
+    """The controller is in a fault state: it commands a controlled stop until ``reset``
+    (gravity, modelled friction and joint damping on the last trusted state)."""
     CONTACT = 128
     """The external-force estimate is past a contact threshold (flagged only)."""
     COLLISION = 256
@@ -35,6 +36,9 @@ class Status(enum.IntFlag):
     DAMPING_RAISED = 512
     """The contact-stability mechanism has raised the admittance damping
     (:class:`~sensorless_admittance.ContactStability`)."""
+    PERIOD = 1024
+    """The measured period was not in ``(0, 3 dt]`` (a stalled loop, a missed deadline, a
+    clock that went back): a fault."""
 
     def names(self) -> list[str]:
         """Names of the flags that are set."""
@@ -59,3 +63,4 @@ FAULT = int(Status.FAULT)
 CONTACT = int(Status.CONTACT)
 COLLISION = int(Status.COLLISION)
 DAMPING_RAISED = int(Status.DAMPING_RAISED)
+PERIOD = int(Status.PERIOD)

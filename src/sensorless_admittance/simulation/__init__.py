@@ -15,6 +15,7 @@ from .environments import (
 )
 from .log import SimulationLog
 from .plant import Encoder, EndEffectorMotion, Plant
+from .simulated_robot import PeriodFn, SimulatedRobot
 from .simulator import ReferenceFn, Simulator, StepCallback
 from .sweep import SweepCaseError, SweepResult, grid, sweep
 
@@ -26,9 +27,11 @@ __all__ = [
     "EndEffectorMotion",
     "Environment",
     "NoContact",
+    "PeriodFn",
     "Plant",
     "ReferenceFn",
     "ScriptedPush",
+    "SimulatedRobot",
     "SimulationLog",
     "Simulator",
     "SpringDamperPlane",

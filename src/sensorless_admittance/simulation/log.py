@@ -119,8 +119,8 @@ class SimulationLog:
         step_time: float,
     ) -> None:
         """Fill sample ``k`` from the plant's true state and the controller's last step."""
-        self.record_step(k, t, q, v, q_measured, motion, wrench, controller.step_record(),
-                         step_time)  # fmt: skip
+        self.record_step(k, t, q, v, q_measured, motion.position, motion.rotation, wrench,
+                         controller.step_record(), step_time)  # fmt: skip
 
     def record_step(
         self,
@@ -129,12 +129,13 @@ class SimulationLog:
         q: np.ndarray,
         v: np.ndarray,
         q_measured: np.ndarray,
-        motion: EndEffectorMotion,
+        position: np.ndarray,
+        rotation: np.ndarray,
         wrench: np.ndarray,
         rec: StepRecord,
         step_time: float,
     ) -> None:
-        """:meth:`record` from the step's :meth:`~AdmittanceController.step_record`.
+        """:meth:`record` from a hand pose and the step's record (``step_record()``).
 
         (For a loop that also hands the record to a divergence check.)
         """
@@ -146,8 +147,8 @@ class SimulationLog:
         self.wrench[k] = wrench
         self.wrench_est[k] = rec.wrench
         self.tau[k] = rec.tau
-        self.position[k] = motion.position
-        self.rotation[k] = motion.rotation
+        self.position[k] = position
+        self.rotation[k] = rotation
         self.commanded_position[k] = rec.commanded_position
         self.commanded_rotation[k] = rec.commanded_rotation
         self.reference_position[k] = rec.reference_position

@@ -9,31 +9,25 @@ torque. The controller sees only what the encoders report
 
 from __future__ import annotations
 
-import time
-from collections import deque
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import all_finite, positive_real
+from .._validation import positive_real
 from ..controller import AdmittanceController
-from ..exceptions import DivergenceError, ParameterError, SimulationInterrupted
+from ..exceptions import ParameterError
+from ..hardware.interface import Drives
+from ..loop import ReferenceFn, StepCallback, run
 from ..robot import RobotModel
 from .divergence import DivergenceMonitor
 from .environments import Environment
 from .log import SimulationLog
 from .mujoco_plant import MujocoPlant
 from .plant import Encoder, Plant
+from .simulated_robot import PeriodFn, SimulatedRobot
 
 __all__ = ["ReferenceFn", "Simulator", "StepCallback"]
-
-ReferenceFn = Callable[[float], dict[str, Any]]
-"""``reference(t)`` returns keyword arguments of ``AdmittanceController.set_reference``."""
-
-StepCallback = Callable[[float, np.ndarray, np.ndarray, AdmittanceController], None]
-"""``callback(t, q, wrench, controller)``, called after every control step."""
 
 
 class Simulator:
@@ -62,6 +56,16 @@ class Simulator:
             a plant set up by the caller: a ``MujocoPlant`` (with a table to
             touch) or a :class:`Plant` (``Plant(robot, compiled=False)``: the
             Python reference instead of the compiled kernels).
+        drives: What the simulated drives add to the torque sent
+            (:class:`~sensorless_admittance.hardware.Drives`; ``GRAVITY``: the
+            plant's gravity, as a Franka's drives do; the loop sends less).
+        period: Optional ``period(k)``, the length of the k-th period [s]: a
+            loop's jitter and missed cycles, which the controller measures.
+            Default: every period ``controller.dt``.
+
+    The loop is :func:`sensorless_admittance.run`, the one that drives a real
+    robot, with the plant behind a
+    :class:`~sensorless_admittance.simulation.SimulatedRobot`.
     """
 
     def __init__(
@@ -78,6 +82,8 @@ class Simulator:
         delay: int = 0,
         divergence: DivergenceMonitor | None = DivergenceMonitor(),  # noqa: B008 - frozen
         engine: str | MujocoPlant | Plant = "pinocchio",
+        drives: Drives = Drives.NOTHING,
+        period: PeriodFn | None = None,
     ):
         self.controller = controller
         robot = controller.robot
@@ -129,6 +135,8 @@ class Simulator:
             raise ParameterError("delay", delay, "a whole number of periods >= 0")
         self.delay = delay
         self.divergence = divergence
+        self.drives = drives
+        self.period = period
 
     def measure(self, q: np.ndarray) -> np.ndarray:
         """What the encoders report for the true position ``q``."""
@@ -167,75 +175,10 @@ class Simulator:
                 ``log`` attribute holds the run up to then.
             SimulationInterrupted: Ctrl-C (a ``KeyboardInterrupt``), with the run so far.
         """
-        ctrl, robot, plant = self.controller, self.controller.robot, self.plant
-        duration = positive_real(duration, "duration")
-        q = robot.check_q(q0, "q0")
-        v = np.zeros(robot.nv) if v0 is None else robot.check_v(v0, "v0")
-        dt = ctrl.dt
-        n_steps = int(round(duration / dt)) + 1
-        info = {
-            "observer": type(ctrl.observer).__name__,
-            "dt": dt,
-            "plant_dt": self.plant_dt,
-        }
-        log = SimulationLog.for_robot(n_steps, robot, info)
-        every = max(1, n_steps // 100)
-        pending: deque[np.ndarray] = deque()  # torques computed, not yet applied
-        watch = None if self.divergence is None else self.divergence.watch(ctrl)
-        measure, clock, h, substeps = self.measure, time.perf_counter, self.plant_dt, self.substeps
-        # (the loop's methods, looked up once: a simulated step costs tens of microseconds;
-        # not ctrl.step, which a compiled controller replaces when its model changes)
-        set_reference, step_record = ctrl.set_reference, ctrl.step_record
-        ee_motion, plant_wrench, integrate = plant.ee_motion, plant.wrench, plant.integrate
-        record_step, push, pop = log.record_step, pending.append, pending.popleft
-        k = 0
-        try:
-            for k in range(n_steps):
-                t = k * dt
-                q_meas = measure(q)
-                if k == 0:
-                    t0 = clock()
-                    ctrl.reset(q_meas)
-                    if reference is not None:
-                        set_reference(**reference(t))
-                    elapsed = clock() - t0
-                else:
-                    if reference is not None:
-                        set_reference(**reference(t))
-                    t0 = clock()
-                    ctrl.step(q_meas)
-                    elapsed = clock() - t0
-                motion = ee_motion(q, v)
-                wrench = plant_wrench(t, q, v)  # the true one (MuJoCo: its contacts too)
-                rec = step_record()
-                record_step(k, t, q, v, q_meas, motion, wrench, rec, elapsed)
-                if watch is not None:
-                    try:
-                        watch.check(t, q, v, motion.position, motion.rotation, rec)
-                    except DivergenceError as exc:
-                        exc.log = log.head(k + 1)
-                        raise
-                if callback is not None:
-                    callback(t, q, log.wrench[k], ctrl)
-                if progress is not None and k % every == 0:
-                    progress(k / n_steps)
-                if k == n_steps - 1:
-                    break
-                tau = ctrl.tau  # (a copy: what the callback, if any, left)
-                push(tau)
-                if k == 0:  # the drives hold the first torque until the delayed ones arrive
-                    pending.extend([tau] * self.delay)
-                q, v = integrate(t, q, v, pop(), h, substeps)
-                if not (all_finite(q) and all_finite(v)):
-                    error = DivergenceError(
-                        f"simulation diverged at t = {t:.4f} s (non-finite joint state)",
-                        t,
-                        "joint state",
-                    )
-                    error.log = log.head(k + 1)
-                    raise error
-        except KeyboardInterrupt:
-            raise SimulationInterrupted(k * dt, log.head(k)) from None  # rows < k are whole
-        if progress is not None:
-            progress(1.0)
-        return log
+        robot = SimulatedRobot(
+            self.plant, self.controller.dt, q0, v0, substeps=self.substeps,
+            encoder=self.encoder, delay=self.delay, drives=self.drives, period=self.period,
+        )  # fmt: skip
+        info = {"plant_dt": self.plant_dt}
+        return run(self.controller, robot, duration, reference=reference, progress=progress,
+                   callback=callback, divergence=self.divergence, info=info)  # fmt: skip

@@ -1,0 +1,182 @@
+"""The Franka interface through pylibfranka, against franky-sim's simulated FR3 on 127.0.0.1.
+
+One server for the whole run (its ports are fixed), in a process of its own,
+slowed so that a loaded machine's loop sees every state; the push is a force
+it applies on the hand's TCP at given times after each torque motion starts.
+"""
+
+import multiprocessing as mp
+from pathlib import Path
+
+import franky_sim
+import numpy as np
+import pytest
+
+import sensorless_admittance as sa
+from sensorless_admittance.app import scenarios
+from sensorless_admittance.exceptions import ModelMismatchError
+from sensorless_admittance.hardware import Franka, Reading, franka_sim
+
+ASSETS = Path(franky_sim.__file__).parent / "assets"
+# this machine has no real-time kernel: the warning is checked once, below
+pytestmark = pytest.mark.filterwarnings("ignore::sensorless_admittance.hardware.RealtimeWarning")
+REALTIME = 2.0  # wall-clock ms per simulated ms: a loaded 2-core machine keeps up
+FINGERS = ["fr3_finger_joint1", "fr3_finger_joint2"]
+
+
+class Server:
+    """The simulated Franka's process and the push it applies."""
+
+    def __init__(self):
+        ctx = mp.get_context("spawn")
+        self.push = ctx.Array("d", [0.0] * 5)
+        self.ready, self.stop = ctx.Event(), ctx.Event()
+        self.process = ctx.Process(
+            target=franka_sim.serve,
+            args=(self.push,),
+            kwargs={
+                "realtime": REALTIME,
+                "lifetime": 1200.0,
+                "ready": self.ready,
+                "stop": self.stop,
+            },  # fmt: skip
+            daemon=True,
+        )
+
+    def start(self):
+        # (ready is set once its ports are bound; a probe connection would take the
+        # server's one client slot)
+        self.process.start()
+        assert self.ready.wait(120), "the simulated Franka did not start within 120 s"
+
+    def set_push(self, t0=0.0, t1=0.0, force=(0.0, 0.0, 0.0)):
+        self.push[:] = [t0, t1, *force]
+
+    def close(self):
+        self.stop.set()
+        self.process.join(30)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(10)
+
+
+@pytest.fixture(scope="session")
+def server():
+    srv = Server()
+    srv.start()
+    yield srv
+    srv.close()
+
+
+@pytest.fixture(scope="module")
+def fr3():
+    """The FR3 URDF with its hand (fingers locked), the simulator's rotor inertias given."""
+    robot = sa.RobotModel.from_urdf(ASSETS / "fr3.urdf", "fr3_hand_tcp", locked_joints=FINGERS)
+    return robot.with_armature(franka_sim.ARMATURE)
+
+
+def _run(robot, duration, **kwargs):
+    ctrl = scenarios.panda_controller(robot)
+    with Franka(franka_sim.HOST, robot) as arm:
+        return ctrl, arm, sa.run(ctrl, arm, duration, **kwargs)
+
+
+def test_without_a_real_time_kernel_libfranka_is_told_so_and_warns(server, fr3):
+    server.set_push()
+    arm = Franka(franka_sim.HOST, fr3)
+    assert arm.realtime == sa.hardware.franka.realtime_kernel()
+    arm = Franka(franka_sim.HOST, fr3, realtime=False)
+    with pytest.warns(sa.hardware.RealtimeWarning, match="real-time"), arm:
+        reading = arm.start()
+    assert reading.q.shape == (7,) and not arm.connected  # stopped on the way out
+
+
+def test_connect_and_hold_still(server, fr3):
+    server.set_push()
+    ctrl, arm, log = _run(fr3, 1.0)
+    periods = np.diff(log.t)
+    assert log.t[-1] == pytest.approx(1.0, abs=2e-3)
+    assert np.all(np.isclose(periods % 1e-3, 0.0, atol=1e-6) | np.isclose(periods % 1e-3, 1e-3))
+    assert np.median(periods) == pytest.approx(1e-3)  # the robot's own clock, in ms
+    drift = np.linalg.norm(log.position - log.position[0], axis=1).max()
+    assert drift < 1e-3
+    assert np.linalg.norm(log.wrench_est[:, :3], axis=1).max() < 1.0
+    assert not np.any(log.flagged(sa.Status.FAULT))
+    assert np.all(np.isfinite(log.v))  # the robot's measured velocities, logged
+
+
+def test_a_10_N_push_on_the_hand_is_read_and_yielded_to(server, fr3):
+    """2 s hold, 10 N along +y for 2 s, 2 s after: read >= 8.5 N, yield within 15 % of F/K."""
+    server.set_push(2.0, 4.0, (0.0, 10.0, 0.0))
+    ctrl, arm, log = _run(fr3, 6.0)
+    assert not np.any(log.flagged(sa.Status.FAULT) | log.flagged(sa.Status.COLLISION))
+    rest, pushed = log.mask(1.0, 2.0), log.mask(3.0, 4.0)
+    force = log.wrench_est[pushed, 1].mean()
+    assert force >= 8.5
+    stiffness = ctrl.admittance.stiffness[1, 1]
+    yielded = log.position[pushed, 1].mean() - log.position[rest, 1].mean()
+    assert yielded == pytest.approx(10.0 / stiffness, rel=0.15)
+    assert abs(log.wrench_est[log.mask(5.0, 6.0), 1].mean()) < 1.5  # let go
+
+
+class _Failing:
+    """A Franka whose readings turn bad: garbage positions, or an exception."""
+
+    def __init__(self, arm, after, exception=False):
+        self.arm, self.after, self.exception, self.reads = arm, after, exception, 0
+        self.dt, self.drives, self.stopped = arm.dt, arm.drives, False
+
+    def start(self):
+        return self.arm.start()
+
+    def read(self):
+        r = self.arm.read()
+        self.reads += 1
+        if self.reads > self.after:
+            if self.exception:
+                raise RuntimeError("the application failed")
+            noise = np.random.default_rng(self.reads).uniform(-0.5, 0.5, 7)
+            return Reading(r.time, r.q + noise, r.v, r.tau, r.wrench, r.raw)
+        return r
+
+    def write(self, tau):
+        self.arm.write(tau)
+
+    def added(self, reading):
+        return self.arm.added(reading)
+
+    def stop(self):
+        self.stopped = True
+        self.arm.stop()
+
+    def truth(self):
+        return None
+
+
+@pytest.mark.parametrize("exception", [False, True], ids=["fault", "exception"])
+def test_a_fault_or_an_exception_in_the_loop_stops_the_robot(server, fr3, exception):
+    server.set_push()
+    ctrl = scenarios.panda_controller(fr3)
+    failing = _Failing(Franka(franka_sim.HOST, fr3), after=500, exception=exception)
+    if exception:
+        with pytest.raises(RuntimeError, match="application failed"):
+            sa.run(ctrl, failing, 2.0)
+    else:
+        log = sa.run(ctrl, failing, 2.0)
+        assert ctrl.faulted and log.t[-1] < 1.0  # the controlled stop, then the robot's
+    assert failing.stopped
+    # the motion is over: the robot takes a new one at once, and is where it was
+    ctrl2, arm, log2 = _run(fr3, 0.2)
+    assert not np.any(log2.flagged(sa.Status.FAULT))
+
+
+def test_a_model_of_another_arm_is_refused(server, fr3):
+    server.set_push()
+    ur5 = sa.RobotModel.from_example_robot_data("ur5")
+    with pytest.raises(ModelMismatchError, match="7 joints"):
+        Franka(franka_sim.HOST, ur5)
+    handless = sa.RobotModel.from_urdf(ASSETS / "fr3_clean.urdf", "link8")
+    with pytest.raises(ModelMismatchError, match="gravity"):
+        Franka(franka_sim.HOST, handless).start()
+    ctrl, arm, log = _run(fr3, 0.1)  # and the robot still takes a motion
+    assert len(log.t) > 50

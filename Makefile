@@ -6,7 +6,7 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test paper bench lint api clean
+.PHONY: demo test paper bench lint api clean franka-sim
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,11 @@ paper: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(ARGS)
+
+# a simulated FR3 (franky-sim) on 127.0.0.1 for sensorless-admittance franka; Ctrl-C stops it
+franka-sim: $(STAMP)
+	@$(BIN)/python -c "import franky_sim, pathlib; print('its URDF:', pathlib.Path(franky_sim.__file__).parent / 'assets' / 'fr3.urdf')"
+	$(BIN)/python -m sensorless_admittance.hardware.franka_sim $(ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/step_time.py $(ARGS)

@@ -6,6 +6,7 @@ it applies on the hand's TCP at given times after each torque motion starts.
 """
 
 import multiprocessing as mp
+import re
 from pathlib import Path
 
 import franky_sim
@@ -180,3 +181,45 @@ def test_a_model_of_another_arm_is_refused(server, fr3):
         Franka(franka_sim.HOST, handless).start()
     ctrl, arm, log = _run(fr3, 0.1)  # and the robot still takes a motion
     assert len(log.t) > 50
+
+
+def test_the_franka_command_runs_the_demo_on_the_simulated_robot(server, tmp_path, capsys):
+    from sensorless_admittance.app import cli
+
+    server.set_push(0.3, 3.0, (0.0, 5.0, 0.0))
+    armature = ",".join(f"{a:g}" for a in franka_sim.ARMATURE)
+    code = cli.main(["franka", "--host", franka_sim.HOST, "--urdf", str(ASSETS / "fr3.urdf"),
+                     "--ee-frame", "fr3_hand_tcp", "--armature", armature, "--duration", "2",
+                     "--out", str(tmp_path), "--no-plots"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "force read [N]" in out and "wrote:" in out
+    log = sa.simulation.SimulationLog.load(tmp_path / "log.npz")
+    assert log.info["wrench"] == "robot's own estimate"
+    # (dry friction holds part of the push at first: read over the last half second)
+    assert log.wrench_est[log.mask(1.5, 2.0), 1].mean() == pytest.approx(5.0, abs=1.0)
+
+
+@pytest.mark.parametrize(
+    ("raised", "expected", "advice"),
+    [
+        ("ControlException", "RobotReflexError", "recover()"),
+        ("NetworkException", "RobotCommunicationError", "FCI"),
+        ("CommandException", "RobotError", "refused"),
+    ],
+)
+def test_libfranka_errors_become_the_library_s_and_say_what_to_do(raised, expected, advice):
+    import pylibfranka
+
+    from sensorless_admittance.hardware.franka import _translated
+
+    texts = {
+        "ControlException": 'Motion aborted by reflex! ["cartesian_reflex"]',
+        "NetworkException": "libfranka: Connection timeout",
+        "CommandException": "libfranka: command rejected",
+    }
+    error = getattr(pylibfranka, raised)(texts[raised])
+    with pytest.raises(getattr(sa.exceptions, expected), match=re.escape(advice)) as info:
+        with _translated(pylibfranka, "reading the state"):
+            raise error
+    assert info.value.__cause__ is error and "reading the state" in str(info.value)

@@ -24,6 +24,7 @@ import sensorless_admittance as sa
 sys.path.insert(0, str(Path(__file__).resolve().parent / "golden"))
 import cases as golden  # noqa: E402 - the folder's own module, after its path
 
+FAULT = int(sa.Status.FAULT)
 RTOL = 1e-9  # of each signal's largest magnitude in the run (at least 1), step by step
 LOOP_RTOL = 1e-8  # closed loop: the plant integrates the rounding of both steps
 
@@ -45,15 +46,19 @@ def check_replay(name: str, compiled: bool) -> dict[str, float]:
     end = int(want.pop("horizon"))  # see record.horizon: rounding is amplified past it
     assert end > 200
     got = golden.replay(case, want.pop("q")[:end], compiled=compiled)
-    assert np.array_equal(got["status"], want["status"][:end]), "the status of every step"
+    # up to a fault: from there the old step held its last torque, today's commands the
+    # controlled stop (issue 18; tests/test_loop.py checks it), in the fault to the end
+    faulted = np.flatnonzero(want["status"][:end] & FAULT)
+    cut = end if faulted.size == 0 else int(faulted[0])
+    assert np.array_equal(got["status"][:cut], want["status"][:cut]), "the status of every step"
+    assert np.all(got["status"][cut:end] & FAULT), "in the fault from where the old step was"
     shown = sa.Status(int(np.bitwise_or.reduce(got["status"])))
     assert shown & case.flags == case.flags, f"the run shows {case.flags!r}"
     errors = {}
     for signal, values in want.items():
         every = golden.EVERY if signal in golden.SIGNALS else 1
-        errors[signal] = _agree(
-            signal, got[signal][::every], values[: len(got[signal][::every])], RTOL
-        )
+        mine = got[signal][:cut][::every]
+        errors[signal] = _agree(signal, mine, values[: len(mine)], RTOL)
     return errors
 
 

@@ -166,3 +166,29 @@ def test_the_loop_refuses_a_robot_at_another_period(panda):
     robot = SimulatedRobot(Plant(panda), 1e-3, scenarios.PANDA_Q0)
     with pytest.raises(sa.exceptions.ModelMismatchError, match="period"):
         sa.run(ctrl, robot, 0.1)
+
+
+@pytest.mark.parametrize("period", [0.5e-3, 3e-3])
+def test_from_half_to_three_nominal_periods_a_push_reads_the_same(panda, period):
+    """A 1 ms controller stepped at 0.5 or 3 ms measured reads a 10 N push as 10 N."""
+    ctrl = scenarios.panda_controller(panda)
+    sim = sa.simulation.Simulator(
+        ctrl, StepForce([0.0, 10.0, 0.0], time=0.1), period=lambda k: period
+    )
+    log = sim.run(1.0, scenarios.PANDA_Q0)
+    assert np.diff(log.t) == pytest.approx(period)
+    assert ctrl.period == pytest.approx(period)
+    assert log.wrench_est[log.t > 0.8, 1].mean() == pytest.approx(10.0, abs=0.1)
+    assert not np.any(log.flagged(sa.Status.FAULT))
+
+
+@pytest.mark.parametrize("dt", [float("nan"), -1e-3, 0.0, 3.001e-3, float("inf")])
+def test_a_period_that_cannot_be_is_a_fault(panda, dt):
+    ctrl = scenarios.panda_controller(panda)
+    ctrl.reset(scenarios.PANDA_Q0)
+    ctrl.step(scenarios.PANDA_Q0, 1e-3)
+    assert not ctrl.faulted
+    tau = ctrl.step(scenarios.PANDA_Q0, dt)
+    assert ctrl.status & sa.Status.PERIOD and ctrl.faulted
+    gravity = panda.compute(scenarios.PANDA_Q0, np.zeros(7)).nle
+    np.testing.assert_allclose(tau, gravity, atol=0.05)  # the controlled stop, at rest

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from . import pipeline
 from ._jit import numba_available
-from ._validation import as_vector, positive_real, readonly
+from ._validation import all_finite, as_vector, positive_real, readonly
 from .admittance import LEVELS_PER_OCTAVE, AdmittanceFilter
 from .backstepping import BacksteppingLoop
 from .detection import CollisionDetector, CollisionThresholds
@@ -400,10 +400,10 @@ class AdmittanceController:
         period wanders between a few values (a Franka's are whole milliseconds)
         pays for each only the first time.
         """
-        if not (0.0 < dt <= self._MAX_PERIOD * self._dt):  # also NaN
+        key = round(dt * 1e6) if dt > 0.0 and dt < 1.0 else 0  # (NaN: 0)
+        if not 0 < key <= round(self._MAX_PERIOD * self._dt * 1e6):
             self._s.ctl.status[0] = int(Status.FAULT | Status.PERIOD)
             return False
-        key = round(dt * 1e6)
         nominal = key == round(self._dt * 1e6)
         period = self._dt if nominal else key / 1e6
         if period == self._period_box[0]:
@@ -673,7 +673,8 @@ class AdmittanceController:
                 time stamps): the observer, the admittance, the reference and
                 the limits are exact for it (to the microsecond); ``None``: the
                 nominal :attr:`dt`. A period longer than three nominal ones
-                (or not positive) is a fault (:attr:`Status.PERIOD`).
+                (to the microsecond), or not positive, is a fault
+                (:attr:`Status.PERIOD`).
         """
         return self._run(q, dt)
 
@@ -744,11 +745,24 @@ class AdmittanceController:
         """
         if not self._started:
             raise NotResetError("controller")
+        m = self._task.dim
+        target = self._s.rs.target
+        if (
+            rotation is None
+            and _plain(position, 3)
+            and _plain(velocity, m)
+            and _plain(acceleration, m)
+        ):  # the control loop's path: float vectors, checked, written without copies
+            if position is not None:
+                target.pos[:] = position
+            target.vel[:] = 0.0 if velocity is None else velocity
+            target.acc[:] = 0.0 if acceleration is None else acceleration
+            rs = self._s.rs
+            rs.ids[TARGET] = new_id(rs)
+            return
         if isinstance(position, pin.SE3):
             pose: pin.SE3 = position
             position, rotation = pose.translation, pose.rotation
-        target = self._s.rs.target
-        m = self._task.dim
         pos = None if position is None else as_vector(position, 3, "position")
         rot = None
         if rotation is not None:
@@ -852,6 +866,13 @@ class AdmittanceController:
         target stays there until a new :meth:`set_reference`.
         """
         self._s.rs.flags[REFLEX] = 0
+
+
+def _plain(x: Any, size: int) -> bool:
+    """Whether ``x`` is ``None`` or a finite float vector of ``size`` (nothing to convert)."""
+    return x is None or (
+        type(x) is np.ndarray and x.shape == (size,) and x.dtype == _FLOAT and all_finite(x)
+    )
 
 
 def _copy(values: tuple[Any, ...], views: tuple[Any, ...]) -> None:

@@ -18,9 +18,10 @@ import numpy as np
 from ._validation import positive_real
 from .controller import AdmittanceController
 from .exceptions import InvalidArgumentError, ModelMismatchError, SimulationInterrupted
-from .hardware.interface import RobotInterface
+from .hardware.interface import Drives, RobotInterface
 from .simulation.divergence import DivergenceMonitor
 from .simulation.log import SimulationLog
+from .status import FAULT as _FAULT
 
 __all__ = ["ReferenceFn", "StepCallback", "run"]
 
@@ -111,8 +112,10 @@ def run(
         controller.set_reference, controller.step_record, log.record_step,
     )  # fmt: skip
     read, write, added, truth_of = robot.read, robot.write, robot.added, robot.truth
+    reported = False  # whether a real robot reported a wrench estimate of its own
     end = duration - 0.5 * nominal  # the last step is the first at or past it
-    k, t, last = 0, 0.0, 0.0
+    bare = robot.drives is Drives.NOTHING
+    k, t, last, truth = 0, 0.0, 0.0, None
     try:
         reading = robot.start()
         start = last = reading.time
@@ -134,6 +137,7 @@ def run(
             if truth is None:  # a real robot: what it measures, and the model's hand pose
                 q, v = reading.q, nan_v if reading.v is None else reading.v
                 wrench = nan6 if reading.wrench is None else reading.wrench
+                reported = reported or reading.wrench is not None
                 position, rotation = rec.position, rec.rotation
             else:
                 q, v, position, rotation, wrench = truth
@@ -150,10 +154,9 @@ def run(
             if progress is not None and k % every == 0:
                 progress(min(t / duration, 1.0))
             k += 1
-            if t >= end or k == capacity or (controller.faulted and controller.stopped):
+            if t >= end or k == capacity or (int(rec.status) & _FAULT and controller.stopped):
                 break
-            tau = controller.tau
-            write(tau - added(reading))
+            write(rec.tau if bare else rec.tau - added(reading))  # (a view: valid in the call)
             reading = read()
     except KeyboardInterrupt:
         robot.stop()
@@ -169,4 +172,6 @@ def run(
     robot.stop()
     if progress is not None:
         progress(1.0)
+    if k and truth is None:  # what the log's wrench is (plots say it)
+        log.info["wrench"] = "robot's own estimate" if reported else "unknown"
     return log.head(k)

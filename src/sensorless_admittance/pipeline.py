@@ -81,6 +81,7 @@ from .status import (
     FAULT,
     JOINT_LIMIT,
     NEAR_SINGULAR,
+    PERIOD,
     REFERENCE_SATURATED,
     SAMPLE_REJECTED,
 )
@@ -195,6 +196,7 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
         return NON_FINITE
     ctl, ds = s.ctl, s.ds
     if ctl.status[0] & FAULT:  # the controlled stop until reset, on the model alone
+        ctl.status[0] &= FAULT | SAMPLE_REJECTED | PERIOD  # why; the limits' bits are the step's
         coast(ds, ctl)
         return STOP
     ctl.status[0] = 0

@@ -32,7 +32,7 @@ from ..observers import available_observers
 from ..robot import AXIS_NAMES, FRAME_TYPES, RobotModel
 from ..simulation import SimulationLog
 from ..stability import ContactStability
-from . import identify_cmd, metrics, outputs, scenarios
+from . import franka_cmd, identify_cmd, metrics, outputs, scenarios
 from .progress import ProgressBar
 
 
@@ -313,6 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _common(s, "out/simulate")
     identify_cmd.add_parser(sub, _positive, _bits)
+    franka_cmd.add_parser(sub, _floats)
     return parser
 
 
@@ -425,6 +426,8 @@ def run(args: argparse.Namespace) -> int:
     _check_output_folder(args.out)
     if args.command == "identify":
         return identify_cmd.run(args)
+    if args.command == "franka":  # a robot: its own demo and outputs
+        return franka_cmd.run(args)
     preset = scenarios.DEMO.get(getattr(args, "robot", None) or "", {})
     for name, default in (("push", 10.0), ("size", 1.0), ("null_damping", 10.0)):
         if getattr(args, name) is None:

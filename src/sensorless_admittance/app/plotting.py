@@ -98,19 +98,24 @@ def _save(fig: Any, path: Path) -> Path:
 def plot_forces(
     logs: Mapping[str, SimulationLog], path: str | Path, phases: Phases | None = None
 ) -> Path:
-    """True vs estimated task wrench per axis, one line per run, and the estimate's error."""
+    """True vs estimated task wrench per axis, one line per run, and the estimate's error.
+
+    A robot's log has no true wrench: its ``wrench`` is what the robot itself
+    estimates, if anything (``info["wrench"]``), drawn as such, with no error.
+    """
     plt = _plt()
     first = next(iter(logs.values()))
     m = len(first.axes)
+    source = str(first.info.get("wrench", "true"))
     linear = [i for i, a in enumerate(first.axes) if not a.startswith("r")]
     angular = [i for i, a in enumerate(first.axes) if a.startswith("r")]
     named = ((linear, "force-estimate error [N]"), (angular, "moment-estimate error [N·m]"))
-    kinds = [(rows, name) for rows, name in named if rows]
+    kinds = [(rows, name) for rows, name in named if rows and source == "true"]
     rows = m + len(kinds)
     fig, axs = plt.subplots(rows, 1, figsize=(8, 2.2 * rows), sharex=True, squeeze=False)
     for i, ax_name in enumerate(first.axes):
         ax = axs[i, 0]
-        ax.plot(first.t, first.wrench_task[:, i], "k--", lw=2, label="true")
+        ax.plot(first.t, first.wrench_task[:, i], "k--", lw=2, label=source)
         for label, log in logs.items():
             ax.plot(log.t, log.wrench_est[:, i], lw=1.2, label=label)
         ax.set_ylabel(wrench_label(ax_name), fontsize=8)
@@ -120,7 +125,12 @@ def plot_forces(
             error = log.wrench_est[:, cols] - log.wrench_task[:, cols]
             ax.plot(log.t, np.linalg.norm(error, axis=1), lw=1.0, label=label)
         ax.set_ylabel(name, fontsize=8)
-    _finish(fig, axs, "Contact force: true vs estimated, and the error", phases=phases)
+    title = (
+        "Contact force: true vs estimated, and the error"
+        if source == "true"
+        else f"Contact force: estimated, and the {source}"
+    )
+    _finish(fig, axs, title, phases=phases)
     return _save(fig, Path(path))
 
 

@@ -90,7 +90,10 @@ class RobotInterface(Protocol):
         ...
 
     def write(self, tau: np.ndarray) -> None:
-        """Send a joint torque (nv,) [N·m], in the drives' convention (without what they add)."""
+        """Send a joint torque (nv,) [N·m], in the drives' convention (without what they add).
+
+        ``tau`` may be a read-only view valid during the call only: keep a copy.
+        """
         ...
 
     def added(self, reading: Reading) -> np.ndarray:

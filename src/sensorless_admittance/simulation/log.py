@@ -35,11 +35,13 @@ class SimulationLog:
 
     Attributes:
         t: Time (N,) [s].
-        q: True joint positions (N, nq).
+        q: True joint positions (N, nq) (a robot's: the measured ones).
         q_measured: Positions the controller saw (N, nq).
-        v: True joint velocities (N, nv).
+        v: True joint velocities (N, nv) (a robot's: its measured ones, or NaN).
         v_est: Observer velocity estimate (N, nv).
-        wrench: True environment wrench, 6D world axes at the end effector (N, 6).
+        wrench: True environment wrench, 6D world axes at the end effector (N, 6);
+            a robot's log has the robot's own estimate there, or NaN
+            (``info["wrench"]`` says which).
         wrench_est: Estimated task wrench in axis order (N, m).
         tau: Torque computed at the step, applied over the next period (N, nv).
         position, rotation: Actual end-effector pose (N, 3), (N, 3, 3).

@@ -92,6 +92,7 @@ class SimulatedRobot:
 
     def write(self, tau: np.ndarray) -> None:
         """The torque for the coming period (the first is held until delayed ones arrive)."""
+        tau = np.array(tau)  # (the loop's may be a view of the controller's)
         if not self._pending and self._k == 0:
             self._pending.extend([tau] * self.delay)
         self._pending.append(tau)

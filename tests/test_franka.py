@@ -166,9 +166,10 @@ def test_a_fault_or_an_exception_in_the_loop_stops_the_robot(server, fr3, except
         log = sa.run(ctrl, failing, 2.0)
         assert ctrl.faulted and log.t[-1] < 1.0  # the controlled stop, then the robot's
     assert failing.stopped
-    # the motion is over: the robot takes a new one at once, and is where it was
+    # the motion is over: the robot takes a new one at once, and holds still in it
     ctrl2, arm, log2 = _run(fr3, 0.2)
     assert not np.any(log2.flagged(sa.Status.FAULT))
+    assert np.linalg.norm(log2.position[-1] - log2.position[0]) < 1e-3
 
 
 def test_a_model_of_another_arm_is_refused(server, fr3):

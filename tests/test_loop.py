@@ -192,3 +192,84 @@ def test_a_period_that_cannot_be_is_a_fault(panda, dt):
     assert ctrl.status & sa.Status.PERIOD and ctrl.faulted
     gravity = panda.compute(scenarios.PANDA_Q0, np.zeros(7)).nle
     np.testing.assert_allclose(tau, gravity, atol=0.05)  # the controlled stop, at rest
+
+
+def test_the_controlled_stop_keeps_compensating_a_load_the_model_lacks(panda):
+    """2 kg in the hand the model does not have: garbage samples, the hand stops within 20 mm."""
+    ctrl = scenarios.panda_controller(panda)
+    plant = panda.with_payload(2.0, [0.0, 0.0, 0.0])
+    sim = sa.simulation.Simulator(ctrl, plant=plant, divergence=None)
+    sim.encoder = _Garbage(after=1000)
+    log = sim.run(3.0, scenarios.PANDA_Q0)
+    first = np.flatnonzero(log.flagged(sa.Status.FAULT))[0]
+    assert log.wrench_est[first - 1, 2] == pytest.approx(-19.6, abs=1.0)  # the load, read
+    moved = np.linalg.norm(log.position[-1] - log.position[first])
+    assert moved < 0.020
+    assert np.abs(log.v[-1]).max() < 0.05
+
+
+def test_a_stalled_loop_is_a_fault_and_the_arm_is_braked_on_what_it_measures(panda):
+    """A 10 ms gap at 0.25 m/s: the encoders are fine, the stop uses them: at rest for real."""
+    ctrl = scenarios.panda_controller(panda)
+    sim = sa.simulation.Simulator(ctrl, period=lambda k: 10e-3 if k == 700 else 1e-3)
+    log = sim.run(3.0, scenarios.PANDA_Q0, reference=_cruise(panda))
+    first = np.flatnonzero(log.flagged(sa.Status.FAULT))[0]
+    assert (
+        log.flagged(sa.Status.PERIOD)[first] and not log.flagged(sa.Status.SAMPLE_REJECTED)[first]
+    )
+    moved = np.linalg.norm(log.position[-1] - log.position[first])
+    assert moved < 0.020
+    assert np.abs(log.v[-1]).max() < 0.02  # the true arm, not the model
+    assert log.t[-1] < log.t[first] + 1.0
+
+
+def test_a_fault_just_before_the_end_is_stopped_past_it(panda):
+    ctrl = scenarios.panda_controller(panda)
+    sim = sa.simulation.Simulator(ctrl, period=lambda k: 10e-3 if k == 780 else 1e-3)
+    log = sim.run(0.8, scenarios.PANDA_Q0, reference=_cruise(panda))
+    assert ctrl.faulted and ctrl.stopped
+    assert log.t[-1] > 0.85  # past the run's 0.8 s, to the stop's end
+    assert np.abs(log.v[-1]).max() < 0.02
+
+
+def test_in_a_fault_no_sample_can_raise(panda):
+    ctrl = scenarios.panda_controller(panda)
+    ctrl.reset(scenarios.PANDA_Q0)
+    ctrl.step(scenarios.PANDA_Q0, float("nan"))  # a clock that broke: a fault
+    tau = ctrl.step(np.full(7, np.nan))  # then the encoders: ignored, the stop goes on
+    assert ctrl.faulted and np.all(np.isfinite(tau))
+    with pytest.raises(sa.exceptions.NonFiniteError):  # (not in a fault: the caller's error)
+        fresh = scenarios.panda_controller(panda)
+        fresh.reset(scenarios.PANDA_Q0)
+        fresh.step(np.full(7, np.nan))
+
+
+def test_an_observer_that_cannot_run_at_a_period_makes_it_a_fault(panda):
+    observer = sa.observers.ExtendedSlidingModeObserver(panda, 100.0, eps=0.01, max_substeps=2)
+    ctrl = sa.AdmittanceController(panda, observer, mass=2.0, damping=200.0, stiffness=1000.0,
+                                   k1=100.0, k2=100.0, dt=1e-3)  # fmt: skip
+    ctrl.reset(scenarios.PANDA_Q0)
+    ctrl.step(scenarios.PANDA_Q0, 2.5e-3)  # needs more sub-steps than it may take
+    assert ctrl.status & sa.Status.PERIOD and ctrl.faulted
+
+
+def test_periods_switched_and_back_leave_the_nominal_step_as_built(panda):
+    """Random measured periods, then the nominal one: the step is a fresh controller's."""
+    rng = np.random.default_rng(3)
+    used, fresh = scenarios.panda_controller(panda), scenarios.panda_controller(panda)
+    plant = Plant(panda, StepForce([0.0, 8.0, 0.0], time=0.02))
+    q, v = scenarios.PANDA_Q0.copy(), np.zeros(7)
+    used.reset(q)
+    for k in range(200):
+        dt = rng.uniform(0.6e-3, 2.5e-3)
+        q, v = plant.integrate(k * 1e-3, q, v, used.tau, dt / 10, 10)
+        used.step(q, dt)
+    assert used.observer.dt == used.period
+    qs = []
+    for k in range(100):
+        q, v = plant.integrate(k * 1e-3, q, v, used.tau, 1e-4, 10)
+        qs.append(q)
+    used.reset(qs[0])
+    fresh.reset(qs[0])
+    worst = max(float(np.abs(used.step(qk) - fresh.step(qk)).max()) for qk in qs[1:])
+    assert worst == 0.0 and used.observer.dt == 1e-3

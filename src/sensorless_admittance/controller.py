@@ -156,13 +156,16 @@ class AdmittanceController:
             estimate oscillates in contact, and holds it until the contact
             ends (:class:`~sensorless_admittance.ContactStability`; on by
             default); ``None`` keeps the damping as given.
-        stop_rate: The rate [1/s] of the controlled stop a fault starts:
-            trusting no sample, the controller carries the last trusted state
-            on with the model and commands gravity, the modelled friction and
-            the deceleration ``−rate · v``, within the torque and rate
-            limits: joint velocities fall as ``exp(−rate t)``, the hand stops
-            within its speed over the rate (12.5 mm from 0.25 m/s at the
-            default 20), and the torque that holds it there stays.
+        stop_rate: The rate [1/s] of the controlled stop a fault starts: the
+            controller commands gravity, the modelled friction, the
+            disturbance it estimated when the fault came (a load the model
+            lacks) and the deceleration ``−rate · v``, within the torque and
+            rate limits, on the observed state while the samples are trusted
+            (a fault of the period) and on the last trusted state carried on
+            by the model once none is: joint velocities fall as
+            ``exp(−rate t)``, the hand stops within its speed over the rate
+            (12.5 mm from 0.25 m/s at the default 20), and the torque that
+            holds it there stays.
         compiled: ``True`` steps with the step's kernels compiled by numba
             (:mod:`~sensorless_admittance.pipeline`: the same functions, the
             same numbers, tens of times faster), compiled here, never inside
@@ -183,6 +186,7 @@ class AdmittanceController:
     _REFLEX_LEAD = 0.03  # share of the lead the command keeps from the hand in the reflex
     _HANDOVER = 0.5  # time over which a model change reaches the admittance [s]
     _MAX_PERIOD = 3.0  # the longest period a step takes, in nominal periods (longer: a fault)
+    _MAX_GAP = 20.0  # the longest after which a sample is still taken (in a fault), in periods
     _PERIODS_KEPT = 1024  # periods whose records are kept (a microsecond each)
 
     def __init__(
@@ -345,8 +349,18 @@ class AdmittanceController:
         timed = self._timed(self._dt, observer=True)  # the observer's too, in the buffers now
         self._period_views = [view for _, views in timed for view in views]
         self._nominal = [np.array(value) for values, _ in timed for value in values]
-        self._periods: dict[int, list[np.ndarray]] = {}
         self._period_box = [self._dt]  # the period the records are for (read by the step)
+        self._nominal_key = round(self._dt * 1e6)
+        self._max_key = round(self._MAX_PERIOD * self._dt * 1e6)
+        self._max_gap_key = round(self._MAX_GAP * self._dt * 1e6)
+        self._periods: dict[int, list[np.ndarray]] = {}
+        self._pinned: dict[int, list[np.ndarray]] = {}
+        for k in (2, 3):  # two and three periods, a Franka's missed cycles, ready
+            key = round(k * self._dt * 1e6)
+            try:
+                self._pinned[key] = self._records_for(key / 1e6)
+            except ParameterError:  # the observer cannot run at it: a fault then
+                pass
         self._views()
         self._pinocchio()
         self._engine = pipeline.compile_step(type(obs).views) if self._compiled else None
@@ -396,31 +410,62 @@ class AdmittanceController:
         """Make every record of the step exact for period ``dt``; ``False``: a period fault.
 
         Periods are taken to the microsecond; each one's records are computed
-        once (exactly, as at the nominal period) and kept, so that a loop whose
-        period wanders between a few values (a Franka's are whole milliseconds)
-        pays for each only the first time.
+        once (exactly, as at the nominal period) and kept, those of two and
+        three nominal periods (a Franka's missed cycles) from the start, so
+        that a loop whose period wanders between a few values pays for each
+        only the first time. A period longer than three nominal ones is a
+        fault; the step still takes its sample, with the records of its
+        period, up to twenty nominal periods (the loop stalled, the encoders
+        did not); beyond, or for a period that cannot be (not positive, not a
+        number), no sample is trusted any more.
         """
         key = round(dt * 1e6) if dt > 0.0 and dt < 1.0 else 0  # (NaN: 0)
-        if not 0 < key <= round(self._MAX_PERIOD * self._dt * 1e6):
-            self._s.ctl.status[0] = int(Status.FAULT | Status.PERIOD)
-            return False
-        nominal = key == round(self._dt * 1e6)
+        fault = not 0 < key <= self._max_key
+        if fault:
+            self._fault(Status.PERIOD)
+            if not 0 < key <= self._max_gap_key:
+                self._s.ss.rejections[0] = self._supervisor.max_rejections  # none trusted
+                return False
+        nominal = key == self._nominal_key
         period = self._dt if nominal else key / 1e6
         if period == self._period_box[0]:
-            return True
-        values = self._nominal if nominal else self._periods.get(key)
+            return not fault
+        values = self._nominal if nominal else self._pinned.get(key) or self._periods.get(key)
         if values is None:
-            if len(self._periods) >= self._PERIODS_KEPT:
-                self._periods.clear()
-            with warnings.catch_warnings():  # a measured period, not a chosen one
-                warnings.simplefilter("ignore", ParameterWarning)
-                timed = self._timed(period, observer=True)
-            values = [np.array(value) for values, _ in timed for value in values]
+            try:
+                values = self._records_for(period)
+            except ParameterError:  # the observer cannot run at it (the ESMO's substeps)
+                self._fault(Status.PERIOD)
+                self._s.ss.rejections[0] = self._supervisor.max_rejections
+                return False
+            if len(self._periods) >= self._PERIODS_KEPT:  # the oldest goes
+                del self._periods[next(iter(self._periods))]
             self._periods[key] = values
         for view, value in zip(self._period_views, values, strict=True):
             view[...] = value
         self._period_box[0] = period
-        return True
+        self._observer.note_period(period)
+        return not fault
+
+    def _records_for(self, period: float) -> list[np.ndarray]:
+        """The values of every period record for ``period``, computed (see :meth:`_timed`)."""
+        kept = [field.copy() for field in self._op]  # the observer writes its record in place
+        try:
+            with warnings.catch_warnings():  # a measured period, not a chosen one
+                warnings.simplefilter("ignore", ParameterWarning)
+                timed = self._timed(period, observer=True)
+            return [np.array(value) for values, _ in timed for value in values]
+        finally:
+            for field, value in zip(self._op, kept, strict=True):
+                field[...] = value
+            self._observer.note_period(self._period_box[0])
+
+    def _fault(self, cause: Status) -> None:
+        """Enter the fault (the controlled stop) for ``cause``, from Python."""
+        s = self._s
+        if not s.ctl.status[0] & Status.FAULT:
+            s.ctl.fault_dist[:] = s.est.dist  # what the controlled stop keeps compensating
+        s.ctl.status[0] |= int(Status.FAULT | cause)
 
     def _views(self) -> None:
         """Read-only views of what a log reads every step (no copies)."""
@@ -601,10 +646,11 @@ class AdmittanceController:
 
     @property
     def stopped(self) -> bool:
-        """Whether the controlled stop of a fault has brought the arm to rest (as modelled).
+        """Whether the controlled stop of a fault has brought the arm to rest.
 
-        In a fault the controller trusts no sample: the rest is the model's,
-        carried on from the last trusted state under the torque applied.
+        As observed while the samples are trusted (a fault of the period); as
+        modelled once none is (rejected samples): the last trusted state
+        carried on by the model under the torque applied.
         """
         return self.faulted and float(np.abs(self._s.ds.v).max()) < self._REST_SPEED
 

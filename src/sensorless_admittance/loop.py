@@ -23,7 +23,10 @@ from .simulation.divergence import DivergenceMonitor
 from .simulation.log import SimulationLog
 from .status import FAULT as _FAULT
 
-__all__ = ["ReferenceFn", "StepCallback", "run"]
+__all__ = ["STOP_TIME", "ReferenceFn", "StepCallback", "run"]
+
+STOP_TIME = 2.0
+"""The longest a controlled stop is kept going before the robot is stopped anyway [s]."""
 
 ReferenceFn = Callable[[float], dict[str, Any]]
 """``reference(t)`` returns keyword arguments of ``AdmittanceController.set_reference``."""
@@ -56,11 +59,12 @@ def run(
 
     On a fault (:attr:`Status.FAULT <sensorless_admittance.Status.FAULT>`) the
     controller commands its controlled stop; once that has brought the arm to
-    rest (:attr:`AdmittanceController.stopped`) the robot is stopped (a
-    Franka's brakes take over) and the run ends. Nothing senses the arm any
-    more: a torque that holds a configuration without feedback holds it for
-    a moment only (gravity pulls an arm away from most of them), so the stop
-    ends as soon as the arm is at rest. Whatever ends the run (its end, a
+    rest (:attr:`AdmittanceController.stopped`: as observed while the samples
+    are trusted, as modelled after), or after :data:`STOP_TIME`, the robot is
+    stopped (a Franka's brakes take over) and the run ends, past its
+    ``duration`` if need be. A torque that holds a configuration on no
+    feedback holds it for a moment only (gravity pulls an arm away from most
+    of them), so the stop ends as soon as the arm is at rest. Whatever ends the run (its end, a
     fault, an exception, Ctrl-C), ``robot.stop()`` has been called when this
     returns or raises.
 
@@ -99,8 +103,9 @@ def run(
             f"the controller runs at {controller.dt:g} s and the robot at {nominal:g} s: "
             "build the controller with the robot's period"
         )
-    # rows for periods down to half the nominal one; the log is cut to the steps taken
-    capacity = int(math.ceil(2.0 * duration / nominal)) + 2
+    # rows for periods down to half the nominal one, and a controlled stop at the end; the
+    # log is cut to the steps taken
+    capacity = int(math.ceil(2.0 * (duration + STOP_TIME) / nominal)) + 2
     meta = {"observer": type(controller.observer).__name__, "dt": nominal, **(info or {})}
     log = SimulationLog.for_robot(capacity, model, meta)
     every = max(1, int(round(duration / nominal)) // 100)
@@ -115,7 +120,7 @@ def run(
     reported = False  # whether a real robot reported a wrench estimate of its own
     end = duration - 0.5 * nominal  # the last step is the first at or past it
     bare = robot.drives is Drives.NOTHING
-    k, t, last, truth = 0, 0.0, 0.0, None
+    k, t, last, truth, fault_at = 0, 0.0, 0.0, None, None
     try:
         reading = robot.start()
         start = last = reading.time
@@ -154,7 +159,11 @@ def run(
             if progress is not None and k % every == 0:
                 progress(min(t / duration, 1.0))
             k += 1
-            if t >= end or k == capacity or (int(rec.status) & _FAULT and controller.stopped):
+            if int(rec.status) & _FAULT:  # the controlled stop, to its end, past the run's
+                fault_at = t if fault_at is None else fault_at
+                if controller.stopped or t - fault_at >= STOP_TIME or k == capacity:
+                    break
+            elif t >= end or k == capacity:
                 break
             write(rec.tau if bare else rec.tau - added(reading))  # (a view: valid in the call)
             reading = read()

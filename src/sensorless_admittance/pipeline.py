@@ -111,6 +111,8 @@ class ControlState(NamedTuple):
         hand: The hand's task velocity ``J x̂2`` (m,).
         dt: The period (1,) [s].
         stop_rate: The controlled stop's rate (1,) [1/s] (see :func:`brake`).
+        fault_dist: The disturbance estimate when the fault came (n,), which
+            the controlled stop keeps compensating.
     """
 
     status: np.ndarray
@@ -120,6 +122,7 @@ class ControlState(NamedTuple):
     hand: np.ndarray
     dt: np.ndarray
     stop_rate: np.ndarray
+    fault_dist: np.ndarray
 
 
 class Step(NamedTuple):
@@ -177,7 +180,8 @@ def step_views(B: np.ndarray, ints: np.ndarray) -> tuple[Step, int, int]:
     hand, ob = take(B, ob, m)
     dt, ob = take(B, ob, 1)
     stop_rate, ob = take(B, ob, 1)
-    ctl = ControlState(status, tau, acc, wrench, hand, dt, stop_rate)
+    fault_dist, ob = take(B, ob, n)
+    ctl = ControlState(status, tau, acc, wrench, hand, dt, stop_rate, fault_dist)
     step = Step(
         task, tw, dp, fp, ds, dw, est, sp, ss, tp, ts, det, stp, sts, rp, rs, ap, ar, ip, ist,
         gp, gw, lp, ctl,
@@ -188,58 +192,75 @@ def step_views(B: np.ndarray, ints: np.ndarray) -> tuple[Step, int, int]:
 # ---------------------------------------------------------------- the step
 @kernel
 def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
-    """Measure, supervise, observe: ``GO`` (``s.ds.q``, ``s.ds.v`` to evaluate), or not."""
+    """Measure, supervise, observe: ``GO`` (``s.ds.q``, ``s.ds.v`` to evaluate), or not.
+
+    In a fault (``STOP``: the controlled stop) the samples are still observed
+    while they are trusted (a fault of the period: the loop stalled, the
+    encoders did not); once ``max_rejections`` were rejected in a row, or one
+    is not finite, none is: the model carries the state on (:func:`coast`).
+    """
     total = 0.0
     for j in range(q.size):
         total += q[j]
-    if not math.isfinite(total):
-        return NON_FINITE
-    ctl, ds = s.ctl, s.ds
-    if ctl.status[0] & FAULT:  # the controlled stop until reset, on the model alone
+    finite = math.isfinite(total)
+    ctl, ds, ss, est = s.ctl, s.ds, s.ss, s.est
+    faulted = ctl.status[0] & FAULT
+    if faulted:
         ctl.status[0] &= FAULT | SAMPLE_REJECTED | PERIOD  # why; the limits' bits are the step's
-        coast(ds, ctl)
-        return STOP
-    ctl.status[0] = 0
-    est = s.est
-    if supervise(s.sp, s.ss, q, ds.q, ds.v, ctl.acc, est.dist, ctl.dt[0]):
-        ctl.status[0] |= SAMPLE_REJECTED
-        if s.ss.rejections[0] >= s.sp.max_rejections[0]:
-            ctl.status[0] |= FAULT
-            coast(ds, ctl)
+        if not finite:
+            ss.rejections[0] = s.sp.max_rejections[0]
+        if ss.rejections[0] >= s.sp.max_rejections[0]:
+            coast(ds, ctl, ctl.fault_dist)
             return STOP
-    q_used = s.ss.q_used
+    elif not finite:
+        return NON_FINITE
+    else:
+        ctl.status[0] = 0
+    if supervise(s.sp, ss, q, ds.q, ds.v, ctl.acc, est.dist, ctl.dt[0]):
+        ctl.status[0] |= SAMPLE_REJECTED
+        if ss.rejections[0] >= s.sp.max_rejections[0]:
+            if not faulted:
+                ctl.status[0] |= FAULT
+                copy(est.dist, ctl.fault_dist)
+            coast(ds, ctl, ctl.fault_dist)
+            return STOP
+    q_used = ss.q_used
     observer_update(op, os, q_used, ctl.acc, ds.v, est.dist)
     copy(q_used, ds.q)
-    return GO
+    return STOP if faulted else GO
 
 
 @kernel
-def coast(ds: DynamicsState, ctl: ControlState) -> None:
-    """One period of the model under the torque applied: the state of the controlled stop.
+def coast(ds: DynamicsState, ctl: ControlState, dist: np.ndarray) -> None:
+    """One period of the model under the torque applied: the state of a stop on no sample.
 
-    After a fault no sample is trusted: the state the stop acts on is the
-    last trusted one, carried on by the model (semi-implicit Euler) under
-    the torque the joints were given.
+    When no sample is trusted the state the stop acts on is the last trusted
+    one, carried on (semi-implicit Euler) by the model under the torque the
+    joints were given, and by the disturbance estimated last (a load the
+    model lacks keeps pulling).
     """
     h = ctl.dt[0]
     for j in range(ds.v.size):
-        ds.v[j] += h * ctl.acc[j]
+        ds.v[j] += h * (ctl.acc[j] + dist[j])
         ds.q[j] += h * ds.v[j]
 
 
 @kernel
 def brake(lp: LimiterParams, ctl: ControlState, ist: InnerState, ds: DynamicsState,
-          dw: DynamicsWork) -> None:  # fmt: skip
-    """The controlled stop: ``τ = n(q, v) + M(q) (−r v)`` at the coasting state, limited.
+          dw: DynamicsWork, dist: np.ndarray) -> None:  # fmt: skip
+    """The controlled stop: ``τ = n(q, v) + M(q) (−r v − d̂)``, limited.
 
-    Gravity and the modelled friction, and a deceleration that takes every
-    joint velocity down as ``exp(−r t)`` (``r`` the stop rate): the hand
-    stops within its speed over ``r``, then the torque is what holds it there.
+    Gravity, the modelled friction and what the disturbance estimate held
+    when the fault came (a load the model lacks), and a deceleration that
+    takes every joint velocity down as ``exp(−r t)`` (``r`` the stop rate):
+    the hand stops within its speed over ``r``, then the torque is what
+    holds it there. The state is the observer's while samples are trusted,
+    the model's (:func:`coast`) after.
     """
     rate = ctl.stop_rate[0]
     n = ds.v.size
     for j in range(n):
-        ist.qdd[j] = -rate * ds.v[j]
+        ist.qdd[j] = -rate * ds.v[j] - dist[j]
     for i in range(n):
         total = ds.nle[i]
         for j in range(n):
@@ -294,7 +315,7 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
     # dynamics and the force estimate at (q, x̂2)
     dynamics_update(s.dp, s.fp, s.task, ds, dw, pv)
     if status[0] & FAULT:  # no estimate, no task: the controlled stop
-        brake(s.lp, ctl, s.ist, ds, dw)
+        brake(s.lp, ctl, s.ist, ds, dw, ctl.fault_dist)
         copy(ctl.tau, out)
         return
     estimate(op, os, ds, dw, s.fp, est, ctl.tau, pv)

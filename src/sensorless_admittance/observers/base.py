@@ -348,6 +348,14 @@ class Observer(ABC):
         """The period the parameters are set for [s] (``None`` before the first)."""
         return self._dt
 
+    def note_period(self, dt: float) -> None:
+        """Record that the parameter record is now the one for ``dt``.
+
+        For an owner that keeps the records :meth:`set_period` wrote for
+        several periods and copies one back (a controller's measured periods).
+        """
+        self._dt = positive_real(dt, "dt")
+
     @property
     @abstractmethod
     def bandwidth(self) -> float:

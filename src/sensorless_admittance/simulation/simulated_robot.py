@@ -113,6 +113,10 @@ class SimulatedRobot:
             length = positive_real(self.period(k), "period")
             steps = max(1, round(length / self._h))
             h = length / steps
+            if isinstance(self.plant, MujocoPlant) and abs(h - self._h) > 1e-9 * self._h:
+                raise ParameterError(
+                    "period", length, f"a whole number of the MuJoCo plant's {self._h:g} s steps"
+                )
         q, v = self.plant.integrate(t, self._q, self._v, tau, h, steps)
         if not (all_finite(q) and all_finite(v)):
             raise DivergenceError(

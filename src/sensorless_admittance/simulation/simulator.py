@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import positive_real
@@ -137,10 +136,6 @@ class Simulator:
         self.divergence = divergence
         self.drives = drives
         self.period = period
-
-    def measure(self, q: np.ndarray) -> np.ndarray:
-        """What the encoders report for the true position ``q``."""
-        return self.encoder.measure(q)
 
     def run(
         self,

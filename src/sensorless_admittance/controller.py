@@ -793,32 +793,27 @@ class AdmittanceController:
             raise NotResetError("controller")
         m = self._task.dim
         target = self._s.rs.target
+        rot = None
         if (
             rotation is None
             and _plain(position, 3)
             and _plain(velocity, m)
             and _plain(acceleration, m)
         ):  # the control loop's path: float vectors, checked, written without copies
-            if position is not None:
-                target.pos[:] = position
-            target.vel[:] = 0.0 if velocity is None else velocity
-            target.acc[:] = 0.0 if acceleration is None else acceleration
-            rs = self._s.rs
-            rs.ids[TARGET] = new_id(rs)
-            return
-        if isinstance(position, pin.SE3):
-            pose: pin.SE3 = position
-            position, rotation = pose.translation, pose.rotation
-        pos = None if position is None else as_vector(position, 3, "position")
-        rot = None
-        if rotation is not None:
-            rot = np.array(rotation, dtype=float)
-            if rot.shape != (3, 3):
-                raise ShapeError("rotation", (3, 3), rot.shape)
-            if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
-                raise ParameterError("rotation", rotation, "a rotation matrix")
-        vel = None if velocity is None else as_vector(velocity, m, "velocity")
-        acc = None if acceleration is None else as_vector(acceleration, m, "acceleration")
+            pos, vel, acc = position, velocity, acceleration
+        else:
+            if isinstance(position, pin.SE3):
+                pose: pin.SE3 = position
+                position, rotation = pose.translation, pose.rotation
+            pos = None if position is None else as_vector(position, 3, "position")
+            if rotation is not None:
+                rot = np.array(rotation, dtype=float)
+                if rot.shape != (3, 3):
+                    raise ShapeError("rotation", (3, 3), rot.shape)
+                if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
+                    raise ParameterError("rotation", rotation, "a rotation matrix")
+            vel = None if velocity is None else as_vector(velocity, m, "velocity")
+            acc = None if acceleration is None else as_vector(acceleration, m, "acceleration")
         if pos is not None:  # a pose part left None keeps its value
             target.pos[:] = pos
         if rot is not None:

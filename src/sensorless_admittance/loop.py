@@ -2,8 +2,9 @@
 
 Each period it reads the robot (:class:`~sensorless_admittance.hardware.RobotInterface`),
 steps the controller with the measured period, takes off what the robot's
-drives add (a Franka's gravity), sends the torque and logs the step. On a
-fault, an exception or Ctrl-C it stops the robot before it returns or raises.
+drives add (a Franka's gravity) and sends the torque; then, while the robot
+applies it, it logs the step and runs the checks and callbacks. On a fault,
+an exception or Ctrl-C it stops the robot before it returns or raises.
 """
 
 from __future__ import annotations
@@ -138,6 +139,13 @@ def run(
             elapsed = clock() - t0
             last = reading.time
             rec = step_record()
+            if int(rec.status) & _FAULT:  # the controlled stop, to its end, past the run's
+                fault_at = t if fault_at is None else fault_at
+                done = controller.stopped or t - fault_at >= STOP_TIME or k + 1 == capacity
+            else:
+                done = t >= end or k + 1 == capacity
+            if not done:  # the torque first, the bookkeeping while the robot applies it
+                write(rec.tau if bare else rec.tau - added(reading))  # (a view: valid in the call)
             truth = truth_of()
             if truth is None:  # a real robot: what it measures, and the model's hand pose
                 q, v = reading.q, nan_v if reading.v is None else reading.v
@@ -159,13 +167,8 @@ def run(
             if progress is not None and k % every == 0:
                 progress(min(t / duration, 1.0))
             k += 1
-            if int(rec.status) & _FAULT:  # the controlled stop, to its end, past the run's
-                fault_at = t if fault_at is None else fault_at
-                if controller.stopped or t - fault_at >= STOP_TIME or k == capacity:
-                    break
-            elif t >= end or k == capacity:
+            if done:
                 break
-            write(rec.tau if bare else rec.tau - added(reading))  # (a view: valid in the call)
             reading = read()
     except KeyboardInterrupt:
         robot.stop()

@@ -273,3 +273,21 @@ def test_periods_switched_and_back_leave_the_nominal_step_as_built(panda):
     fresh.reset(qs[0])
     worst = max(float(np.abs(used.step(qk) - fresh.step(qk)).max()) for qk in qs[1:])
     assert worst == 0.0 and used.observer.dt == 1e-3
+
+
+@pytest.mark.parametrize("bad", ["position", "velocity", "acceleration"])
+def test_a_non_finite_reference_is_refused_and_the_target_kept(panda, bad):
+    ctrl = scenarios.panda_controller(panda)
+    ctrl.reset(scenarios.PANDA_Q0)
+    good = {"position": ctrl.target.position + 0.01, "velocity": np.full(6, 0.001),
+            "acceleration": np.zeros(6)}  # fmt: skip
+    ctrl.set_reference(**good)
+    before = ctrl.target
+    wrong = {k: v.copy() for k, v in good.items()}
+    wrong[bad][1] = np.nan
+    wrong["position"] = wrong["position"] + 0.02 if bad != "position" else wrong["position"]
+    with pytest.raises(sa.exceptions.NonFiniteError, match=bad):
+        ctrl.set_reference(**wrong)
+    after = ctrl.target
+    for field in ("position", "rotation", "velocity", "acceleration"):
+        np.testing.assert_array_equal(getattr(after, field), getattr(before, field))

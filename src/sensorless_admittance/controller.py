@@ -478,6 +478,11 @@ class AdmittanceController:
             ro(s.rs.ref.rot.view()), ro(s.ar.x[:m].view()),
         )  # fmt: skip
         self._tau = ro(s.ctl.tau.view())
+        # the target's position, rotation, velocity and acceleration, one after the other
+        target, B = s.rs.target, self._B
+        first = (target.pos.ctypes.data - B.ctypes.data) // B.itemsize
+        self._target_slab = B[first : first + 12 + 2 * m]
+        assert np.shares_memory(self._target_slab, target.acc[-1:])
         self._hand = (ro(s.ds.pos.view()), ro(s.ds.rot.view()))
 
     def _pinocchio(self) -> None:
@@ -799,21 +804,35 @@ class AdmittanceController:
             and _plain(position, 3)
             and _plain(velocity, m)
             and _plain(acceleration, m)
-        ):  # the control loop's path: float vectors, checked, written without copies
-            pos, vel, acc = position, velocity, acceleration
-        else:
-            if isinstance(position, pin.SE3):
-                pose: pin.SE3 = position
-                position, rotation = pose.translation, pose.rotation
-            pos = None if position is None else as_vector(position, 3, "position")
-            if rotation is not None:
-                rot = np.array(rotation, dtype=float)
-                if rot.shape != (3, 3):
-                    raise ShapeError("rotation", (3, 3), rot.shape)
-                if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
-                    raise ParameterError("rotation", rotation, "a rotation matrix")
-            vel = None if velocity is None else as_vector(velocity, m, "velocity")
-            acc = None if acceleration is None else as_vector(acceleration, m, "acceleration")
+        ):  # the control loop's path: float vectors written as they are, checked at once
+            slab = self._target_slab
+            kept = slab.copy()
+            if position is not None:
+                target.pos[:] = position
+            target.vel[:] = 0.0 if velocity is None else velocity
+            target.acc[:] = 0.0 if acceleration is None else acceleration
+            if not all_finite(slab):
+                slab[:] = kept
+                given = (("position", position), ("velocity", velocity),
+                         ("acceleration", acceleration))  # fmt: skip
+                raise NonFiniteError(
+                    next(n for n, x in given if x is not None and not all_finite(np.asarray(x)))
+                )
+            rs = self._s.rs
+            rs.ids[TARGET] = new_id(rs)
+            return
+        if isinstance(position, pin.SE3):
+            pose: pin.SE3 = position
+            position, rotation = pose.translation, pose.rotation
+        pos = None if position is None else as_vector(position, 3, "position")
+        if rotation is not None:
+            rot = np.array(rotation, dtype=float)
+            if rot.shape != (3, 3):
+                raise ShapeError("rotation", (3, 3), rot.shape)
+            if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
+                raise ParameterError("rotation", rotation, "a rotation matrix")
+        vel = None if velocity is None else as_vector(velocity, m, "velocity")
+        acc = None if acceleration is None else as_vector(acceleration, m, "acceleration")
         if pos is not None:  # a pose part left None keeps its value
             target.pos[:] = pos
         if rot is not None:
@@ -910,10 +929,8 @@ class AdmittanceController:
 
 
 def _plain(x: Any, size: int) -> bool:
-    """Whether ``x`` is ``None`` or a finite float vector of ``size`` (nothing to convert)."""
-    return x is None or (
-        type(x) is np.ndarray and x.shape == (size,) and x.dtype == _FLOAT and all_finite(x)
-    )
+    """Whether ``x`` is ``None`` or a float vector of ``size`` (nothing to convert)."""
+    return x is None or (type(x) is np.ndarray and x.shape == (size,) and x.dtype == _FLOAT)
 
 
 def _copy(values: tuple[Any, ...], views: tuple[Any, ...]) -> None:

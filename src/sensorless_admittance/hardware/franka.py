@@ -12,6 +12,8 @@ from __future__ import annotations
 import importlib
 import logging
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -296,40 +298,32 @@ class Franka:
         return float(mass), com_, inertia_
 
 
-class _translated:
-    """libfranka's exceptions as the library's, saying what happened and what to do."""
-
-    def __init__(self, franka: Any, doing: str):
-        self.franka, self.doing = franka, doing
-
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if exc is None or not isinstance(exc, Exception) or isinstance(exc, RobotError):
-            return
-        franka, text = self.franka, str(exc)
+@contextmanager
+def _translated(franka: Any, doing: str) -> Iterator[None]:
+    """Raise the library's error for a libfranka one: what happened and what to do."""
+    try:
+        yield
+    except RobotError:
+        raise
+    except Exception as exc:
+        text = str(exc)
         if isinstance(exc, franka.NetworkException):
             raise RobotCommunicationError(
-                f"network error while {self.doing}: {text}; check the cable and the "
+                f"network error while {doing}: {text}; check the cable and the "
                 "address, that the robot's brakes are open and FCI is activated in Desk"
             ) from exc
         if isinstance(exc, franka.ControlException) and "reflex" in text.lower():
             raise RobotReflexError(
-                f"the robot stopped on a reflex while {self.doing}: {text}; find the cause "
+                f"the robot stopped on a reflex while {doing}: {text}; find the cause "
                 "(a collision, a limit), clear the arm, then call recover()"
             ) from exc
         if isinstance(exc, franka.ControlException) and "communication" in text.lower():
             raise RobotCommunicationError(
-                f"commands were missed while {self.doing}: {text}; run the loop on a "
+                f"commands were missed while {doing}: {text}; run the loop on a "
                 "real-time kernel with nothing else heavy, then call recover()"
             ) from exc
         refused = (franka.ControlException, franka.CommandException,
                    franka.InvalidOperationException, franka.RealtimeException)  # fmt: skip
         if isinstance(exc, refused):
-            raise RobotError(f"the robot refused while {self.doing}: {text}") from exc
+            raise RobotError(f"the robot refused while {doing}: {text}") from exc
+        raise

@@ -505,9 +505,6 @@ class AdmittanceController:
         engine = self._engine
         nominal, period, retime = self._dt, self._period_box, self._retime
 
-        def timed(dt: float | None) -> bool:
-            return retime(nominal if dt is None else dt)
-
         def pinocchio() -> None:
             if coriolis:  # before rnea: these overwrite the kinematics it leaves
                 pin.computeCoriolisMatrix(model, data, q_used, v)
@@ -521,8 +518,8 @@ class AdmittanceController:
             def step(q: Any, dt: float | None = None) -> np.ndarray:
                 if not (type(q) is ndarray and q.shape == shape and q.dtype == f64):
                     q = robot.check_q(q)
-                if dt is not None or period[0] != nominal:
-                    timed(dt)  # a period fault leaves the step to the controlled stop
+                if dt is not None or period[0] != nominal:  # a period fault: the stop
+                    retime(nominal if dt is None else dt)
                 if observe(q, B, ints) == pipeline.NON_FINITE:
                     raise NonFiniteError("q")
                 pinocchio()
@@ -537,7 +534,7 @@ class AdmittanceController:
             def step(q: Any, dt: float | None = None) -> np.ndarray:
                 q = robot.check_q(q)
                 if dt is not None or period[0] != nominal:
-                    timed(dt)
+                    retime(nominal if dt is None else dt)
                 if py_observe(q, s, op, os_) == pipeline.NON_FINITE:
                     raise NonFiniteError("q")
                 pinocchio()

@@ -104,3 +104,58 @@ def test_records_round_trip_and_bad_files(excited, tmp_path):
         sa.identification.ExcitationRecord.load(tmp_path / "junk.npz")
     with pytest.raises(sa.exceptions.LogFileError):
         sa.identification.ExcitationRecord.load(tmp_path / "missing.npz")
+
+
+def test_the_sigmoid_fit_without_a_payload_recovers_the_friction(excited):
+    robot, _, record = excited
+    plain = robot.with_payload(0.5, COM)  # the payload known: only friction is left
+    result = sa.identification.identify(plain, record.t, record.q, record.tau)
+    assert result.payload is None and isinstance(result.friction, sa.friction.SigmoidFriction)
+    rep = result.report
+    assert np.all(rep.rms_per_joint < 0.05) and np.all(rep.rms_per_joint < 0.25 * rep.rms_before)
+
+
+def _log(n=2, k=3000, dt=1e-3):
+    t = np.arange(k) * dt
+    q = np.column_stack([0.3 * np.sin((2 + j) * t) + 0.1 * j for j in range(n)])
+    return t, q, np.column_stack([np.sin((1 + j) * t) for j in range(n)])
+
+
+@pytest.mark.parametrize(
+    ("change", "names"),
+    [
+        ({"robot": "planar"}, "robot"),
+        ({"t": "t2d"}, "t"),
+        ({"t": "short"}, "t"),
+        ({"t": "reversed"}, "t"),
+        ({"t": "one"}, "t"),
+        ({"q": "1d"}, "q"),
+        ({"tau": "transposed"}, "tau"),
+        ({"tau": "text"}, "tau"),
+        ({"q": "nan"}, "q"),
+        ({"friction": "lugre"}, "friction"),
+        ({"friction": 3}, "friction"),
+        ({"holdout": "a"}, "holdout"),
+        ({"holdout": 0.95}, "holdout"),
+        ({"trim": -1.0}, "trim"),
+        ({"trim": 2.0}, "trim"),
+        ({"cutoff": 600.0}, "cutoff"),
+        ({"velocity_scale": 0.0}, "velocity_scale"),
+        ({"payload_frame": 3}, "payload_frame"),
+        ({"q": "constant"}, "q"),
+    ],
+)
+def test_every_bad_identify_call_is_a_library_error_saying_what_to_pass(change, names):
+    robot = scenarios.planar_robot()
+    t, q, tau = _log()
+    args = {"robot": robot, "t": t, "q": q, "tau": tau}
+    made = {
+        "t2d": t[:, None], "short": t[:-1], "reversed": t[::-1], "one": t[:1], "1d": q[:, 0],
+        "transposed": tau.T, "text": "x", "nan": np.where(t[:, None] > 1.0, np.nan, q),
+        "constant": np.ones_like(q),
+    }  # fmt: skip
+    args.update({k: made.get(v, v) if isinstance(v, str) else v for k, v in change.items()})
+    with pytest.raises(sa.SensorlessAdmittanceError) as info:
+        sa.identification.identify(args.pop("robot"), args.pop("t"), args.pop("q"),
+                                   args.pop("tau"), **args)  # fmt: skip
+    assert names in str(info.value) and "must be" in str(info.value)

@@ -36,7 +36,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._validation import positive_real
-from ..exceptions import ParameterError
+from ..exceptions import InvalidArgumentError, ParameterError
 from ..friction import Friction, SigmoidFriction, ViscousCoulomb
 from ..robot import RobotModel, find_frame
 
@@ -192,6 +192,33 @@ class IdentificationResult:
         }
 
 
+def _checked_log(
+    robot: RobotModel, t: ArrayLike, q: ArrayLike, tau: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The log as float arrays, or a ParameterError naming what is wrong and what to pass."""
+    n = robot.nv
+    arrays = []
+    for name, x, shape in (("t", t, "(k,)"), ("q", q, f"(k, {n})"), ("tau", tau, f"(k, {n})")):
+        try:
+            arr = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(name, x, f"an array of numbers of shape {shape}") from None
+        if not np.all(np.isfinite(arr)):
+            raise ParameterError(name, "non-finite samples", "finite numbers (cut the log)")
+        arrays.append(arr)
+    t_, q_, tau_ = arrays
+    if t_.ndim != 1:
+        raise ParameterError("t", f"shape {t_.shape}", "one time per sample, shape (k,)")
+    if t_.size < 2 or not np.all(np.diff(t_) > 0):
+        raise ParameterError("t", f"{t_.size} samples", "strictly increasing sample times")
+    for name, arr in (("q", q_), ("tau", tau_)):
+        if arr.shape != (t_.size, n):
+            raise ParameterError(
+                name, f"shape {arr.shape}", f"(len(t), nv) = ({t_.size}, {n}): one row per sample"
+            )
+    return t_, q_, tau_
+
+
 def _derivatives(
     t: np.ndarray, q: np.ndarray, tau: np.ndarray, cutoff: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -244,23 +271,35 @@ def identify(
         ParameterError: Inconsistent shapes, too few samples, an unknown model.
         FrameNotFoundError: ``payload_frame`` is not in the model.
     """
-    if friction not in _FRICTION_MODELS:
+    if not isinstance(robot, RobotModel):
+        raise InvalidArgumentError("robot", "a RobotModel", robot)
+    if not isinstance(friction, str) or friction not in _FRICTION_MODELS:
         raise ParameterError("friction", friction, " or ".join(repr(f) for f in _FRICTION_MODELS))
-    t_ = np.asarray(t, dtype=float)
-    q_, tau_ = np.asarray(q, dtype=float), np.asarray(tau, dtype=float)
+    if payload_frame is not None and not isinstance(payload_frame, str):
+        raise ParameterError("payload_frame", payload_frame, "a frame name or None")
+    t_, q_, tau_ = _checked_log(robot, t, q, tau)
     n = robot.nv
-    if t_.ndim != 1 or q_.shape != (t_.size, n) or tau_.shape != q_.shape:
-        raise ParameterError("q, tau", (q_.shape, tau_.shape), f"(len(t), {n}) each")
-    if not (np.all(np.isfinite(q_)) and np.all(np.isfinite(tau_)) and np.all(np.isfinite(t_))):
-        raise ParameterError("log", "non-finite", "finite numbers")
     vs = positive_real(velocity_scale, "velocity_scale")
-    if not 0.0 < holdout < 0.9:
-        raise ParameterError("holdout", holdout, "in (0, 0.9)")
+    if not 0.0 < positive_real(holdout, "holdout") < 0.9:
+        raise ParameterError("holdout", holdout, "in (0, 0.9): the share kept for validation")
+    trim = positive_real(trim, "trim", allow_zero=True)
     qf, v, acc, tauf = _derivatives(t_, q_, tau_, positive_real(cutoff, "cutoff"))
     keep = (t_ >= t_[0] + trim) & (t_ <= t_[-1] - trim)
     idx = np.flatnonzero(keep)
     if idx.size < 100:
-        raise ParameterError("t", t_.size, "a log longer than its trimmed ends (>= 100 samples)")
+        raise ParameterError(
+            "t", f"{t_.size} samples", f"a log of >= 100 samples besides its trimmed ends "
+            f"(trim={trim:g} s at each): a longer log or a smaller trim",
+        )  # fmt: skip
+    still = [j for j in range(n) if np.abs(v[idx, j]).max() < vs]
+    if still:
+        names_ = robot.joint_names_by_coordinate
+        raise ParameterError(
+            "q", f"a log in which {', '.join(names_[j] for j in still)} never moves faster than "
+            f"velocity_scale ({vs:g} rad/s)",
+            "a log that moves every joint, or their friction cannot be fitted "
+            "(see excitation_trajectory)",
+        )  # fmt: skip
     split = idx[int((1.0 - holdout) * idx.size)]
     fit_idx, val_idx = idx[idx < split], idx[idx >= split]
 
@@ -306,7 +345,7 @@ def identify(
         x0 = np.concatenate((pi_p, np.column_stack((phi1, np.full(n, 10.0), np.zeros(n))).ravel()))
         lower = np.concatenate((np.full(n_p, -np.inf), np.tile([0.0, 0.1, -1.0], n)))
         upper = np.concatenate((np.full(n_p, np.inf), np.tile([np.inf, 1e3, 1.0], n)))
-        yp_flat = yp_fit.reshape(-1, n_p)
+        yp_flat = yp_fit.reshape(v_fit.size, n_p)
 
         def sig(x: np.ndarray) -> tuple[np.ndarray, ...]:
             p = x[n_p:].reshape(n, 3)
@@ -366,5 +405,8 @@ def identify(
     rms_before = np.sqrt(np.mean(r_val**2, axis=0))
     report = ValidationReport(rms_after, rms_before, errors, cond, (fit_idx.size, val_idx.size))
     if not math.isfinite(cond):
-        raise ParameterError("log", "degenerate", "a log that excites every joint")
+        raise ParameterError(
+            "q", "a log that leaves the fit degenerate",
+            "a log that moves every joint (see excitation_trajectory)",
+        )  # fmt: skip
     return IdentificationResult(model_f, payload, report, params)

@@ -427,17 +427,21 @@ def test_missing_meshes_fail_before_the_run(tmp_path, capsys):
     assert "package_dirs" in capsys.readouterr().err
 
 
-def test_zero_effort_limits_give_no_inf_and_no_warning(tmp_path, capsys):
+def test_zero_effort_limits_are_an_error_unless_clipping_is_switched_off(tmp_path, capsys):
     text = sa.planar_2dof_urdf().read_text().replace('effort="200"', 'effort="0"')
     urdf = tmp_path / "free.urdf"
     urdf.write_text(text)
     import warnings
 
+    args = ["simulate", "--urdf", str(urdf), "--ee-frame", "ee", "--axes", "x,z",
+            "--q0", "0.95,-1.27", "--duration", "1", "--out", str(tmp_path / "o"),
+            "--no-replay", "--no-plots"]  # fmt: skip
+    assert cli.main(args) == 2  # silently no clipping: no
+    err = capsys.readouterr().err
+    assert "joint1 (0 N·m)" in err and "--no-torque-limits" in err
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)  # no division by zero
-        code = cli.main(["simulate", "--urdf", str(urdf), "--ee-frame", "ee", "--axes", "x,z",
-                         "--q0", "0.95,-1.27", "--duration", "1", "--out", str(tmp_path / "o"),
-                         "--no-replay", "--no-plots"])  # fmt: skip
+        code = cli.main([*args, "--no-torque-limits"])
     out = capsys.readouterr().out
     assert code == 0
     assert "inf" not in out and "n/a (no effort limits)" in out

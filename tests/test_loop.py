@@ -238,10 +238,11 @@ def test_in_a_fault_no_sample_can_raise(panda):
     ctrl.step(scenarios.PANDA_Q0, float("nan"))  # a clock that broke: a fault
     tau = ctrl.step(np.full(7, np.nan))  # then the encoders: ignored, the stop goes on
     assert ctrl.faulted and np.all(np.isfinite(tau))
-    with pytest.raises(sa.exceptions.NonFiniteError):  # (not in a fault: the caller's error)
-        fresh = scenarios.panda_controller(panda)
-        fresh.reset(scenarios.PANDA_Q0)
-        fresh.step(np.full(7, np.nan))
+    fresh = scenarios.panda_controller(panda)  # out of a fault: a rejected sample
+    fresh.reset(scenarios.PANDA_Q0)
+    tau = fresh.step(np.full(7, np.nan))
+    assert fresh.status & sa.Status.SAMPLE_REJECTED and not fresh.faulted
+    assert np.all(np.isfinite(tau))
 
 
 def test_an_observer_that_cannot_run_at_a_period_makes_it_a_fault(panda):

@@ -84,22 +84,36 @@ def test_a_part_without_a_kernel_keeps_the_python_step():
                                 compiled=True, **scenarios.PAPER_GAINS)  # fmt: skip
 
 
-def test_a_bad_sample_is_refused_and_changes_nothing():
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_a_sample_of_the_wrong_shape_is_refused_and_changes_nothing(compiled):
     robot = scenarios.panda_robot(sa.AXIS_NAMES)
-    a, b = (scenarios.default_controller(robot, compiled=True) for _ in range(2))
+    a, b = (scenarios.default_controller(robot, compiled=compiled) for _ in range(2))
     q0 = np.array(scenarios.PANDA_Q0, float)
     for ctrl in (a, b):
         ctrl.reset(q0)
         ctrl.step(q0 + 1e-4)
-    bad = q0.copy()
-    bad[3] = np.nan
-    with pytest.raises(sa.exceptions.NonFiniteError):
-        a.step(bad)
-    with pytest.raises(sa.exceptions.ShapeError):
-        a.step(q0[:3])
+    for wrong in (q0[:3], "q", [[1.0] * 7]):
+        with pytest.raises(sa.exceptions.ShapeError):
+            a.step(wrong)
     tau = a.step(list(q0))  # any sequence of numbers is a sample
     assert np.array_equal(tau, b.step(q0))  # as if the refused samples had not come
     assert not tau.flags.writeable and np.array_equal(a.tau, tau)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_a_non_finite_sample_is_predicted_through_like_any_rejected_one(compiled):
+    """NaN from one encoder: a torque all the same, the same as for a jump on that joint."""
+    robot = scenarios.panda_robot(sa.AXIS_NAMES)
+    a, b = (scenarios.default_controller(robot, compiled=compiled) for _ in range(2))
+    q0 = np.array(scenarios.PANDA_Q0, float)
+    for ctrl in (a, b):
+        ctrl.reset(q0)
+        ctrl.step(q0 + 1e-4)
+    nan, jump = q0.copy(), q0.copy()
+    nan[3], jump[3] = np.nan, q0[3] + 0.5
+    tau = a.step(nan)
+    assert a.status & sa.Status.SAMPLE_REJECTED and np.all(np.isfinite(tau))
+    assert np.array_equal(tau, b.step(jump))
 
 
 def test_entry_points_compile_where_nothing_can_be_written(monkeypatch, tmp_path):

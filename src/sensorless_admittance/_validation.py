@@ -51,6 +51,17 @@ def as_vector(x: ArrayLike, size: int, name: str) -> np.ndarray:
     return arr
 
 
+def as_sample(x: ArrayLike, size: int, name: str) -> np.ndarray:
+    """Return ``x`` as a new float vector of length ``size`` (NaN and infinities kept) or raise."""
+    try:
+        arr = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ShapeError(name, (size,), np.shape(x)) from None
+    if arr.shape != (size,):
+        raise ShapeError(name, (size,), arr.shape)
+    return arr
+
+
 def as_gain_matrix(x: ArrayLike, size: int, name: str, *, positive: bool = True) -> np.ndarray:
     """Accept a scalar, a per-axis vector or a square matrix; return a matrix.
 

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from . import pipeline
 from ._jit import numba_available
-from ._validation import all_finite, as_vector, positive_real, readonly
+from ._validation import all_finite, as_sample, as_vector, positive_real, readonly
 from .admittance import LEVELS_PER_OCTAVE, AdmittanceFilter
 from .backstepping import BacksteppingLoop
 from .detection import CollisionDetector, CollisionThresholds
@@ -120,10 +120,12 @@ class AdmittanceController:
         dt: Control period [s].
         null_stiffness: Null-space posture stiffness [1/s²] (redundant arms).
         null_damping: Null-space posture damping [1/s].
-        torque_limits: ``"urdf"`` (default) for the model's effort limits on
-            the joints where the URDF gives a positive one, per-joint limits
-            [N·m] (``inf`` for none), or ``None`` to opt out (as in the paper).
-            The torque is clipped to ``±limit``.
+        torque_limits: ``"urdf"`` (default) for the model's effort limits
+            (a joint whose URDF limit is 0, negative or missing is an error,
+            :class:`~sensorless_admittance.exceptions.LimitError`, not a joint
+            left unclipped), per-joint limits [N·m] (``inf`` for none), or
+            ``None`` to opt out (as in the paper). The torque is clipped to
+            ``±limit``.
         torque_rate_limit: Largest torque change per second [N·m/s], scalar
             or per joint; default 1000 (as libfranka enforces); ``None`` to
             opt out. It applies between steps (not to the torque of ``reset``).
@@ -134,8 +136,9 @@ class AdmittanceController:
         max_jump: Largest believable deviation of a joint-position sample from
             its prediction [rad] (see
             :class:`~sensorless_admittance.supervision.MeasurementSupervisor`;
-            default: half the velocity limit over a period). A rejected sample
-            is replaced by the prediction.
+            default: half the velocity limit over a period, and a joint
+            without a positive velocity limit is a ``LimitError``). A rejected
+            sample is replaced by the prediction.
         max_rejections: Rejected samples in a row that put the controller in
             a fault: it then commands a controlled stop and reports
             :attr:`Status.FAULT` until :meth:`reset` (see ``stop_rate``).
@@ -464,7 +467,7 @@ class AdmittanceController:
         """Enter the fault (the controlled stop) for ``cause``, from Python."""
         s = self._s
         if not s.ctl.status[0] & Status.FAULT:
-            s.ctl.fault_dist[:] = s.est.dist  # what the controlled stop keeps compensating
+            pipeline.hold_disturbance(s)  # what the controlled stop keeps compensating
         s.ctl.status[0] |= int(Status.FAULT | cause)
 
     def _views(self) -> None:
@@ -499,7 +502,7 @@ class AdmittanceController:
         robot, model, data = self._robot, self._robot.model, self._data
         s, op, os_, pv, B, ints = self._s, self._op, self._os, self._pv, self._B, self._I
         q_used, v = s.ds.q, s.ds.v
-        zero, shape, n = np.zeros(robot.nv), (robot.nq,), robot.nv
+        zero, shape, n, nq = np.zeros(robot.nv), (robot.nq,), robot.nv, robot.nq
         coriolis = self._observer.needs_coriolis
         rnea, crba, empty, ndarray, f64 = pin.rnea, pin.crba, np.empty, np.ndarray, _FLOAT
         engine = self._engine
@@ -517,11 +520,10 @@ class AdmittanceController:
 
             def step(q: Any, dt: float | None = None) -> np.ndarray:
                 if not (type(q) is ndarray and q.shape == shape and q.dtype == f64):
-                    q = robot.check_q(q)
+                    q = as_sample(q, nq, "q")
                 if dt is not None or period[0] != nominal:  # a period fault: the stop
                     retime(nominal if dt is None else dt)
-                if observe(q, B, ints) == pipeline.NON_FINITE:
-                    raise NonFiniteError("q")
+                observe(q, B, ints)
                 pinocchio()
                 out = empty(n)
                 control(B, ints, out)
@@ -532,11 +534,10 @@ class AdmittanceController:
             py_observe, py_control = pipeline.observe, pipeline.control
 
             def step(q: Any, dt: float | None = None) -> np.ndarray:
-                q = robot.check_q(q)
+                q = as_sample(q, nq, "q")
                 if dt is not None or period[0] != nominal:
                     retime(nominal if dt is None else dt)
-                if py_observe(q, s, op, os_) == pipeline.NON_FINITE:
-                    raise NonFiniteError("q")
+                py_observe(q, s, op, os_)
                 pinocchio()
                 out = empty(n)
                 py_control(s, op, os_, pv, out)
@@ -716,7 +717,12 @@ class AdmittanceController:
         """One control period: measured ``q`` in, joint torque out [N·m] (read-only).
 
         Args:
-            q: The joint positions measured now.
+            q: The joint positions measured now. A sample that cannot be (not
+                finite, a jump, beyond a limit, frozen: see
+                :class:`~sensorless_admittance.supervision.MeasurementSupervisor`)
+                is replaced by the prediction and flagged
+                (:attr:`Status.SAMPLE_REJECTED`); ``max_rejections`` in a row
+                are a fault. Only a sample of the wrong shape raises.
             dt: The time since the last sample [s], as measured (a robot's own
                 time stamps): the observer, the admittance, the reference and
                 the limits are exact for it (to the microsecond); ``None``: the
@@ -732,9 +738,15 @@ class AdmittanceController:
         The reference becomes the current end-effector pose with zero velocity,
         the posture of the null-space term becomes ``q0``.
 
+        Raises:
+            LimitError: A joint of ``q0`` lies beyond its position limits by
+                more than the supervisor's ``max_jump`` (the tolerance a sample
+                gets); the message says which and by how much.
+
         Warns:
             SingularityWarning: The task Jacobian is near-singular at ``q0``.
         """
+        q0 = self._robot.check_within_limits(q0, self._supervisor.max_jump, "q0")
         est = self._observer.reset(q0, v0)
         st = est.state
         threshold = self._robot.singularity_threshold
@@ -755,6 +767,8 @@ class AdmittanceController:
         rs.flags[:] = 0
         rs.sigma_anchor[0] = st.sigma_min
         s.ss.rejections[0] = 0
+        s.ss.q_raw[:] = q0
+        s.ss.quantum[:] = 0.0
         self._inner.set_posture(st.q)
         self._admittance.reset()
         s.ctl.status[0] = 0

@@ -17,6 +17,7 @@ __all__ = [
     "FrameNotFoundError",
     "InvalidArgumentError",
     "InvalidAxisError",
+    "LimitError",
     "LogFileError",
     "ModelLoadError",
     "ModelMismatchError",
@@ -230,6 +231,20 @@ class NotAtRestError(SensorlessAdmittanceError, RuntimeError):
         super().__init__(
             f"the arm is moving (joint speed {speed:.3g} rad/s > {bound:g}): tare at rest"
         )
+
+
+class LimitError(SensorlessAdmittanceError, ValueError):
+    """A joint's limit is missing where the library needs it, or a position is beyond one.
+
+    Attributes:
+        kind: ``"effort"``, ``"velocity"`` or ``"position"``.
+        joints: The joints concerned (names).
+    """
+
+    def __init__(self, message: str, kind: str, joints: Sequence[str]):
+        self.kind = kind
+        self.joints = tuple(joints)
+        super().__init__(message)
 
 
 class DivergenceError(SensorlessAdmittanceError, FloatingPointError):

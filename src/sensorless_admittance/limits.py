@@ -417,10 +417,9 @@ def torque_limits_of(robot: RobotModel, limits: ArrayLike | str | None) -> np.nd
     if isinstance(limits, str):
         if limits != "urdf":
             raise ParameterError("torque_limits", limits, 'None, "urdf" or per-joint limits')
-        effort = robot.effort_limits
-        if not np.any(effort > 0):
-            return None  # the URDF gives none
-        return readonly(np.where(effort > 0, effort, np.inf))
+        return robot.require_limits(
+            "effort", "pass torque_limits= per joint [N·m] (inf for none), or None for no clipping"
+        )
     arr = np.array(np.broadcast_to(np.asarray(limits, float), (robot.nv,)))
     if np.any(np.isnan(arr)) or np.any(arr <= 0):
         raise ParameterError("torque_limits", limits, "positive (inf for no limit)")

@@ -44,6 +44,7 @@ from .dynamics import (
     dynamics_update,
     dynamics_views,
     hand_velocity,
+    solve_mass,
 )
 from .friction import FrictionParams, friction_views
 from .limits import (
@@ -83,16 +84,16 @@ from .status import (
     NEAR_SINGULAR,
     PERIOD,
     REFERENCE_SATURATED,
+    SAMPLE_FROZEN,
     SAMPLE_REJECTED,
 )
-from .supervision import SupervisorParams, SupervisorState, supervise, supervisor_views
+from .supervision import FROZEN, SupervisorParams, SupervisorState, supervise, supervisor_views
 from .tare import TareParams, TareState, tare_views, tared
 from .task import TaskParams, TaskWork, displace, pose_error, task_views
 
 # what observe() returns
 GO = 0  # run Pinocchio and control()
 STOP = 1  # faulted: run Pinocchio and control(), which commands the controlled stop
-NON_FINITE = 2  # q has a NaN or an infinity: the caller raises
 
 # the integer buffer's header: the dimensions, and where Pinocchio's addresses are
 H_N, H_NQ, H_M, H_ORDER, H_LEVELS, H_PIN = range(6)
@@ -111,8 +112,9 @@ class ControlState(NamedTuple):
         hand: The hand's task velocity ``J x̂2`` (m,).
         dt: The period (1,) [s].
         stop_rate: The controlled stop's rate (1,) [1/s] (see :func:`brake`).
-        fault_dist: The disturbance estimate when the fault came (n,), which
-            the controlled stop keeps compensating.
+        fault_dist: The disturbance when the fault came, its short-time mean
+            (n,), which the controlled stop keeps compensating
+            (:func:`hold_disturbance`).
     """
 
     status: np.ndarray
@@ -192,42 +194,57 @@ def step_views(B: np.ndarray, ints: np.ndarray) -> tuple[Step, int, int]:
 # ---------------------------------------------------------------- the step
 @kernel
 def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
-    """Measure, supervise, observe: ``GO`` (``s.ds.q``, ``s.ds.v`` to evaluate), or not.
+    """Measure, supervise, observe: ``GO`` (``s.ds.q``, ``s.ds.v`` to evaluate), or ``STOP``.
 
-    In a fault (``STOP``: the controlled stop) the samples are still observed
-    while they are trusted (a fault of the period: the loop stalled, the
-    encoders did not); once ``max_rejections`` were rejected in a row, or one
-    is not finite, none is: the model carries the state on (:func:`coast`).
+    A sample the supervisor rejects (not finite, a jump, beyond a limit,
+    frozen) is replaced by the prediction; ``max_rejections`` in a row are a
+    fault. In a fault (``STOP``: the controlled stop) the samples are still
+    observed while they are trusted (a fault of the period: the loop
+    stalled, the encoders did not); once ``max_rejections`` were rejected in
+    a row, or one is not finite, none is: the model carries the state on
+    (:func:`coast`).
     """
-    total = 0.0
-    for j in range(q.size):
-        total += q[j]
-    finite = math.isfinite(total)
     ctl, ds, ss, est = s.ctl, s.ds, s.ss, s.est
     faulted = ctl.status[0] & FAULT
     if faulted:
-        ctl.status[0] &= FAULT | SAMPLE_REJECTED | PERIOD  # why; the limits' bits are the step's
-        if not finite:
+        # why; the limits' bits are the step's
+        ctl.status[0] &= FAULT | SAMPLE_REJECTED | SAMPLE_FROZEN | PERIOD
+        total = 0.0
+        for j in range(q.size):
+            total += q[j]
+        if not math.isfinite(total):
             ss.rejections[0] = s.sp.max_rejections[0]
         if ss.rejections[0] >= s.sp.max_rejections[0]:
             coast(ds, ctl, ctl.fault_dist)
             return STOP
-    elif not finite:
-        return NON_FINITE
     else:
         ctl.status[0] = 0
-    if supervise(s.sp, ss, q, ds.q, ds.v, ctl.acc, est.dist, ctl.dt[0]):
-        ctl.status[0] |= SAMPLE_REJECTED
+    verdict = supervise(s.sp, ss, q, ds.q, ds.v, ctl.acc, est.dist, ctl.dt[0])
+    if verdict:
+        ctl.status[0] |= SAMPLE_REJECTED | (SAMPLE_FROZEN if verdict == FROZEN else 0)
         if ss.rejections[0] >= s.sp.max_rejections[0]:
             if not faulted:
                 ctl.status[0] |= FAULT
-                copy(est.dist, ctl.fault_dist)
+                hold_disturbance(s)
             coast(ds, ctl, ctl.fault_dist)
             return STOP
     q_used = ss.q_used
     observer_update(op, os, q_used, ctl.acc, ds.v, est.dist)
     copy(q_used, ds.q)
     return STOP if faulted else GO
+
+
+@kernel
+def hold_disturbance(s: Step) -> None:
+    """``fault_dist ← M⁻¹ τ̄_ext``: what the controlled stop keeps compensating.
+
+    The residual's short-time mean (the tare's, about 50 ms), not its last
+    value: a load the model lacks is steady, the encoders' noise in the
+    estimate is not (on 20-bit encoders the last value, integrated over a
+    model-carried stop, left the arm turning at 0.03 rad/s).
+    """
+    copy(s.ts.torque_mean, s.ctl.fault_dist)
+    solve_mass(s.ds, s.dw, s.ctl.fault_dist)
 
 
 @kernel

@@ -37,6 +37,7 @@ from .exceptions import (
     AmbiguousFrameError,
     FrameNotFoundError,
     InvalidArgumentError,
+    LimitError,
     ModelLoadError,
     ParameterError,
     ShapeError,
@@ -479,6 +480,109 @@ class RobotModel:
         return bool(
             np.all(q >= self.lower_limits + margin) and np.all(q <= self.upper_limits - margin)
         )
+
+    def require_limits(self, kind: str, remedy: str) -> np.ndarray:
+        """The ``"effort"`` or ``"velocity"`` limits, every one positive and finite, or raise.
+
+        A URDF that gives a joint a limit of 0 (or a negative one, or none)
+        would silently switch off what the library bounds with it (torque
+        clipping, measurement supervision): the error names those joints and
+        says what to pass instead (``remedy``).
+
+        Raises:
+            LimitError: A joint's limit is 0, negative or not finite.
+        """
+        units = {"effort": "N·m", "velocity": "rad/s"}
+        if kind not in units:
+            raise ParameterError("kind", kind, '"effort" or "velocity"')
+        limits = self._limits[kind]
+        bad = [j for j in range(self.nv) if not (np.isfinite(limits[j]) and limits[j] > 0)]
+        if bad:
+            names = self.joint_names_by_coordinate
+            listed = ", ".join(f"{names[j]} ({limits[j]:g} {units[kind]})" for j in bad)
+            raise LimitError(
+                f"the model gives no usable {kind} limit for {listed}: {remedy}, "
+                f"or give the model limits with robot.with_limits({kind}=...)",
+                kind,
+                [names[j] for j in bad],
+            )
+        return limits
+
+    @property
+    def joint_names_by_coordinate(self) -> list[str]:
+        """One name per velocity coordinate (a joint of several gets ``name[k]``)."""
+        model, names = self._model, []
+        for i in range(1, model.njoints):
+            nv = model.joints[i].nv
+            names += [model.names[i] + (f"[{k}]" if nv > 1 else "") for k in range(nv)]
+        return names
+
+    def check_within_limits(self, q: ArrayLike, tolerance: ArrayLike = 0.0,
+                            name: str = "q") -> np.ndarray:  # fmt: skip
+        """``q`` as a vector if no joint lies beyond its position limits by more than ``tolerance``.
+
+        Raises:
+            LimitError: A joint lies beyond a limit; the message says by how much.
+        """
+        q = self.check_q(q, name)
+        tol = np.broadcast_to(np.asarray(tolerance, float), (self.nq,))
+        below = self.lower_limits - tol - q
+        above = q - self.upper_limits - tol
+        names = self.joint_names_by_coordinate
+        out = [
+            f"{names[j]} at {q[j]:+.4f} is {excess[j] + tol[j]:.4f} {side} its {word} limit "
+            f"{limit[j]:+.4f}"
+            for excess, side, word, limit in (
+                (below, "below", "lower", self.lower_limits),
+                (above, "above", "upper", self.upper_limits),
+            )
+            for j in np.flatnonzero(excess > 0)
+        ]
+        if out:
+            raise LimitError(
+                f"{name} lies beyond the joint limits: {'; '.join(out)} (move the arm within "
+                "its limits, or correct the model's limits with robot.with_limits)",
+                "position",
+                [names[j] for j in np.flatnonzero((below > 0) | (above > 0))],
+            )
+        return q
+
+    def with_limits(
+        self,
+        *,
+        effort: ArrayLike | None = None,
+        velocity: ArrayLike | None = None,
+        lower: ArrayLike | None = None,
+        upper: ArrayLike | None = None,
+    ) -> RobotModel:
+        """The same robot with the given joint limits (scalar or one per joint; ``None`` keeps).
+
+        Raises:
+            ParameterError: An effort or velocity limit that is not positive,
+                or a lower limit above its upper one.
+            ShapeError: Not one value per joint.
+        """
+        model = pin.Model(self._model)
+        for kind, given, attr in (("effort", effort, "effortLimit"),
+                                  ("velocity", velocity, "velocityLimit")):  # fmt: skip
+            if given is not None:
+                arr = np.array(np.broadcast_to(np.asarray(given, float), (self.nv,)))
+                if np.any(np.isnan(arr)) or np.any(arr <= 0):
+                    raise ParameterError(kind, given, "positive per joint (inf for none)")
+                setattr(model, attr, arr)
+        lo = self.lower_limits if lower is None else np.broadcast_to(
+            np.asarray(lower, float), (self.nq,))  # fmt: skip
+        hi = self.upper_limits if upper is None else np.broadcast_to(
+            np.asarray(upper, float), (self.nq,))  # fmt: skip
+        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo >= hi):
+            raise ParameterError("lower, upper", (lower, upper), "lower < upper on every joint")
+        if lower is not None or upper is not None:
+            if np.any(self.continuous):
+                raise ParameterError("lower, upper", (lower, upper),
+                                     "not given for a model with continuous joints")  # fmt: skip
+            model.lowerPositionLimit = np.array(lo)
+            model.upperPositionLimit = np.array(hi)
+        return self._rebuilt(model=model)
 
     def _rebuilt(
         self,

@@ -18,7 +18,8 @@ class Status(enum.IntFlag):
     RATE_LIMITED = 2
     """The torque change was limited to ``torque_rate_limit · dt``."""
     SAMPLE_REJECTED = 4
-    """The measured positions were implausible; the observer predicted through them."""
+    """The measured positions were implausible (not finite, a jump, beyond a limit, frozen);
+    the observer predicted through them."""
     NEAR_SINGULAR = 8
     """``σ_min(J)`` is below the robot's ``singularity_threshold``."""
     JOINT_LIMIT = 16
@@ -39,6 +40,10 @@ class Status(enum.IntFlag):
     PERIOD = 1024
     """The measured period was not in ``(0, 3 dt]`` (a stalled loop, a missed deadline, a
     clock that went back): a fault."""
+
+    SAMPLE_FROZEN = 2048
+    """The sample was the last one again on every joint while the arm was predicted to move
+    (a frozen encoder): rejected (with ``SAMPLE_REJECTED``)."""
 
     def names(self) -> list[str]:
         """Names of the flags that are set."""
@@ -64,3 +69,4 @@ CONTACT = int(Status.CONTACT)
 COLLISION = int(Status.COLLISION)
 DAMPING_RAISED = int(Status.DAMPING_RAISED)
 PERIOD = int(Status.PERIOD)
+SAMPLE_FROZEN = int(Status.SAMPLE_FROZEN)

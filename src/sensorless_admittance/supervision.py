@@ -5,15 +5,27 @@ estimate,
 
 .. math:: \hat q_k = q_{k-1} + h\,\hat{\dot q}_{k-1} + \tfrac12 h^2 (a_{k-1} + \hat d_{k-1})
 
-(``a`` the acceleration the applied torque commands, ``d̂`` the estimated
-disturbance), and rejects a measurement that differs from it by more than
-``max_jump`` on any joint, or that lies beyond a joint's position limits by
-more than ``max_jump``. A continuous joint's angle is first moved by the
+(``h`` the measured period, ``a`` the acceleration the applied torque
+commands through the model, ``d̂`` the estimated disturbance), and rejects a
+measurement
+
+- that is not finite (NaN, an infinity);
+- that differs from the prediction by more than ``max_jump`` on any joint;
+- that lies beyond a joint's position limits by more than ``max_jump``;
+- that is the previous sample again on every joint, bit for bit, while the
+  prediction moves some joint by more than a tenth of its ``max_jump`` (5 %
+  of its velocity limit, by default) plus its encoder's step (the smallest
+  change its samples have shown) in the period: a frozen encoder, a stale
+  buffer. An arm at rest repeats its samples, and coarse encoders in slow
+  motion do; a moving arm's fine ones cannot (a 20-bit encoder steps 6 µrad).
+
+A continuous joint's angle is first moved by the
 whole turns that bring it nearest the prediction: an encoder that wraps at
 ±π (or at 0 and 2π) reads a motion across the wrap as the motion it is. A
 rejected sample is replaced by the prediction: the observer predicts
-through it. ``max_rejections`` rejections in a row are a
-fault.
+through it (a frozen sample taken as true would read the arm's motion as
+stopped by a force: 114 N of phantom on a Panda's hand at 0.25 m/s).
+``max_rejections`` rejections in a row are a fault: 5 ms at 1 kHz by default.
 
 The default ``max_jump`` is half of what the joint travels in one period at
 its velocity limit (the prediction absorbs the real motion, so that is
@@ -38,14 +50,16 @@ class SupervisorParams(NamedTuple):
     """The supervisor's bounds.
 
     Attributes: ``jump``, ``lower``, ``upper`` per joint (n,); ``turn`` per joint, 2π
-    for a continuous joint, 0 otherwise (n,); ``half_h2`` ``[h²/2]``; ``max_rejections``
-    (1,) (int).
+    for a continuous joint, 0 otherwise (n,); ``still``, the predicted motion in a
+    period beyond which a repeated sample is frozen (n,); ``half_h2`` ``[h²/2]``;
+    ``max_rejections`` (1,) (int).
     """
 
     jump: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     turn: np.ndarray
+    still: np.ndarray
     half_h2: np.ndarray
     max_rejections: np.ndarray
 
@@ -54,12 +68,16 @@ class SupervisorState(NamedTuple):
     """What the supervisor keeps.
 
     Attributes: ``rejections`` in a row (1,) (int); ``q_used``, the sample used, and
-    ``q_in``, the sample measured, continuous joints within half a turn of the prediction (n,).
+    ``q_in``, the sample measured, continuous joints within half a turn of the prediction
+    (the prediction where it is not finite) (n,); ``q_raw``, the last sample as it came (n,);
+    ``quantum``, the smallest change of each joint's samples so far (0: none yet) (n,).
     """
 
     rejections: np.ndarray
     q_used: np.ndarray
     q_in: np.ndarray
+    q_raw: np.ndarray
+    quantum: np.ndarray
 
 
 @layout
@@ -71,17 +89,26 @@ def supervisor_views(
     lower, ob = take(B, ob, n)
     upper, ob = take(B, ob, n)
     turn, ob = take(B, ob, n)
+    still, ob = take(B, ob, n)
     half_h2, ob = take(B, ob, 1)
     max_rejections, oi = take(ints, oi, 1)
     rejections, oi = take(ints, oi, 1)
     q_used, ob = take(B, ob, n)
     q_in, ob = take(B, ob, n)
+    q_raw, ob = take(B, ob, n)
+    quantum, ob = take(B, ob, n)
     return (
-        SupervisorParams(jump, lower, upper, turn, half_h2, max_rejections),
-        SupervisorState(rejections, q_used, q_in),
+        SupervisorParams(jump, lower, upper, turn, still, half_h2, max_rejections),
+        SupervisorState(rejections, q_used, q_in, q_raw, quantum),
         ob,
         oi,
     )
+
+
+# what supervise() returns
+ACCEPTED = 0
+REJECTED = 1  # not finite, a jump, beyond a limit
+FROZEN = 2  # the last sample again while the arm is predicted to move
 
 
 @kernel
@@ -94,26 +121,41 @@ def supervise(
     acc: np.ndarray,
     dist: np.ndarray,
     dt: float,
-) -> bool:
-    """Whether ``q`` is rejected; ``ss.q_used`` becomes the sample to use (``q`` or ``q̂``)."""
+) -> int:
+    """``ACCEPTED``, ``REJECTED`` or ``FROZEN``; ``ss.q_used`` becomes ``q`` or ``q̂``."""
     rejected = False
+    repeated = True  # every joint's sample as the last one, bit for bit
+    moving = False  # the prediction moves some joint by more than its `still`
     half_h2 = sp.half_h2[0]
     for j in range(q.size):
-        q_hat = q_prev[j] + dt * v[j] + half_h2 * (acc[j] + dist[j])
+        motion = dt * v[j] + half_h2 * (acc[j] + dist[j])
+        q_hat = q_prev[j] + motion
         qj = q[j]
-        if sp.turn[j] > 0.0:  # a continuous joint: the turn nearest the prediction
+        change = abs(qj - ss.q_raw[j])
+        if qj != ss.q_raw[j]:
+            repeated = False
+            if change <= sp.jump[j] and (ss.quantum[j] == 0.0 or change < ss.quantum[j]):
+                ss.quantum[j] = change  # the encoder's step, learnt
+        ss.q_raw[j] = qj
+        if abs(motion) > sp.still[j] + ss.quantum[j]:
+            moving = True
+        if not math.isfinite(qj):
+            rejected = True
+            qj = q_hat
+        elif sp.turn[j] > 0.0:  # a continuous joint: the turn nearest the prediction
             qj -= sp.turn[j] * math.floor((qj - q_hat) / sp.turn[j] + 0.5)
         ss.q_in[j] = qj
         ss.q_used[j] = q_hat
         if abs(qj - q_hat) > sp.jump[j] or qj < sp.lower[j] or qj > sp.upper[j]:
             rejected = True
-    if not rejected:
+    frozen = repeated and moving
+    if not rejected and not frozen:
         ss.rejections[0] = 0
         for j in range(q.size):
             ss.q_used[j] = ss.q_in[j]
-        return False
+        return ACCEPTED
     ss.rejections[0] += 1
-    return True
+    return FROZEN if frozen and not rejected else REJECTED
 
 
 class MeasurementSupervisor:
@@ -124,8 +166,11 @@ class MeasurementSupervisor:
         dt: Control period [s].
         max_jump: Largest believable deviation from the prediction [rad or m],
             scalar or per joint; ``None`` for half the velocity limit over a
-            period (no check on joints without a velocity limit); ``inf`` to
-            switch the check off.
+            period; ``inf`` to switch the check off.
+
+    Raises:
+        LimitError: ``max_jump`` is ``None`` and a joint has no positive
+            velocity limit (which would leave it unsupervised): pass ``max_jump``.
         max_rejections: Rejections in a row that make a fault (≥ 1).
     """
 
@@ -138,8 +183,10 @@ class MeasurementSupervisor:
     ):
         n = robot.nv
         if max_jump is None:
-            vel = robot.velocity_limits
-            jump = np.where((vel > 0) & np.isfinite(vel), 0.5 * vel * dt, np.inf)
+            vel = robot.require_limits(
+                "velocity", "pass max_jump= per joint [rad] (inf for no check)"
+            )
+            jump = 0.5 * vel * dt
         else:
             jump = np.array(np.broadcast_to(np.asarray(max_jump, float), (n,)))
             if np.any(np.isnan(jump)) or np.any(jump <= 0):
@@ -154,10 +201,11 @@ class MeasurementSupervisor:
             readonly(np.where(np.isfinite(lower), lower - jump, -np.inf)),
             readonly(np.where(np.isfinite(upper), upper + jump, np.inf)),
             readonly(np.where(robot.continuous, 2.0 * np.pi, 0.0)),
+            readonly(0.1 * jump),
             readonly(np.array([0.5 * dt * dt])),
             readonly(np.array([max_rejections], dtype=np.int64)),
         )
-        self.state = SupervisorState(np.zeros(1, np.int64), np.zeros(n), np.zeros(n))
+        self.state = SupervisorState(np.zeros(1, np.int64), *(np.zeros(n) for _ in range(4)))
 
     @property
     def max_jump(self) -> np.ndarray:

@@ -24,6 +24,7 @@ from ..controller import AdmittanceController
 from ..exceptions import (
     DivergenceError,
     OptionalDependencyError,
+    LimitError,
     ParameterError,
     SensorlessAdmittanceError,
     SimulationInterrupted,
@@ -553,6 +554,10 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 3
+    except LimitError as exc:
+        hint = {"effort": " On the command line: --no-torque-limits (no clipping at all)."}
+        print(f"error: {exc}.{hint.get(exc.kind, '')}", file=sys.stderr)
+        return 2
     except SensorlessAdmittanceError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,187 @@
+"""When things go wrong on a real arm: each failure is detected, each reaction a controlled stop.
+
+One test per row of the reliability table (docs/robustness.md, produced by
+benchmarks/reliability.py): the case that went wrong, and the bound it now keeps.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import sensorless_admittance as sa
+from sensorless_admittance.app import scenarios
+from sensorless_admittance.exceptions import LimitError
+
+Q0 = scenarios.PANDA_Q0
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return scenarios.panda_robot()
+
+
+def _with_model_limits(robot, effort=None, velocity=None):
+    """``robot`` with some URDF limits overwritten on the Pinocchio model (as a URDF gives them)."""
+    model = pin.Model(robot.model)
+    if effort is not None:
+        model.effortLimit = np.array(effort, float)
+    if velocity is not None:
+        model.velocityLimit = np.array(velocity, float)
+    return sa.RobotModel(model, robot.ee_frame)
+
+
+def _ctrl(robot, observer="proposed", **kw):
+    """The Panda presets (scenarios.panda_controller), with any constructor argument changed."""
+    gains = dict(
+        mass=scenarios.PANDA_MASS, damping=scenarios.PANDA_DAMPING,
+        stiffness=scenarios.PANDA_STIFFNESS, k1=scenarios.PANDA_K, k2=scenarios.PANDA_K, dt=1e-3,
+    )  # fmt: skip
+    gains.update(kw)
+    obs = scenarios.scenario_observer(observer, robot, scenarios.PANDA_OMEGA,
+                                      scenarios.MOMENTUM_GAIN)  # fmt: skip
+    return sa.AdmittanceController(robot, obs, **gains)
+
+
+# ------------------------------------------------------- no silent holes in the limits
+@pytest.mark.parametrize("value", [0.0, -1.0, np.inf])
+def test_an_effort_limit_of_zero_negative_or_missing_is_an_error_naming_the_joint(panda, value):
+    effort = panda.effort_limits.copy()
+    effort[4] = value
+    robot = _with_model_limits(panda, effort=effort)
+    with pytest.raises(LimitError, match="panda_joint5") as info:
+        _ctrl(robot)
+    assert info.value.kind == "effort" and info.value.joints == ("panda_joint5",)
+    assert "torque_limits=" in str(info.value)
+
+
+def test_explicit_torque_limits_replace_a_missing_one_and_clip_there(panda):
+    effort = panda.effort_limits.copy()
+    effort[4] = 0.0
+    robot = _with_model_limits(panda, effort=effort)
+    limits = panda.effort_limits  # given by hand
+    ctrl = _ctrl(robot, torque_limits=limits)
+    np.testing.assert_array_equal(ctrl.torque_limits, limits)
+    fixed = robot.with_limits(effort=limits)  # or on the model
+    np.testing.assert_array_equal(_ctrl(fixed).torque_limits, limits)
+
+
+@pytest.mark.parametrize("value", [0.0, -2.0, np.nan])
+def test_a_velocity_limit_of_zero_is_an_error_unless_max_jump_is_given(panda, value):
+    velocity = panda.velocity_limits.copy()
+    velocity[2] = value
+    robot = _with_model_limits(panda, velocity=velocity)
+    with pytest.raises(LimitError, match="panda_joint3") as info:
+        _ctrl(robot)
+    assert info.value.kind == "velocity" and "max_jump=" in str(info.value)
+    ctrl = _ctrl(robot, max_jump=1e-3)
+    np.testing.assert_allclose(ctrl.supervisor.max_jump, 1e-3)
+
+
+def test_reset_beyond_a_position_limit_is_refused_saying_by_how_much(panda):
+    ctrl = _ctrl(panda)
+    q = Q0.copy()
+    q[3] = panda.lower_limits[3] - 0.02
+    with pytest.raises(LimitError, match=r"panda_joint4 .* 0\.0200 below its lower limit") as info:
+        ctrl.reset(q)
+    assert info.value.kind == "position" and info.value.joints == ("panda_joint4",)
+    # within the tolerance a sample gets (max_jump), at the limit: accepted
+    q[3] = panda.lower_limits[3] - 0.5 * float(ctrl.supervisor.max_jump[3])
+    ctrl.reset(q)
+    assert not ctrl.faulted
+
+
+# ------------------------------------------------------------ every sensor failure a FAULT
+TWENTY_BITS = 2 * np.pi / 2**20
+
+
+class _Failing(sa.simulation.Encoder):
+    """20-bit encoders that fail from sample ``start`` for ``length`` samples, as ``how``."""
+
+    def __init__(self, how, start=700, length=2000, resolution=TWENTY_BITS):
+        super().__init__(resolution=resolution)
+        self.how, self.start, self.length, self.k, self.last = how, start, length, 0, None
+
+    def measure(self, q):
+        self.k += 1
+        good = super().measure(q)
+        if not self.start < self.k <= self.start + self.length:
+            self.last = good
+            return good
+        if self.how == "freeze":
+            return self.last.copy()
+        bad = good.copy()
+        bad[self.k % q.size] = {"nan": np.nan, "inf": np.inf}[self.how]
+        return bad
+
+
+def _cruise(robot, speed=0.25, accel_time=0.5):
+    """The hand along +x, at ``speed`` after ``accel_time`` (0.25 m/s from 0.5 s)."""
+    start = robot.compute(Q0, np.zeros(7)).position
+
+    def reference(t):
+        x = speed * t * t / (2 * accel_time) if t < accel_time else speed * (t - accel_time / 2)
+        v = speed * min(t / accel_time, 1.0)
+        return {"position": start + np.array([x, 0.0, 0.0]), "velocity": np.r_[v, np.zeros(5)]}
+
+    return reference
+
+
+@pytest.mark.parametrize("how", ["freeze", "nan", "inf"])
+def test_a_failing_encoder_while_moving_is_a_fault_in_20_ms_and_a_stop_in_20_mm(panda, how):
+    """Freeze (the same sample every period) or NaN/inf from one encoder at 0.25 m/s.
+
+    Before: a frozen encoder was never rejected (no FAULT in 2 s, a phantom
+    114 N, the hand 334 mm away after 0.5 s); NaN raised NonFiniteError at
+    every step, with nothing to send (the arm fell 1,133 mm).
+    """
+    ctrl = _ctrl(panda)
+    sim = sa.simulation.Simulator(ctrl, divergence=None)
+    sim.encoder = _Failing(how)
+    log = sim.run(1.5, Q0, reference=_cruise(panda))
+    failed = 700  # the first bad sample is the 701st reading: log row 700
+    speed = np.linalg.norm(log.position[failed] - log.position[failed - 1]) / 1e-3
+    assert speed == pytest.approx(0.25, abs=0.005)
+    first = np.flatnonzero(log.flagged(sa.Status.FAULT))[0]
+    assert log.t[first] - log.t[failed] <= 0.020
+    assert log.flagged(sa.Status.SAMPLE_REJECTED)[failed]
+    assert log.flagged(sa.Status.SAMPLE_FROZEN)[failed] == (how == "freeze")
+    moved = np.linalg.norm(log.position[-1] - log.position[failed])
+    assert moved <= 0.020
+    assert np.abs(log.v[-1]).max() < 0.02 and ctrl.stopped
+    assert np.all(np.isfinite(log.tau))
+
+
+@pytest.mark.parametrize("bits", [20, 14])
+def test_repeated_samples_of_an_arm_at_rest_or_moving_slowly_are_no_freeze(panda, bits):
+    """Encoders repeat their count at rest and, coarse ones, in slow motion: that is real."""
+    ctrl = _ctrl(panda)
+    sim = sa.simulation.Simulator(ctrl, divergence=None)
+    sim.encoder = sa.simulation.Encoder(resolution=2 * np.pi / 2**bits)
+    log = sim.run(1.5, Q0, reference=_cruise(panda, speed=0.02))  # ~0.05 rad/s joints
+    repeated = np.all(np.diff(log.q_measured, axis=0) == 0.0, axis=1)
+    assert repeated.sum() > (10 if bits == 14 else 0)  # (14 bits: many; 20 bits: at rest)
+    assert not np.any(log.flagged(sa.Status.FAULT))
+    assert not np.any(log.flagged(sa.Status.SAMPLE_FROZEN))
+
+
+class _StaleClock(sa.simulation.SimulatedRobot):
+    """A robot that repeats its last time stamp on one reading (a stale state)."""
+
+    def read(self):
+        reading = super().read()
+        self.reads = getattr(self, "reads", 0) + 1
+        if self.reads == 700:
+            return sa.hardware.Reading(self.last, reading.q)
+        self.last = reading.time
+        return reading
+
+
+def test_stale_time_stamps_are_a_fault_at_once(panda):
+    """A time stamp that does not advance is a period of 0: a fault of that step."""
+    ctrl = _ctrl(panda)
+    robot = _StaleClock(sa.simulation.Plant(panda), 1e-3, Q0)
+    log = sa.run(ctrl, robot, 1.5, reference=_cruise(panda))
+    first = np.flatnonzero(log.flagged(sa.Status.FAULT))[0]
+    assert first == 700 and log.flagged(sa.Status.PERIOD)[first]
+    assert np.linalg.norm(log.position[-1] - log.position[first]) <= 0.020
+    assert ctrl.stopped

@@ -91,10 +91,10 @@ def test_hand_guiding_the_2dof_arm(planar):
     log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([5.0, 0, 0], 0.1)).run(
         1.3, scenarios.planar_ik(0.46, 0.15)
     )
-    # the step in the force raised the damping (ContactStability) for 0.7 s: then it is
-    # the user's again
-    assert log.damping_scale.max() == 2.0 and np.all(log.damping_scale[log.t > 0.8] == 1.0)
-    tail = log.t > 1.1
+    # a push in free space is no impact: the damping stays the user's (ContactStability;
+    # before, the push's step raised it for 0.7 s)
+    assert np.all(log.damping_scale == 1.0)
+    tail = log.t > 0.4
     speed = np.polyfit(log.t[tail], log.position[tail, 0], 1)[0]
     assert speed == pytest.approx(5.0 / 100.0, rel=0.02)  # F / C_d [m/s]
     assert abs(log.position[-1, 2] - log.position[0, 2]) < 1e-4  # z stays put [m]

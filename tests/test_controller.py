@@ -256,7 +256,8 @@ def test_torque_safety_is_on_by_default_and_reported(planar):
     np.testing.assert_array_equal(ctrl.torque_limits, planar.effort_limits)  # URDF: 200 N·m
     np.testing.assert_array_equal(ctrl.torque_rate_limit, [1000.0, 1000.0])  # [N·m/s]
     q0 = scenarios.planar_ik(0.46, 0.15)
-    tau0 = ctrl.reset(q0).copy()
+    ctrl.reset(q0)
+    tau0 = ctrl.step(q0).copy()  # (at rest: a first step that moved would be a takeover)
     assert ctrl.status == sa.Status(0)
     tau1 = ctrl.step(q0 + 0.003)  # a 3 mrad jump asks for a large torque change
     assert ctrl.status & sa.Status.RATE_LIMITED

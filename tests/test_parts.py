@@ -284,8 +284,8 @@ def stabilizer(**settings):
 
 def prime(cs, octaves, touched, wrench):
     cs.state.last[:] = cs.state.mean[:] = wrench
-    cs.state.scalars[:] = [0.0, octaves, 0.0]
-    cs.state.flags[:] = [touched, 1]
+    cs.state.scalars[:] = [0.0, octaves, 0.0, 0.0, 1.0]
+    cs.state.flags[:] = [touched, 1, 1, 1]  # rising, from a swing on the first axis
 
 
 def test_stabilizer_ignores_a_constant_wrench():
@@ -296,12 +296,35 @@ def test_stabilizer_ignores_a_constant_wrench():
     assert not cs.touched_down
 
 
+def test_stabilizer_a_push_in_free_space_leaves_the_damping():
+    cs = stabilizer()  # threshold 1 N
+    cs.update(Z3, Z3)
+    for _ in range(500):  # a step of 10 N on a hand at rest: one lobe in the band
+        close(cs.update(FX, Z3), 1.0, EXACT)
+    for _ in range(500):  # its release, 0.5 s later (past `quiet`): a lobe the other way
+        close(cs.update(Z3, Z3), 1.0, EXACT)
+
+
+def test_stabilizer_an_oscillation_raises_the_damping_from_its_second_swing():
+    cs = stabilizer()
+    cs.update(Z3, Z3)
+    t = np.arange(200) * H
+    swing = 10.0 * np.sin(2 * np.pi * 20.0 * t)  # 20 Hz, in the band
+    factors = [cs.update(np.array([f, 0.0, 0.0]), Z3) for f in swing]
+    first = np.flatnonzero(np.array(factors) > 1.0)[0]
+    # not on the first swing (its peak at 12.5 ms), on the one back (the band's phase lead
+    # brings it a millisecond before 25 ms)
+    assert 0.0125 < t[first] <= 0.05
+    assert factors[-1] == 2.0
+
+
 def test_stabilizer_step_raises_the_damping_up_to_max_factor():
     cs = stabilizer()  # threshold 1 N, rate 60 /s, max_factor 2
     cs.update(Z3, Z3)
     cs.update(Z3, Z3)
     close([HP, LP], [0.9408826, 0.2737789], 1e-7)
-    factor = cs.update(FX, Z3)  # a step of 10 N
+    into = np.array([-0.01, 0.0, 0.0])  # a touch-down: the hand ran into the force
+    factor = cs.update(FX, into)  # a step of 10 N
     high1 = HP * 10.0  # 9.40883
     band1 = LP * high1  # 2.57594 = envelope (threshold 1)
     octaves1 = 60.0 * H * math.log2(band1)  # 0.0819059
@@ -328,7 +351,7 @@ def test_stabilizer_touch_down_iff_the_hand_ran_into_the_force(force, hand, touc
     cs = stabilizer(approach_speed=0.005)
     cs.update(Z3, Z3)
     cs.update(np.array(force), np.array(hand))  # envelope LP HP max|F| >= 2.06: it starts
-    assert cs.octaves > 0.0
+    assert (cs.octaves > 0.0) is touch  # an impact raises at once; a push does not
     assert cs.touched_down is touch
 
 

@@ -108,7 +108,7 @@ def test_a_non_finite_sample_is_predicted_through_like_any_rejected_one(compiled
     q0 = np.array(scenarios.PANDA_Q0, float)
     for ctrl in (a, b):
         ctrl.reset(q0)
-        ctrl.step(q0 + 1e-4)
+        ctrl.step(q0)  # at rest (a first step that moved would be a takeover)
     nan, jump = q0.copy(), q0.copy()
     nan[3], jump[3] = np.nan, q0[3] + 0.5
     tau = a.step(nan)

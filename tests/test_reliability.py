@@ -185,3 +185,83 @@ def test_stale_time_stamps_are_a_fault_at_once(panda):
     assert first == 700 and log.flagged(sa.Status.PERIOD)[first]
     assert np.linalg.norm(log.position[-1] - log.position[first]) <= 0.020
     assert ctrl.stopped
+
+
+# ------------------------------------------------------------- taking over a moving arm
+SIGNS = np.array([1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+def _takeover(panda, speed, known):
+    """The arm moving at ``speed`` rad/s on every joint when the controller takes it."""
+    ctrl = _ctrl(panda)
+    v0 = speed * SIGNS
+    robot = sa.simulation.SimulatedRobot(
+        sa.simulation.Plant(panda), 1e-3, Q0, v0=v0, encoder=sa.simulation.Encoder(
+            resolution=TWENTY_BITS))  # fmt: skip
+    if not known:
+        return ctrl, sa.run(ctrl, robot, 1.0)
+    log = sa.simulation.SimulationLog.for_robot(1001, panda, {})
+    reading = robot.start()
+    ctrl.reset(reading.q, v0)
+    for k in range(1001):
+        if k:
+            ctrl.step(reading.q)
+        rec = ctrl.step_record()
+        robot.write(rec.tau)
+        q, v, position, rotation, wrench = robot.truth()
+        log.record_step(k, 1e-3 * k, q, v, reading.q, position, rotation, wrench, rec, 0.0)
+        reading = robot.read()
+    return ctrl, log
+
+
+@pytest.mark.parametrize("known", [False, True], ids=["reset(q)", "reset(q, v0)"])
+@pytest.mark.parametrize("speed", [0.5, 1.5])
+def test_taking_over_a_moving_arm_gives_no_phantom_force_no_reflex_and_no_fault(
+    panda, speed, known
+):
+    """Before: reset(q) at 0.5 rad/s read a phantom 270 N and tripped the reflex in 1 ms; at
+    1.5 rad/s a FAULT in 5 ms; reset(q, v0) diverged (a hold reference at rest)."""
+    ctrl, log = _takeover(panda, speed, known)
+    force = np.linalg.norm(log.wrench_est[:, :3], axis=1)
+    assert force.max() <= 5.0
+    for flag in (sa.Status.COLLISION, sa.Status.FAULT, sa.Status.SAMPLE_REJECTED):
+        assert not np.any(log.flagged(flag)), flag
+    taking = np.flatnonzero(log.flagged(sa.Status.TAKEOVER))  # measured, braked: one block
+    assert taking[0] == (0 if known else 1) and np.all(np.diff(taking) == 1)
+    assert log.t[taking[-1]] < 0.3  # then held
+    assert np.abs(np.diff(log.tau, axis=0)).max() <= 1.0 + 1e-9  # within the rate limit
+    assert np.all(np.abs(log.v) <= panda.velocity_limits)
+    assert np.abs(log.v[-1]).max() < 0.01  # taken over: brought to rest, held
+    assert panda.within_limits(log.q[-1])
+
+
+def test_taking_over_an_arm_at_rest_is_the_plain_reset(panda):
+    """At rest the first sample shows no motion: no measuring window, the same run."""
+    a, b = _ctrl(panda), _ctrl(panda)
+    a.reset(Q0)
+    b.reset(Q0, np.zeros(7))
+    for _ in range(20):
+        np.testing.assert_array_equal(a.step(Q0), b.step(Q0))
+    assert not a.status & sa.Status.TAKEOVER
+
+
+# ---------------------------------------------------------- hand guiding feels like its parameters
+@pytest.mark.parametrize("arm", ["planar", "panda"])
+def test_hand_guiding_moves_the_hand_at_f_over_c_from_the_start_of_a_push(panda, arm):
+    """K = 0, C = 50 N·s/m, a steady 5 N: 100 mm/s. Before: the push's step raised the
+    damping (contact stability) for 0.5 s in free space: 50 mm/s, then 58 mm/s."""
+    if arm == "planar":
+        robot, q0 = scenarios.planar_robot(), scenarios.planar_ik(0.46, 0.15)
+        ctrl = sa.AdmittanceController(robot, sa.NonlinearObserver(robot, 100.0), dt=1e-3,
+                                       mass=2.0, damping=50.0, stiffness=0.0, k1=200.0,
+                                       k2=200.0)  # fmt: skip
+    else:
+        robot, q0 = panda, Q0
+        damping = np.r_[50.0, 50.0, 50.0, scenarios.PANDA_DAMPING[3:]]
+        stiffness = np.r_[0.0, 0.0, 0.0, scenarios.PANDA_STIFFNESS[3:]]
+        ctrl = _ctrl(panda, damping=damping, stiffness=stiffness)
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([5.0, 0, 0], 0.1)).run(1.0, q0)
+    moving = (log.t >= 0.3) & (log.t <= 1.0)  # from 5 M/C = 0.2 s after the push
+    speed = np.diff(log.position[:, 0])[moving[1:]] / np.diff(log.t)[moving[1:]]
+    assert np.all(np.abs(speed - 0.1) <= 0.05 * 0.1)
+    assert not np.any(log.flagged(sa.Status.DAMPING_RAISED))

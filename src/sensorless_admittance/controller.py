@@ -54,6 +54,7 @@ from .stability import ContactStability, ContactStabilizer
 from .status import Status
 from .supervision import MeasurementSupervisor
 from .tare import TareParams
+from .task import displace
 
 _WORLD = pin.Convention.WORLD
 _FLOAT = np.dtype(np.float64)
@@ -191,6 +192,10 @@ class AdmittanceController:
     _MAX_PERIOD = 3.0  # the longest period a step takes, in nominal periods (longer: a fault)
     _MAX_GAP = 20.0  # the longest after which a sample is still taken (in a fault), in periods
     _PERIODS_KEPT = 1024  # periods whose records are kept (a microsecond each)
+    _CAUGHT_SPEED = 0.05  # joint speed below which an arm taken over is held [rad/s]
+    _MOVING_SPEED = 0.02  # joint speed at the reset above which an arm is taken over [rad/s]
+    TAKEOVER = 0.01
+    """How long a moving arm's motion is measured after ``reset(q0)`` [s] (then taken over)."""
 
     def __init__(
         self,
@@ -292,6 +297,10 @@ class AdmittanceController:
                 raise ParameterError("compiled", True, f"possible here: {reason}")
         self._compiled = bool(compiled)
         self._started = False
+        self._taking_over = False
+        self._watch: list[np.ndarray] | None = None
+        self._times: list[float] = []
+        self._moving = False
         self._build()
 
     # --------------------------------------------------------------- building
@@ -544,7 +553,13 @@ class AdmittanceController:
                 out.setflags(write=False)
                 return out
 
-        self._run = step if self._started else self._not_reset
+        self._step = step
+        if not self._started:
+            self._run = self._not_reset
+        elif self._taking_over:
+            self._run = self._take_over
+        else:
+            self._run = step
 
     @staticmethod
     def _not_reset(q: Any, dt: float | None = None) -> np.ndarray:
@@ -733,10 +748,31 @@ class AdmittanceController:
         return self._run(q, dt)
 
     def reset(self, q0: ArrayLike, v0: ArrayLike | None = None) -> np.ndarray:
-        """Start at ``q0``: hold the current pose; return the first torque.
+        """Start at ``q0`` (an arm at rest, or moving at ``v0``); return the first torque.
 
-        The reference becomes the current end-effector pose with zero velocity,
-        the posture of the null-space term becomes ``q0``.
+        At rest, the reference becomes the current end-effector pose with zero
+        velocity, the posture of the null-space term ``q0``. An arm already
+        moving is taken over (:attr:`Status.TAKEOVER`): the observer starts
+        from its velocity (no velocity error, so no phantom force and no
+        reflex), the controlled stop's braking (``stop_rate``, on the
+        observed state, the disturbance estimate compensated, within the
+        torque and rate limits) brings it to rest, and from below
+        0.05 rad/s on every joint it is held where braking took it, as from
+        rest (the reference starts with the hand's remaining velocity).
+
+        Args:
+            q0: The joint positions measured now.
+            v0: The joint velocities if known; ``None``: unknown. The first
+                step then tells: if no joint moved faster than 0.02 rad/s over
+                the period (less what the reset's torque explains), the arm
+                was at rest. Otherwise the controller holds the reset's torque
+                (gravity) and measures: a parabola through the first three
+                samples tells whether the arm was moving at the reset (faster
+                than 0.05 rad/s on a joint) or was at rest and a force moves
+                it (it goes on as from rest, the observer taking both periods
+                in one step); a moving arm is measured until
+                :attr:`TAKEOVER` seconds after the reset, its velocity fitted
+                to those samples, and taken over from it.
 
         Raises:
             LimitError: A joint of ``q0`` lies beyond its position limits by
@@ -747,8 +783,10 @@ class AdmittanceController:
             SingularityWarning: The task Jacobian is near-singular at ``q0``.
         """
         q0 = self._robot.check_within_limits(q0, self._supervisor.max_jump, "q0")
-        est = self._observer.reset(q0, v0)
-        st = est.state
+        v = None if v0 is None else self._robot.check_v(v0, "v0")
+        moving = v is not None and bool(np.any(v != 0.0))
+        self._start(q0, v, braking=moving, first=True)
+        st = self._observer.estimate.state
         threshold = self._robot.singularity_threshold
         if st.sigma_min < threshold:
             warnings.warn(
@@ -758,31 +796,116 @@ class AdmittanceController:
                 SingularityWarning,
                 stacklevel=2,
             )
+        self._s.ss.quantum[:] = 0.0
+        self._started = True
+        # the steps to come: is the arm moving (v0 unknown)? or bring it to rest
+        self._watch = [q0] if v is None else None
+        self._times, self._moving = [0.0], False
+        self._taking_over = v is None or moving
+        self._bind()
+        return self.tau
+
+    def _start(self, q: np.ndarray, v: np.ndarray | None, braking: bool, first: bool) -> None:
+        """Every part from the state ``(q, v)``; ``braking``: bring the arm to rest first.
+
+        ``first``: no torque before this one (none to rate-limit from).
+        """
+        est = self._observer.reset(q, v)
         s = self._s
-        rs = s.rs
+        s.ss.rejections[0] = 0
+        s.ss.q_raw[:] = q
+        s.ctl.status[0] = 0
+        s.ts.torque_mean[:] = est.torque
+        s.ctl.braking[0] = 1 if braking else 0
+        self._hold()
+        pipeline.start(s, first)
+
+    def _hold(self) -> None:
+        """The task from the observer's state: the reference at the hand, with its velocity.
+
+        A hand still moving gets a reference that moves with it and comes to
+        rest within the reference limits where braking at their acceleration
+        stops it.
+        """
+        s = self._s
+        rs, ds = s.rs, s.ds
         for pose in (rs.ref, rs.target, rs.cmd):
-            pose.pos[:], pose.rot[:] = st.position, st.rotation
+            pose.pos[:], pose.rot[:] = ds.pos, ds.rot
             pose.vel[:] = pose.acc[:] = 0.0
         rs.ids[:] = (1, 1, 0, 1)  # the reference is the target
         rs.flags[:] = 0
-        rs.sigma_anchor[0] = st.sigma_min
-        s.ss.rejections[0] = 0
-        s.ss.q_raw[:] = q0
-        s.ss.quantum[:] = 0.0
-        self._inner.set_posture(st.q)
+        rs.sigma_anchor[0] = ds.sigma[0]
+        if not s.ctl.braking[0] and np.any(ds.v != 0.0):  # moving: the reference with the hand
+            hand = ds.J @ ds.v
+            rs.ref.vel[:] = rs.cmd.vel[:] = hand
+            stop = np.zeros(hand.size)
+            if self._reference_limits is not None:  # where braking at its limits ends
+                _, a_max, _ = self._reference_limits.per_axis(self._task)
+                stop = hand * np.abs(hand) / (2.0 * a_max)
+            displace(s.task, s.tw, ds.pos, ds.rot, stop, rs.target.pos, rs.target.rot)
+            rs.ids[:] = (2, 1, 0, 2)
+        self._inner.set_posture(ds.q)
         self._admittance.reset()
-        s.ctl.status[0] = 0
-        s.ts.torque_mean[:] = est.torque
         s.ts.handover_left[0] = 0.0
         s.ctl.wrench[:] = 0.0
         if self._stabilizer is not None:
             self._stabilizer.reset()
             self._admittance.set_damping_scale(1.0)
         s.ar.asked[0] = 1.0
-        pipeline.start(s)
-        self._started = True
+
+    def _take_over(self, q: Any, dt: float | None = None) -> np.ndarray:
+        """The steps after ``reset``: is the arm moving? measure it, brake it, then hold it."""
+        robot, s = self._robot, self._s
+        q = as_sample(q, robot.nq, "q")
+        watch = self._watch
+        if watch is None:  # braking: held once slow (as the last step saw it)
+            if s.ctl.status[0] & Status.FAULT:
+                s.ctl.braking[0] = 0
+                self._done_taking_over()
+            elif np.abs(s.ds.v).max() < self._CAUGHT_SPEED:
+                s.ctl.braking[0] = 0
+                self._hold()
+                self._done_taking_over()
+            return self._step(q, dt)
+        h = self._dt if dt is None else float(dt)
+        if not (all_finite(q) and 0.0 < h <= self._MAX_PERIOD * self._dt):
+            self._done_taking_over()  # not a sample to measure with: the plain step decides
+            return self._step(q, dt)
+        if len(watch) == 1:  # the first step: did it move? (what the torque explains aside)
+            moved = q - watch[0] - 0.5 * h * h * s.ctl.acc
+            if np.abs(moved).max() <= self._MOVING_SPEED * h:  # at rest: the plain step
+                self._done_taking_over()
+                return self._step(q, dt)
+        watch.append(q)
+        self._times.append(self._times[-1] + h)
+        if len(watch) == 3 and not self._moving:  # moving at the reset, or a force since?
+            start = np.polynomial.polynomial.polyfit(self._times, np.array(watch), 2)[1]
+            if np.abs(start).max() < self._CAUGHT_SPEED:  # at rest then: the plain step
+                self._done_taking_over()  # (over the two periods since the reset's sample)
+                return self._step(q, self._times[-1])
+            self._moving = True
+        if self._times[-1] >= self.TAKEOVER - 1e-9:  # measured: brake from the fitted motion
+            times = np.array(self._times) - self._times[-1]
+            fit = np.polynomial.polynomial.polyfit(times, np.array(watch), 2)
+            self._watch = None
+            self._start(q, fit[1], braking=True, first=False)
+            return self.tau
+        # measuring: the reset's torque held (gravity), nothing estimated yet
+        ds, model, data = s.ds, robot.model, self._data
+        ds.q[:] = q
+        ds.v[:] = (q - watch[-2]) / h  # (for the log)
+        s.est.torque[:] = s.est.wrench[:] = s.ctl.wrench[:] = 0.0
+        pin.framesForwardKinematics(model, data, q)
+        frame = data.oMf[robot.ee_frame_id]
+        ds.pos[:], ds.rot[:] = frame.translation, frame.rotation
+        s.ctl.status[0] = int(Status.TAKEOVER)
+        out = s.ctl.tau.copy()
+        out.setflags(write=False)
+        return out
+
+    def _done_taking_over(self) -> None:
+        self._watch, self._taking_over = None, False
         self._bind()
-        return self.tau
 
     def set_reference(
         self,

@@ -86,6 +86,7 @@ from .status import (
     REFERENCE_SATURATED,
     SAMPLE_FROZEN,
     SAMPLE_REJECTED,
+    TAKEOVER,
 )
 from .supervision import FROZEN, SupervisorParams, SupervisorState, supervise, supervisor_views
 from .tare import TareParams, TareState, tare_views, tared
@@ -115,6 +116,9 @@ class ControlState(NamedTuple):
         fault_dist: The disturbance when the fault came, its short-time mean
             (n,), which the controlled stop keeps compensating
             (:func:`hold_disturbance`).
+        braking: (1,) (int): 1 while an arm taken over moving is brought to
+            rest (:func:`brake` on the observed state, the live disturbance
+            estimate; no task) before it is held.
     """
 
     status: np.ndarray
@@ -125,6 +129,7 @@ class ControlState(NamedTuple):
     dt: np.ndarray
     stop_rate: np.ndarray
     fault_dist: np.ndarray
+    braking: np.ndarray
 
 
 class Step(NamedTuple):
@@ -183,7 +188,8 @@ def step_views(B: np.ndarray, ints: np.ndarray) -> tuple[Step, int, int]:
     dt, ob = take(B, ob, 1)
     stop_rate, ob = take(B, ob, 1)
     fault_dist, ob = take(B, ob, n)
-    ctl = ControlState(status, tau, acc, wrench, hand, dt, stop_rate, fault_dist)
+    braking, oi = take(ints, oi, 1)
+    ctl = ControlState(status, tau, acc, wrench, hand, dt, stop_rate, fault_dist, braking)
     step = Step(
         task, tw, dp, fp, ds, dw, est, sp, ss, tp, ts, det, stp, sts, rp, rs, ap, ar, ip, ist,
         gp, gw, lp, ctl,
@@ -264,7 +270,7 @@ def coast(ds: DynamicsState, ctl: ControlState, dist: np.ndarray) -> None:
 
 @kernel
 def brake(lp: LimiterParams, ctl: ControlState, ist: InnerState, ds: DynamicsState,
-          dw: DynamicsWork, dist: np.ndarray) -> None:  # fmt: skip
+          dw: DynamicsWork, dist: np.ndarray, first: bool) -> None:  # fmt: skip
     """The controlled stop: ``τ = n(q, v) + M(q) (−r v − d̂)``, limited.
 
     Gravity, the modelled friction and what the disturbance estimate held
@@ -272,7 +278,8 @@ def brake(lp: LimiterParams, ctl: ControlState, ist: InnerState, ds: DynamicsSta
     takes every joint velocity down as ``exp(−r t)`` (``r`` the stop rate):
     the hand stops within its speed over ``r``, then the torque is what
     holds it there. The state is the observer's while samples are trusted,
-    the model's (:func:`coast`) after.
+    the model's (:func:`coast`) after. (Also how an arm taken over moving is
+    brought to rest, with the live estimate ``d̂``; ``first``: no torque before.)
     """
     rate = ctl.stop_rate[0]
     n = ds.v.size
@@ -283,7 +290,7 @@ def brake(lp: LimiterParams, ctl: ControlState, ist: InnerState, ds: DynamicsSta
         for j in range(n):
             total += ds.M[i, j] * ist.qdd[j]
         ist.tau[i] = total
-    apply(lp, ctl, ist, ds, dw, False)
+    apply(lp, ctl, ist, ds, dw, first)
 
 
 @kernel
@@ -332,11 +339,16 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
     # dynamics and the force estimate at (q, x̂2)
     dynamics_update(s.dp, s.fp, s.task, ds, dw, pv)
     if status[0] & FAULT:  # no estimate, no task: the controlled stop
-        brake(s.lp, ctl, s.ist, ds, dw, ctl.fault_dist)
+        brake(s.lp, ctl, s.ist, ds, dw, ctl.fault_dist, False)
         copy(ctl.tau, out)
         return
     estimate(op, os, ds, dw, s.fp, est, ctl.tau, pv)
     hand_velocity(ds, ctl.hand)
+    if ctl.braking[0]:  # an arm taken over moving: to rest first, no task yet
+        status[0] |= TAKEOVER
+        brake(s.lp, ctl, s.ist, ds, dw, est.dist, False)
+        copy(ctl.tau, out)
+        return
     # what the admittance is given: tared, checked for contact, deadbanded
     tared(s.tp, s.ts, est.torque, est.wrench, ds.J_pinv, ctl.wrench)
     if s.det.on[0]:
@@ -442,16 +454,24 @@ def apply(
 
 
 @kernel
-def start(s: Step) -> None:
-    """The torque that holds the pose at :meth:`reset` (the reference at the hand, at rest)."""
+def start(s: Step, first: bool) -> None:
+    """The torque of :meth:`reset`: the reference at the hand, or braking (see ``braking``).
+
+    ``first``: no torque came before (no rate limit); otherwise the rate limit
+    applies from the last one (an arm taken over after its motion was measured).
+    """
     ds, rs, ctl = s.ds, s.rs, s.ctl
     m = rs.e.size
     hand_velocity(ds, ctl.hand)
+    if ctl.braking[0]:
+        ctl.status[0] |= TAKEOVER
+        brake(s.lp, ctl, s.ist, ds, s.dw, s.est.dist, first)
+        return
     pose_error(s.task, s.tw, ds.pos, ds.rot, ds.pos, ds.rot, rs.z1)
     for a in range(m):
         rs.e[a] = 0.0
-    inner(s.ip, s.ist, ds, s.est.dist, rs.z1, rs.e, rs.e, ctl.hand)
-    apply(s.lp, ctl, s.ist, ds, s.dw, True)
+    inner(s.ip, s.ist, ds, s.est.dist, rs.z1, rs.ref.vel, rs.ref.acc, ctl.hand)
+    apply(s.lp, ctl, s.ist, ds, s.dw, first)
 
 
 # ------------------------------------------------------------- compiling

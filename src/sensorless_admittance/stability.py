@@ -15,8 +15,14 @@ which looks at the interaction force above the band a person moves in: the
 estimate is band-passed (10–60 Hz by default), and while the band-passed
 force exceeds a threshold (1 N) the admittance damping grows, geometrically
 and the faster the larger the excess, up to ``max_factor`` (2) times the
-user's. An impact does that within a few milliseconds, before the rebound
-that would throw the hand off; an oscillation does it on its first swings.
+user's, for what the mechanism exists for: an impact (the excess came with
+the hand running into the force, a touch-down) at once, within a few
+milliseconds, before the rebound that would throw the hand off; an
+oscillation once the band-passed force has swung past the threshold one
+way and then the other on the same axis (within ``quiet`` seconds), on its
+second swing. A push or a release in free space is one swing: the damping
+stays the user's, and a hand guided with ``K_d = 0`` moves at ``F / C_d``
+from the start (before, the step of a 5 N push halved its speed for 0.5 s).
 After a touch-down (the hand was running into the force when the damping
 started to rise) the raised damping holds while the contact lasts (the force
 estimate, over about 50 ms, above ``contact_force``), and comes back to the
@@ -32,13 +38,14 @@ touched down on; it is the user's again ``quiet + release · log2(factor)``
 seconds after the contact ends, or after the excess ends otherwise. A
 contact still unstable at ``max_factor`` is not made stable.
 
-What it costs: in contact after a touch-down, and for about 0.5 s after a
-push that grows fast (past the threshold in the band: about 60 N/s and
-more), the hand responds
-to force up to ``max_factor`` times more slowly (it moves at most at
-``F / (s C_d)``, and its time constant ``s C_d / K_d`` is ``s`` times longer);
-pressing on while the reference keeps moving into a surface at ``v`` adds up
-to ``(s − 1) C_d v`` to the force. In free space without a fast push, nothing.
+What it costs: in contact after a touch-down, and for about 0.5 s after an
+oscillation, the hand responds to force up to ``max_factor`` times more
+slowly (it moves at most at ``F / (s C_d)``, and its time constant
+``s C_d / K_d`` is ``s`` times longer); pressing on while the reference keeps
+moving into a surface at ``v`` adds up to ``(s − 1) C_d v`` to the force. In
+free space, pushed or not, nothing. What it no longer catches: an obstacle
+that strikes a hand at rest (no touch-down) gets the damping only if the hand
+then oscillates against it.
 """
 
 from __future__ import annotations
@@ -133,8 +140,9 @@ class StabilizerState(NamedTuple):
     """The mechanism's state.
 
     Attributes: the filters' ``last``, ``high``, ``band`` and ``mean`` (m,);
-    ``scalars = [envelope, octaves, quiet time]`` (3,); ``flags = [touched down, primed]``
-    (2,) (int).
+    ``scalars = [envelope, octaves, quiet time, time since a swing, its sign]`` (5,);
+    ``flags = [touched down, primed, rising allowed, axis of the first swing + 1]`` (4,)
+    (int).
     """
 
     last: np.ndarray
@@ -158,8 +166,8 @@ def stabilizer_views(
     high, ob = take(B, ob, m)
     band, ob = take(B, ob, m)
     mean, ob = take(B, ob, m)
-    scalars, ob = take(B, ob, 3)
-    flags, oi = take(ints, oi, 2)
+    scalars, ob = take(B, ob, 5)
+    flags, oi = take(ints, oi, 4)
     return (
         StabilizerParams(s, weight, linear, on),
         StabilizerState(last, high, band, mean, scalars, flags),
@@ -193,18 +201,39 @@ def stabilize(
             lin2 += ss.mean[a] * ss.mean[a]
     sc[0] = envelope
     in_contact = lin2 >= p[5]
+    fl = ss.flags
     if envelope > 1.0:
-        if sc[1] == 0.0:  # it starts: a touch-down if the hand ran into the force
-            ff = 0.0
-            fv = 0.0
-            for a in range(m):
-                if sp.linear[a]:
-                    ff += wrench[a] * wrench[a]
-                    fv += wrench[a] * hand[a]
-            norm = math.sqrt(ff)
-            ss.flags[0] = 1 if (norm > 0.0 and -fv / norm > p[7]) else 0
-        sc[2] = 0.0
-        sc[1] = min(sc[1] + p[3] * math.log2(envelope), p[4])
+        sc[3] = 0.0
+        if sc[1] == 0.0 and not fl[2]:  # not rising: does this excess call for it?
+            if fl[3] == 0:  # it starts: a touch-down if the hand ran into the force
+                ff = 0.0
+                fv = 0.0
+                top = 0
+                for a in range(m):
+                    if sp.linear[a]:
+                        ff += wrench[a] * wrench[a]
+                        fv += wrench[a] * hand[a]
+                    if abs(ss.band[a] * sp.weight[a]) > abs(ss.band[top] * sp.weight[top]):
+                        top = a
+                norm = math.sqrt(ff)
+                fl[0] = 1 if (norm > 0.0 and -fv / norm > p[7]) else 0
+                fl[3] = top + 1  # the axis, and the way, of the first swing
+                sc[4] = 1.0 if ss.band[top] > 0.0 else -1.0
+                fl[2] = fl[0]  # an impact: at once
+            else:  # past the threshold the other way on that axis: an oscillation
+                a = fl[3] - 1
+                if ss.band[a] * sp.weight[a] * sc[4] < -1.0:
+                    fl[2] = 1
+        if sc[1] > 0.0 or fl[2]:
+            sc[2] = 0.0
+            sc[1] = min(sc[1] + p[3] * math.log2(envelope), p[4])
+    elif sc[1] == 0.0:
+        fl[2] = 0
+        if fl[3]:  # a swing that called for nothing, forgotten after `quiet`
+            sc[3] += p[9]
+            if sc[3] > p[8]:
+                fl[3] = 0
+                fl[0] = 0
     elif sc[1] > 0.0:
         if not in_contact:
             ss.flags[0] = 0
@@ -214,6 +243,9 @@ def stabilize(
             sc[2] += p[9]
             if sc[2] > p[8]:  # back towards the user's damping
                 sc[1] = max(sc[1] - p[2], 0.0)
+                if sc[1] == 0.0:  # the episode ends
+                    fl[2] = 0
+                    fl[3] = 0
     return 2.0 ** sc[1]
 
 
@@ -254,8 +286,8 @@ class ContactStabilizer:
         )
         m = task.dim
         self.state = StabilizerState(
-            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(3),
-            np.zeros(2, np.int64),
+            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(5),
+            np.zeros(4, np.int64),
         )  # fmt: skip
 
     def reset(self) -> None:

@@ -45,6 +45,10 @@ class Status(enum.IntFlag):
     """The sample was the last one again on every joint while the arm was predicted to move
     (a frozen encoder): rejected (with ``SAMPLE_REJECTED``)."""
 
+    TAKEOVER = 4096
+    """An arm taken over moving (``reset(q0)`` on a moving arm, or ``reset(q0, v0)``): its
+    motion measured (gravity held), then brought to rest, before the task starts."""
+
     def names(self) -> list[str]:
         """Names of the flags that are set."""
         return [flag.name.lower() for flag in Status if flag & self and flag.name]
@@ -70,3 +74,4 @@ COLLISION = int(Status.COLLISION)
 DAMPING_RAISED = int(Status.DAMPING_RAISED)
 PERIOD = int(Status.PERIOD)
 SAMPLE_FROZEN = int(Status.SAMPLE_FROZEN)
+TAKEOVER = int(Status.TAKEOVER)

@@ -23,8 +23,8 @@ from .. import robot_data
 from ..controller import AdmittanceController
 from ..exceptions import (
     DivergenceError,
-    OptionalDependencyError,
     LimitError,
+    OptionalDependencyError,
     ParameterError,
     SensorlessAdmittanceError,
     SimulationInterrupted,

@@ -162,7 +162,8 @@ def guiding(push: str) -> Callable[[], str]:
         fault = first(log, sa.Status.FAULT)
         before = log.t < (np.inf if fault is None else fault)
         ratio = float((np.abs(log.v[before]) / robot.velocity_limits).max())
-        margin = np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()
+        q = log.q[before]
+        margin = np.minimum(q - robot.lower_limits, robot.upper_limits - q).min()
         return (f"FAULT {'none' if fault is None else f'at {fault:.2f} s'}; joint speed "
                 f"{100 * ratio:.0f} % of limit before it; closest to a limit "
                 f"{1e3 * margin:+.0f} mrad")  # fmt: skip
@@ -185,6 +186,22 @@ def guiding_speed(arm: str) -> str:
     speed = np.diff(log.position[:, 0]) / np.diff(log.t)
     at = [f"{1e3 * speed[int(t * 1000)]:.0f}" for t in (0.3, 0.5, 0.8)]
     return f"hand at {' / '.join(at)} mm/s at 0.3 / 0.5 / 0.8 s (F/C = 100)"
+
+
+def weight() -> str:
+    """1 kg at the hand (9.81 N down) from 0.5 s, hand guiding at C = 50 N·s/m."""
+    robot = panda()
+    ctrl = controller(robot, damping=np.r_[50.0, 50.0, 50.0, scenarios.PANDA_DAMPING[3:]],
+                      stiffness=np.r_[0.0, 0.0, 0.0, scenarios.PANDA_STIFFNESS[3:]])  # fmt: skip
+    sim = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([0.0, 0.0, -9.81], 0.5),
+                                  divergence=None)  # fmt: skip
+    sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+    log = sim.run(2.5, Q0)
+    flag = getattr(sa.Status, "WEIGHT_HELD", None)
+    held = None if flag is None else first(log, flag)
+    sink = [1e3 * (log.position[500, 2] - log.position[int(t * 1000), 2]) for t in (1.0, 2.5)]
+    return (f"flagged {'never' if held is None else f'{1e3 * (held - 0.5):.0f} ms after'}; "
+            f"sunk {sink[0]:.0f} mm at 0.5 s, {sink[1]:.0f} mm at 2 s")  # fmt: skip
 
 
 def zero_limit(kind: str) -> str:
@@ -238,6 +255,7 @@ CASES: dict[str, Callable[[], str]] = {
     "hand guiding, twist 2 N·m (C 50/1)": guiding("twist"),
     "hand guiding speed, 2-DOF, 5 N": lambda: guiding_speed("planar"),
     "hand guiding speed, Panda, 5 N": lambda: guiding_speed("panda"),
+    "1 kg grasped in hand guiding (C 50)": weight,
     "URDF effort limit 0, 100 N push": lambda: zero_limit("effort"),
     "URDF velocity limit 0": lambda: zero_limit("velocity"),
     "reset 0.02 rad beyond a limit": reset_beyond,

@@ -265,3 +265,45 @@ def test_hand_guiding_moves_the_hand_at_f_over_c_from_the_start_of_a_push(panda,
     speed = np.diff(log.position[:, 0])[moving[1:]] / np.diff(log.t)[moving[1:]]
     assert np.all(np.abs(speed - 0.1) <= 0.05 * 0.1)
     assert not np.any(log.flagged(sa.Status.DAMPING_RAISED))
+
+
+def _guiding(panda, **kw):
+    """Hand guiding on the Panda: translation free (K = 0, C = 50 N·s/m), orientation held."""
+    damping = np.r_[50.0, 50.0, 50.0, scenarios.PANDA_DAMPING[3:]]
+    stiffness = np.r_[0.0, 0.0, 0.0, scenarios.PANDA_STIFFNESS[3:]]
+    return _ctrl(panda, damping=damping, stiffness=stiffness, **kw)
+
+
+def test_a_weight_grasped_during_hand_guiding_is_flagged_and_held(panda):
+    """1 kg at the hand from 0.5 s (9.81 N down), the controller not told. Before: followed
+    down at F/C for ever (196 mm/s), no flag."""
+    ctrl = _guiding(panda)
+    sim = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([0.0, 0.0, -9.81], 0.5))
+    sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+    log = sim.run(2.5, Q0)
+    held = np.flatnonzero(log.flagged(sa.Status.WEIGHT_HELD))
+    assert held.size and log.t[held[0]] - 0.5 <= 0.2
+    assert np.all(log.flagged(sa.Status.WEIGHT_HELD)[held[0] :])  # until told otherwise
+    sink = log.position[500, 2] - log.position[:, 2].min()  # over the 2 s after [m]
+    assert sink <= 0.030 and ctrl.weight_held  # (measured: 23 mm, held 0.12 s after)
+    ctrl.set_payload(1.0)  # told: the model holds it, the watch starts again
+    assert not ctrl.weight_held
+
+
+@pytest.mark.parametrize("push", [[5.0, 0.0, 0.0], [4.0, 0.0, -6.0]], ids=["across", "slanted"])
+def test_a_push_with_a_horizontal_part_is_followed_not_held(panda, push):
+    ctrl = _guiding(panda)
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce(push, 0.1)).run(1.0, Q0)
+    assert not np.any(log.flagged(sa.Status.WEIGHT_HELD))
+    speed = np.linalg.norm(log.position[-1] - log.position[-101]) / 0.1
+    assert speed == pytest.approx(np.linalg.norm(push) / 50.0, rel=0.05)  # F / C
+
+
+def test_the_weight_watch_can_be_switched_off(panda):
+    ctrl = _guiding(panda, weight_hold=None)
+    log = sa.simulation.Simulator(ctrl, sa.simulation.StepForce([0.0, 0.0, -9.81], 0.1)).run(
+        1.0, Q0
+    )
+    assert not np.any(log.flagged(sa.Status.WEIGHT_HELD))
+    speed = (log.position[-101, 2] - log.position[-1, 2]) / 0.1
+    assert speed == pytest.approx(9.81 / 50.0, rel=0.05)  # followed down at F / C

@@ -170,6 +170,17 @@ class AdmittanceController:
             ``exp(−rate t)``, the hand stops within its speed over the rate
             (12.5 mm from 0.25 m/s at the default 20), and the torque that
             holds it there stays.
+        weight_hold: Hand guiding (no stiffness along gravity): a steady
+            downward force above this level [N] (its 20 ms mean, its
+            horizontal part under a quarter of it, steady within a quarter
+            for 60 ms) is taken as a payload's weight, not a push, and tared:
+            the arm holds it where it is rather than following it down (a
+            1 kg load grasped at C = 50 N·s/m sinks about 20 mm, not at
+            0.2 m/s for ever), and :attr:`Status.WEIGHT_HELD` says so until
+            :meth:`untare`, :meth:`tare`, :meth:`set_payload` or
+            :meth:`reset`. A person pressing the hand straight down as
+            steadily is held too: ``None`` switches the watch off. Default
+            3 N.
         compiled: ``True`` steps with the step's kernels compiled by numba
             (:mod:`~sensorless_admittance.pipeline`: the same functions, the
             same numbers, tens of times faster), compiled here, never inside
@@ -189,6 +200,8 @@ class AdmittanceController:
     _REST_SPEED = 0.01  # joint speed below which the arm counts as at rest [rad/s]
     _REFLEX_LEAD = 0.03  # share of the lead the command keeps from the hand in the reflex
     _HANDOVER = 0.5  # time over which a model change reaches the admittance [s]
+    _WEIGHT_WINDOW = 0.02  # time constant of the means the weight watch takes [s]
+    _WEIGHT_STEADY = 0.06  # how long a downward force is steady before it is a weight [s]
     _MAX_PERIOD = 3.0  # the longest period a step takes, in nominal periods (longer: a fault)
     _MAX_GAP = 20.0  # the longest after which a sample is still taken (in a fault), in periods
     _PERIODS_KEPT = 1024  # periods whose records are kept (a microsecond each)
@@ -220,6 +233,7 @@ class AdmittanceController:
         deadband: ArrayLike | None = None,
         contact_stability: ContactStability | None = ContactStability(),  # noqa: B008 - frozen
         stop_rate: float = 20.0,
+        weight_hold: float | None = 3.0,
         compiled: bool | None = None,
     ):
         if not isinstance(observer, Observer):
@@ -254,6 +268,8 @@ class AdmittanceController:
         self._reference_limits = reference_limits
         self._max_jump = max_jump
         self._stop_rate = positive_real(stop_rate, "stop_rate")
+        self._weight_level = None if weight_hold is None else positive_real(
+            weight_hold, "weight_hold")  # fmt: skip
         self._supervisor = MeasurementSupervisor(robot, self._dt, max_jump, max_rejections)
         self._joint_guard = (
             None
@@ -346,6 +362,10 @@ class AdmittanceController:
             _copy(values, views)
         s.ds.lowest[0] = 1.0
         s.ctl.stop_rate[0] = self._stop_rate
+        down, linear = self._down()
+        s.wp.down[:], s.wp.linear[:] = down, linear
+        free = float(down @ self._admittance.stiffness @ down) <= 1e-12
+        s.wp.on[0] = int(self._weight_level is not None and down @ down > 0.25 and free)
         # the state: the parts keep theirs in the buffers from now on
         _copy(self._supervisor.state, s.ss)
         self._supervisor.state = s.ss
@@ -378,6 +398,17 @@ class AdmittanceController:
         self._engine = pipeline.compile_step(type(obs).views) if self._compiled else None
         self._bind()
 
+    def _down(self) -> tuple[np.ndarray, np.ndarray]:
+        """The world's downward unit vector on each translational task axis; those axes."""
+        gravity = np.array(self._robot.model.gravity.linear, dtype=float)
+        norm = float(np.linalg.norm(gravity))
+        rows = self._task.rows
+        linear = (rows < 3).astype(float)
+        down = np.zeros(rows.size)
+        if norm > 0.0:
+            down[rows < 3] = gravity[rows[rows < 3]] / norm
+        return down, linear
+
     def _timed(self, dt: float, observer: bool) -> list[tuple[tuple[Any, ...], tuple[Any, ...]]]:
         """Every record of the step that depends on the period, for period ``dt``: values, views.
 
@@ -398,12 +429,15 @@ class AdmittanceController:
             ).params
         )
         tare = TareParams(np.array([dt / (self._TARE_WINDOW + dt), self._HANDOVER, dt]))
+        level = 0.0 if self._weight_level is None else self._weight_level
+        weight = np.array([dt / (self._WEIGHT_WINDOW + dt), level, 0.25, self._WEIGHT_STEADY, dt])
         sigma_band = 1e-3 * robot.singularity_threshold
         rp = reference_params(self._task, self._reference_limits, dt, self._REFLEX_LEAD,
                               sigma_band)  # fmt: skip
         lp = limiter_params(robot.nv, self._limits, self._rate_limit, dt)
         parts: list[tuple[tuple[Any, ...], tuple[Any, ...]]] = [
-            (supervisor, s.sp), (tare, s.tp), (rp, s.rp), (admittance, s.ap), (lp, s.lp),
+            (supervisor, s.sp), (tare, s.tp), ((weight,), (s.wp.s,)), (rp, s.rp),
+            (admittance, s.ap), (lp, s.lp),
             ((np.array([dt]),), (s.ctl.dt,)),
         ]  # fmt: skip
         if self._stabilizer is not None:
@@ -846,6 +880,7 @@ class AdmittanceController:
             rs.ids[:] = (2, 1, 0, 2)
         self._inner.set_posture(ds.q)
         self._admittance.reset()
+        self._forget_weight()
         s.ts.handover_left[0] = 0.0
         s.ctl.wrench[:] = 0.0
         if self._stabilizer is not None:
@@ -1019,6 +1054,7 @@ class AdmittanceController:
             # input would step its acceleration (ΔF / M_d), and the torque with it
             ts.handover[:] = change
             ts.handover_left[0] = self._HANDOVER
+        self._forget_weight()  # the model holds it now
         self._pinocchio()
         self._bind()
         return robot
@@ -1047,11 +1083,25 @@ class AdmittanceController:
         ts = self._s.ts
         ts.tare[:] = ts.torque_mean
         ts.has_tare[0] = 1
+        self._forget_weight()  # the user's zero now
         return readonly(ts.tare.copy())
 
     def untare(self) -> None:
-        """Forget the zero set by :meth:`tare`."""
+        """Forget the zero set by :meth:`tare` (or a weight held)."""
         self._s.ts.has_tare[0] = 0
+        self._forget_weight()
+
+    def _forget_weight(self) -> None:
+        """No weight held; the watch starts again."""
+        ws = self._s.ws
+        ws.held[0] = 0
+        ws.scalars[:] = ws.mean[:] = 0.0
+        ws.torque[:] = self._s.est.torque
+
+    @property
+    def weight_held(self) -> bool:
+        """Whether the weight watch has tared a weight (see ``weight_hold``)."""
+        return bool(self._s.ws.held[0])
 
     def resume(self) -> None:
         """Leave the collision reflex: the reference follows :meth:`set_reference` again.

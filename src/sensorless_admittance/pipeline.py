@@ -3,7 +3,7 @@
 One step of :class:`~sensorless_admittance.AdmittanceController`::
 
     measure q ─▶ supervise ─▶ observe (x̂2) ─▶ [Pinocchio: rnea, crba at (q, x̂2)]
-      ─▶ dynamics (M, n, J, J⁺, σ) ─▶ estimate (τ̂_ext, F̂) ─▶ tare / detect (reflex)
+      ─▶ dynamics (M, n, J, J⁺, σ) ─▶ estimate (τ̂_ext, F̂) ─▶ tare, weight / detect (reflex)
       ─▶ deadband, contact stability ─▶ shape the reference ─▶ admittance (x_c)
       ─▶ lead check ─▶ inner loop (eq. 14) ─▶ joint-limit guard ─▶ torque limits ─▶ τ
 
@@ -87,9 +87,20 @@ from .status import (
     SAMPLE_FROZEN,
     SAMPLE_REJECTED,
     TAKEOVER,
+    WEIGHT_HELD,
 )
 from .supervision import FROZEN, SupervisorParams, SupervisorState, supervise, supervisor_views
-from .tare import TareParams, TareState, tare_views, tared
+from .tare import (
+    NEW_WEIGHT,
+    TareParams,
+    TareState,
+    WeightParams,
+    WeightState,
+    tare_views,
+    tared,
+    watch_weight,
+    weight_views,
+)
 from .task import TaskParams, TaskWork, displace, pose_error, task_views
 
 # what observe() returns
@@ -146,6 +157,8 @@ class Step(NamedTuple):
     ss: SupervisorState
     tp: TareParams
     ts: TareState
+    wp: WeightParams
+    ws: WeightState
     det: DetectorParams
     stp: StabilizerParams
     sts: StabilizerState
@@ -173,6 +186,7 @@ def step_views(B: np.ndarray, ints: np.ndarray) -> tuple[Step, int, int]:
     est, ob = estimate_views(B, ob, n, m)
     sp, ss, ob, oi = supervisor_views(B, ints, ob, oi, n)
     tp, ts, ob, oi = tare_views(B, ints, ob, oi, n)
+    wp, ws, ob, oi = weight_views(B, ints, ob, oi, n, m)
     det, ob, oi = detector_views(B, ints, ob, oi, n, m)
     stp, sts, ob, oi = stabilizer_views(B, ints, ob, oi, m)
     rp, rs, ob, oi = reference_views(B, ints, ob, oi, m)
@@ -191,8 +205,8 @@ def step_views(B: np.ndarray, ints: np.ndarray) -> tuple[Step, int, int]:
     braking, oi = take(ints, oi, 1)
     ctl = ControlState(status, tau, acc, wrench, hand, dt, stop_rate, fault_dist, braking)
     step = Step(
-        task, tw, dp, fp, ds, dw, est, sp, ss, tp, ts, det, stp, sts, rp, rs, ap, ar, ip, ist,
-        gp, gw, lp, ctl,
+        task, tw, dp, fp, ds, dw, est, sp, ss, tp, ts, wp, ws, det, stp, sts, rp, rs, ap, ar, ip,
+        ist, gp, gw, lp, ctl,
     )  # fmt: skip
     return step, ob, oi
 
@@ -351,6 +365,14 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
         return
     # what the admittance is given: tared, checked for contact, deadbanded
     tared(s.tp, s.ts, est.torque, est.wrench, ds.J_pinv, ctl.wrench)
+    if s.wp.on[0]:
+        weight = watch_weight(s.wp, s.ws, s.ts, est.torque, ctl.wrench, ds.J_pinv)
+        if weight:
+            status[0] |= WEIGHT_HELD
+        if weight == NEW_WEIGHT and s.stp.on[0]:  # a zero moved, no impact: the filters too
+            for a in range(m):
+                s.sts.last[a] -= s.ws.step[a]
+                s.sts.mean[a] -= s.ws.step[a]
     if s.det.on[0]:
         level = detect(s.det, s.ts.torque, ctl.wrench)
         if level >= 1:

@@ -49,6 +49,11 @@ class Status(enum.IntFlag):
     """An arm taken over moving (``reset(q0)`` on a moving arm, or ``reset(q0, v0)``): its
     motion measured (gravity held), then brought to rest, before the task starts."""
 
+    WEIGHT_HELD = 8192
+    """A steady downward force appeared while the hand was free to move along gravity
+    (hand guiding): taken as a payload's weight and tared, so the arm holds it where it
+    is, until ``untare``, ``tare``, ``set_payload`` or ``reset``."""
+
     def names(self) -> list[str]:
         """Names of the flags that are set."""
         return [flag.name.lower() for flag in Status if flag & self and flag.name]
@@ -75,3 +80,4 @@ DAMPING_RAISED = int(Status.DAMPING_RAISED)
 PERIOD = int(Status.PERIOD)
 SAMPLE_FROZEN = int(Status.SAMPLE_FROZEN)
 TAKEOVER = int(Status.TAKEOVER)
+WEIGHT_HELD = int(Status.WEIGHT_HELD)

@@ -8,6 +8,13 @@ admittance is given
 
 .. math:: \tau = \hat\tau_{ext} - o, \qquad F = \hat F - J^{+T} o, \qquad
           o = \tau_{tare} - \Delta\tau\,\frac{t_{left}}{T_{handover}}
+
+A weight that appears while the hand is free to move vertically (hand
+guiding: no stiffness along gravity) would be followed down at ``F / C_d``
+for ever: :func:`watch_weight` takes a steady downward force (its 20 ms
+mean below ``−level`` along gravity, its horizontal part under a quarter of
+it, changing by less than a quarter for ``steady`` seconds) as a payload's
+weight and tares it, so the arm holds it where it is.
 """
 
 from __future__ import annotations
@@ -61,6 +68,109 @@ def tare_views(
     torque, ob = take(B, ob, n)
     state = TareState(torque_mean, tare, has_tare, handover, handover_left, offset, torque)
     return TareParams(s), state, ob, oi
+
+
+class WeightParams(NamedTuple):
+    """The weight watch's settings.
+
+    Attributes: ``s = [mean gain, level [N], share, steady [s], dt [s]]`` (5,);
+    ``down``, the world's downward unit vector on each translational task axis, 0
+    on the others (m,); ``linear``, 1 on the translational axes (m,); ``on`` (1,) (int).
+    """
+
+    s: np.ndarray
+    down: np.ndarray
+    linear: np.ndarray
+    on: np.ndarray
+
+
+class WeightState(NamedTuple):
+    """The weight watch's state.
+
+    Attributes: ``mean``, the tared wrench's 20 ms mean (m,); ``torque``, the residual's
+    (n,); ``scalars = [steady time, the downward force it began at]`` (2,); ``held``
+    (1,) (int): 1 once a weight was tared; ``step``, what the tare took off the wrench
+    then (m,).
+    """
+
+    mean: np.ndarray
+    torque: np.ndarray
+    scalars: np.ndarray
+    held: np.ndarray
+    step: np.ndarray
+
+
+@layout
+def weight_views(
+    B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int, m: int
+) -> tuple[WeightParams, WeightState, int, int]:
+    """The weight watch's records in the step's buffers."""
+    s, ob = take(B, ob, 5)
+    down, ob = take(B, ob, m)
+    linear, ob = take(B, ob, m)
+    on, oi = take(ints, oi, 1)
+    mean, ob = take(B, ob, m)
+    torque, ob = take(B, ob, n)
+    scalars, ob = take(B, ob, 2)
+    held, oi = take(ints, oi, 1)
+    step, ob = take(B, ob, m)
+    state = WeightState(mean, torque, scalars, held, step)
+    return WeightParams(s, down, linear, on), state, ob, oi
+
+
+# what watch_weight() returns
+NO_WEIGHT = 0
+WEIGHT = 1  # held
+NEW_WEIGHT = 2  # held from this period: ws.step is what the tare took off the wrench
+
+
+@kernel
+def watch_weight(wp: WeightParams, ws: WeightState, ts: TareState, torque: np.ndarray,
+                 wrench: np.ndarray, J_pinv: np.ndarray) -> int:  # fmt: skip
+    """Take this period's residual and tared wrench (see the module).
+
+    ``NO_WEIGHT``, ``WEIGHT`` (held), or ``NEW_WEIGHT``: tared from this
+    period on, ``wrench`` and ``ts.torque`` tared with it already.
+    """
+    gain = wp.s[0]
+    for a in range(wrench.size):
+        ws.mean[a] += gain * (wrench[a] - ws.mean[a])
+    for j in range(torque.size):
+        ws.torque[j] += gain * (torque[j] - ws.torque[j])
+    if ws.held[0]:
+        return WEIGHT
+    down = 0.0
+    lin2 = 0.0
+    for a in range(wrench.size):
+        down += ws.mean[a] * wp.down[a]
+        if wp.linear[a]:
+            lin2 += ws.mean[a] * ws.mean[a]
+    share = wp.s[2]
+    sc = ws.scalars
+    if down > wp.s[1] and lin2 - down * down < (share * down) ** 2:
+        if sc[0] == 0.0 or abs(down - sc[1]) > share * down:  # (again) from here
+            sc[0] = wp.s[4]
+            sc[1] = down
+        else:
+            sc[0] += wp.s[4]
+        if sc[0] >= wp.s[3]:  # steady: a weight, tared (the residual's whole mean)
+            n = torque.size
+            for a in range(wrench.size):  # this period's wrench too: what the new zero takes
+                d = 0.0
+                for j in range(n):
+                    d += J_pinv[j, a] * (ws.torque[j] - ts.offset[j])
+                ws.step[a] = d
+                wrench[a] -= d
+                ws.mean[a] -= d
+            for j in range(n):
+                ts.tare[j] = ws.torque[j]
+                ts.torque[j] = torque[j] - ws.torque[j]
+            ts.has_tare[0] = 1
+            ws.held[0] = 1
+            return NEW_WEIGHT
+    else:
+        sc[0] = 0.0
+    return NO_WEIGHT
 
 
 @kernel

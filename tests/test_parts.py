@@ -284,8 +284,8 @@ def stabilizer(**settings):
 
 def prime(cs, octaves, touched, wrench):
     cs.state.last[:] = cs.state.mean[:] = wrench
-    cs.state.scalars[:] = [0.0, octaves, 0.0, 0.0, 1.0]
-    cs.state.flags[:] = [touched, 1, 1, 1]  # rising, from a swing on the first axis
+    cs.state.scalars[:] = [0.0, octaves, 0.0, 0.0]
+    cs.state.flags[:] = [touched, 1, 1, 1]  # rising
 
 
 def test_stabilizer_ignores_a_constant_wrench():
@@ -305,17 +305,37 @@ def test_stabilizer_a_push_in_free_space_leaves_the_damping():
         close(cs.update(Z3, Z3), 1.0, EXACT)
 
 
-def test_stabilizer_an_oscillation_raises_the_damping_from_its_second_swing():
+def test_stabilizer_an_oscillation_raises_the_damping_from_its_third_swing():
     cs = stabilizer()
     cs.update(Z3, Z3)
     t = np.arange(200) * H
     swing = 10.0 * np.sin(2 * np.pi * 20.0 * t)  # 20 Hz, in the band
     factors = [cs.update(np.array([f, 0.0, 0.0]), Z3) for f in swing]
     first = np.flatnonzero(np.array(factors) > 1.0)[0]
-    # not on the first swing (its peak at 12.5 ms), on the one back (the band's phase lead
-    # brings it a millisecond before 25 ms)
-    assert 0.0125 < t[first] <= 0.05
+    # not on the first swing (its peak at 12.5 ms) nor the one back (37.5 ms), on the third
+    # (the band's phase lead brings it a few milliseconds before 50 ms)
+    assert 0.0375 < t[first] <= 0.075
     assert factors[-1] == 2.0
+
+
+def test_stabilizer_an_oscillation_on_one_axis_after_a_push_on_another_is_damped():
+    cs = stabilizer()
+    cs.update(Z3, Z3)
+    for _ in range(100):  # a 20 N push on x, held
+        cs.update(2.0 * FX, Z3)
+    t = np.arange(200) * H
+    swing = 10.0 * np.sin(2 * np.pi * 20.0 * t)  # then z oscillates
+    factors = [cs.update(np.array([20.0, 0.0, f]), Z3) for f in swing]
+    assert factors[-1] == 2.0
+
+
+def test_stabilizer_a_touch_down_soon_after_a_push_raises_at_once():
+    cs = stabilizer(approach_speed=0.005)
+    cs.update(Z3, Z3)
+    for _ in range(50):  # a push (one swing, nothing raised), 50 ms before the touch-down
+        close(cs.update(FX, Z3), 1.0, EXACT)
+    factor = cs.update(np.array([30.0, 0.0, 0.0]), np.array([-0.02, 0.0, 0.0]))
+    assert factor > 1.0 and cs.touched_down
 
 
 def test_stabilizer_step_raises_the_damping_up_to_max_factor():

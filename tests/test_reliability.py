@@ -307,3 +307,30 @@ def test_the_weight_watch_can_be_switched_off(panda):
     assert not np.any(log.flagged(sa.Status.WEIGHT_HELD))
     speed = (log.position[-101, 2] - log.position[-1, 2]) / 0.1
     assert speed == pytest.approx(9.81 / 50.0, rel=0.05)  # followed down at F / C
+
+
+def test_taking_over_a_continuous_joint_turning_across_its_wrap(tmp_path):
+    """A turntable joint read in (-π, π] crossing π while it is taken over: one motion."""
+    from pathlib import Path
+
+    planar = scenarios.planar_robot()
+    urdf = Path(planar.source["urdf"]).read_text()
+    urdf = urdf.replace('name="joint1" type="revolute"', 'name="joint1" type="continuous"')
+    (tmp_path / "cont.urdf").write_text(urdf)
+    robot = sa.RobotModel.from_urdf(tmp_path / "cont.urdf", "ee", axes="x,z")
+
+    class Wrapping(sa.simulation.Encoder):
+        def measure(self, q):
+            out = q.copy()
+            out[0] = (out[0] + np.pi) % (2 * np.pi) - np.pi
+            return out
+
+    ctrl = sa.AdmittanceController(robot, sa.NonlinearObserver(robot, 100.0), dt=1e-3,
+                                   **scenarios.PAPER_GAINS)  # fmt: skip
+    q0 = np.array([np.pi - 0.0025, -1.0])
+    arm = sa.simulation.SimulatedRobot(sa.simulation.Plant(robot), 1e-3, q0, v0=[1.0, 0.0],
+                                       encoder=Wrapping())  # fmt: skip
+    log = sa.run(ctrl, arm, 0.5)
+    assert not np.any(log.flagged(sa.Status.FAULT) | log.flagged(sa.Status.SAMPLE_REJECTED))
+    assert np.abs(log.v_est[15:30, 0] - log.v[15:30, 0]).max() < 0.05  # fitted across the wrap
+    assert np.abs(log.v[-1]).max() < 0.01

@@ -317,6 +317,8 @@ class AdmittanceController:
         self._watch: list[np.ndarray] | None = None
         self._times: list[float] = []
         self._moving = False
+        self._kept: tuple[np.ndarray, ...] = ()
+        self._start_target = 0
         self._build()
 
     # --------------------------------------------------------------- building
@@ -854,15 +856,17 @@ class AdmittanceController:
         self._hold()
         pipeline.start(s, first)
 
-    def _hold(self) -> None:
+    def _hold(self, keep_target: bool = False) -> None:
         """The task from the observer's state: the reference at the hand, with its velocity.
 
         A hand still moving gets a reference that moves with it and comes to
         rest within the reference limits where braking at their acceleration
-        stops it.
+        stops it. ``keep_target``: a target given since the reset stays.
         """
         s = self._s
         rs, ds = s.rs, s.ds
+        given = keep_target and rs.ids[TARGET] != self._start_target
+        kept = [field.copy() for field in rs.target] if given else None
         for pose in (rs.ref, rs.target, rs.cmd):
             pose.pos[:], pose.rot[:] = ds.pos, ds.rot
             pose.vel[:] = pose.acc[:] = 0.0
@@ -878,9 +882,16 @@ class AdmittanceController:
                 stop = hand * np.abs(hand) / (2.0 * a_max)
             displace(s.task, s.tw, ds.pos, ds.rot, stop, rs.target.pos, rs.target.rot)
             rs.ids[:] = (2, 1, 0, 2)
+        if kept is not None:
+            for field, value in zip(rs.target, kept, strict=True):
+                field[...] = value
+            rs.ids[TARGET] = new_id(rs)
+        self._start_target = int(rs.ids[TARGET])
         self._inner.set_posture(ds.q)
         self._admittance.reset()
-        self._forget_weight()
+        ws = s.ws  # the weight watch starts again (a weight held stays held, as its tare)
+        ws.scalars[:] = ws.mean[:] = 0.0
+        ws.torque[:] = s.est.torque
         s.ts.handover_left[0] = 0.0
         s.ctl.wrench[:] = 0.0
         if self._stabilizer is not None:
@@ -899,36 +910,49 @@ class AdmittanceController:
                 self._done_taking_over()
             elif np.abs(s.ds.v).max() < self._CAUGHT_SPEED:
                 s.ctl.braking[0] = 0
-                self._hold()
+                self._hold(keep_target=True)
                 self._done_taking_over()
             return self._step(q, dt)
         h = self._dt if dt is None else float(dt)
         if not (all_finite(q) and 0.0 < h <= self._MAX_PERIOD * self._dt):
-            self._done_taking_over()  # not a sample to measure with: the plain step decides
+            self._resume(watch)  # not a sample to measure with: the plain step decides
             return self._step(q, dt)
         if len(watch) == 1:  # the first step: did it move? (what the torque explains aside)
-            moved = q - watch[0] - 0.5 * h * h * s.ctl.acc
+            moved = self._turned(q - watch[0]) - 0.5 * h * h * s.ctl.acc
             if np.abs(moved).max() <= self._MOVING_SPEED * h:  # at rest: the plain step
                 self._done_taking_over()
                 return self._step(q, dt)
+            ds = s.ds
+            self._kept = (ds.q.copy(), ds.v.copy(), ds.pos.copy(), ds.rot.copy())
         watch.append(q)
         self._times.append(self._times[-1] + h)
+        samples = self._unwrapped(watch)
         if len(watch) == 3 and not self._moving:  # moving at the reset, or a force since?
-            start = np.polynomial.polynomial.polyfit(self._times, np.array(watch), 2)[1]
+            start = np.polynomial.polynomial.polyfit(self._times, samples, 2)[1]
             if np.abs(start).max() < self._CAUGHT_SPEED:  # at rest then: the plain step
-                self._done_taking_over()  # (over the two periods since the reset's sample)
-                return self._step(q, self._times[-1])
+                both = self._times[-1]  # (over the two periods since the reset's sample)
+                self._resume(watch)
+                if round(both * 1e6) <= round(self._MAX_PERIOD * self._dt * 1e6):
+                    return self._step(q, both)
+                self._start(q, start, braking=False, first=False)  # (too long for one step)
+                return self.tau
             self._moving = True
         if self._times[-1] >= self.TAKEOVER - 1e-9:  # measured: brake from the fitted motion
             times = np.array(self._times) - self._times[-1]
-            fit = np.polynomial.polynomial.polyfit(times, np.array(watch), 2)
+            fit = np.polynomial.polynomial.polyfit(times, samples, 2)
             self._watch = None
+            off = samples - np.polynomial.polynomial.polyval(times, fit).T
+            if np.any(np.abs(off) > self._supervisor.max_jump):  # a glitch among them
+                self._resume(watch)
+                self._fault(Status.SAMPLE_REJECTED)
+                s.ss.rejections[0] = self._supervisor.max_rejections  # none trusted
+                return self._step(q, dt)
             self._start(q, fit[1], braking=True, first=False)
             return self.tau
         # measuring: the reset's torque held (gravity), nothing estimated yet
         ds, model, data = s.ds, robot.model, self._data
         ds.q[:] = q
-        ds.v[:] = (q - watch[-2]) / h  # (for the log)
+        ds.v[:] = self._turned(q - watch[-2]) / h  # (for the log)
         s.est.torque[:] = s.est.wrench[:] = s.ctl.wrench[:] = 0.0
         pin.framesForwardKinematics(model, data, q)
         frame = data.oMf[robot.ee_frame_id]
@@ -937,6 +961,29 @@ class AdmittanceController:
         out = s.ctl.tau.copy()
         out.setflags(write=False)
         return out
+
+    def _turned(self, dq: np.ndarray) -> np.ndarray:
+        """``dq`` with each continuous joint's difference within half a turn."""
+        cont = self._robot.continuous
+        if np.any(cont):
+            dq = dq.copy()
+            dq[cont] = (dq[cont] + np.pi) % (2.0 * np.pi) - np.pi
+        return dq
+
+    def _unwrapped(self, watch: list[np.ndarray]) -> np.ndarray:
+        """The samples, continuous joints unwrapped along them (k, n)."""
+        samples = np.array(watch)
+        cont = self._robot.continuous
+        if np.any(cont):
+            samples[:, cont] = np.unwrap(samples[:, cont], axis=0)
+        return samples
+
+    def _resume(self, watch: list[np.ndarray]) -> None:
+        """Back to the plain step from the state the reset left (the measuring wrote over it)."""
+        if len(watch) > 1:
+            ds = self._s.ds
+            ds.q[:], ds.v[:], ds.pos[:], ds.rot[:] = self._kept
+        self._done_taking_over()
 
     def _done_taking_over(self) -> None:
         self._watch, self._taking_over = None, False

@@ -358,13 +358,13 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
         return
     estimate(op, os, ds, dw, s.fp, est, ctl.tau, pv)
     hand_velocity(ds, ctl.hand)
+    # what the admittance is given: tared, checked for contact, deadbanded
+    tared(s.tp, s.ts, est.torque, est.wrench, ds.J_pinv, ctl.wrench)
     if ctl.braking[0]:  # an arm taken over moving: to rest first, no task yet
         status[0] |= TAKEOVER
         brake(s.lp, ctl, s.ist, ds, dw, est.dist, False)
         copy(ctl.tau, out)
         return
-    # what the admittance is given: tared, checked for contact, deadbanded
-    tared(s.tp, s.ts, est.torque, est.wrench, ds.J_pinv, ctl.wrench)
     if s.wp.on[0]:
         weight = watch_weight(s.wp, s.ws, s.ts, est.torque, ctl.wrench, ds.J_pinv)
         if weight:

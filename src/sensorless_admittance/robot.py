@@ -557,9 +557,13 @@ class RobotModel:
     ) -> RobotModel:
         """The same robot with the given joint limits (scalar or one per joint; ``None`` keeps).
 
+        Effort and velocity limits are what the controller clips to and
+        supervises with: positive and finite (to clip no torque, give the
+        controller ``torque_limits=None``; to supervise no sample, ``max_jump=inf``).
+
         Raises:
-            ParameterError: An effort or velocity limit that is not positive,
-                or a lower limit above its upper one.
+            ParameterError: An effort or velocity limit that is not positive
+                and finite, or a lower limit not below its upper one.
             ShapeError: Not one value per joint.
         """
         model = pin.Model(self._model)
@@ -567,8 +571,8 @@ class RobotModel:
                                   ("velocity", velocity, "velocityLimit")):  # fmt: skip
             if given is not None:
                 arr = np.array(np.broadcast_to(np.asarray(given, float), (self.nv,)))
-                if np.any(np.isnan(arr)) or np.any(arr <= 0):
-                    raise ParameterError(kind, given, "positive per joint (inf for none)")
+                if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                    raise ParameterError(kind, given, "positive and finite per joint")
                 setattr(model, attr, arr)
         lo = self.lower_limits if lower is None else np.broadcast_to(
             np.asarray(lower, float), (self.nq,))  # fmt: skip

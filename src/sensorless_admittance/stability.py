@@ -19,8 +19,9 @@ user's, for what the mechanism exists for: an impact (the excess came with
 the hand running into the force, a touch-down) at once, within a few
 milliseconds, before the rebound that would throw the hand off; an
 oscillation once the band-passed force has swung past the threshold one
-way and then the other on the same axis (within ``quiet`` seconds), on its
-second swing. A push or a release in free space is one swing: the damping
+way, the other and back on an axis (within ``quiet`` seconds of the last
+excess), on its third swing: a push, and the estimate's ring after it, swing
+once or twice. A push or a release in free space is one swing: the damping
 stays the user's, and a hand guided with ``K_d = 0`` moves at ``F / C_d``
 from the start (before, the step of a 5 N push halved its speed for 0.5 s).
 After a touch-down (the hand was running into the force when the damping
@@ -140,15 +141,17 @@ class StabilizerState(NamedTuple):
     """The mechanism's state.
 
     Attributes: the filters' ``last``, ``high``, ``band`` and ``mean`` (m,);
-    ``scalars = [envelope, octaves, quiet time, time since a swing, its sign]`` (5,);
-    ``flags = [touched down, primed, rising allowed, axis of the first swing + 1]`` (4,)
-    (int).
+    ``swing``, per axis the way it last swung past the threshold times the swings so
+    far (0: none) (m,);
+    ``scalars = [envelope, octaves, quiet time, time since a swing]`` (4,);
+    ``flags = [touched down, primed, rising allowed, swings recorded]`` (4,) (int).
     """
 
     last: np.ndarray
     high: np.ndarray
     band: np.ndarray
     mean: np.ndarray
+    swing: np.ndarray
     scalars: np.ndarray
     flags: np.ndarray
 
@@ -166,11 +169,12 @@ def stabilizer_views(
     high, ob = take(B, ob, m)
     band, ob = take(B, ob, m)
     mean, ob = take(B, ob, m)
-    scalars, ob = take(B, ob, 5)
+    swing, ob = take(B, ob, m)
+    scalars, ob = take(B, ob, 4)
     flags, oi = take(ints, oi, 4)
     return (
         StabilizerParams(s, weight, linear, on),
-        StabilizerState(last, high, band, mean, scalars, flags),
+        StabilizerState(last, high, band, mean, swing, scalars, flags),
         ob,
         oi,
     )
@@ -203,37 +207,43 @@ def stabilize(
     in_contact = lin2 >= p[5]
     fl = ss.flags
     if envelope > 1.0:
+        begins = fl[3] == 0 or sc[3] > 0.0  # an excess begins (none the period before)
         sc[3] = 0.0
         if sc[1] == 0.0 and not fl[2]:  # not rising: does this excess call for it?
-            if fl[3] == 0:  # it starts: a touch-down if the hand ran into the force
+            if begins:  # a touch-down if the hand ran into the force as the excess began
                 ff = 0.0
                 fv = 0.0
-                top = 0
                 for a in range(m):
                     if sp.linear[a]:
                         ff += wrench[a] * wrench[a]
                         fv += wrench[a] * hand[a]
-                    if abs(ss.band[a] * sp.weight[a]) > abs(ss.band[top] * sp.weight[top]):
-                        top = a
                 norm = math.sqrt(ff)
-                fl[0] = 1 if (norm > 0.0 and -fv / norm > p[7]) else 0
-                fl[3] = top + 1  # the axis, and the way, of the first swing
-                sc[4] = 1.0 if ss.band[top] > 0.0 else -1.0
-                fl[2] = fl[0]  # an impact: at once
-            else:  # past the threshold the other way on that axis: an oscillation
-                a = fl[3] - 1
-                if ss.band[a] * sp.weight[a] * sc[4] < -1.0:
+                if norm > 0.0 and -fv / norm > p[7]:
+                    fl[0] = 1
                     fl[2] = 1
+            for a in range(m):  # past the threshold one way, the other, and back: oscillating
+                x = ss.band[a] * sp.weight[a]
+                if abs(x) > 1.0:
+                    way = 1.0 if x > 0.0 else -1.0
+                    if ss.swing[a] * way < 0.0:  # the other way: one swing more
+                        ss.swing[a] = way * (abs(ss.swing[a]) + 1.0)
+                        if abs(ss.swing[a]) >= 3.0:
+                            fl[2] = 1
+                    elif ss.swing[a] == 0.0:
+                        ss.swing[a] = way
+            fl[3] = 1  # swings recorded
         if sc[1] > 0.0 or fl[2]:
             sc[2] = 0.0
             sc[1] = min(sc[1] + p[3] * math.log2(envelope), p[4])
     elif sc[1] == 0.0:
         fl[2] = 0
-        if fl[3]:  # a swing that called for nothing, forgotten after `quiet`
+        if fl[3]:  # swings that called for nothing, forgotten after `quiet`
             sc[3] += p[9]
             if sc[3] > p[8]:
                 fl[3] = 0
                 fl[0] = 0
+                for a in range(m):
+                    ss.swing[a] = 0.0
     elif sc[1] > 0.0:
         if not in_contact:
             ss.flags[0] = 0
@@ -246,6 +256,8 @@ def stabilize(
                 if sc[1] == 0.0:  # the episode ends
                     fl[2] = 0
                     fl[3] = 0
+                    for a in range(m):
+                        ss.swing[a] = 0.0
     return 2.0 ** sc[1]
 
 
@@ -286,14 +298,14 @@ class ContactStabilizer:
         )
         m = task.dim
         self.state = StabilizerState(
-            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(5),
+            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(4),
             np.zeros(4, np.int64),
         )  # fmt: skip
 
     def reset(self) -> None:
         """Forget the signal and return to the user's damping."""
         st = self.state
-        for arr in (st.high, st.band, st.mean, st.scalars, st.flags):
+        for arr in (st.high, st.band, st.mean, st.swing, st.scalars, st.flags):
             arr[:] = 0
 
     @property

@@ -136,7 +136,8 @@ def supervise(
             repeated = False
             if change <= sp.jump[j] and (ss.quantum[j] == 0.0 or change < ss.quantum[j]):
                 ss.quantum[j] = change  # the encoder's step, learnt
-        ss.q_raw[j] = qj
+        if math.isfinite(qj):  # (a NaN is compared with nothing: the last finite one stays)
+            ss.q_raw[j] = qj
         if abs(motion) > sp.still[j] + ss.quantum[j]:
             moving = True
         if not math.isfinite(qj):

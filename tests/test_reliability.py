@@ -334,3 +334,9 @@ def test_taking_over_a_continuous_joint_turning_across_its_wrap(tmp_path):
     assert not np.any(log.flagged(sa.Status.FAULT) | log.flagged(sa.Status.SAMPLE_REJECTED))
     assert np.abs(log.v_est[15:30, 0] - log.v[15:30, 0]).max() < 0.05  # fitted across the wrap
     assert np.abs(log.v[-1]).max() < 0.01
+
+
+def test_explicit_limits_are_finite(panda):
+    for kind in ("effort", "velocity"):
+        with pytest.raises(sa.exceptions.ParameterError, match="finite"):
+            panda.with_limits(**{kind: np.inf})

@@ -430,7 +430,9 @@ class AdmittanceController:
                 robot, dt, self._max_jump, self._supervisor.max_rejections
             ).params
         )
-        tare = TareParams(np.array([dt / (self._TARE_WINDOW + dt), self._HANDOVER, dt]))
+        tare = TareParams(
+            np.array([dt / (self._TARE_WINDOW + dt), self._HANDOVER, dt, self._TARE_WINDOW])
+        )
         level = 0.0 if self._weight_level is None else self._weight_level
         weight = np.array([dt / (self._WEIGHT_WINDOW + dt), level, 0.25, self._WEIGHT_STEADY, dt])
         sigma_band = 1e-3 * robot.singularity_threshold
@@ -852,6 +854,7 @@ class AdmittanceController:
         s.ss.q_raw[:] = q
         s.ctl.status[0] = 0
         s.ts.torque_mean[:] = est.torque
+        s.ts.age[0] = 0.0
         s.ctl.braking[0] = 1 if braking else 0
         self._hold()
         pipeline.start(s, first)

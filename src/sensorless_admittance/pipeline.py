@@ -261,8 +261,13 @@ def hold_disturbance(s: Step) -> None:
     The residual's short-time mean (the tare's, about 50 ms), not its last
     value: a load the model lacks is steady, the encoders' noise in the
     estimate is not (on 20-bit encoders the last value, integrated over a
-    model-carried stop, left the arm turning at 0.03 rad/s).
+    model-carried stop, left the arm turning at 0.03 rad/s). A mean younger
+    than three of its windows (a fault soon after a start) has not reached
+    the load yet: the last estimate then.
     """
+    if s.ts.age[0] < 3.0 * s.tp.s[3]:
+        copy(s.est.dist, s.ctl.fault_dist)
+        return
     copy(s.ts.torque_mean, s.ctl.fault_dist)
     solve_mass(s.ds, s.dw, s.ctl.fault_dist)
 

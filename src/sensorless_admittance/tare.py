@@ -27,7 +27,7 @@ from ._jit import kernel, layout, take
 
 
 class TareParams(NamedTuple):
-    """Attributes: ``s = [mean gain, hand-over time, dt]`` (3,)."""
+    """Attributes: ``s = [mean gain, hand-over time, dt, the mean's window]`` (4,)."""
 
     s: np.ndarray
 
@@ -42,6 +42,7 @@ class TareState(NamedTuple):
         handover_left: Time left of the fade (1,) [s].
         offset: Scratch (n,).
         torque: The tared torque (n,) [N·m].
+        age: How long the mean has run since it was set (1,) [s].
     """
 
     torque_mean: np.ndarray
@@ -51,6 +52,7 @@ class TareState(NamedTuple):
     handover_left: np.ndarray
     offset: np.ndarray
     torque: np.ndarray
+    age: np.ndarray
 
 
 @layout
@@ -58,7 +60,7 @@ def tare_views(
     B: np.ndarray, ints: np.ndarray, ob: int, oi: int, n: int
 ) -> tuple[TareParams, TareState, int, int]:
     """The records in the step's buffers."""
-    s, ob = take(B, ob, 3)
+    s, ob = take(B, ob, 4)
     torque_mean, ob = take(B, ob, n)
     tare, ob = take(B, ob, n)
     has_tare, oi = take(ints, oi, 1)
@@ -66,7 +68,8 @@ def tare_views(
     handover_left, ob = take(B, ob, 1)
     offset, ob = take(B, ob, n)
     torque, ob = take(B, ob, n)
-    state = TareState(torque_mean, tare, has_tare, handover, handover_left, offset, torque)
+    age, ob = take(B, ob, 1)
+    state = TareState(torque_mean, tare, has_tare, handover, handover_left, offset, torque, age)
     return TareParams(s), state, ob, oi
 
 
@@ -187,6 +190,7 @@ def tared(
     gain = tp.s[0]
     for j in range(n):
         ts.torque_mean[j] += gain * (torque[j] - ts.torque_mean[j])
+    ts.age[0] += tp.s[2]
     offset = ts.has_tare[0] != 0
     off = ts.offset
     for j in range(n):

@@ -340,3 +340,28 @@ def test_explicit_limits_are_finite(panda):
     for kind in ("effort", "velocity"):
         with pytest.raises(sa.exceptions.ParameterError, match="finite"):
             panda.with_limits(**{kind: np.inf})
+
+
+def test_a_reference_left_as_it_is_during_a_takeover_is_no_target_given(panda):
+    """set_reference() with nothing (the pose kept) every step while the arm is taken over,
+    then a 5 cm move: reached. Before the fix the pose the takeover had set was taken for a
+    target given, restored when the arm was held, and the move ended in a FAULT."""
+    ctrl = _ctrl(panda)
+    arm = sa.simulation.SimulatedRobot(sa.simulation.Plant(panda), 1e-3, Q0, v0=0.3 * SIGNS)
+    reading = arm.start()
+    ctrl.reset(reading.q)
+    seen = 0
+    for _ in range(300):
+        ctrl.set_reference()
+        arm.write(ctrl.tau)
+        ctrl.step(arm.read().q)
+        seen |= int(ctrl.status)
+    assert seen & sa.Status.TAKEOVER
+    target = arm.truth().position + np.array([0.0, 0.05, 0.0])
+    for _ in range(1700):
+        ctrl.set_reference(position=target)
+        arm.write(ctrl.tau)
+        ctrl.step(arm.read().q)
+        seen |= int(ctrl.status)
+    assert not seen & sa.Status.FAULT
+    assert np.linalg.norm(arm.truth().position - target) < 1e-6

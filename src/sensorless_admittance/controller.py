@@ -318,7 +318,7 @@ class AdmittanceController:
         self._times: list[float] = []
         self._moving = False
         self._kept: tuple[np.ndarray, ...] = ()
-        self._start_target = 0
+        self._held: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.eye(3))
         self._build()
 
     # --------------------------------------------------------------- building
@@ -868,8 +868,11 @@ class AdmittanceController:
         """
         s = self._s
         rs, ds = s.rs, s.ds
-        given = keep_target and rs.ids[TARGET] != self._start_target
-        kept = [field.copy() for field in rs.target] if given else None
+        target = rs.target  # given since: a pose other than the one this set
+        given = keep_target and not (
+            np.array_equal(target.pos, self._held[0]) and np.array_equal(target.rot, self._held[1])
+        )
+        kept = [field.copy() for field in target] if given else None
         for pose in (rs.ref, rs.target, rs.cmd):
             pose.pos[:], pose.rot[:] = ds.pos, ds.rot
             pose.vel[:] = pose.acc[:] = 0.0
@@ -889,7 +892,7 @@ class AdmittanceController:
             for field, value in zip(rs.target, kept, strict=True):
                 field[...] = value
             rs.ids[TARGET] = new_id(rs)
-        self._start_target = int(rs.ids[TARGET])
+        self._held = (rs.target.pos.copy(), rs.target.rot.copy())
         self._inner.set_posture(ds.q)
         self._admittance.reset()
         ws = s.ws  # the weight watch starts again (a weight held stays held, as its tare)

@@ -235,6 +235,22 @@ def reset_beyond() -> str:
     return f"ran: FAULT {ms(first(log, sa.Status.FAULT))}"
 
 
+def short_move(offset: list[float]) -> Callable[[], str]:
+    def case() -> str:
+        robot = panda()
+        target = robot.compute(Q0, np.zeros(7)).position + np.asarray(offset)
+        sim = sa.simulation.Simulator(controller(robot), divergence=None)
+        sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+        log = sim.run(1.0, Q0, reference=lambda t: {"position": target})
+        limited = int(log.flagged(sa.Status.RATE_LIMITED)[1:].sum())
+        error = np.linalg.norm(log.position[-1] - target)
+        return (f"FAULT {ms(first(log, sa.Status.FAULT))}; rate-limited {limited} periods; "
+                f"largest torque step {np.abs(np.diff(log.tau, axis=0)).max():.2f} N·m; "
+                f"hand {1e3 * error:.3f} mm from the target at 1 s")  # fmt: skip
+
+    return case
+
+
 def identify_sigmoid() -> str:
     robot = scenarios.planar_robot()
     t = np.arange(3000) * 1e-3
@@ -260,6 +276,8 @@ CASES: dict[str, Callable[[], str]] = {
     "URDF velocity limit 0": lambda: zero_limit("velocity"),
     "reset 0.02 rad beyond a limit": reset_beyond,
     "identify, sigmoid, no payload": identify_sigmoid,
+    "1 mm move from home": short_move([0.001, 0.0, 0.0]),
+    "4.6 cm move from home": short_move([-0.0016, 0.0433, -0.0148]),
 }
 
 

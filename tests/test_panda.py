@@ -85,6 +85,27 @@ def test_reference_step_of_10_cm_stays_within_effort_limits():
     np.testing.assert_allclose(log.position[-1], target, atol=1e-4)  # [m]
 
 
+@pytest.mark.parametrize(
+    "offset", [[0.001, 0.0, 0.0], [0.0016, 0.04, 0.0], [-0.0016, 0.0433, -0.0148]]
+)
+def test_a_short_move_from_home_keeps_the_torque_within_its_rate_limit(offset):
+    # before the reference's jerk limit its acceleration stepped by 2.5 m/s²: joint 2 asked
+    # for 9 N·m in one period, the 1000 N·m/s rate limit clipped it joint by joint, the hand
+    # turned off its path and the loop limit-cycled: rate-limited from the first periods,
+    # FAULT at 0.39 s and 0.62 s and the run stopped as diverged at 0.45, 0.73 and 0.64 s
+    robot = scenarios.panda_robot()
+    ctrl = scenarios.panda_controller(robot)
+    target = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position + offset
+    log = sa.simulation.Simulator(ctrl).run(
+        0.6, scenarios.PANDA_Q0, reference=lambda t: {"position": target}
+    )
+    assert not np.any(log.flagged(sa.Status.FAULT))
+    assert not np.any(log.flagged(sa.Status.RATE_LIMITED)[1:])  # the first: from no torque
+    assert np.abs(np.diff(log.tau, axis=0)).max() < 0.9  # [N·m] per period, of 1.0
+    np.testing.assert_allclose(log.position[-1], target, atol=1e-5)  # [m]
+    assert log.orientation_error().max() < 1e-3  # [rad]
+
+
 def test_presets_hold_two_periods_of_actuation_delay():
     sc = scenarios.panda_push("proposed", force=(PUSH, 0.0, 0.0), t_step=T_STEP, delay=2)
     log = sc.run(1.0)

@@ -56,7 +56,8 @@ def shaper(axes=XYZ, **lim):
 
 
 def test_shape_accelerates_cruises_at_v_max_and_lands_on_the_target():
-    rp, task, tw = shaper(velocity=0.25, acceleration=2.5)
+    # without a jerk limit: the acceleration steps to a_max at once
+    rp, task, tw = shaper(velocity=0.25, acceleration=2.5, jerk=math.inf)
     rs = ref_state(3, pose(3, (1.0, 0.0, 0.0)), pose(3))
     xs, vs = [0.0], [0.0]
     while reference.shape(rp, rs, task, tw, 1.0):
@@ -79,6 +80,56 @@ def test_shape_accelerates_cruises_at_v_max_and_lands_on_the_target():
     close(rs.ref.vel, 0.0, EXACT)
     assert not reference.shape(rp, rs, task, tw, 1.0)
     close(rs.ref.rot, np.eye(3), EXACT)
+
+
+def shaped_step(distance, **lim):
+    """Positions, speeds and accelerations of a step of ``distance`` along x, shaped to landing."""
+    rp, task, tw = shaper(**lim)
+    rs = ref_state(3, pose(3, (distance, 0.0, 0.0)), pose(3))
+    xs, vs, acc = [0.0], [0.0], [0.0]
+    while reference.shape(rp, rs, task, tw, 1.0):
+        xs.append(rs.ref.pos[0])
+        vs.append(rs.ref.vel[0])
+        acc.append(rs.ref.acc[0])
+        assert len(xs) < 6000
+    assert rs.ids[1] == rs.ids[0]  # landed: the reference is the target
+    close(rs.ref.pos, [distance, 0.0, 0.0], EXACT)
+    close([rs.ref.vel, rs.ref.acc], 0.0, EXACT)
+    acc.append(0.0)  # after landing, the target's own acceleration
+    return np.array(xs), np.array(vs), np.array(acc)
+
+
+@pytest.mark.parametrize("distance", [1.0, 0.01, 1e-3, 1e-5])
+def test_shape_with_a_jerk_limit_ramps_the_acceleration_and_lands_without_overshoot(distance):
+    # the defaults: 0.25 m/s, 2.5 m/s², 100 m/s³ (the acceleration steps by j h = 0.1 m/s²)
+    xs, vs, acc = shaped_step(distance)
+    close(acc[1], 0.1, ROUND)  # the first period from rest: j h, not a_max
+    assert np.abs(np.diff(acc)).max() <= 0.1 * (1 + 1e-9)  # never beyond j, landing included
+    assert np.abs(acc).max() <= 2.5 * (1 + 1e-12) and vs.max() <= 0.25 * (1 + 1e-12)
+    assert np.all(np.diff(xs) >= 0.0) and xs.max() <= distance  # monotone, no overshoot
+    if distance == 1.0:
+        # time-optimal: d/v + v/a + a/j = 4 + 0.1 + 0.025 s; the discrete stop, a little more
+        assert 4125 <= len(xs) - 1 <= 4140
+        close(vs[200:3990], 0.25, EXACT)  # cruises at exactly v_max, brakes from 4 s
+        close(acc[26:100], 2.5, ROUND)  # at a_max from a / j = 25 ms, to the ease onto v_max
+
+
+@pytest.mark.parametrize(
+    ("w", "a"), [(0.25, 0.0), (0.01, 0.0), (0.1, 2.0), (0.2, -2.5), (0.01, -1.0)]
+)
+def test_stop_distance_is_the_distance_of_the_fastest_jerk_limited_stop(w, a):
+    # against the stop integrated in 1 µs steps: bang-bang jerk, held at -a_max, eased off to
+    # reach rest with no acceleration (the jerk switches where the speed left equals a² / 2j)
+    jerk, a_max, dt = 100.0, 2.5, 1e-6
+    x, v, acc = 0.0, w, a
+    while v > 0.0:
+        if v > acc * acc / (2 * jerk) or acc > 0.0:  # still braking harder
+            acc = max(acc - jerk * dt, -a_max)
+        else:
+            acc = min(acc + jerk * dt, 0.0)
+        v += acc * dt
+        x += v * dt
+    close(reference.stop_distance(w, a, jerk, a_max), x, 2e-6 * max(w, 0.01))  # [m]
 
 
 def test_shape_with_speed_scale_zero_brakes_by_a_max_h_to_rest():
@@ -119,7 +170,7 @@ def test_lead_excess_lead_ratio_and_hold_back():
 
 
 def test_shape_turns_about_z_within_the_angular_limits_and_lands():
-    rp, task, tw = shaper(("x", "y", "z", "rz"))  # 1 rad/s, 10 rad/s²
+    rp, task, tw = shaper(("x", "y", "z", "rz"), angular_jerk=math.inf)  # 1 rad/s, 10 rad/s²
     c, s = math.cos(0.5), math.sin(0.5)
     rs = ref_state(4, pose(4, rot=[[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), pose(4))
     angles, rates = [0.0], [0.0]

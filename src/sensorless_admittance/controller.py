@@ -9,6 +9,7 @@ objects a user reads (``ctrl.observer``, ``ctrl.admittance``, ``ctrl.estimate``,
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from typing import Any, NamedTuple
@@ -47,6 +48,7 @@ from .reference import (
     TaskTarget,
     new_id,
     reference_params,
+    stop_distance,
     target_of,
 )
 from .robot import RobotModel
@@ -885,7 +887,13 @@ class AdmittanceController:
             stop = np.zeros(hand.size)
             if self._reference_limits is not None:  # where braking at its limits ends
                 _, a_max, _ = self._reference_limits.per_axis(self._task)
-                stop = hand * np.abs(hand) / (2.0 * a_max)
+                jerk = self._reference_limits.per_axis_jerk(self._task)
+                stop = np.array([
+                    math.copysign(
+                        w * w / (2.0 * a) if j == math.inf else stop_distance(abs(w), 0.0, j, a), w
+                    )
+                    for w, a, j in zip(hand, a_max, jerk, strict=True)
+                ])  # fmt: skip
             displace(s.task, s.tw, ds.pos, ds.rot, stop, rs.target.pos, rs.target.rot)
             rs.ids[:] = (2, 1, 0, 2)
         if kept is not None:

@@ -1,7 +1,8 @@
 r"""Reference shaping: the reference the controller follows never jumps.
 
 A new reference (the *target* given to ``set_reference``) is reached along a
-path whose task velocity and acceleration stay within limits, per task axis:
+path whose task velocity, acceleration and jerk stay within limits, per task
+axis. Without a jerk limit the step is
 
 .. math::
 
@@ -21,6 +22,17 @@ that axis); the rotational velocity is the rate of those coordinates: the
 angular velocity itself for a turn about one axis, and never below the angular
 speed.
 
+With a jerk limit ``j`` (the default) the acceleration also changes by at most
+``j h`` per period: of the accelerations within that and ``±a_max``, each
+period takes the one that goes most towards the target from which a stop
+still ends on it (the fastest jerk-limited stop, :func:`stop_distance`) and
+from which the speed can still level off at ``v_max``; it lands only with
+the target's own acceleration. A step in the reference's acceleration is a
+step in the torque: a Franka's drives take at most 1000 N·m/s, and a torque
+stepped faster is clipped joint by joint, which turns the motion off its path
+(without the jerk limit a 1 mm step of the Panda's hand from its home pose,
+at 2.5 m/s² steps, went into a limit cycle and a fault).
+
 While no limit acts the shaped reference *is* the target, with the target's
 own velocity and acceleration (a smooth path within the limits passes through
 unchanged).
@@ -29,6 +41,7 @@ unchanged).
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -37,6 +50,7 @@ import numpy as np
 from ._jit import kernel, layout, take, take2
 from ._linalg import copy, copy2
 from ._validation import positive_real, readonly
+from .exceptions import ParameterError
 from .task import TaskParams, TaskSpace, TaskWork, displace, pose_error
 
 
@@ -70,6 +84,11 @@ class ReferenceLimits:
             singularity) the reference is held back, so the hand stops at the
             boundary.
         angular_lead: The same for the orientation, per rotational axis [rad].
+        jerk: Translational axes [m/s³] (``math.inf``: none; the acceleration
+            then steps). The default reaches ``acceleration`` in 25 ms: the
+            Panda's torque then changes by at most about 0.7 N·m per
+            millisecond at its home pose, within its drives' 1000 N·m/s.
+        angular_jerk: Rotational axes [rad/s³] (``math.inf``: none).
     """
 
     velocity: float = 0.25
@@ -78,6 +97,8 @@ class ReferenceLimits:
     angular_acceleration: float = 10.0
     lead: float = 0.01
     angular_lead: float = 0.03
+    jerk: float = 100.0
+    angular_jerk: float = 400.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -85,6 +106,16 @@ class ReferenceLimits:
             "angular_lead",
         ):  # fmt: skip
             positive_real(getattr(self, name), name)
+        for name in ("jerk", "angular_jerk"):
+            value = getattr(self, name)
+            real = isinstance(value, numbers.Real) and not isinstance(value, bool)
+            if not (real and value > 0.0):
+                raise ParameterError(name, value, "positive (math.inf for no jerk limit)")
+
+    def per_axis_jerk(self, task: TaskSpace) -> np.ndarray:
+        """The jerk limits in task order [m/s³, rad/s³] (``inf``: none)."""
+        lin = task.rows < 3
+        return readonly(np.where(lin, self.jerk, self.angular_jerk).astype(float))
 
     def per_axis(self, task: TaskSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(v_max, a_max, lead)`` in task order."""
@@ -102,6 +133,7 @@ class ReferenceParams(NamedTuple):
         vmax: Speed limit (m,) [m/s, rad/s].
         dv: Speed change per period, ``a_max h`` (m,).
         two_ah2: ``2 / (a_max h²)`` (m,).
+        jerk: Jerk limit (m,) [m/s³, rad/s³] (``inf``: none).
         lead: How far the command may lead the hand (m,) [m, rad].
         s: ``[h, reflex lead share, σ band]`` (3,): the period [s], the share of
             the lead kept in the collision reflex, the hysteresis of σ's trend.
@@ -111,6 +143,7 @@ class ReferenceParams(NamedTuple):
     vmax: np.ndarray
     dv: np.ndarray
     two_ah2: np.ndarray
+    jerk: np.ndarray
     lead: np.ndarray
     s: np.ndarray
     on: np.ndarray
@@ -176,6 +209,7 @@ def reference_views(
     vmax, ob = take(B, ob, m)
     dv, ob = take(B, ob, m)
     two_ah2, ob = take(B, ob, m)
+    jerk, ob = take(B, ob, m)
     lead, ob = take(B, ob, m)
     s, ob = take(B, ob, 3)
     on, oi = take(ints, oi, 1)
@@ -190,7 +224,7 @@ def reference_views(
     v, ob = take(B, ob, m)
     z1, ob = take(B, ob, m)
     excess, ob = take(B, ob, m)
-    rp = ReferenceParams(vmax, dv, two_ah2, lead, s, on)
+    rp = ReferenceParams(vmax, dv, two_ah2, jerk, lead, s, on)
     rs = ReferenceState(target, ref, cmd, caught, ids, flags, anchor, e, v, z1, excess)
     return rp, rs, ob, oi
 
@@ -216,6 +250,74 @@ def land(rs: ReferenceState) -> None:
     """The shaped reference becomes the target itself."""
     copy_pose(rs.target, rs.ref)
     rs.ids[REF] = rs.ids[TARGET]
+
+
+@kernel
+def stop_distance(w: float, a: float, jerk: float, a_max: float) -> float:
+    """How far the fastest stop from speed ``w`` and acceleration ``a`` (along ``w``) goes.
+
+    Within ``±a_max`` and a jerk of ``±jerk`` (finite), ending at rest with
+    no acceleration: the acceleration ramps down to ``−a_p`` (``a_p ≤ a_max``),
+    stays there, and ramps back to 0 as the speed reaches 0. 0 when the speed
+    never turns forward again.
+    """
+    if w <= 0.0 and a <= 0.0:
+        return 0.0
+    j = jerk
+    if a < 0.0 and w < a * a / (2.0 * j):  # at rest before the braking eases off
+        t = (-a - math.sqrt(max(a * a - 2.0 * j * w, 0.0))) / j
+        return max(w * t + 0.5 * a * t * t + j * t * t * t / 6.0, 0.0)
+    reach = w + a * a / (2.0 * j)  # a_p² / j + a_p · hold: what the braking takes off
+    if reach <= 0.0:
+        return 0.0
+    a_p = math.sqrt(j * reach)
+    hold = 0.0
+    if a_p > a_max:
+        a_p = a_max
+        hold = (reach - a_max * a_max / j) / a_max
+    t1 = (a + a_p) / j
+    d = w * t1 + 0.5 * a * t1 * t1 - j * t1 * t1 * t1 / 6.0
+    w1 = w + a * t1 - 0.5 * j * t1 * t1
+    d += w1 * hold - 0.5 * a_p * hold * hold
+    w2 = w1 - a_p * hold
+    t3 = a_p / j
+    return d + w2 * t3 - 0.5 * a_p * t3 * t3 + j * t3 * t3 * t3 / 6.0
+
+
+@kernel
+def _can_stop(e: float, v0: float, a1: float, vt: float, h: float, a_max: float,
+              jerk: float) -> bool:  # fmt: skip
+    """Whether, after a period at acceleration ``a1``, a stop still ends at most on the target."""
+    w = v0 + a1 * h - vt  # towards the target, relative to its own motion
+    return stop_distance(w, a1, jerk, a_max) + w * h <= e - w * h
+
+
+@kernel
+def jerk_limited_speed(e: float, v0: float, a0: float, vt: float, h: float, a_max: float,
+                       jerk: float, vmax: float) -> float:  # fmt: skip
+    """This period's speed on one axis, a target ``e`` away (see the module docstring).
+
+    ``v0, a0``: the reference's speed and acceleration; ``vt``: the target's speed.
+    """
+    sg = 1.0 if e >= 0.0 else -1.0  # mirrored: the target ahead
+    e, v0, a0, vt = sg * e, sg * v0, sg * a0, sg * vt
+    jh = jerk * h
+    lo = max(a0 - jh, -a_max)
+    hi = min(a0 + jh, a_max)
+    room = vmax - v0  # the speed must still level off at v_max: v1 + a1² / (2 j) <= v_max
+    cap = 2.0 * room / (math.sqrt(h * h + 2.0 * room / jerk) + h) if room >= 0.0 else room / h
+    hi = min(hi, cap)
+    if hi <= lo or not _can_stop(e, v0, lo, vt, h, a_max, jerk):
+        return sg * (v0 + lo * h)  # brake as hard as the jerk allows
+    if not _can_stop(e, v0, hi, vt, h, a_max, jerk):
+        for _ in range(24):  # the boundary to a resolution of 2 j h / 2^24
+            mid = 0.5 * (lo + hi)
+            if _can_stop(e, v0, mid, vt, h, a_max, jerk):
+                lo = mid
+            else:
+                hi = mid
+        hi = lo
+    return sg * (v0 + hi * h)
 
 
 @kernel
@@ -255,6 +357,12 @@ def shape(
         if speed_scale <= 0.0:  # held: stop as fast as the acceleration limit allows
             va = 0.0
         va = min(max(va, ref.vel[a] - rp.dv[a]), ref.vel[a] + rp.dv[a])
+        jerk = rp.jerk[a]
+        if speed_scale > 0.0 and jerk < math.inf:
+            if va != v_land or abs(tgt.acc[a] - ref.acc[a]) > jerk * h:
+                va = jerk_limited_speed(
+                    e[a], ref.vel[a], ref.acc[a], tgt.vel[a], h, rp.dv[a] / h, jerk, vmax
+                )
         v[a] = va
         if va != v_land:
             same = False
@@ -267,11 +375,14 @@ def shape(
     # exp(v h) R would not commute with the remaining rotation, and per-axis steps then
     # feed one axis into the others (unstable beyond about 1.9 rad still to turn)
     for a in range(m):
+        if v[a] == e[a] / h:  # this axis lands: it moves on as the target does
+            ref.acc[a] = tgt.acc[a]
+            ref.vel[a] = tgt.vel[a]
+        else:
+            ref.acc[a] = (v[a] - ref.vel[a]) / h
+            ref.vel[a] = v[a]
         e[a] = v[a] * h - e[a]
     displace(task, tw, tgt.pos, tgt.rot, e, ref.pos, ref.rot)
-    for a in range(m):
-        ref.acc[a] = (v[a] - ref.vel[a]) / h
-        ref.vel[a] = v[a]
     rs.ids[REF] = new_id(rs)
     return True
 
@@ -333,10 +444,12 @@ def reference_params(task: TaskSpace, limits: ReferenceLimits | None, dt: float,
     else:
         vmax, amax, lead = limits.per_axis(task)
     dv = amax * dt
+    jerk = np.full(m, math.inf) if limits is None else limits.per_axis_jerk(task)
     return ReferenceParams(
         readonly(np.array(vmax, float)),
         readonly(dv),
         readonly(2.0 / (amax * dt**2)),
+        readonly(np.array(jerk, float)),
         readonly(np.array(lead, float)),
         readonly(np.array([dt, reflex_lead, sigma_band])),
         readonly(np.array([int(limits is not None)], np.int64)),

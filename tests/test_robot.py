@@ -271,6 +271,31 @@ def test_the_so100_is_a_known_robot_with_its_gripper_locked_and_a_position_task(
     assert st.nle[1] != pytest.approx(so100.compute(np.zeros(5), np.zeros(5)).nle[1])
 
 
+def test_the_so100_collision_geometry_is_reduced_like_the_robot():
+    # before: Pinocchio's reduction raised its bare "Several frames match the filter" (the
+    # gripper joint and link share a name), so MuJoCo had no surface for the SO-100's hand
+    so100 = sa.RobotModel.from_example_robot_data("so100")
+    geom = so100.geometry_model("collision")
+    # every body where the full model puts it, the gripper at its locked (neutral) angle
+    urdf = robot_data.urdf_path("so100")
+    full = pin.buildModelFromUrdf(str(urdf))
+    full_geom = pin.buildGeomFromUrdf(
+        full, str(urdf), pin.GeometryType.COLLISION, package_dirs=[str(robot_data.package_dir())]
+    )
+    assert geom.ngeoms == full_geom.ngeoms > 0
+    q = np.array([0.3, 1.2, -0.7, 0.4, 1.1])
+    q_full = pin.neutral(full)
+    for name, value in zip(so100.joint_names, q, strict=True):
+        q_full[full.joints[full.getJointId(name)].idx_q] = value
+    placements = {}
+    for model, g, config in ((so100.model, geom, q), (full, full_geom, q_full)):
+        data, gdata = model.createData(), pin.GeometryData(g)
+        pin.updateGeometryPlacements(model, data, g, gdata, config)
+        placements[id(g)] = {o.name: gdata.oMg[k] for k, o in enumerate(g.geometryObjects)}
+    for name, placed in placements[id(geom)].items():
+        assert placed.isApprox(placements[id(full_geom)][name], 1e-12)
+
+
 # ------------------------------------------------------------- rotor inertia (armature)
 def test_rotor_inertia_adds_to_the_mass_matrix_diagonal_in_every_part(planar):
     rotor = planar.with_armature([0.05, 0.02])

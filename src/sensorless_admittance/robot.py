@@ -682,8 +682,8 @@ class RobotModel:
                 "command line)",
                 src["urdf"],
             ) from exc
-        locked = [full.getJointId(n) for n in src.get("locked_joints", [])]
-        if locked:
+        if src.get("locked_joints"):
+            full, locked, _ = _unique_locked_names(full, list(src["locked_joints"]))
             q_ref = np.array(src["locked_configuration"])
             _, geoms = pin.buildReducedModel(full, [geom], locked, q_ref)
             geom = geoms[0]
@@ -783,6 +783,23 @@ def _reduced(full: pin.Model, locked: list[str], q_ref: np.ndarray) -> pin.Model
     fails where a link has that name too, as the SO-100's ``gripper``: such
     a joint is reduced under a name of its own, and its frame named back.)
     """
+    full, ids, renamed = _unique_locked_names(full, locked)
+    model = pin.buildReducedModel(full, ids, q_ref)
+    for k in range(len(model.frames)):
+        frame = model.frames[k]
+        if frame.name in renamed:
+            frame.name = renamed[frame.name]
+            model.frames[k] = frame
+    return model
+
+
+def _unique_locked_names(
+    full: pin.Model, locked: list[str]
+) -> tuple[pin.Model, list[int], dict[str, str]]:
+    """A copy of ``full`` whose ``locked`` joints' names no frame of another kind shares.
+
+    Returns the copy, the locked joints' ids, and the names given (new to old).
+    """
     full = pin.Model(full)
     ids = [full.getJointId(name) for name in locked]
     renamed = {}
@@ -796,13 +813,7 @@ def _reduced(full: pin.Model, locked: list[str], q_ref: np.ndarray) -> pin.Model
                     frame.name = unique
                     full.frames[k] = frame
             renamed[unique] = name
-    model = pin.buildReducedModel(full, ids, q_ref)
-    for k in range(len(model.frames)):
-        frame = model.frames[k]
-        if frame.name in renamed:
-            frame.name = renamed[frame.name]
-            model.frames[k] = frame
-    return model
+    return full, ids, renamed
 
 
 _UNBOUNDED = {

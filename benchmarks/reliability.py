@@ -251,6 +251,53 @@ def short_move(offset: list[float]) -> Callable[[], str]:
     return case
 
 
+def arm(name: str) -> tuple[sa.RobotModel, np.ndarray]:
+    """A shipped arm at its start pose, or a UR10 / UR3 of example-robot-data (held out)."""
+    if name in ("ur10", "ur3"):
+        folder = sa.robot_data.package_dir() / "example-robot-data" / "robots"
+        urdf = folder / "ur_description" / "urdf" / f"{name}_robot.urdf"
+        return sa.RobotModel.from_urdf(urdf, "tool0"), scenarios.UR5_Q0.copy()
+    robot = panda() if name == "panda" else sa.RobotModel.from_example_robot_data(name)
+    return robot, scenarios.START[name].copy()
+
+
+def touch(name: str, stiffness: float) -> Callable[[], str]:
+    """The presets bring the hand down at 20 mm/s onto a surface 10 mm below, 20 mm past it."""
+
+    def case() -> str:
+        robot, q0 = arm(name)
+        extra = (
+            {"null_damping": scenarios.DEMO[name]["null_damping"]} if name in scenarios.DEMO else {}
+        )
+        ctrl = scenarios.default_controller(robot, momentum_gain=scenarios.MOMENTUM_GAIN,
+                                            damping_ratio=scenarios.PANDA_DAMPING_RATIO,
+                                            **extra)  # fmt: skip
+        p0 = robot.compute(q0, np.zeros(robot.nv)).position
+        surface = sa.simulation.SpringDamperPlane(p0 - [0, 0, 0.01], [0, 0, 1.0],
+                                                  stiffness=stiffness, damping=300.0)  # fmt: skip
+
+        rest = np.zeros(robot.task.dim - 3)
+
+        def reference(t):
+            z = -min(0.02 * max(t - 0.05, 0.0), 0.03)
+            down = -0.02 if 0.05 < t < 1.55 else 0.0
+            return {"position": p0 + [0.0, 0.0, z], "velocity": np.r_[0, 0, down, rest]}
+
+        sim = sa.simulation.Simulator(ctrl, surface, divergence=None)
+        sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+        log = sim.run(3.0, q0, reference=reference)
+        force = log.wrench[:, 2]
+        down = np.flatnonzero(force > 0.5)
+        if down.size == 0:
+            return "never touched"
+        lost = int(np.sum(force[down[0] :] < 1e-6))
+        return (f"contact lost {lost} ms after touch-down; reflex "
+                f"{ms(first(log, sa.Status.COLLISION))}; FAULT {ms(first(log, sa.Status.FAULT))}; "
+                f"force at 3 s {force[-1]:.1f} N")  # fmt: skip
+
+    return case
+
+
 def identify_sigmoid() -> str:
     robot = scenarios.planar_robot()
     t = np.arange(3000) * 1e-3
@@ -278,6 +325,11 @@ CASES: dict[str, Callable[[], str]] = {
     "identify, sigmoid, no payload": identify_sigmoid,
     "1 mm move from home": short_move([0.001, 0.0, 0.0]),
     "4.6 cm move from home": short_move([-0.0016, 0.0433, -0.0148]),
+    **{
+        f"{name} onto a 1e{int(np.log10(k))} N/m surface at 20 mm/s": touch(name, k)
+        for name in ("panda", "ur5", "ur10", "ur3", "kinova", "so100")
+        for k in (1e5, 1e6)
+    },
 }
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import sensorless_admittance as sa
@@ -16,14 +17,41 @@ def test_thresholds_default_to_frankas(panda, planar):
     assert det.check(np.r_[20.5, np.zeros(6)], np.zeros(6)) == (True, False)  # joint 1 contact
     assert det.check(np.zeros(7), np.r_[0, 0, 41.0, 0, 0, 0]) == (True, True)  # 41 N > 2 x 20
     assert det.check(np.zeros(7), np.r_[0, 0, 0, 0, 0, 30.0]) == (True, False)  # 30 > 25 N·m
-    two = sa.detection.CollisionDetector(planar, sa.CollisionThresholds())
-    assert two.check(np.array([1e3, 1e3]), np.zeros(2)) == (False, False)  # no joint levels
     with pytest.raises(sa.exceptions.ParameterError):
         sa.detection.CollisionDetector(
             planar, sa.CollisionThresholds(joint_contact=(1.0, 2.0, 3.0))
         )
     with pytest.raises(sa.exceptions.ParameterError):
         sa.CollisionThresholds(collision_factor=1.0)
+
+
+def test_default_levels_scale_with_the_arms_effort_limits(planar):
+    # before: every arm had the Panda's 20 N / 25 N·m, and an arm of other than seven joints
+    # no joint levels at all (a UR5 pressed by 100 N at its wrist: nothing per joint)
+    ur5 = scenarios.ur5_robot()  # 150 x 3, 28 x 3 N·m: s = 534 / 384
+    levels = sa.CollisionThresholds().for_robot(ur5)
+    np.testing.assert_allclose(levels.joint_contact, np.array([150.0] * 3 + [28.0] * 3) * 20 / 87)
+    assert levels.force_contact == pytest.approx(20.0 * 534 / 384)  # 27.8 N
+    assert levels.torque_contact == pytest.approx(25.0 * 534 / 384)  # 34.8 N·m
+    det = sa.detection.CollisionDetector(ur5, sa.CollisionThresholds())
+    assert det.check(np.zeros(6), np.r_[0, 0, 27.0, 0, 0, 0]) == (False, False)
+    assert det.check(np.zeros(6), np.r_[0, 0, 56.0, 0, 0, 0]) == (True, True)  # 2 x 27.8
+    assert det.check(np.r_[0, 0, 0, 7.0, 0, 0], np.zeros(6)) == (True, False)  # 6.4 N·m wrist
+    so100 = sa.RobotModel.from_example_robot_data("so100")  # 5 x 35 N·m in its file
+    light = sa.CollisionThresholds().for_robot(so100)
+    assert light.force_contact == 20.0 and light.torque_contact == 25.0  # not below Franka's
+    np.testing.assert_allclose(light.joint_contact, 35.0 * 20 / 87)  # 8.0 N·m
+    # a level given is kept; one left None is the arm's
+    mixed = sa.CollisionThresholds(force_contact=5.0).for_robot(ur5)
+    assert mixed.force_contact == 5.0 and mixed.torque_contact == pytest.approx(25 * 534 / 384)
+    # no finite effort limits: the Franka's task levels, no joint levels
+    model = pin.Model(planar.model)
+    model.effortLimit = np.zeros(2)
+    unrated = sa.RobotModel(model, planar.ee_frame, planar.axes)
+    bare = sa.CollisionThresholds().for_robot(unrated)
+    assert bare.force_contact == 20.0 and bare.joint_contact == (np.inf, np.inf)
+    with pytest.raises(sa.exceptions.ParameterError):
+        sa.CollisionThresholds(force_contact=0.0)
 
 
 def _push(force, seconds=1.5, deadband=None):

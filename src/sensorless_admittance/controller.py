@@ -151,7 +151,7 @@ class AdmittanceController:
             switches the guard off.
         collision_thresholds: Contact (flag) and collision (reflex) levels on
             the force estimate (:class:`~sensorless_admittance.CollisionThresholds`,
-            Franka's by default); ``None`` switches detection off. A collision
+            Franka's scaled to the arm by default); ``None`` switches detection off. A collision
             stops the task where the hand is caught (the reference goes there
             and stays, whatever :meth:`set_reference` asks) until
             :meth:`resume`; the hand stays compliant.

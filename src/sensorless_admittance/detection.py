@@ -7,16 +7,27 @@ stops the admittance motion and holds the arm where it is
 the external-torque estimate and per task axis on the wrench estimate, both as
 the admittance sees them (after :meth:`~sensorless_admittance.AdmittanceController.tare`).
 
-The defaults are Franka's (libfranka's ``setCollisionBehavior`` in its
-examples): 20, 20, 18, 18, 16, 14, 12 N·m per joint (for a seven-joint arm;
-none otherwise) and 20 N / 25 N·m per task axis, for contact. Franka's examples
-use the same values for both levels; here the collision level defaults to twice
-the contact level, so a contact is flagged before the reflex acts.
+The default levels are Franka's, scaled to the arm. On a Franka (libfranka's
+``setCollisionBehavior`` in its examples): 20, 20, 18, 18, 16, 14, 12 N·m per
+joint and 20 N / 25 N·m per task axis, for contact. Any other arm gets
+``20/87`` of each joint's effort limit (Franka's share on its four big joints)
+and 20 N / 25 N·m times ``s = max(1, Σ τ_max / 384 N·m)``, its joints' effort
+limits summed over the Franka's: motors are sized for the arm's own weight and
+payload, so a heavier, stronger arm (a UR5: s = 1.39, a UR10: 2.5) reads larger
+forces at a touch and is built to take them (at the Franka's 40 N a UR10 touching
+a surface at 20 mm/s was stopped by its reflex). The task levels are not scaled
+below the Franka's: the presets press 20 N whatever the arm, and a lighter arm's
+touch-down on them reads more than that (the SO-100's demo: 19 N, against 18 N
+scaled to its file's effort limits). An arm without finite, positive effort
+limits keeps the Franka's task levels and has no joint levels. Franka's examples use the same
+values for both levels; here the collision level defaults to twice the contact
+level, so a contact is flagged before the reflex acts.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -27,7 +38,9 @@ from .exceptions import ParameterError
 from .robot import RobotModel
 
 __all__ = [
+    "FRANKA_EFFORT_LIMITS",
     "FRANKA_JOINT_THRESHOLDS",
+    "JOINT_SHARE",
     "CollisionDetector",
     "CollisionThresholds",
     "DetectorParams",
@@ -37,34 +50,70 @@ __all__ = [
 FRANKA_JOINT_THRESHOLDS = (20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0)
 """Franka's default joint torque thresholds [N·m], joints 1 to 7."""
 
+FRANKA_EFFORT_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+"""A Franka's joint torque limits [N·m]: what the default levels are scaled from."""
+
+JOINT_SHARE = 20.0 / 87.0
+"""The share of a joint's effort limit that is its default contact level (not a Franka)."""
+
 
 @dataclass(frozen=True)
 class CollisionThresholds:
     """Contact and collision thresholds on the force estimate.
 
+    A level left ``None`` is the arm's default (see the module docstring;
+    :meth:`for_robot` gives the numbers).
+
     Attributes:
-        joint_contact: Per joint [N·m]; ``None``: Franka's for a seven-joint
-            arm, none for other arms.
-        force_contact: Per translational task axis [N].
-        torque_contact: Per rotational task axis [N·m].
+        joint_contact: Per joint [N·m]; ``None``: Franka's on a Franka,
+            ``JOINT_SHARE`` of each effort limit on another arm.
+        force_contact: Per translational task axis [N]; ``None``: 20 N · s (``s ≥ 1``).
+        torque_contact: Per rotational task axis [N·m]; ``None``: 25 N·m · s.
         collision_factor: Collision level as a multiple of the contact level
             (> 1; ``inf``: contact flags only, no reflex).
     """
 
     joint_contact: tuple[float, ...] | None = None
-    force_contact: float = 20.0
-    torque_contact: float = 25.0
+    force_contact: float | None = None
+    torque_contact: float | None = None
     collision_factor: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("force_contact", "torque_contact"):
             value = getattr(self, name)
+            if value is None:
+                continue
             if not (isinstance(value, (int, float)) and value > 0):
-                raise ParameterError(name, value, "positive")
+                raise ParameterError(name, value, "positive, or None for the arm's default")
         if not self.collision_factor > 1.0:
             raise ParameterError("collision_factor", self.collision_factor, "greater than 1")
         if self.joint_contact is not None and not all(t > 0 for t in self.joint_contact):
             raise ParameterError("joint_contact", self.joint_contact, "positive per joint")
+
+    def for_robot(self, robot: RobotModel) -> CollisionThresholds:
+        """These thresholds with every level left ``None`` set to ``robot``'s default.
+
+        Raises:
+            ParameterError: ``joint_contact`` does not have one level per joint.
+        """
+        effort = robot.effort_limits
+        rated = bool(np.all(np.isfinite(effort)) and np.all(effort > 0.0))
+        scale = max(1.0, float(effort.sum()) / sum(FRANKA_EFFORT_LIMITS)) if rated else 1.0
+        joint = self.joint_contact
+        if joint is None:
+            franka = effort.shape == (7,) and np.array_equal(effort, FRANKA_EFFORT_LIMITS)
+            if franka:
+                joint = FRANKA_JOINT_THRESHOLDS
+            else:
+                joint = tuple(JOINT_SHARE * effort) if rated else (math.inf,) * robot.nv
+        elif len(joint) != robot.nv:
+            raise ParameterError("joint_contact", joint, f"{robot.nv} values")
+        return replace(
+            self,
+            joint_contact=tuple(float(t) for t in joint),
+            force_contact=20.0 * scale if self.force_contact is None else self.force_contact,
+            torque_contact=25.0 * scale if self.torque_contact is None else self.torque_contact,
+        )
 
 
 class DetectorParams(NamedTuple):
@@ -120,15 +169,11 @@ class CollisionDetector:
     """
 
     def __init__(self, robot: RobotModel, thresholds: CollisionThresholds):
-        n = robot.nv
-        if thresholds.joint_contact is None:
-            joint = np.array(FRANKA_JOINT_THRESHOLDS) if n == 7 else np.full(n, np.inf)
-        else:
-            joint = np.asarray(thresholds.joint_contact, dtype=float)
-            if joint.shape != (n,):
-                raise ParameterError("joint_contact", thresholds.joint_contact, f"{n} values")
-        axis = np.where(robot.task.rows < 3, thresholds.force_contact, thresholds.torque_contact)
-        factor = thresholds.collision_factor
+        levels = thresholds.for_robot(robot)
+        joint = np.asarray(levels.joint_contact, dtype=float)
+        force, torque = float(levels.force_contact or 0.0), float(levels.torque_contact or 0.0)
+        axis = np.where(robot.task.rows < 3, force, torque)
+        factor = levels.collision_factor
         self.params = DetectorParams(
             readonly(joint),
             readonly(joint * factor),
@@ -136,11 +181,11 @@ class CollisionDetector:
             readonly(axis * factor),
             readonly(np.ones(1, np.int64)),
         )
-        self._thresholds = thresholds
+        self._thresholds = levels
 
     @property
     def thresholds(self) -> CollisionThresholds:
-        """The thresholds."""
+        """The thresholds, every level set (:meth:`CollisionThresholds.for_robot`)."""
         return self._thresholds
 
     def check(self, torque: np.ndarray, wrench: np.ndarray) -> tuple[bool, bool]:

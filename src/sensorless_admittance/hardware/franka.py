@@ -259,9 +259,11 @@ class Franka:
         )
 
     def _configure(self, robot: Any) -> None:
-        th = self.thresholds
+        th = self.thresholds  # a level left None: Franka's own
         joint = np.array(th.joint_contact or FRANKA_JOINT_THRESHOLDS, float)
-        force = np.array([th.force_contact] * 3 + [th.torque_contact] * 3, float)
+        force_level = 20.0 if th.force_contact is None else th.force_contact
+        torque_level = 25.0 if th.torque_contact is None else th.torque_contact
+        force = np.array([force_level] * 3 + [torque_level] * 3, float)
         factor = th.collision_factor
         robot.set_collision_behavior(
             joint.tolist(),

@@ -335,8 +335,8 @@ def stabilizer(**settings):
 
 def prime(cs, octaves, touched, wrench):
     cs.state.last[:] = cs.state.mean[:] = wrench
-    cs.state.scalars[:] = [0.0, octaves, 0.0, 0.0]
-    cs.state.flags[:] = [touched, 1, 1, 1]  # rising
+    cs.state.scalars[:] = [0.0, octaves, 0.0, 0.0, 0.0, 0.0, 0.0]
+    cs.state.flags[:] = [touched, 1, 1, 1, 0]  # rising
 
 
 def test_stabilizer_ignores_a_constant_wrench():
@@ -378,6 +378,41 @@ def test_stabilizer_an_oscillation_on_one_axis_after_a_push_on_another_is_damped
     swing = 10.0 * np.sin(2 * np.pi * 20.0 * t)  # then z oscillates
     factors = [cs.update(np.array([20.0, 0.0, f]), Z3) for f in swing]
     assert factors[-1] == 2.0
+
+
+@pytest.mark.parametrize("decay", [1.0, 1.05, 0.6])
+def test_stabilizer_an_oscillation_that_goes_on_at_max_factor_is_a_limit_cycle(decay):
+    # before: "a contact still unstable at max_factor is not made stable", and nothing said
+    # so; friction the model lacked drove the Panda at rest into one that went on to 25 rad/s
+    cs = stabilizer(limit_swings=6)
+    cs.update(Z3, Z3)
+    t = np.arange(600) * H
+    half = np.floor(t * 40.0)  # the half-cycles of 20 Hz
+    swing = 10.0 * decay**half * np.sin(2 * np.pi * 20.0 * t)  # steady, growing, dying out
+    flagged, factors = [], []
+    for f in swing:
+        factors.append(cs.update(np.array([f, 0.0, 0.0]), Z3))
+        flagged.append(cs.limit_cycle)
+    if decay >= 1.0:
+        # raised from the third swing (~50 ms), at max_factor from ~80 ms; then six swings
+        # at the top, a half-cycle (25 ms) apart: 0.2 s (measured: 0.200 s)
+        k = flagged.index(True)
+        assert 0.19 < t[k] < 0.25
+        assert all(flagged[k:])  # it stays, until reset
+        cs.reset()
+        assert not cs.limit_cycle
+    else:  # a ring after an impact dies out: damped as ever, never a limit cycle
+        assert max(factors) == 2.0 and not any(flagged)
+
+
+def test_stabilizer_limit_swings_zero_never_calls_it_a_limit_cycle():
+    cs = stabilizer(limit_swings=0)
+    cs.update(Z3, Z3)
+    for f in 10.0 * np.sin(2 * np.pi * 20.0 * np.arange(1000) * H):
+        cs.update(np.array([f, 0.0, 0.0]), Z3)
+    assert cs.factor == 2.0 and not cs.limit_cycle
+    with pytest.raises(sa.exceptions.ParameterError, match="limit_swings"):
+        stability.ContactStability(limit_swings=-1)
 
 
 def test_stabilizer_a_touch_down_soon_after_a_push_raises_at_once():

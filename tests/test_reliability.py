@@ -365,3 +365,76 @@ def test_a_reference_left_as_it_is_during_a_takeover_is_no_target_given(panda):
         seen |= int(ctrl.status)
     assert not seen & sa.Status.FAULT
     assert np.linalg.norm(arm.truth().position - target) < 1e-6
+
+
+# ------------------------------------------------------- friction the model lacks, at rest
+def _at_rest_with_stribeck(panda, ratio, seconds):
+    """The presets hold home with 20-bit encoders; the plant has Stribeck friction."""
+    coulomb = sa.friction.panda_friction().torque(np.ones(7))  # Gaz et al. at 1 rad/s
+    friction = sa.friction.StribeckFriction(
+        static=ratio * coulomb, coulomb=coulomb, stribeck_velocity=0.05, velocity_scale=0.01
+    )
+    sim = sa.simulation.Simulator(
+        scenarios.panda_controller(panda), plant=panda.with_friction(friction), divergence=None,
+        encoder_resolution=2 * np.pi / 2**20,
+    )  # fmt: skip
+    return sim.run(seconds, Q0)
+
+
+def test_a_limit_cycle_at_rest_from_friction_the_model_lacks_is_caught_and_stopped(panda):
+    # before: with static friction twice its Coulomb level the arm at rest self-oscillated
+    # from 1.0 s, nothing caught it until the samples were rejected at 2.3 s, by then with
+    # joints at 25 rad/s (ten times their limits) and the hand 231 mm about
+    log = _at_rest_with_stribeck(panda, 2.0, 3.0)
+    fault = np.flatnonzero(log.flagged(sa.Status.FAULT))
+    assert fault.size and log.flagged(sa.Status.LIMIT_CYCLE)[fault[0]]
+    assert log.t[fault[0]] < 1.5  # [s] (measured: 1.063 s)
+    assert np.abs(log.v).max() < 0.05 * panda.velocity_limits.min()  # (measured: 0.024 rad/s)
+    travel = np.linalg.norm(log.position - log.position[0], axis=1).max()
+    assert travel < 1e-3  # [m], then the controlled stop (measured: 0.1 mm)
+
+
+def test_friction_the_damping_holds_leaves_the_arm_still(panda):
+    log = _at_rest_with_stribeck(panda, 1.5, 3.0)  # static 1.5 x Coulomb: stable
+    assert not log.flagged(sa.Status.FAULT).any()
+    assert np.abs(log.v).max() < 0.02  # [rad/s] (measured: 0.008)
+    assert np.ptp(log.position, axis=0).max() < 1e-4  # [m] (measured: 0.02 mm)
+
+
+def test_stribeck_friction_is_its_formula_and_refuses_a_coulomb_above_static():
+    f = sa.friction.StribeckFriction(static=2.0, coulomb=1.0, viscous=0.1, stribeck_velocity=0.05,
+                                     velocity_scale=0.01, nv=1)  # fmt: skip
+    v = np.array([-0.3, -0.05, 0.0, 0.01, 0.05, 0.3])
+    expected = (1.0 + np.exp(-((v / 0.05) ** 2))) * np.tanh(v / 0.01) + 0.1 * v
+    np.testing.assert_allclose(f.torque(v), expected, rtol=1e-14)
+    h = 1e-7  # the derivative against central differences
+    np.testing.assert_allclose(f.derivative(v), (f.torque(v + h) - f.torque(v - h)) / (2 * h),
+                               rtol=1e-6, atol=1e-6)  # fmt: skip
+    assert f.derivative(np.array([0.04]))[0] < 0.0  # the falling (Stribeck) stretch
+    assert sa.friction.friction_from_dict(f.to_dict()) == f
+    with pytest.raises(sa.exceptions.ParameterError, match="coulomb"):
+        sa.friction.StribeckFriction(static=1.0, coulomb=2.0, nv=1)
+
+
+def test_an_arm_running_past_its_velocity_limits_is_a_fault(panda):
+    # static friction three times its Coulomb level: the oscillation grows within a few
+    # cycles, faster than the force estimate's band shows it; before: LIMIT_CYCLE only at
+    # 1.02 s, with joints at 12 rad/s (five times their limits)
+    log = _at_rest_with_stribeck(panda, 3.0, 1.5)
+    fault = np.flatnonzero(log.flagged(sa.Status.FAULT))
+    assert fault.size and log.flagged(sa.Status.OVERSPEED)[fault[0]]
+    assert log.t[fault[0]] < 1.0  # [s] (measured: 0.857 s)
+    before = np.abs(log.v[: fault[0] + 1]) / panda.velocity_limits
+    assert before.max() < 1.5  # the guard holds 90 %: 110 % for 5 periods (measured: 1.35)
+
+
+def test_out_of_control_counts_periods_past_the_speed_in_a_row(panda):
+    sup = sa.supervision.MeasurementSupervisor(panda, 1e-3)
+    np.testing.assert_allclose(sup.params.fast, 1.1 * panda.velocity_limits)
+    fast = 1.2 * panda.velocity_limits * np.eye(7)[3]  # joint 4 at 120 %
+    for _ in range(4):
+        assert not sa.supervision.out_of_control(sup.params, sup.state, fast)
+    assert not sa.supervision.out_of_control(sup.params, sup.state, np.zeros(7))  # a gap
+    assert [sa.supervision.out_of_control(sup.params, sup.state, fast) for _ in range(5)] == [
+        False, False, False, False, True,
+    ]  # fmt: skip

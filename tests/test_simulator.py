@@ -130,14 +130,18 @@ def test_divergence_is_caught_with_what_when_and_a_hint(planar):
     assert isinstance(err.log, sa.simulation.SimulationLog) and err.log.t[-1] == pytest.approx(
         err.time
     )
-    # the same arm falling, with the default bounds: saturated for more than 0.5 s
+    # the same arm falling, with the default bounds: its elbow passes 110 % of its 10 rad/s
+    # (a FAULT, OVERSPEED), and the controlled stop cannot hold it either: the hand leaves
+    # its command (before OVERSPEED: stopped as saturated for 0.5 s, at 0.5 s)
     weak2 = sa.AdmittanceController(
         planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3, torque_limits=1.0,
         **scenarios.PAPER_GAINS,
     )  # fmt: skip
-    with pytest.raises(sa.exceptions.DivergenceError, match="saturated") as info:
+    with pytest.raises(sa.exceptions.DivergenceError, match="commanded position") as info:
         sa.simulation.Simulator(weak2).run(2.0, q0)
-    assert info.value.quantity == "torque saturation" and 0.5 < info.value.time < 0.52
+    assert info.value.quantity == "tracking error" and info.value.time < 0.5
+    fault = np.flatnonzero(info.value.log.flagged(sa.Status.FAULT))
+    assert fault.size and info.value.log.flagged(sa.Status.OVERSPEED)[fault[0]]
     # without the reference's lead limit the command runs away from the falling hand
     weak3 = sa.AdmittanceController(
         planar, sa.NonlinearObserver(planar, 100.0), dt=1e-3, torque_limits=1.0,

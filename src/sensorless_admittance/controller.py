@@ -852,7 +852,7 @@ class AdmittanceController:
         """
         est = self._observer.reset(q, v)
         s = self._s
-        s.ss.rejections[0] = 0
+        s.ss.rejections[0] = s.ss.too_fast[0] = 0
         s.ss.q_raw[:] = q
         s.ctl.status[0] = 0
         s.ts.torque_mean[:] = est.torque

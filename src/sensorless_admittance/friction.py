@@ -12,6 +12,10 @@ is per joint, smooth (so observers and RK4 integrate it) and immutable.
 - :class:`ViscousCoulomb`: ``τ_f = b q̇ + c tanh(q̇ / v_s) + o``.
 - :class:`DryFriction`: static friction that holds a joint at rest, for plants
   (the plant integrates the stick-slip exactly; as a model term it is smooth).
+- :class:`StribeckFriction`: ``τ_f = (τ_c + (τ_s − τ_c) exp(−(q̇/v_st)²))
+  tanh(q̇ / v_s) + b q̇``, the friction falling from its static to its Coulomb
+  level as the joint speeds up (Stribeck): a negative slope that feeds a
+  limit cycle at low speed, for plants.
 - :class:`SigmoidFriction`: Gaz, Cognetti, Oliva, Robuffo Giordano and De Luca,
   "Dynamic identification of the Franka Emika Panda robot with retrieval of
   feasible parameters using penalty-based optimization", RA-L 2019:
@@ -40,6 +44,7 @@ __all__ = [
     "Friction",
     "FrictionParams",
     "SigmoidFriction",
+    "StribeckFriction",
     "ViscousCoulomb",
     "friction_from_dict",
     "panda_friction",
@@ -437,6 +442,83 @@ class DryFriction(Friction):
         return f"DryFriction(static={self._s.tolist()}, coulomb={self._c.tolist()})"
 
 
+class StribeckFriction(Friction):
+    """Friction that falls from a static to a Coulomb level with speed (Stribeck), smooth.
+
+    ``τ_f = (τ_c + (τ_s − τ_c) exp(−(q̇ / v_st)²)) tanh(q̇ / v_s) + b q̇``: up to
+    ``τ_s`` within ``v_s`` of rest, down towards ``τ_c`` past ``v_st`` (a negative
+    slope in between, where a joint slowed by it is pulled on), then viscous.
+    Smooth, so the plant integrates it as any (in Python: it has no compiled
+    form); as a controller's model term it stands for friction the model
+    knows, rarely the case.
+
+    Args:
+        static: ``τ_s`` [N·m], per joint or scalar (with ``nv``).
+        coulomb: ``τ_c`` [N·m] (at most ``static``).
+        viscous: ``b`` [N·m·s/rad].
+        stribeck_velocity: ``v_st`` [rad/s].
+        velocity_scale: ``v_s`` [rad/s], the width of the sign change at rest.
+        nv: Number of joints when every parameter is a scalar.
+    """
+
+    def __init__(
+        self,
+        static: ArrayLike,
+        coulomb: ArrayLike,
+        viscous: ArrayLike = 0.0,
+        stribeck_velocity: float = 0.02,
+        velocity_scale: float = 1e-3,
+        nv: int | None = None,
+    ):
+        if nv is None:
+            sizes = [np.size(p) for p in (static, coulomb, viscous) if np.ndim(p) == 1]
+            if not sizes:
+                raise ParameterError("nv", nv, "given when every parameter is a scalar")
+            nv = int(sizes[0])
+        self._s = _per_joint(static, nv, "static", positive=True)
+        self._c = _per_joint(coulomb, nv, "coulomb", positive=True)
+        if np.any(self._c > self._s):
+            raise ParameterError("coulomb", coulomb, "at most the static level per joint")
+        self._b = _per_joint(viscous, nv, "viscous", positive=True)
+        for name, value in (("stribeck_velocity", stribeck_velocity),
+                            ("velocity_scale", velocity_scale)):  # fmt: skip
+            if not np.isfinite(float(value)) or float(value) <= 0:
+                raise ParameterError(name, value, "positive [rad/s]")
+        self._v_st, self._vs = float(stribeck_velocity), float(velocity_scale)
+
+    @property
+    def nv(self) -> int:
+        """Number of joints."""
+        return int(self._s.size)
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """``(τ_c + (τ_s − τ_c) exp(−(q̇/v_st)²)) tanh(q̇ / v_s) + b q̇`` [N·m]."""
+        level = self._c + (self._s - self._c) * np.exp(-((v / self._v_st) ** 2))
+        return level * np.tanh(v / self._vs) + self._b * v
+
+    def derivative(self, v: np.ndarray) -> np.ndarray:
+        """Of :meth:`torque` [N·m·s/rad] (negative on the Stribeck slope)."""
+        bump = np.exp(-((v / self._v_st) ** 2))
+        level = self._c + (self._s - self._c) * bump
+        t = np.tanh(v / self._vs)
+        slope = -2.0 * v / self._v_st**2 * (self._s - self._c) * bump
+        return slope * t + level * (1.0 - t * t) / self._vs + self._b
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as plain lists."""
+        return {
+            "model": "stribeck",
+            "static": self._s.tolist(),
+            "coulomb": self._c.tolist(),
+            "viscous": self._b.tolist(),
+            "stribeck_velocity": self._v_st,
+            "velocity_scale": self._vs,
+        }
+
+    def __repr__(self) -> str:
+        return f"StribeckFriction(static={self._s.tolist()}, coulomb={self._c.tolist()})"
+
+
 def friction_from_dict(params: dict[str, Any]) -> Friction:
     """The friction model a :meth:`Friction.to_dict` describes."""
     if not isinstance(params, dict) or "model" not in params:
@@ -450,9 +532,13 @@ def friction_from_dict(params: dict[str, Any]) -> Friction:
             return SigmoidFriction(**args)
         if kind == "dry":
             return DryFriction(**args, nv=len(args["static"]))
+        if kind == "stribeck":
+            return StribeckFriction(**args, nv=len(args["static"]))
     except (TypeError, KeyError) as exc:
         raise ParameterError("friction", params, f"the parameters of {kind!r}: {exc}") from exc
-    raise ParameterError("friction model", kind, '"viscous_coulomb", "sigmoid" or "dry"')
+    raise ParameterError(
+        "friction model", kind, '"viscous_coulomb", "sigmoid", "dry" or "stribeck"'
+    )
 
 
 def panda_friction() -> SigmoidFriction:

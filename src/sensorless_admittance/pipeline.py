@@ -81,7 +81,9 @@ from .status import (
     DAMPING_RAISED,
     FAULT,
     JOINT_LIMIT,
+    LIMIT_CYCLE,
     NEAR_SINGULAR,
+    OVERSPEED,
     PERIOD,
     REFERENCE_SATURATED,
     SAMPLE_FROZEN,
@@ -89,7 +91,14 @@ from .status import (
     TAKEOVER,
     WEIGHT_HELD,
 )
-from .supervision import FROZEN, SupervisorParams, SupervisorState, supervise, supervisor_views
+from .supervision import (
+    FROZEN,
+    SupervisorParams,
+    SupervisorState,
+    out_of_control,
+    supervise,
+    supervisor_views,
+)
 from .tare import (
     NEW_WEIGHT,
     TareParams,
@@ -228,7 +237,7 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
     faulted = ctl.status[0] & FAULT
     if faulted:
         # why; the limits' bits are the step's
-        ctl.status[0] &= FAULT | SAMPLE_REJECTED | SAMPLE_FROZEN | PERIOD
+        ctl.status[0] &= FAULT | SAMPLE_REJECTED | SAMPLE_FROZEN | PERIOD | LIMIT_CYCLE | OVERSPEED
         total = 0.0
         for j in range(q.size):
             total += q[j]
@@ -251,6 +260,10 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
     q_used = ss.q_used
     observer_update(op, os, q_used, ctl.acc, ds.v, est.dist)
     copy(q_used, ds.q)
+    if not faulted and out_of_control(s.sp, ss, ds.v):
+        ctl.status[0] |= FAULT | OVERSPEED
+        hold_disturbance(s)
+        return STOP
     return STOP if faulted else GO
 
 
@@ -390,6 +403,12 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
     # contact stability: the damping's level
     if s.stp.on[0]:
         factor = stabilize(s.stp, s.sts, ctl.wrench, ctl.hand)
+        if s.sts.flags[4]:  # oscillating on at the most damping: a limit cycle, stop
+            status[0] |= FAULT | LIMIT_CYCLE
+            hold_disturbance(s)
+            brake(s.lp, ctl, s.ist, ds, dw, ctl.fault_dist, False)
+            copy(ctl.tau, out)
+            return
         if factor != ar.asked[0]:
             ar.asked[0] = factor
             ar.level[0] = level_of(factor)

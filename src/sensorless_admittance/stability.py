@@ -36,8 +36,14 @@ What it guarantees: the damping is never below the user's; it rises whenever
 the band-passed force estimate exceeds the threshold, until it no longer does
 or the factor reaches ``max_factor``; it does not fall while in a contact it
 touched down on; it is the user's again ``quiet + release · log2(factor)``
-seconds after the contact ends, or after the excess ends otherwise. A
-contact still unstable at ``max_factor`` is not made stable.
+seconds after the contact ends, or after the excess ends otherwise. An
+oscillation that goes on at ``max_factor`` (``limit_swings`` more swings past
+the threshold, none of them below half the first one's peak: a ring after an
+impact dies out, a limit cycle does not) is a limit cycle the damping does not stop: the controller
+reports it (``Status.LIMIT_CYCLE``) with a fault, and its controlled stop
+(friction the model lacks, Stribeck's falling at low speed, drives an arm
+at rest into one: without this it went on until the joints passed their
+velocity limits several times over).
 
 What it costs: in contact after a touch-down, and for about 0.5 s after an
 oscillation, the hand responds to force up to ``max_factor`` times more
@@ -91,6 +97,9 @@ class ContactStability:
             push on an arm at rest, or moving away) it comes down after
             ``quiet`` seconds without excess, in contact or not.
         lever: Length that turns the force levels into moment levels [m].
+        limit_swings: Swings past the threshold at ``max_factor``, each peaking at
+            least half as high as the first, that make a limit cycle: a fault
+            (``Status.LIMIT_CYCLE``); 0: never.
     """
 
     threshold: float = 1.0
@@ -102,6 +111,7 @@ class ContactStability:
     contact_force: float = 1.0
     approach_speed: float = 0.005
     lever: float = 0.1
+    limit_swings: int = 6
 
     def __post_init__(self) -> None:
         positive_real(self.threshold, "threshold")
@@ -116,16 +126,20 @@ class ContactStability:
             raise ParameterError("band", self.band, "0 < low < high [Hz]")
         if not np.isfinite(self.max_factor) or self.max_factor < 1.0:
             raise ParameterError("max_factor", self.max_factor, "finite and >= 1")
+        swings = self.limit_swings
+        if isinstance(swings, bool) or not isinstance(swings, int) or swings < 0:
+            raise ParameterError("limit_swings", swings, "a whole number >= 0 (0: never)")
 
 
 class StabilizerParams(NamedTuple):
     """The mechanism per period.
 
     Attributes:
-        s: ``[hp, lp, release, grow, top, contact², mean gain, approach, quiet, dt]`` (10,):
-            the high-pass and low-pass coefficients, the octaves per period down and
-            (times ``log2`` of the excess) up, ``log2(max_factor)``, the contact level
-            squared, the mean's gain, the approach speed, ``quiet`` [s], the period [s].
+        s: ``[hp, lp, release, grow, top, contact², mean gain, approach, quiet, dt,
+            limit swings]`` (11,): the high-pass and low-pass coefficients, the octaves
+            per period down and (times ``log2`` of the excess) up, ``log2(max_factor)``,
+            the contact level squared, the mean's gain, the approach speed, ``quiet``
+            [s], the period [s], the swings at the top that make a limit cycle (0: off).
         weight: ``1 / level`` per task axis (m,).
         linear: 1 on the translational axes (m,).
         on: (1,) (int): 0 when the mechanism is off.
@@ -143,8 +157,9 @@ class StabilizerState(NamedTuple):
     Attributes: the filters' ``last``, ``high``, ``band`` and ``mean`` (m,);
     ``swing``, per axis the way it last swung past the threshold times the swings so
     far (0: none) (m,);
-    ``scalars = [envelope, octaves, quiet time, time since a swing]`` (4,);
-    ``flags = [touched down, primed, rising allowed, swings recorded]`` (4,) (int).
+    ``scalars = [envelope, octaves, quiet time, time since a swing, swings at the top,
+    this half-cycle's peak, the first counted one's]`` (7,); ``flags = [touched down,
+    primed, rising allowed, swings recorded, limit cycle]`` (5,) (int).
     """
 
     last: np.ndarray
@@ -161,7 +176,7 @@ def stabilizer_views(
     B: np.ndarray, ints: np.ndarray, ob: int, oi: int, m: int
 ) -> tuple[StabilizerParams, StabilizerState, int, int]:
     """The mechanism's records in the step's buffers."""
-    s, ob = take(B, ob, 10)
+    s, ob = take(B, ob, 11)
     weight, ob = take(B, ob, m)
     linear, ob = take(B, ob, m)
     on, oi = take(ints, oi, 1)
@@ -170,8 +185,8 @@ def stabilizer_views(
     band, ob = take(B, ob, m)
     mean, ob = take(B, ob, m)
     swing, ob = take(B, ob, m)
-    scalars, ob = take(B, ob, 4)
-    flags, oi = take(ints, oi, 4)
+    scalars, ob = take(B, ob, 7)
+    flags, oi = take(ints, oi, 5)
     return (
         StabilizerParams(s, weight, linear, on),
         StabilizerState(last, high, band, mean, swing, scalars, flags),
@@ -184,7 +199,11 @@ def stabilizer_views(
 def stabilize(
     sp: StabilizerParams, ss: StabilizerState, wrench: np.ndarray, hand: np.ndarray
 ) -> float:
-    """Take this period's force estimate (and the hand's task velocity); the damping factor."""
+    """Take this period's force estimate (and the hand's task velocity); the damping factor.
+
+    ``ss.flags[4]`` becomes 1 (and stays, until :meth:`ContactStabilizer.reset`) on a
+    limit cycle: ``limit_swings`` swings past the threshold at ``max_factor``.
+    """
     m = wrench.size
     sc, p = ss.scalars, sp.s
     if not ss.flags[1]:  # no step from zero into the high-pass at the first sample
@@ -221,17 +240,29 @@ def stabilize(
                 if norm > 0.0 and -fv / norm > p[7]:
                     fl[0] = 1
                     fl[2] = 1
-            for a in range(m):  # past the threshold one way, the other, and back: oscillating
-                x = ss.band[a] * sp.weight[a]
-                if abs(x) > 1.0:
-                    way = 1.0 if x > 0.0 else -1.0
-                    if ss.swing[a] * way < 0.0:  # the other way: one swing more
-                        ss.swing[a] = way * (abs(ss.swing[a]) + 1.0)
-                        if abs(ss.swing[a]) >= 3.0:
-                            fl[2] = 1
-                    elif ss.swing[a] == 0.0:
-                        ss.swing[a] = way
-            fl[3] = 1  # swings recorded
+        top = sc[1] >= p[4]
+        if top:
+            sc[5] = max(sc[5], envelope)  # the peak of this half-cycle
+        for a in range(m):  # past the threshold one way, the other, and back: oscillating
+            x = ss.band[a] * sp.weight[a]
+            if abs(x) > 1.0:
+                way = 1.0 if x > 0.0 else -1.0
+                if ss.swing[a] * way < 0.0:  # the other way: one swing more
+                    ss.swing[a] = way * (abs(ss.swing[a]) + 1.0)
+                    if abs(ss.swing[a]) >= 3.0:
+                        fl[2] = 1
+                    if top:  # and the damping can rise no more: does it die out?
+                        if sc[6] > 0.0 and sc[5] >= 0.5 * sc[6]:
+                            sc[4] += 1.0  # not: at least half the first one's peak
+                        else:
+                            sc[4] = 1.0  # the first at the top, or dying out: from here
+                            sc[6] = sc[5]
+                        sc[5] = 0.0
+                        if p[10] > 0.0 and sc[4] >= p[10]:
+                            fl[4] = 1
+                elif ss.swing[a] == 0.0:
+                    ss.swing[a] = way
+        fl[3] = 1  # swings recorded
         if sc[1] > 0.0 or fl[2]:
             sc[2] = 0.0
             sc[1] = min(sc[1] + p[3] * math.log2(envelope), p[4])
@@ -253,6 +284,7 @@ def stabilize(
             sc[2] += p[9]
             if sc[2] > p[8]:  # back towards the user's damping
                 sc[1] = max(sc[1] - p[2], 0.0)
+                sc[4] = sc[5] = sc[6] = 0.0
                 if sc[1] == 0.0:  # the episode ends
                     fl[2] = 0
                     fl[3] = 0
@@ -289,6 +321,7 @@ class ContactStabilizer:
             settings.approach_speed,
             settings.quiet,
             dt,
+            float(settings.limit_swings),
         ]
         self.params = StabilizerParams(
             readonly(np.array(s)),
@@ -298,8 +331,8 @@ class ContactStabilizer:
         )
         m = task.dim
         self.state = StabilizerState(
-            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(4),
-            np.zeros(4, np.int64),
+            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(7),
+            np.zeros(5, np.int64),
         )  # fmt: skip
 
     def reset(self) -> None:
@@ -322,6 +355,11 @@ class ContactStabilizer:
     def touched_down(self) -> bool:
         """Whether this episode began with the hand running into the force."""
         return bool(self.state.flags[0])
+
+    @property
+    def limit_cycle(self) -> bool:
+        """Whether an oscillation went on at ``max_factor`` (``limit_swings`` swings)."""
+        return bool(self.state.flags[4])
 
     @property
     def factor(self) -> float:

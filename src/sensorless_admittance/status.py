@@ -54,6 +54,17 @@ class Status(enum.IntFlag):
     (hand guiding): taken as a payload's weight and tared, so the arm holds it where it
     is, until ``untare``, ``tare``, ``set_payload`` or ``reset``."""
 
+    LIMIT_CYCLE = 16384
+    """The force estimate went on oscillating with the admittance damping at its
+    contact-stability maximum (:class:`~sensorless_admittance.ContactStability`'s
+    ``limit_swings``): a limit cycle the damping does not stop (friction the model lacks,
+    a contact too stiff): a fault."""
+
+    OVERSPEED = 32768
+    """A joint's velocity estimate stayed past 110 % of its velocity limit for
+    ``max_rejections`` periods (the joint guard holds 90 %): the arm is not under
+    control; a fault."""
+
     def names(self) -> list[str]:
         """Names of the flags that are set."""
         return [flag.name.lower() for flag in Status if flag & self and flag.name]
@@ -81,3 +92,5 @@ PERIOD = int(Status.PERIOD)
 SAMPLE_FROZEN = int(Status.SAMPLE_FROZEN)
 TAKEOVER = int(Status.TAKEOVER)
 WEIGHT_HELD = int(Status.WEIGHT_HELD)
+LIMIT_CYCLE = int(Status.LIMIT_CYCLE)
+OVERSPEED = int(Status.OVERSPEED)

@@ -26,6 +26,11 @@ rejected sample is replaced by the prediction: the observer predicts
 through it (a frozen sample taken as true would read the arm's motion as
 stopped by a force: 114 N of phantom on a Panda's hand at 0.25 m/s).
 ``max_rejections`` rejections in a row are a fault: 5 ms at 1 kHz by default.
+So are as many periods in a row with a joint's velocity estimate beyond
+:data:`OVERSPEED` (110 %) of its velocity limit: the joint guard holds 90 %, so
+an arm that runs past its limits anyway is not under control (an instability
+the other checks catch late: Stribeck friction the model lacks drove the Panda's
+joints at rest to 12 rad/s before anything else called it a fault).
 
 The default ``max_jump`` is half of what the joint travels in one period at
 its velocity limit (the prediction absorbs the real motion, so that is
@@ -45,13 +50,17 @@ from ._validation import readonly
 from .exceptions import ParameterError
 from .robot import RobotModel
 
+OVERSPEED = 1.1
+"""The share of a joint's velocity limit past which its estimate is out of control."""
+
 
 class SupervisorParams(NamedTuple):
     """The supervisor's bounds.
 
     Attributes: ``jump``, ``lower``, ``upper`` per joint (n,); ``turn`` per joint, 2π
     for a continuous joint, 0 otherwise (n,); ``still``, the predicted motion in a
-    period beyond which a repeated sample is frozen (n,); ``half_h2`` ``[h²/2]``;
+    period beyond which a repeated sample is frozen (n,); ``fast``, the speed past
+    which a joint is out of control (n,) (``inf``: none); ``half_h2`` ``[h²/2]``;
     ``max_rejections`` (1,) (int).
     """
 
@@ -60,6 +69,7 @@ class SupervisorParams(NamedTuple):
     upper: np.ndarray
     turn: np.ndarray
     still: np.ndarray
+    fast: np.ndarray
     half_h2: np.ndarray
     max_rejections: np.ndarray
 
@@ -70,7 +80,8 @@ class SupervisorState(NamedTuple):
     Attributes: ``rejections`` in a row (1,) (int); ``q_used``, the sample used, and
     ``q_in``, the sample measured, continuous joints within half a turn of the prediction
     (the prediction where it is not finite) (n,); ``q_raw``, the last sample as it came (n,);
-    ``quantum``, the smallest change of each joint's samples so far (0: none yet) (n,).
+    ``quantum``, the smallest change of each joint's samples so far (0: none yet) (n,);
+    ``too_fast``, periods in a row with a joint past its ``fast`` speed (1,) (int).
     """
 
     rejections: np.ndarray
@@ -78,6 +89,7 @@ class SupervisorState(NamedTuple):
     q_in: np.ndarray
     q_raw: np.ndarray
     quantum: np.ndarray
+    too_fast: np.ndarray
 
 
 @layout
@@ -90,6 +102,7 @@ def supervisor_views(
     upper, ob = take(B, ob, n)
     turn, ob = take(B, ob, n)
     still, ob = take(B, ob, n)
+    fast, ob = take(B, ob, n)
     half_h2, ob = take(B, ob, 1)
     max_rejections, oi = take(ints, oi, 1)
     rejections, oi = take(ints, oi, 1)
@@ -97,9 +110,10 @@ def supervisor_views(
     q_in, ob = take(B, ob, n)
     q_raw, ob = take(B, ob, n)
     quantum, ob = take(B, ob, n)
+    too_fast, oi = take(ints, oi, 1)
     return (
-        SupervisorParams(jump, lower, upper, turn, still, half_h2, max_rejections),
-        SupervisorState(rejections, q_used, q_in, q_raw, quantum),
+        SupervisorParams(jump, lower, upper, turn, still, fast, half_h2, max_rejections),
+        SupervisorState(rejections, q_used, q_in, q_raw, quantum, too_fast),
         ob,
         oi,
     )
@@ -159,6 +173,23 @@ def supervise(
     return FROZEN if frozen and not rejected else REJECTED
 
 
+@kernel
+def out_of_control(sp: SupervisorParams, ss: SupervisorState, v: np.ndarray) -> bool:
+    """Whether some joint's velocity estimate ``v`` is out of control.
+
+    Past its ``fast`` speed for ``max_rejections`` periods in a row, this one included.
+    """
+    fast = False
+    for j in range(v.size):
+        if abs(v[j]) > sp.fast[j]:
+            fast = True
+    if not fast:
+        ss.too_fast[0] = 0
+        return False
+    ss.too_fast[0] += 1
+    return ss.too_fast[0] >= sp.max_rejections[0]
+
+
 class MeasurementSupervisor:
     """Rejects implausible joint-position samples (see the module docstring).
 
@@ -197,16 +228,23 @@ class MeasurementSupervisor:
         if max_rejections < 1:
             raise ParameterError("max_rejections", max_rejections, "a whole number >= 1")
         lower, upper = robot.lower_limits, robot.upper_limits
+        vlim = robot.velocity_limits
+        rated = np.isfinite(vlim) & (vlim > 0.0)
+        fast = np.where(rated, OVERSPEED * np.where(rated, vlim, 1.0), np.inf)
         self.params = SupervisorParams(
             readonly(jump),
             readonly(np.where(np.isfinite(lower), lower - jump, -np.inf)),
             readonly(np.where(np.isfinite(upper), upper + jump, np.inf)),
             readonly(np.where(robot.continuous, 2.0 * np.pi, 0.0)),
             readonly(0.1 * jump),
+            readonly(fast),
             readonly(np.array([0.5 * dt * dt])),
             readonly(np.array([max_rejections], dtype=np.int64)),
         )
-        self.state = SupervisorState(np.zeros(1, np.int64), *(np.zeros(n) for _ in range(4)))
+        self.state = SupervisorState(
+            np.zeros(1, np.int64), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
+            np.zeros(1, np.int64),
+        )  # fmt: skip
 
     @property
     def max_jump(self) -> np.ndarray:

@@ -61,6 +61,18 @@ def test_the_closed_loop_on_mujoco_yields_force_over_stiffness():
     np.testing.assert_allclose(log.q, logs["pinocchio"].q, atol=1e-5)  # [rad]
 
 
+def test_meshes_mujoco_cannot_read_are_a_library_error_naming_the_file():
+    # before: MuJoCo's bare ValueError "no decoder found for mesh file ...base.dae"
+    from sensorless_admittance.simulation.mujoco_plant import MujocoPlant, MujocoWall
+
+    kinova = sa.RobotModel.from_example_robot_data("kinova")  # Collada (.dae) meshes
+    wall = MujocoWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.1, 0.1))
+    with pytest.raises(sa.exceptions.ModelLoadError, match=r"\.dae.*STL") as info:
+        MujocoPlant(kinova, walls=[wall])
+    assert info.value.path.endswith(".dae")
+    MujocoPlant(kinova)  # without a surface it needs no meshes
+
+
 def test_dry_friction_becomes_frictionloss_and_smooth_friction_a_passive_torque(panda):
     xml = mjcf_from_robot(panda.with_friction(sa.friction.DryFriction(0.3, viscous=0.1, nv=7)))
     assert xml.count('frictionloss="0.29999999999999999"') == 7 and 'damping="0.1' in xml

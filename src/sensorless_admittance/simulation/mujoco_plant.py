@@ -25,6 +25,7 @@ Requires ``mujoco`` (``pip install "sensorless-admittance[mujoco]"``).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -34,7 +35,12 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._validation import as_vector, positive_real
-from ..exceptions import OptionalDependencyError, ParameterError, UnsupportedJointError
+from ..exceptions import (
+    ModelLoadError,
+    OptionalDependencyError,
+    ParameterError,
+    UnsupportedJointError,
+)
 from ..friction import DryFriction
 from ..robot import RobotModel, find_frame
 from .environments import Environment, NoContact
@@ -256,6 +262,23 @@ def contact_stiffness(
     return k / r, b / r
 
 
+def _mujoco_model(mj: Any, xml: str) -> Any:
+    """MuJoCo's model of ``xml``; a mesh it cannot read is a :class:`ModelLoadError`."""
+    try:
+        return mj.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        found = re.search(r"no decoder found for mesh file '([^']+)'", str(exc))
+        if found is None:
+            raise
+        path = found.group(1)
+        raise ModelLoadError(
+            f"MuJoCo cannot read the mesh {path} (it reads STL, OBJ and MSH): convert the "
+            "robot's collision meshes, or use the library's plant (engine=\"pinocchio\") "
+            "for contact with surfaces",
+            path,
+        ) from exc
+
+
 def collision_model(robot: RobotModel) -> pin.GeometryModel:
     """The robot's collision geometry from its URDF, reduced like the robot.
 
@@ -460,7 +483,7 @@ class MujocoPlant:
         geometry = collision_model(robot) if self.surfaces else None
         self._joints = {"armature": armature, "damping": damping, "frictionloss": frictionloss}
         self.xml = mjcf_from_robot(robot, self.timestep, geometry, self.surfaces, **self._joints)
-        self.model = mj.MjModel.from_xml_string(self.xml)
+        self.model = _mujoco_model(mj, self.xml)
         self.data = mj.MjData(self.model)
         self._mj = mj
         names = robot.model.names
@@ -563,7 +586,7 @@ class MujocoPlant:
         self.surfaces = tuple(surfaces)
         self.xml = mjcf_from_robot(self.robot, self.timestep, collision_model(self.robot),
                                    self.surfaces, **self._joints)  # fmt: skip
-        self.model = mj.MjModel.from_xml_string(self.xml)
+        self.model = _mujoco_model(mj, self.xml)
         self.data = mj.MjData(self.model)
         return placed
 

@@ -235,6 +235,17 @@ def test_taking_over_a_moving_arm_gives_no_phantom_force_no_reflex_and_no_fault(
     assert panda.within_limits(log.q[-1])
 
 
+def test_taking_over_an_arm_near_its_velocity_limits_is_braked_not_a_fault(panda):
+    # 0.9 of every joint's limit: the arm, its gravity held while its motion is measured,
+    # passes its limits (measured: 1.37 x) before braking brings it down; that braking is
+    # the controlled stop's own, and OVERSPEED (which first stopped it at 21 ms) waits for it
+    speed = 0.9 * panda.velocity_limits.min() / np.abs(SIGNS).max()
+    ctrl, log = _takeover(panda, speed, False)
+    assert not np.any(log.flagged(sa.Status.FAULT))
+    assert np.abs(log.v[-1]).max() < 0.01  # brought to rest, held
+    assert np.linalg.norm(log.wrench_est[:, :3], axis=1).max() <= 5.0  # no phantom [N]
+
+
 def test_taking_over_an_arm_at_rest_is_the_plain_reset(panda):
     """At rest the first sample shows no motion: no measuring window, the same run."""
     a, b = _ctrl(panda), _ctrl(panda)

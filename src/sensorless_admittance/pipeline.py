@@ -260,7 +260,8 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
     q_used = ss.q_used
     observer_update(op, os, q_used, ctl.acc, ds.v, est.dist)
     copy(q_used, ds.q)
-    if not faulted and out_of_control(s.sp, ss, ds.v):
+    # (an arm taken over moving is braked as in the stop itself: not yet under control)
+    if not faulted and not ctl.braking[0] and out_of_control(s.sp, ss, ds.v):
         ctl.status[0] |= FAULT | OVERSPEED
         hold_disturbance(s)
         return STOP

@@ -30,7 +30,9 @@ So are as many periods in a row with a joint's velocity estimate beyond
 :data:`OVERSPEED` (110 %) of its velocity limit: the joint guard holds 90 %, so
 an arm that runs past its limits anyway is not under control (an instability
 the other checks catch late: Stribeck friction the model lacks drove the Panda's
-joints at rest to 12 rad/s before anything else called it a fault).
+joints at rest to 12 rad/s before anything else called it a fault). Not while an
+arm taken over moving is braked (``reset`` on a moving arm): that braking is the
+controlled stop's, and an arm taken over near its limits passes them before it.
 
 The default ``max_jump`` is half of what the joint travels in one period at
 its velocity limit (the prediction absorbs the real motion, so that is

@@ -335,7 +335,7 @@ def stabilizer(**settings):
 
 def prime(cs, octaves, touched, wrench):
     cs.state.last[:] = cs.state.mean[:] = wrench
-    cs.state.scalars[:] = [0.0, octaves, 0.0, 0.0, 0.0, 0.0, 0.0]
+    cs.state.scalars[:] = [0.0, octaves, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     cs.state.flags[:] = [touched, 1, 1, 1, 0]  # rising
 
 
@@ -403,6 +403,17 @@ def test_stabilizer_an_oscillation_that_goes_on_at_max_factor_is_a_limit_cycle(d
         assert not cs.limit_cycle
     else:  # a ring after an impact dies out: damped as ever, never a limit cycle
         assert max(factors) == 2.0 and not any(flagged)
+
+
+def test_stabilizer_irregular_swings_are_noise_not_a_limit_cycle():
+    # as large as the steady oscillation above, but at random times: noise
+    cs = stabilizer(limit_swings=6)
+    cs.update(Z3, Z3)
+    rng = np.random.default_rng(1)
+    signal = np.repeat(10.0 * rng.choice([-1.0, 1.0], 400), rng.integers(8, 40, 400))[:2000]
+    for f in signal:
+        cs.update(np.array([f, 0.0, 0.0]), Z3)
+    assert cs.factor == 2.0 and not cs.limit_cycle
 
 
 def test_stabilizer_limit_swings_zero_never_calls_it_a_limit_cycle():

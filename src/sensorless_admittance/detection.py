@@ -101,7 +101,7 @@ class CollisionThresholds:
         scale = max(1.0, float(effort.sum()) / sum(FRANKA_EFFORT_LIMITS)) if rated else 1.0
         joint = self.joint_contact
         if joint is None:
-            franka = effort.shape == (7,) and np.array_equal(effort, FRANKA_EFFORT_LIMITS)
+            franka = effort.shape == (7,) and np.allclose(effort, FRANKA_EFFORT_LIMITS, rtol=1e-3)
             if franka:
                 joint = FRANKA_JOINT_THRESHOLDS
             else:

@@ -35,7 +35,8 @@ at 2.5 m/s² steps, went into a limit cycle and a fault).
 
 While no limit acts the shaped reference *is* the target, with the target's
 own velocity and acceleration (a smooth path within the limits passes through
-unchanged).
+unchanged, but for a few periods where its velocity crosses zero: measured
+within 10 µm on sines up to 0.2 m/s, 2 m/s², 54 m/s³).
 """
 
 from __future__ import annotations
@@ -285,34 +286,40 @@ def stop_distance(w: float, a: float, jerk: float, a_max: float) -> float:
 
 
 @kernel
-def _can_stop(e: float, v0: float, a1: float, vt: float, h: float, a_max: float,
+def _can_stop(e: float, v0: float, a1: float, vt: float, at: float, h: float, a_max: float,
               jerk: float) -> bool:  # fmt: skip
-    """Whether, after a period at acceleration ``a1``, a stop still ends at most on the target."""
-    w = v0 + a1 * h - vt  # towards the target, relative to its own motion
-    return stop_distance(w, a1, jerk, a_max) + w * h <= e - w * h
+    """Whether, after a period at acceleration ``a1``, a stop still ends at most on the target.
+
+    ``e`` is to the target where it is this period; the step leaves ``e − v1 h`` of it,
+    closed from then on at the speed and acceleration relative to the target's own
+    (``vt``, ``at``).
+    """
+    v1 = v0 + a1 * h
+    w = v1 - vt
+    return stop_distance(w, a1 - at, jerk, a_max) + w * h <= e - v1 * h
 
 
 @kernel
-def jerk_limited_speed(e: float, v0: float, a0: float, vt: float, h: float, a_max: float,
-                       jerk: float, vmax: float) -> float:  # fmt: skip
+def jerk_limited_speed(e: float, v0: float, a0: float, vt: float, at: float, h: float,
+                       a_max: float, jerk: float, vmax: float) -> float:  # fmt: skip
     """This period's speed on one axis, a target ``e`` away (see the module docstring).
 
-    ``v0, a0``: the reference's speed and acceleration; ``vt``: the target's speed.
+    ``v0, a0``: the reference's speed and acceleration; ``vt, at``: the target's.
     """
     sg = 1.0 if e >= 0.0 else -1.0  # mirrored: the target ahead
-    e, v0, a0, vt = sg * e, sg * v0, sg * a0, sg * vt
+    e, v0, a0, vt, at = sg * e, sg * v0, sg * a0, sg * vt, sg * at
     jh = jerk * h
     lo = max(a0 - jh, -a_max)
     hi = min(a0 + jh, a_max)
     room = vmax - v0  # the speed must still level off at v_max: v1 + a1² / (2 j) <= v_max
     cap = 2.0 * room / (math.sqrt(h * h + 2.0 * room / jerk) + h) if room >= 0.0 else room / h
     hi = min(hi, cap)
-    if hi <= lo or not _can_stop(e, v0, lo, vt, h, a_max, jerk):
+    if hi <= lo or not _can_stop(e, v0, lo, vt, at, h, a_max, jerk):
         return sg * (v0 + lo * h)  # brake as hard as the jerk allows
-    if not _can_stop(e, v0, hi, vt, h, a_max, jerk):
+    if not _can_stop(e, v0, hi, vt, at, h, a_max, jerk):
         for _ in range(24):  # the boundary to a resolution of 2 j h / 2^24
             mid = 0.5 * (lo + hi)
-            if _can_stop(e, v0, mid, vt, h, a_max, jerk):
+            if _can_stop(e, v0, mid, vt, at, h, a_max, jerk):
                 lo = mid
             else:
                 hi = mid
@@ -361,8 +368,9 @@ def shape(
         if speed_scale > 0.0 and jerk < math.inf:
             if va != v_land or abs(tgt.acc[a] - ref.acc[a]) > jerk * h:
                 va = jerk_limited_speed(
-                    e[a], ref.vel[a], ref.acc[a], tgt.vel[a], h, rp.dv[a] / h, jerk, vmax
-                )
+                    e[a], ref.vel[a], ref.acc[a], tgt.vel[a], tgt.acc[a], h, rp.dv[a] / h,
+                    jerk, vmax,
+                )  # fmt: skip
         v[a] = va
         if va != v_land:
             same = False
@@ -375,7 +383,7 @@ def shape(
     # exp(v h) R would not commute with the remaining rotation, and per-axis steps then
     # feed one axis into the others (unstable beyond about 1.9 rad still to turn)
     for a in range(m):
-        if v[a] == e[a] / h:  # this axis lands: it moves on as the target does
+        if speed_scale > 0.0 and v[a] == e[a] / h:  # this axis lands: on as the target
             ref.acc[a] = tgt.acc[a]
             ref.vel[a] = tgt.vel[a]
         else:

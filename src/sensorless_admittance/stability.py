@@ -37,9 +37,11 @@ the band-passed force estimate exceeds the threshold, until it no longer does
 or the factor reaches ``max_factor``; it does not fall while in a contact it
 touched down on; it is the user's again ``quiet + release · log2(factor)``
 seconds after the contact ends, or after the excess ends otherwise. An
-oscillation that goes on at ``max_factor`` (``limit_swings`` more swings past
-the threshold, none of them below half the first one's peak: a ring after an
-impact dies out, a limit cycle does not) is a limit cycle the damping does not stop: the controller
+oscillation that goes on at ``max_factor`` (``limit_swings`` swings past the
+threshold there, the first included, on the axis it is largest on, each
+half-cycle within a quarter of the one before and none peaking below half the
+first: a ring after an impact dies out, noise swings at random, a limit cycle
+does neither) is a limit cycle the damping does not stop: the controller
 reports it (``Status.LIMIT_CYCLE``) with a fault, and its controlled stop
 (friction the model lacks, Stribeck's falling at low speed, drives an arm
 at rest into one: without this it went on until the joints passed their
@@ -97,9 +99,10 @@ class ContactStability:
             push on an arm at rest, or moving away) it comes down after
             ``quiet`` seconds without excess, in contact or not.
         lever: Length that turns the force levels into moment levels [m].
-        limit_swings: Swings past the threshold at ``max_factor``, each peaking at
-            least half as high as the first, that make a limit cycle: a fault
-            (``Status.LIMIT_CYCLE``); 0: never.
+        limit_swings: Swings past the threshold at ``max_factor``, the first
+            included, each half-cycle within a quarter of the one before and
+            peaking at least half as high as the first, that make a limit cycle:
+            a fault (``Status.LIMIT_CYCLE``); 0: never.
     """
 
     threshold: float = 1.0
@@ -158,7 +161,8 @@ class StabilizerState(NamedTuple):
     ``swing``, per axis the way it last swung past the threshold times the swings so
     far (0: none) (m,);
     ``scalars = [envelope, octaves, quiet time, time since a swing, swings at the top,
-    this half-cycle's peak, the first counted one's]`` (7,); ``flags = [touched down,
+    this half-cycle's peak, the first counted one's, time since the last swing, the last
+    half-cycle's length]`` (9,); ``flags = [touched down,
     primed, rising allowed, swings recorded, limit cycle]`` (5,) (int).
     """
 
@@ -185,7 +189,7 @@ def stabilizer_views(
     band, ob = take(B, ob, m)
     mean, ob = take(B, ob, m)
     swing, ob = take(B, ob, m)
-    scalars, ob = take(B, ob, 7)
+    scalars, ob = take(B, ob, 9)
     flags, oi = take(ints, oi, 5)
     return (
         StabilizerParams(s, weight, linear, on),
@@ -223,6 +227,7 @@ def stabilize(
         if sp.linear[a]:
             lin2 += ss.mean[a] * ss.mean[a]
     sc[0] = envelope
+    sc[7] += p[9]
     in_contact = lin2 >= p[5]
     fl = ss.flags
     if envelope > 1.0:
@@ -240,9 +245,12 @@ def stabilize(
                 if norm > 0.0 and -fv / norm > p[7]:
                     fl[0] = 1
                     fl[2] = 1
-        top = sc[1] >= p[4]
-        if top:
-            sc[5] = max(sc[5], envelope)  # the peak of this half-cycle
+        sc[5] = max(sc[5], envelope)  # the peak since the leading axis last swung
+        lead = 0  # the axis the envelope is on
+        for a in range(1, m):
+            if abs(ss.band[a] * sp.weight[a]) > abs(ss.band[lead] * sp.weight[lead]):
+                lead = a
+        swung = False  # the leading axis swung this period
         for a in range(m):  # past the threshold one way, the other, and back: oscillating
             x = ss.band[a] * sp.weight[a]
             if abs(x) > 1.0:
@@ -251,17 +259,25 @@ def stabilize(
                     ss.swing[a] = way * (abs(ss.swing[a]) + 1.0)
                     if abs(ss.swing[a]) >= 3.0:
                         fl[2] = 1
-                    if top:  # and the damping can rise no more: does it die out?
-                        if sc[6] > 0.0 and sc[5] >= 0.5 * sc[6]:
-                            sc[4] += 1.0  # not: at least half the first one's peak
-                        else:
-                            sc[4] = 1.0  # the first at the top, or dying out: from here
-                            sc[6] = sc[5]
-                        sc[5] = 0.0
-                        if p[10] > 0.0 and sc[4] >= p[10]:
-                            fl[4] = 1
+                    if a == lead:
+                        swung = True
                 elif ss.swing[a] == 0.0:
                     ss.swing[a] = way
+        if swung:  # one swing a period at most, on the axis the oscillation is largest on
+            half = sc[7]  # the time since the last swing: this half-cycle's length
+            if sc[1] >= p[4]:  # and the damping can rise no more: does it die out?
+                # an oscillation swings at its own rate, noise at any: each half-cycle
+                # within a quarter of the one before, and at least half the first's peak
+                steady = sc[8] > 0.0 and abs(half - sc[8]) <= 0.25 * sc[8]
+                if sc[6] > 0.0 and sc[5] >= 0.5 * sc[6] and steady:
+                    sc[4] += 1.0
+                else:
+                    sc[4] = 1.0  # the first at the top, or dying out, or irregular: anew
+                    sc[6] = sc[5]
+                if p[10] > 0.0 and sc[4] >= p[10]:
+                    fl[4] = 1
+            sc[8] = half
+            sc[5] = sc[7] = 0.0
         fl[3] = 1  # swings recorded
         if sc[1] > 0.0 or fl[2]:
             sc[2] = 0.0
@@ -276,6 +292,9 @@ def stabilize(
                 for a in range(m):
                     ss.swing[a] = 0.0
     elif sc[1] > 0.0:
+        sc[3] += p[9]
+        if sc[3] > p[8]:  # `quiet` without an excess: swings at the top counted afresh
+            sc[4] = sc[5] = sc[6] = sc[8] = 0.0
         if not in_contact:
             ss.flags[0] = 0
         if ss.flags[0]:
@@ -284,7 +303,7 @@ def stabilize(
             sc[2] += p[9]
             if sc[2] > p[8]:  # back towards the user's damping
                 sc[1] = max(sc[1] - p[2], 0.0)
-                sc[4] = sc[5] = sc[6] = 0.0
+                sc[4] = sc[5] = sc[6] = sc[8] = 0.0
                 if sc[1] == 0.0:  # the episode ends
                     fl[2] = 0
                     fl[3] = 0
@@ -331,7 +350,7 @@ class ContactStabilizer:
         )
         m = task.dim
         self.state = StabilizerState(
-            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(7),
+            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(9),
             np.zeros(5, np.int64),
         )  # fmt: skip
 

@@ -395,8 +395,8 @@ def _at_rest_with_stribeck(panda, ratio, seconds, model=None):
 
 def test_a_limit_cycle_at_rest_from_friction_the_model_lacks_is_caught_and_stopped(panda):
     # before: with static friction twice its Coulomb level the arm at rest self-oscillated
-    # from 1.0 s (the URDF model; from 0.4 s with the shipped friction model), nothing caught
-    # it until the samples were rejected at 2.3 s, by then with joints at 25 rad/s
+    # from 1.0 s (the URDF model; from 0.46 s with the shipped friction model), nothing
+    # caught it until the samples were rejected at 2.3 s (1.21 s), joints at 25 (42) rad/s
     shipped = panda.with_friction(sa.friction.panda_friction())  # no static peak in it
     log = _at_rest_with_stribeck(panda, 2.0, 3.0, model=shipped)
     fault = np.flatnonzero(log.flagged(sa.Status.FAULT))

@@ -67,6 +67,23 @@ def _per_joint(value: ArrayLike, n: int | None, name: str, *, positive: bool) ->
     return readonly(arr)
 
 
+def _joint_count(nv: int | None, *params: ArrayLike | None) -> int:
+    """``nv``, or the length of the first per-joint parameter when it is ``None``."""
+    if nv is not None:
+        return nv
+    sizes = [np.size(p) for p in params if p is not None and np.ndim(p) == 1]
+    if not sizes:
+        raise ParameterError("nv", nv, "given when every parameter is a scalar")
+    return int(sizes[0])
+
+
+def _speed(value: float, name: str) -> float:
+    """A positive, finite speed [rad/s]."""
+    if not np.isfinite(float(value)) or float(value) <= 0:
+        raise ParameterError(name, value, "positive [rad/s]")
+    return float(value)
+
+
 TANH_FORM = 1  # b q̇ + c tanh(q̇ / v_s) + o, coefficients [b, c, 1/v_s, o]
 SIGMOID_FORM = 2  # φ1 / (1 + exp(−φ2 (q̇ + φ3))) − r, coefficients [φ1, φ2, φ3, r]
 
@@ -366,20 +383,12 @@ class DryFriction(Friction):
         velocity_scale: float = 0.01,
         nv: int | None = None,
     ):
-        if nv is None:
-            given = [p for p in (static, coulomb, viscous) if p is not None]
-            sizes = [np.size(p) for p in given if np.ndim(p) == 1]
-            if not sizes:
-                raise ParameterError("nv", nv, "given when every parameter is a scalar")
-            nv = int(sizes[0])
+        nv = _joint_count(nv, static, coulomb, viscous)
         self._s = _per_joint(static, nv, "static", positive=True)
         self._c = self._s if coulomb is None else _per_joint(coulomb, nv, "coulomb", positive=True)
         self._b = _per_joint(viscous, nv, "viscous", positive=True)
-        for name, value in (("stick_velocity", stick_velocity), ("velocity_scale", velocity_scale)):
-            if not np.isfinite(float(value)) or float(value) <= 0:
-                raise ParameterError(name, value, "positive [rad/s]")
-        self._v_stick = float(stick_velocity)
-        self._vs = float(velocity_scale)
+        self._v_stick = _speed(stick_velocity, "stick_velocity")
+        self._vs = _speed(velocity_scale, "velocity_scale")
 
     @property
     def nv(self) -> int:
@@ -470,21 +479,14 @@ class StribeckFriction(Friction):
         velocity_scale: float = 1e-3,
         nv: int | None = None,
     ):
-        if nv is None:
-            sizes = [np.size(p) for p in (static, coulomb, viscous) if np.ndim(p) == 1]
-            if not sizes:
-                raise ParameterError("nv", nv, "given when every parameter is a scalar")
-            nv = int(sizes[0])
+        nv = _joint_count(nv, static, coulomb, viscous)
         self._s = _per_joint(static, nv, "static", positive=True)
         self._c = _per_joint(coulomb, nv, "coulomb", positive=True)
         if np.any(self._c > self._s):
             raise ParameterError("coulomb", coulomb, "at most the static level per joint")
         self._b = _per_joint(viscous, nv, "viscous", positive=True)
-        for name, value in (("stribeck_velocity", stribeck_velocity),
-                            ("velocity_scale", velocity_scale)):  # fmt: skip
-            if not np.isfinite(float(value)) or float(value) <= 0:
-                raise ParameterError(name, value, "positive [rad/s]")
-        self._v_st, self._vs = float(stribeck_velocity), float(velocity_scale)
+        self._v_st = _speed(stribeck_velocity, "stribeck_velocity")
+        self._vs = _speed(velocity_scale, "velocity_scale")
 
     @property
     def nv(self) -> int:

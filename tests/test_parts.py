@@ -205,6 +205,8 @@ def test_reference_kernels_read_params_only():
 
 
 # ------------------------------------------------------------------ joint-limit guard
+
+
 def guard_case(robot, q, v, qdd, asked):
     """Dynamics at (q, v), the inner loop's q̈, a task asking J · asked, the guard's scratch."""
     dp, _, _, ds, _ = dynamics.records(robot)
@@ -246,6 +248,43 @@ def test_guard_bounds_a_joint_moving_to_its_limit_and_pushes_one_past_it_back(pl
     dp, ds, ist, gw, _ = guard_case(planar, q, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
     assert limits.guard(gp, gw, dp, ds, ist, np.zeros(2))
     close([gw.a_hi[0], ist.qdd[0]], [-20.0, -20.0], ROUND)  # back towards the range
+
+
+def test_guard_saturates_the_joint_its_rest_puts_out_of_bounds_not_the_one_that_limits_the_scale():
+    # The Panda at home: a posture term along the null space n puts joint k (where n is largest)
+    # 5 rad/s² above its upper bound, and the task's share brings it back only at a scale of
+    # about 70 (measured: b_k = -0.07 rad/s² per unit of scale). Holding another joint
+    # (the one limiting the scale, the rule when the rest is within bounds) turned a 2 rad/s²
+    # task into 345 rad/s² on joint 1 of a folded Panda. Joint k is held on its bound; the six
+    # others do the whole task, with no joint asked for more than a few rad/s².
+    robot = sa.RobotModel.from_example_robot_data("panda", "panda_hand_tcp")
+    q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    dp, ds, ist, _, st = guard_case_n(robot, q0)
+    n_vec = np.linalg.svd(st.J)[2][-1]  # the null space of the 6 x 7 Jacobian
+    k = int(np.argmax(np.abs(n_vec)))
+    n_vec *= np.sign(n_vec[k])
+    ist.qdd0[:] = 20.0 * n_vec  # its rest a0 = 20 n
+    ist.rhs[:] = [0.5, -0.3, 0.2, 0.4, -0.2, 0.3]  # a small task [m/s², rad/s²]
+    _, gw, _, _ = limits.guard_views(np.zeros(100000), np.zeros(100, np.int64), 0, 0, 7, 6)
+    gw.a_lo[:], gw.a_hi[:] = -100.0, 100.0
+    gw.a_lo[k], gw.a_hi[k] = -100.0, 20.0 * n_vec[k] - 5.0
+    limits.saturate(dp, ds, gw, ist)
+    close(gw.best[k], gw.a_hi[k], ROUND)
+    assert np.all(gw.best >= gw.a_lo) and np.all(gw.best <= gw.a_hi)
+    close(st.J @ gw.best, ist.rhs, 1e-4)  # the whole task by the six free joints (λ0 = 1e-3 damps)
+    free = np.arange(7) != k
+    assert np.abs(gw.best[free]).max() < 30.0, gw.best
+
+
+def guard_case_n(robot, q):
+    """Dynamics of ``robot`` at rest at ``q``, and its inner loop's state."""
+    dp, _, _, ds, _ = dynamics.records(robot)
+    st = dynamics.RobotDynamics(robot).compute(np.array(q, float), np.zeros(robot.nv))
+    for name, value in zip(ds._fields[:-2], st[:-1], strict=True):
+        getattr(ds, name)[...] = value
+    ds.sigma[0] = st.sigma_min
+    ist = BacksteppingLoop(robot, 100.0, 100.0).state
+    return dp, ds, ist, None, st
 
 
 def test_guard_reads_params_only(planar):

@@ -70,6 +70,7 @@ class GuardWork(NamedTuple):
     best: np.ndarray
     p: np.ndarray
     s_max: np.ndarray
+    s_min: np.ndarray
     gram: np.ndarray
     eigvec: np.ndarray
     eig_s: np.ndarray
@@ -101,6 +102,7 @@ def guard_views(
     best, ob = take(B, ob, n)
     p, ob = take(B, ob, n)
     s_max, ob = take(B, ob, n)
+    s_min, ob = take(B, ob, n)
     gram, ob = take2(B, ob, m, m)
     eigvec, ob = take2(B, ob, m, m)
     eig_s, ob = take2(B, ob, m, m)
@@ -109,8 +111,9 @@ def guard_views(
     t2, ob = take(B, ob, m)
     gp = GuardParams(upper, lower, vlim, watch_upper, watch_lower, slow, s, on)
     gw = GuardWork(
-        actual, a_lo, a_hi, held, free, b, a0, best, p, s_max, gram, eigvec, eig_s, chol, t1, t2
-    )
+        actual, a_lo, a_hi, held, free, b, a0, best, p, s_max, s_min,
+        gram, eigvec, eig_s, chol, t1, t2,
+    )  # fmt: skip
     return gp, gw, ob, oi
 
 
@@ -190,6 +193,7 @@ def saturate(dp: DynamicsParams, ds: DynamicsState, gw: GuardWork, ist: InnerSta
             if not (free[j] and not stuck):
                 s_max, s_min = math.inf, -math.inf
             gw.s_max[j] = s_max if free[j] else math.inf  # for the argmin below
+            gw.s_min[j] = s_min if free[j] else -math.inf  # for the argmax below
             top = min(top, s_max)
             bottom = max(bottom, s_min)
             if free[j] and stuck:
@@ -209,6 +213,16 @@ def saturate(dp: DynamicsParams, ds: DynamicsState, gw: GuardWork, ist: InnerSta
         if any_stuck:
             kk = first_stuck
             held[kk] = min(max(a0[kk], a_lo[kk]), a_hi[kk])
+        elif bottom > scale and top >= 0.0:
+            # a joint out of its bounds at rest (a0) that the task's share brings in only at a
+            # scale past the largest the others allow (or past 1): it, not the joint that
+            # limits the scale, is saturated, at the bound it is short of. (Out of its bounds at
+            # rest the other way, s_max < 0, it is the one limiting the scale: the rule below.)
+            kk = 0
+            for j in range(1, n):
+                if gw.s_min[j] > gw.s_min[kk]:
+                    kk = j
+            held[kk] = a_lo[kk] if b[kk] > 0 else a_hi[kk]
         else:
             kk = 0
             for j in range(1, n):

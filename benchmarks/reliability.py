@@ -235,6 +235,21 @@ def reset_beyond() -> str:
     return f"ran: FAULT {ms(first(log, sa.Status.FAULT))}"
 
 
+def reset_too_fast() -> str:
+    """``reset(q, v0)`` with 30 rad/s on every joint, then NaN samples for 3 s."""
+    ctrl = controller(panda())
+    ctrl.reset(Q0, np.full(7, 30.0))
+    nan = np.full(7, np.nan)
+    fastest = 0.0
+    for k in range(3000):
+        tau = np.asarray(ctrl.step(nan))
+        fastest = max(fastest, float(np.abs(ctrl.step_record().velocity).max()))
+        if not np.all(np.isfinite(tau)):
+            return (f"accepted; a non-finite torque {k + 1} periods on (coasted to "
+                    f"{fastest:.3g} rad/s)")  # fmt: skip
+    return f"accepted; torque finite for 3 s, coasted |v| at most {fastest:.3g} rad/s"
+
+
 def short_move(offset: list[float]) -> Callable[[], str]:
     def case() -> str:
         robot = panda()
@@ -322,6 +337,7 @@ CASES: dict[str, Callable[[], str]] = {
     "URDF effort limit 0, 100 N push": lambda: zero_limit("effort"),
     "URDF velocity limit 0": lambda: zero_limit("velocity"),
     "reset 0.02 rad beyond a limit": reset_beyond,
+    "reset(q, v0) at 30 rad/s, then NaN samples": reset_too_fast,
     "identify, sigmoid, no payload": identify_sigmoid,
     "1 mm move from home": short_move([0.001, 0.0, 0.0]),
     "4.6 cm move from home": short_move([-0.0016, 0.0433, -0.0148]),

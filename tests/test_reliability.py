@@ -90,6 +90,42 @@ def test_reset_beyond_a_position_limit_is_refused_saying_by_how_much(panda):
     assert not ctrl.faulted
 
 
+def test_reset_faster_than_the_arm_can_move_is_refused_saying_by_how_much(panda):
+    # before: reset(q, v0) took 30 rad/s on every joint; on NaN samples the stop's model
+    # then coasted from there and its velocity grew to 1e224 rad/s: NaN torque 114 periods on
+    ctrl = _ctrl(panda)
+    v0 = np.zeros(7)
+    v0[1] = 1.5 * panda.velocity_limits[1]
+    with pytest.raises(LimitError, match=r"panda_joint2 at \+3\.2625 rad/s is 1\.50 x") as info:
+        ctrl.reset(Q0, v0)
+    assert info.value.kind == "velocity" and info.value.joints == ("panda_joint2",)
+    v0[1] = 1.05 * panda.velocity_limits[1]  # within the 110 % the controller faults at
+    ctrl.reset(Q0, v0)
+    assert not ctrl.faulted
+
+
+def test_the_stop_on_no_sample_never_coasts_faster_than_the_arm_can_move(panda):
+    # the model carries the stop's state on when no sample is trusted (semi-implicit Euler
+    # on M⁻¹ (τ - C v - G)); past the limits that grows without bound (from 4.6 x the
+    # limits: 304 rad/s in 5 s). One period from 3 x the limits, pushed on at 1000 rad/s²,
+    # and one from 0.5 mrad inside the lower limit of joint 4 at -1 rad/s: the velocity is
+    # held to the speed the supervisor faults at, the position to the sample's range,
+    # where the joint stops.
+    from types import SimpleNamespace
+
+    from sensorless_admittance import pipeline
+
+    sp = sa.supervision.MeasurementSupervisor(panda, 1e-3).params
+    ds = SimpleNamespace(q=Q0.copy(), v=3.0 * panda.velocity_limits)
+    ctl = SimpleNamespace(dt=np.array([1e-3]), acc=np.full(7, 1000.0))
+    pipeline.coast(ds, ctl, np.zeros(7), sp)
+    np.testing.assert_allclose(ds.v, sp.fast, rtol=0, atol=0)
+    np.testing.assert_allclose(ds.q, Q0 + 1e-3 * sp.fast, rtol=0, atol=1e-15)
+    ds.q[3], ds.v[3], ctl.acc[:] = sp.lower[3] + 5e-4, -1.0, 0.0
+    pipeline.coast(ds, ctl, np.zeros(7), sp)
+    assert ds.q[3] == sp.lower[3] and ds.v[3] == 0.0
+
+
 # ------------------------------------------------------------ every sensor failure a FAULT
 TWENTY_BITS = 2 * np.pi / 2**20
 

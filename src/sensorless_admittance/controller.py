@@ -28,6 +28,7 @@ from .dynamics import params as dynamics_params
 from .dynamics import pinocchio_views
 from .exceptions import (
     InvalidArgumentError,
+    LimitError,
     ModelMismatchError,
     NonFiniteError,
     NotAtRestError,
@@ -54,7 +55,7 @@ from .reference import (
 from .robot import RobotModel
 from .stability import ContactStability, ContactStabilizer
 from .status import Status
-from .supervision import MeasurementSupervisor
+from .supervision import OVERSPEED, MeasurementSupervisor
 from .tare import TareParams
 from .task import displace
 
@@ -817,13 +818,15 @@ class AdmittanceController:
         Raises:
             LimitError: A joint of ``q0`` lies beyond its position limits by
                 more than the supervisor's ``max_jump`` (the tolerance a sample
-                gets); the message says which and by how much.
+                gets), or one of ``v0`` is past 110 % of its velocity limit (the
+                speed the controller faults at); the message says which and by
+                how much.
 
         Warns:
             SingularityWarning: The task Jacobian is near-singular at ``q0``.
         """
         q0 = self._robot.check_within_limits(q0, self._supervisor.max_jump, "q0")
-        v = None if v0 is None else self._robot.check_v(v0, "v0")
+        v = None if v0 is None else self._faster_than_the_arm(self._robot.check_v(v0, "v0"))
         moving = v is not None and bool(np.any(v != 0.0))
         self._start(q0, v, braking=moving, first=True)
         st = self._observer.estimate.state
@@ -844,6 +847,24 @@ class AdmittanceController:
         self._taking_over = v is None or moving
         self._bind()
         return self.tau
+
+    def _faster_than_the_arm(self, v: np.ndarray) -> np.ndarray:
+        """``v`` if no joint is past the speed the supervisor faults at; else LimitError."""
+        fast = self._supervisor.params.fast
+        over = np.flatnonzero(np.abs(v) > fast)
+        if over.size:
+            names = self._robot.joint_names_by_coordinate
+            vlim = self._robot.velocity_limits
+            out = [f"{names[j]} at {v[j]:+.4f} rad/s is {abs(v[j]) / vlim[j]:.2f} x its "
+                   f"velocity limit {vlim[j]:.4f}" for j in over]  # fmt: skip
+            raise LimitError(
+                f"v0 is faster than the arm can move: {'; '.join(out)} (the controller faults "
+                f"past {OVERSPEED:.2f} x; pass the arm's measured velocity, or v0=None for the "
+                "controller to measure it)",
+                "velocity",
+                [names[j] for j in over],
+            )
+        return v
 
     def _start(self, q: np.ndarray, v: np.ndarray | None, braking: bool, first: bool) -> None:
         """Every part from the state ``(q, v)``; ``braking``: bring the arm to rest first.

@@ -244,7 +244,7 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
         if not math.isfinite(total):
             ss.rejections[0] = s.sp.max_rejections[0]
         if ss.rejections[0] >= s.sp.max_rejections[0]:
-            coast(ds, ctl, ctl.fault_dist)
+            coast(ds, ctl, ctl.fault_dist, s.sp)
             return STOP
     else:
         ctl.status[0] = 0
@@ -255,7 +255,7 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
             if not faulted:
                 ctl.status[0] |= FAULT
                 hold_disturbance(s)
-            coast(ds, ctl, ctl.fault_dist)
+            coast(ds, ctl, ctl.fault_dist, s.sp)
             return STOP
     q_used = ss.q_used
     observer_update(op, os, q_used, ctl.acc, ds.v, est.dist)
@@ -287,18 +287,28 @@ def hold_disturbance(s: Step) -> None:
 
 
 @kernel
-def coast(ds: DynamicsState, ctl: ControlState, dist: np.ndarray) -> None:
+def coast(ds: DynamicsState, ctl: ControlState, dist: np.ndarray, sp: SupervisorParams) -> None:
     """One period of the model under the torque applied: the state of a stop on no sample.
 
     When no sample is trusted the state the stop acts on is the last trusted
     one, carried on (semi-implicit Euler) by the model under the torque the
     joints were given, and by the disturbance estimated last (a load the
-    model lacks keeps pulling).
+    model lacks keeps pulling). No faster than the speed the supervisor faults
+    at and within the range a sample may have, where the joint stops: the arm
+    cannot do more, and past its limits the integration grows without bound
+    (from 4.6 times the velocity limits it reached 304 rad/s in 5 s; from
+    11 times, a non-finite torque).
     """
     h = ctl.dt[0]
     for j in range(ds.v.size):
-        ds.v[j] += h * (ctl.acc[j] + dist[j])
-        ds.q[j] += h * ds.v[j]
+        v = ds.v[j] + h * (ctl.acc[j] + dist[j])
+        v = min(max(v, -sp.fast[j]), sp.fast[j])
+        q = ds.q[j] + h * v
+        if q < sp.lower[j] or q > sp.upper[j]:
+            q = min(max(q, sp.lower[j]), sp.upper[j])
+            v = 0.0
+        ds.v[j] = v
+        ds.q[j] = q
 
 
 @kernel

@@ -8,7 +8,8 @@ arm runs into its joint limits or its workspace boundary within a few seconds;
 the joint-limit guard should hold it there (joints at 90 % of their velocity
 limits at most), not a fault. Each row prints when the FAULT came (if one did),
 the largest joint speed before it as a share of the limit, and the closest a
-joint came to its position limit.
+joint came to its position limit (``reliability.guide``, whose three rows in
+the reliability table are the fold, the stretch at 15 N and the twist at 2 N·m).
 
 ``--no-rate-limit`` runs the same without the 1000 N·m/s torque-rate limit: the
 difference is what the limit costs the guard.
@@ -20,12 +21,10 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
+from reliability import guide
 
-import sensorless_admittance as sa
 from sensorless_admittance.app import scenarios
 
-TWENTY_BITS = 2 * np.pi / 2**20
 PUSHES: dict[str, list[float]] = {
     **{f"fold x{s}": [-15.0 * s, 0, -5.0 * s, 0, 0, 0] for s in (0.5, 0.75, 1.0, 1.5)},
     **{f"stretch {f:.0f} N": [f, 0, 0, 0, 0, 0] for f in (10.0, 15.0, 20.0, 30.0)},
@@ -36,28 +35,6 @@ PUSHES: dict[str, list[float]] = {
     "tilt rx 2 N·m": [0, 0, 0, 2.0, 0, 0],
     "tilt ry 2 N·m": [0, 0, 0, 0, 2.0, 0],
 }
-
-
-def guide(robot: sa.RobotModel, wrench: list[float], rate_limit: float | None) -> str:
-    observer = scenarios.scenario_observer("proposed", robot, scenarios.PANDA_OMEGA,
-                                           scenarios.MOMENTUM_GAIN)  # fmt: skip
-    ctrl = sa.AdmittanceController(
-        robot, observer, mass=scenarios.PANDA_MASS, damping=np.array([50.0, 50, 50, 1, 1, 1]),
-        stiffness=np.zeros(6), k1=scenarios.PANDA_K, k2=scenarios.PANDA_K, dt=1e-3,
-        torque_rate_limit=rate_limit,
-    )  # fmt: skip
-    sim = sa.simulation.Simulator(ctrl, sa.simulation.StepForce(wrench, 0.1), divergence=None)
-    sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
-    log = sim.run(5.0, scenarios.PANDA_Q0)
-    hits = np.flatnonzero(log.flagged(sa.Status.FAULT))
-    fault = None if hits.size == 0 else float(log.t[hits[0]])
-    before = log.t < (np.inf if fault is None else fault)
-    ratio = float((np.abs(log.v[before]) / robot.velocity_limits).max())
-    q = log.q[before]
-    margin = float(np.minimum(q - robot.lower_limits, robot.upper_limits - q).min())
-    when = "none  " if fault is None else f"{fault:.2f} s"
-    return (f"FAULT {when}  joint speed {100 * ratio:3.0f} % of limit  closest "
-            f"{1e3 * margin:+4.0f} mrad")  # fmt: skip
 
 
 def main() -> None:
@@ -74,7 +51,7 @@ def main() -> None:
             continue
         row = guide(robot, wrench, rate)
         runs += 1
-        faults += not row.startswith("FAULT none")
+        faults += not row.startswith("FAULT none;")
         print(f"{name:16s} {row}", flush=True)
     print(f"{faults} of {runs} pushes end in a FAULT")
 

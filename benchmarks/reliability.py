@@ -148,27 +148,29 @@ def takeover(speed: float, known: bool) -> Callable[[], str]:
     return case
 
 
+GUIDING = {"fold": [-15.0, 0, -5.0, 0, 0, 0], "stretch": [15.0, 0, 0, 0, 0, 0],
+           "twist": [0, 0, 0, 0, 0, 2.0]}  # fmt: skip
+
+
+def guide(robot: sa.RobotModel, wrench: list[float], rate_limit: float | None = 1000.0) -> str:
+    """Hand guiding at K = 0, C = 50 N·s/m and 1 N·m·s/rad: a steady push from 0.1 s for 5 s."""
+    ctrl = controller(robot, stiffness=np.zeros(6), damping=np.array([50.0, 50, 50, 1, 1, 1]),
+                      torque_rate_limit=rate_limit)  # fmt: skip
+    sim = sa.simulation.Simulator(ctrl, sa.simulation.StepForce(wrench, 0.1), divergence=None)
+    sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+    log = sim.run(5.0, Q0)
+    fault = first(log, sa.Status.FAULT)
+    before = log.t < (np.inf if fault is None else fault)
+    ratio = float((np.abs(log.v[before]) / robot.velocity_limits).max())
+    q = log.q[before]
+    margin = np.minimum(q - robot.lower_limits, robot.upper_limits - q).min()
+    return (f"FAULT {'none' if fault is None else f'at {fault:.2f} s'}; joint speed "
+            f"{100 * ratio:.0f} % of limit before it; closest to a limit "
+            f"{1e3 * margin:+.0f} mrad")  # fmt: skip
+
+
 def guiding(push: str) -> Callable[[], str]:
-    wrench = {"fold": [-15.0, 0, -5.0, 0, 0, 0], "stretch": [15.0, 0, 0, 0, 0, 0],
-              "twist": [0, 0, 0, 0, 0, 2.0]}[push]  # fmt: skip
-
-    def case() -> str:
-        robot = panda()
-        ctrl = controller(robot, stiffness=np.zeros(6),
-                          damping=np.array([50.0, 50, 50, 1, 1, 1]))  # fmt: skip
-        sim = sa.simulation.Simulator(ctrl, sa.simulation.StepForce(wrench, 0.1), divergence=None)
-        sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
-        log = sim.run(5.0, Q0)
-        fault = first(log, sa.Status.FAULT)
-        before = log.t < (np.inf if fault is None else fault)
-        ratio = float((np.abs(log.v[before]) / robot.velocity_limits).max())
-        q = log.q[before]
-        margin = np.minimum(q - robot.lower_limits, robot.upper_limits - q).min()
-        return (f"FAULT {'none' if fault is None else f'at {fault:.2f} s'}; joint speed "
-                f"{100 * ratio:.0f} % of limit before it; closest to a limit "
-                f"{1e3 * margin:+.0f} mrad")  # fmt: skip
-
-    return case
+    return lambda: guide(panda(), GUIDING[push])
 
 
 def guiding_speed(arm: str) -> str:

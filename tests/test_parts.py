@@ -217,7 +217,8 @@ def guard_case(robot, q, v, qdd, asked):
     ist = BacksteppingLoop(robot, 100.0, 100.0).state
     ist.qdd[:], ist.qdd0[:], ist.tau[:] = qdd, 0.0, 0.0
     ist.rhs[:] = st.J @ np.array(asked, float)
-    _, gw, _, _ = limits.guard_views(np.zeros(10000), np.zeros(100, np.int64), 0, 0, 2, 2)
+    n, m = robot.nv, robot.task.dim
+    _, gw, _, _ = limits.guard_views(np.zeros(100000), np.zeros(100, np.int64), 0, 0, n, m)
     return dp, ds, ist, gw, st
 
 
@@ -259,13 +260,12 @@ def test_guard_saturates_the_joint_its_rest_puts_out_of_bounds_not_the_one_that_
     # others do the whole task, with no joint asked for more than a few rad/s².
     robot = sa.RobotModel.from_example_robot_data("panda", "panda_hand_tcp")
     q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
-    dp, ds, ist, _, st = guard_case_n(robot, q0)
+    dp, ds, ist, gw, st = guard_case(robot, q0, np.zeros(7), np.zeros(7), np.zeros(7))
     n_vec = np.linalg.svd(st.J)[2][-1]  # the null space of the 6 x 7 Jacobian
     k = int(np.argmax(np.abs(n_vec)))
     n_vec *= np.sign(n_vec[k])
     ist.qdd0[:] = 20.0 * n_vec  # its rest a0 = 20 n
     ist.rhs[:] = [0.5, -0.3, 0.2, 0.4, -0.2, 0.3]  # a small task [m/s², rad/s²]
-    _, gw, _, _ = limits.guard_views(np.zeros(100000), np.zeros(100, np.int64), 0, 0, 7, 6)
     gw.a_lo[:], gw.a_hi[:] = -100.0, 100.0
     gw.a_lo[k], gw.a_hi[k] = -100.0, 20.0 * n_vec[k] - 5.0
     limits.saturate(dp, ds, gw, ist)
@@ -274,17 +274,6 @@ def test_guard_saturates_the_joint_its_rest_puts_out_of_bounds_not_the_one_that_
     close(st.J @ gw.best, ist.rhs, 1e-4)  # the whole task by the six free joints (λ0 = 1e-3 damps)
     free = np.arange(7) != k
     assert np.abs(gw.best[free]).max() < 30.0, gw.best
-
-
-def guard_case_n(robot, q):
-    """Dynamics of ``robot`` at rest at ``q``, and its inner loop's state."""
-    dp, _, _, ds, _ = dynamics.records(robot)
-    st = dynamics.RobotDynamics(robot).compute(np.array(q, float), np.zeros(robot.nv))
-    for name, value in zip(ds._fields[:-2], st[:-1], strict=True):
-        getattr(ds, name)[...] = value
-    ds.sigma[0] = st.sigma_min
-    ist = BacksteppingLoop(robot, 100.0, 100.0).state
-    return dp, ds, ist, None, st
 
 
 def test_guard_reads_params_only(planar):

@@ -826,7 +826,7 @@ class AdmittanceController:
             SingularityWarning: The task Jacobian is near-singular at ``q0``.
         """
         q0 = self._robot.check_within_limits(q0, self._supervisor.max_jump, "q0")
-        v = None if v0 is None else self._faster_than_the_arm(self._robot.check_v(v0, "v0"))
+        v = None if v0 is None else self._checked_v0(self._robot.check_v(v0, "v0"))
         moving = v is not None and bool(np.any(v != 0.0))
         self._start(q0, v, braking=moving, first=True)
         st = self._observer.estimate.state
@@ -848,7 +848,7 @@ class AdmittanceController:
         self._bind()
         return self.tau
 
-    def _faster_than_the_arm(self, v: np.ndarray) -> np.ndarray:
+    def _checked_v0(self, v: np.ndarray) -> np.ndarray:
         """``v`` if no joint is past the speed the supervisor faults at; else LimitError."""
         fast = self._supervisor.params.fast
         over = np.flatnonzero(np.abs(v) > fast)

@@ -39,8 +39,8 @@ touched down on; it is the user's again ``quiet + release · log2(factor)``
 seconds after the contact ends, or after the excess ends otherwise. An
 oscillation that goes on at ``max_factor`` (``limit_swings`` swings past the
 threshold there, the first included, on the axis it is largest on, each
-half-cycle within a quarter of the one before and none peaking below half the
-first: a ring after an impact dies out, noise swings at random, a limit cycle
+half-cycle within a quarter of the one before and within the band, and none
+peaking below half the first: a ring after an impact dies out, noise swings at random, a limit cycle
 does neither) is a limit cycle the damping does not stop: the controller
 reports it (``Status.LIMIT_CYCLE``) with a fault, and its controlled stop
 (friction the model lacks, Stribeck's falling at low speed, drives an arm
@@ -101,8 +101,8 @@ class ContactStability:
         lever: Length that turns the force levels into moment levels [m].
         limit_swings: Swings past the threshold at ``max_factor``, the first
             included, each half-cycle within a quarter of the one before and
-            peaking at least half as high as the first, that make a limit cycle:
-            a fault (``Status.LIMIT_CYCLE``); 0: never.
+            within the band, and peaking at least half as high as the first,
+            that make a limit cycle: a fault (``Status.LIMIT_CYCLE``); 0: never.
     """
 
     threshold: float = 1.0
@@ -139,10 +139,12 @@ class StabilizerParams(NamedTuple):
 
     Attributes:
         s: ``[hp, lp, release, grow, top, contact², mean gain, approach, quiet, dt,
-            limit swings]`` (11,): the high-pass and low-pass coefficients, the octaves
-            per period down and (times ``log2`` of the excess) up, ``log2(max_factor)``,
+            limit swings, shortest half-cycle]`` (12,): the high-pass and low-pass
+            coefficients, the octaves per period down and (times ``log2`` of the
+            excess) up, ``log2(max_factor)``,
             the contact level squared, the mean's gain, the approach speed, ``quiet``
-            [s], the period [s], the swings at the top that make a limit cycle (0: off).
+            [s], the period [s], the swings at the top that make a limit cycle (0: off),
+            the shortest half-cycle of an oscillation in the band [s].
         weight: ``1 / level`` per task axis (m,).
         linear: 1 on the translational axes (m,).
         on: (1,) (int): 0 when the mechanism is off.
@@ -180,7 +182,7 @@ def stabilizer_views(
     B: np.ndarray, ints: np.ndarray, ob: int, oi: int, m: int
 ) -> tuple[StabilizerParams, StabilizerState, int, int]:
     """The mechanism's records in the step's buffers."""
-    s, ob = take(B, ob, 11)
+    s, ob = take(B, ob, 12)
     weight, ob = take(B, ob, m)
     linear, ob = take(B, ob, m)
     on, oi = take(ints, oi, 1)
@@ -268,7 +270,10 @@ def stabilize(
             if sc[1] >= p[4]:  # and the damping can rise no more: does it die out?
                 # an oscillation swings at its own rate, noise at any: each half-cycle
                 # within a quarter of the one before, and at least half the first's peak
-                steady = sc[8] > 0.0 and abs(half - sc[8]) <= 0.25 * sc[8]
+                # (a half-cycle shorter than the band's is not the band's oscillation: 20-bit
+                # encoders with 1e-5 rad of noise made the Panda's torque chatter at the rate
+                # limit at rest, 6 ms half-cycles, and that faulted it in 1.6 s)
+                steady = sc[8] > 0.0 and abs(half - sc[8]) <= 0.25 * sc[8] and half >= p[11]
                 if sc[6] > 0.0 and sc[5] >= 0.5 * sc[6] and steady:
                     sc[4] += 1.0
                 else:
@@ -341,6 +346,7 @@ class ContactStabilizer:
             settings.quiet,
             dt,
             float(settings.limit_swings),
+            0.5 / high,  # the shortest half-cycle within the band [s]
         ]
         self.params = StabilizerParams(
             readonly(np.array(s)),

@@ -10,7 +10,8 @@ Each cell is one closed-loop run of the Panda with the library's presets
 - a table of 1e3-1e6 N/m touching the hand, the reference 5 mm into it: the contact
   force peak to peak over the last 0.5 s (a limit cycle shows as a large one).
 
-A run the divergence monitor stops is printed ``diverged@t`` (the time [s]).
+A run the divergence monitor stops is printed ``diverged@t`` (the time [s]), one the
+controller faults on ``FAULT@t`` with the reason (the simulator stops soon after).
 
 The cells run through ``sa.simulation.sweep`` (a local process pool, one process per core).
 
@@ -40,6 +41,17 @@ def guarded(fn: Callable[[], str]) -> str:
         return f"diverged@{exc.time:.2f}"
 
 
+def fault_of(log: sa.simulation.SimulationLog) -> str | None:
+    """``FAULT@t (REASON)`` if the controller faulted, else None."""
+    fault = np.flatnonzero(log.flagged(sa.Status.FAULT))
+    if not fault.size:
+        return None
+    k = fault[0]
+    why = [s.name for s in (sa.Status.LIMIT_CYCLE, sa.Status.OVERSPEED, sa.Status.SAMPLE_REJECTED)
+           if log.flagged(s)[k]]  # fmt: skip
+    return f"FAULT@{log.t[k]:.2f} ({', '.join(why) or 'rejected samples'})"
+
+
 def delay_cell(observer: str, periods: int) -> str:
     def run() -> str:
         ctrl = scenarios.panda_controller(scenarios.panda_robot(), observer)
@@ -47,7 +59,7 @@ def delay_cell(observer: str, periods: int) -> str:
             ctrl, sa.simulation.StepForce([10.0, 0, 0], 0.2), delay=periods
         )
         log = sim.run(1.0, Q0)
-        return f"{log.wrench_est[-1, 0]:.2f} N"
+        return fault_of(log) or f"{log.wrench_est[-1, 0]:.2f} N"
 
     return guarded(run)
 
@@ -59,6 +71,8 @@ def encoder_cell(observer: str, bits: int, noise: float) -> str:
             ctrl, encoder_resolution=2 * np.pi / 2**bits, encoder_noise=noise, seed=1
         )
         log = sim.run(0.8, Q0)
+        if fault := fault_of(log):
+            return fault
         tail = log.t > 0.3
         f_std = log.wrench_est[tail, :3].std(axis=0).max()
         t_std = log.tau[tail].std(axis=0).max()
@@ -73,7 +87,7 @@ def payload_cell(observer: str, mass: float) -> str:
         ctrl = scenarios.panda_controller(robot, observer)
         plant = scenarios.with_payload(robot, mass) if mass > 0 else None
         log = sa.simulation.Simulator(ctrl, plant=plant).run(1.5, Q0)
-        return f"{log.wrench_est[-1, 2]:.2f} N"
+        return fault_of(log) or f"{log.wrench_est[-1, 2]:.2f} N"
 
     return guarded(run)
 
@@ -87,6 +101,8 @@ def wall_cell(observer: str, stiffness: float) -> str:
         wall = sa.simulation.SpringDamperPlane(p0, [0, 0, 1.0], stiffness=stiffness)
         press = {"position": p0 - [0, 0, 0.005]}
         log = sa.simulation.Simulator(ctrl, wall).run(1.5, Q0, reference=lambda t: press)
+        if fault := fault_of(log):
+            return fault
         tail = log.t > 1.0
         return f"{np.ptp(log.wrench[tail, 2]):.3g} N (mean {log.wrench[tail, 2].mean():.3g})"
 

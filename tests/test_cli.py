@@ -372,10 +372,11 @@ def test_singular_start_suggests_a_start_for_this_robot(tmp_path, capsys):
 
 
 def test_a_diverged_run_exits_3_with_the_message_and_keeps_the_log(tmp_path, capsys):
-    # the ESMO does not survive two periods of actuation delay without the contact-stability
-    # mechanism (docs/robustness.md); with it, it does (measured over 2 s)
+    # the ESMO does not survive four periods of actuation delay without the contact-stability
+    # mechanism: diverged at 0.41 s (at two periods the joints' swings are now a LIMIT_CYCLE,
+    # and its controlled stop holds the arm: no divergence)
     code = cli.main([*PLANAR_ARGS, "--out", str(tmp_path), "--no-replay", "--no-plots",
-                     "--observer", "esmo", "--delay", "2", "--duration", "2",
+                     "--observer", "esmo", "--delay", "4", "--duration", "2",
                      "--no-contact-stability"])  # fmt: skip
     captured = capsys.readouterr()
     assert code == 3, captured.out + captured.err

@@ -183,8 +183,11 @@ def test_a_reference_out_of_reach_stops_the_hand_short_and_holds(offset):
     # rate limit the arm then oscillated and the run was stopped (out: 1.9 s, aside_up: 1.6 s)
     robot = scenarios.panda_robot()
     target = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position + offset
+    # (4 s: the guard now bounds the accelerations the rate limit could not take back in
+    # time, and the arm settles later: aside_up at 1.1e-3 rad/s in (3.0, 3.25] s, 2.5e-5
+    # in (3.5, 4.0]; the run was 3.5 s and its tail from 3.0 s before)
     log = sa.simulation.Simulator(scenarios.panda_controller(robot)).run(
-        3.5, scenarios.PANDA_Q0, reference=lambda t: {"position": target}
+        4.0, scenarios.PANDA_Q0, reference=lambda t: {"position": target}
     )
     assert log.flagged(sa.Status.REFERENCE_SATURATED)[-1]  # it is out of reach
     assert log.flagged(sa.Status.NEAR_SINGULAR).any()
@@ -192,6 +195,6 @@ def test_a_reference_out_of_reach_stops_the_hand_short_and_holds(offset):
     assert np.all(np.abs(log.v) <= robot.velocity_limits)  # the guard holds 90 % of them
     inside = np.minimum(log.q - robot.lower_limits, robot.upper_limits - log.q).min()
     assert inside > 0.025  # [rad]
-    tail = log.t > 3.0
+    tail = log.t > 3.5
     assert np.abs(log.v[tail]).max() < 1e-3  # it holds still, no limit cycle [rad/s]
     assert not log.flagged(sa.Status.RATE_LIMITED)[tail].any()

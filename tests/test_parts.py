@@ -18,6 +18,7 @@ from sensorless_admittance.task import TaskSpace
 EXACT = 0.0  # the kernel copies or clips to the very number
 ROUND = 1e-12  # a few roundings of numbers of order one
 H = 1e-3  # the period [s]
+NO_RATE = np.full(2, np.inf)  # no torque-rate limit on the planar arm
 XYZ = ("x", "y", "z")
 
 
@@ -227,7 +228,7 @@ def test_guard_far_from_the_limits_and_slow_changes_nothing(planar):
     gp = limits.JointLimitGuard(planar, 0.05, 2.0, 100.0, H).params
     dp, ds, ist, gw, _ = guard_case(planar, [0.3, 1.0], [0.1, -0.2], [1.0, -1.0], [1.0, -1.0])
     # nearest bound 3.09159 - 1 = 2.09159 away: 100 (√(4 · 2.09159) - 0.2) = 269 > |q̈ + d| = 1.5
-    assert not limits.guard(gp, gw, dp, ds, ist, np.array([0.5, 0.5]))
+    assert not limits.guard(gp, gw, dp, ds, ist, np.array([0.5, 0.5]), NO_RATE, H)
     close(ist.qdd, [1.0, -1.0], EXACT)
     close(ist.tau, 0.0, EXACT)
 
@@ -238,7 +239,7 @@ def test_guard_bounds_a_joint_moving_to_its_limit_and_pushes_one_past_it_back(pl
     d, v, dist = 0.02, 0.1, np.array([1.0, -0.5])
     q = [3.09159 - d, 1.0]
     dp, ds, ist, gw, st = guard_case(planar, q, [v, 0.0], [50.0, 0.0], [51.0, -0.5])
-    assert limits.guard(gp, gw, dp, ds, ist, dist)
+    assert limits.guard(gp, gw, dp, ds, ist, dist, NO_RATE, H)
     a_hi = 100.0 * (min(math.sqrt(2 * 2.0 * d), 9.0) - v)  # g (√(2 a_b d) - v)
     close(a_hi, 18.284271247, 1e-9)  # 100 (√0.08 - 0.1)
     close(ist.qdd[0] + dist[0], a_hi, ROUND)  # what the arm will do: on the bound
@@ -247,8 +248,29 @@ def test_guard_bounds_a_joint_moving_to_its_limit_and_pushes_one_past_it_back(pl
     assert abs(ist.qdd[1] + dist[1]) <= 100.0 * math.sqrt(4.0 * (3.09159 - 1.0))
     q = [3.09159 + 0.01, 1.0]  # d = -0.01: v̄ = -√(2 a_b |d|) = -0.2, a_hi = 100 (-0.2 - 0)
     dp, ds, ist, gw, _ = guard_case(planar, q, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
-    assert limits.guard(gp, gw, dp, ds, ist, np.zeros(2))
+    assert limits.guard(gp, gw, dp, ds, ist, np.zeros(2), NO_RATE, H)
     close([gw.a_hi[0], ist.qdd[0]], [-20.0, -20.0], ROUND)  # back towards the range
+
+
+def test_guard_bounds_an_acceleration_the_rate_limit_could_not_take_to_zero_by_the_bound(planar):
+    # joint 0 at 8.9 rad/s, 0.1 rad/s under its held 9 rad/s, speeding up at 5 rad/s²: the
+    # velocity-curve bound g (v̄ - v) = 10 allows it, but a torque that may change by
+    # Δτ = 0.01 N·m a period takes that acceleration to zero only at ρ = ½ Δτ / (h M_00),
+    # the joint's speed rising by a² / (2 ρ) meanwhile: it is held to √(2 ρ (v̄ - v)).
+    # (Braking at 100 rad/s², 2.79 rad from its limit: the position curve, 23.6 rad/s, is not
+    # the bound.)
+    gp = limits.JointLimitGuard(planar, 0.05, 100.0, 100.0, H).params
+    v, qdd = [8.9, 0.0], [5.0, 0.0]
+    dp, ds, ist, gw, st = guard_case(planar, [0.3, 1.0], v, qdd, qdd)
+    assert not limits.guard(gp, gw, dp, ds, ist, np.zeros(2), NO_RATE, H)  # 5 < 10: free
+    change = np.array([0.01, 0.01])
+    dp, ds, ist, gw, st = guard_case(planar, [0.3, 1.0], v, qdd, qdd)
+    assert limits.guard(gp, gw, dp, ds, ist, np.zeros(2), change, H)
+    rho = limits.JERK_SHARE * 0.01 / (H * st.M[0, 0])
+    bound = math.sqrt(2.0 * rho * 0.1)
+    assert bound < 5.0, bound  # (M_00 = 0.199 kg m²: 2.24 rad/s²)
+    close([gw.a_hi[0], ist.qdd[0]], [bound, bound], ROUND)
+    assert gw.a_lo[1] <= ist.qdd[1] <= gw.a_hi[1]  # joint 1 does what it can of the rest
 
 
 def test_guard_saturates_the_joint_its_rest_puts_out_of_bounds_not_the_one_that_limits_the_scale():
@@ -279,7 +301,7 @@ def test_guard_saturates_the_joint_its_rest_puts_out_of_bounds_not_the_one_that_
 def test_guard_reads_params_only(planar):
     gp = frozen(limits.JointLimitGuard(planar, 0.05, 2.0, 100.0, H).params)
     dp, ds, ist, gw, _ = guard_case(planar, [3.07, 1.0], [0.1, 0.0], [50.0, 0.0], [51.0, 0.0])
-    assert limits.guard(gp, gw, frozen(dp), ds, ist, np.zeros(2))
+    assert limits.guard(gp, gw, frozen(dp), ds, ist, np.zeros(2), NO_RATE, H)
 
 
 # ------------------------------------------------------------ measurement supervisor

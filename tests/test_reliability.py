@@ -441,10 +441,16 @@ def test_a_limit_cycle_at_rest_from_friction_the_model_lacks_is_caught_and_stopp
     assert np.abs(log.v).max() < 0.1 * panda.velocity_limits.min()  # (measured: 0.111 rad/s)
     travel = np.linalg.norm(log.position - log.position[0], axis=1).max()
     assert travel < 3e-3  # [m], the stop included (measured: 1.0 mm)
-    # the URDF model's oscillation swings less regularly: OVERSPEED stops it (1.32 s)
+    # the URDF model's oscillation (the elbow at 4 Hz) swings less regularly than the force
+    # estimate's count asks, and below its band: the joints' swings stop it (1.385 s), the
+    # guard holding them within their velocity limits. OVERSPEED stopped it (1.32 s) before
+    # the guard counted on the rate limit, the joints past the limits; with that alone,
+    # nothing did: the guard held the oscillation at 60-89 % of them
     log = _at_rest_with_stribeck(panda, 2.0, 2.0)
     fault = np.flatnonzero(log.flagged(sa.Status.FAULT))
-    assert fault.size and log.t[fault[0]] < 1.6
+    assert fault.size and log.flagged(sa.Status.LIMIT_CYCLE)[fault[0]]
+    assert log.t[fault[0]] < 1.6  # [s] (measured: 1.385 s)
+    assert (np.abs(log.v) / panda.velocity_limits).max() < 0.7  # (measured: 0.52)
 
 
 def test_encoder_noise_is_no_limit_cycle(panda):
@@ -479,16 +485,50 @@ def test_stribeck_friction_is_its_formula_and_refuses_a_coulomb_above_static():
         sa.friction.StribeckFriction(static=1.0, coulomb=2.0, nv=1)
 
 
-def test_an_arm_running_past_its_velocity_limits_is_a_fault(panda):
+def test_a_limit_cycle_that_grows_fast_is_caught_by_the_joints_swings(panda):
     # static friction three times its Coulomb level: the oscillation grows within a few
-    # cycles, faster than the force estimate's band shows it; before: LIMIT_CYCLE only at
-    # 1.02 s, with joints at 12 rad/s (five times their limits)
+    # cycles, faster than the force estimate's band shows it; first: LIMIT_CYCLE only at
+    # 1.02 s, with joints at 12 rad/s (five times their limits); then OVERSPEED at 0.857 s,
+    # joints at 135 % of their limits; now the joints' swings stop it within the limits
     log = _at_rest_with_stribeck(panda, 3.0, 1.5)
     fault = np.flatnonzero(log.flagged(sa.Status.FAULT))
-    assert fault.size and log.flagged(sa.Status.OVERSPEED)[fault[0]]
-    assert log.t[fault[0]] < 1.0  # [s] (measured: 0.857 s)
+    assert fault.size and log.flagged(sa.Status.LIMIT_CYCLE)[fault[0]]
+    assert log.t[fault[0]] < 1.0  # [s] (measured: 0.781 s)
     before = np.abs(log.v[: fault[0] + 1]) / panda.velocity_limits
-    assert before.max() < 1.5  # the guard holds 90 %: 110 % for 5 periods (measured: 1.35)
+    assert before.max() < 0.7  # (measured: 0.42)
+
+
+def test_a_joint_swinging_at_speed_is_a_limit_cycle_and_a_slow_or_small_one_is_not(panda):
+    sup = sa.supervision.MeasurementSupervisor(panda, 1e-3)
+    swing = sa.supervision.SWING_SPEED * panda.velocity_limits
+    np.testing.assert_allclose(sup.params.swing_speed, swing)
+    h = 1e-3
+
+    def run(amplitude, hz, seconds, decay=1.0):
+        """Joint 2 at amplitude · its swing speed, a sine at hz, its amplitude times decay each
+        half-cycle; the period of the verdict."""
+        for arr in (sup.state.side, sup.state.since, sup.state.swings, sup.state.peak,
+                    sup.state.last_peak):  # fmt: skip
+            arr[:] = 0
+        for k in range(int(seconds / h)):
+            v = np.zeros(7)
+            v[1] = amplitude * decay ** (2 * hz * k * h) * swing[1] * np.sin(2 * np.pi * hz * k * h)
+            if sa.supervision.swinging(sup.params, sup.state, v, h):
+                return k
+        return None
+
+    # 4 Hz at twice the swing speed: past it one way from 1/12 of a cycle (20.8 ms) on, the
+    # other way half a cycle (0.125 s, within 0.15 s) later; the fourth swing 3/2 cycles on
+    k = run(2.0, 4.0, 2.0)
+    assert k is not None and abs(k * h - (1 / 12 + 1.5) / 4.0) < 2e-3, k
+    assert run(0.9, 4.0, 2.0) is None  # below the swing speed: noise, a tremor
+    # 3 Hz (half-cycles of 0.167 s), or 1 Hz at five times the swing speed: a hand's pace
+    assert run(2.0, 3.0, 5.0) is None
+    assert run(5.0, 1.0, 5.0) is None
+    # a ring dying out, each swing at 60 % of the one before (a folded Panda's elbow, hand
+    # guided without the rate limit, swung from 90 % of its limit to 53 % to 44 %)
+    assert run(8.0, 4.0, 2.0, decay=0.6) is None
+    assert run(8.0, 4.0, 2.0, decay=0.9) is not None  # (not dying out fast: a limit cycle)
 
 
 def test_out_of_control_counts_periods_past_the_speed_in_a_row(panda):

@@ -874,6 +874,7 @@ class AdmittanceController:
         est = self._observer.reset(q, v)
         s = self._s
         s.ss.rejections[0] = s.ss.too_fast[0] = 0
+        s.ss.side[:] = s.ss.since[:] = s.ss.swings[:] = s.ss.peak[:] = s.ss.last_peak[:] = 0
         s.ss.q_raw[:] = q
         s.ctl.status[0] = 0
         s.ts.torque_mean[:] = est.torque

@@ -14,6 +14,19 @@ the velocity follows that curve with gain ``g``:
 .. math:: \ddot q_j \le g\,(\bar v_{up} - \dot q_j), \qquad
           \ddot q_j \ge -g\,(\bar v_{low} + \dot q_j)
 
+A torque that may change by at most ``Δτ_j`` a period (the rate limit) takes an
+acceleration ``a`` to zero only at ``ρ_j = s Δτ_j / (h M_jj)`` (``s`` =
+:data:`JERK_SHARE`), the speed rising by ``a² / (2 ρ_j)`` meanwhile; so also
+
+.. math:: \ddot q_j \le \sqrt{2\,\rho_j\,(\bar v_{up} - \dot q_j)}, \qquad
+          \ddot q_j \ge -\sqrt{2\,\rho_j\,(\bar v_{low} + \dot q_j)}
+
+(without it the guard asked for accelerations the arm could not unwind in time:
+hand guided at 15 N towards its workspace boundary, the Panda's elbow ran on to
+122 % of its velocity limit and faulted; 14 of 17 light hand-guiding pushes in
+``benchmarks/hand_guiding.py`` ended in a fault, 10 with it, the joints' swings
+counted as one: :mod:`~sensorless_admittance.supervision`).
+
 The bound changes nothing while a joint is far from its limits and slow; near
 them the joint slows down smoothly, the task gives way and the controller
 reports ``Status.JOINT_LIMIT``. Near a singular pose the task asks the joints
@@ -38,13 +51,20 @@ from .exceptions import ParameterError
 from .robot import RobotModel
 from .status import RATE_LIMITED, TORQUE_SATURATED
 
+JERK_SHARE = 0.5
+"""Share of a joint's torque rate limit the guard counts on to take its acceleration to zero.
+
+Its own rate ``Δτ_j / (h M_jj)`` is what the joint gets when the others' torques
+hold still; half of it leaves the rest to them (their torques move its
+acceleration through ``M⁻¹``'s coupling) and to the task's own changes."""
+
 
 class GuardParams(NamedTuple):
     """The guard's bounds.
 
     Per joint (n,): ``upper``, ``lower`` (the limits less the margin),
     ``vlim`` (the held velocity limits), ``watch_upper``, ``watch_lower`` and ``slow``
-    (beyond which the guard looks); ``s = [2 a_b, g]`` (2,); ``on`` (1,) (int).
+    (beyond which the guard looks); ``s = [2 a_b, g, 2 × JERK_SHARE]`` (3,); ``on`` (1,) (int).
     """
 
     upper: np.ndarray
@@ -66,6 +86,7 @@ class GuardWork(NamedTuple):
     held: np.ndarray
     free: np.ndarray
     b: np.ndarray
+    jerk: np.ndarray
     a0: np.ndarray
     best: np.ndarray
     p: np.ndarray
@@ -90,7 +111,7 @@ def guard_views(
     watch_upper, ob = take(B, ob, n)
     watch_lower, ob = take(B, ob, n)
     slow, ob = take(B, ob, n)
-    s, ob = take(B, ob, 2)
+    s, ob = take(B, ob, 3)
     on, oi = take(ints, oi, 1)
     actual, ob = take(B, ob, n)
     a_lo, ob = take(B, ob, n)
@@ -98,6 +119,7 @@ def guard_views(
     held, ob = take(B, ob, n)
     free, ob = take(B, ob, n)
     b, ob = take(B, ob, n)
+    jerk, ob = take(B, ob, n)
     a0, ob = take(B, ob, n)
     best, ob = take(B, ob, n)
     p, ob = take(B, ob, n)
@@ -111,7 +133,7 @@ def guard_views(
     t2, ob = take(B, ob, m)
     gp = GuardParams(upper, lower, vlim, watch_upper, watch_lower, slow, s, on)
     gw = GuardWork(
-        actual, a_lo, a_hi, held, free, b, a0, best, p, s_max, s_min,
+        actual, a_lo, a_hi, held, free, b, jerk, a0, best, p, s_max, s_min,
         gram, eigvec, eig_s, chol, t1, t2,
     )  # fmt: skip
     return gp, gw, ob, oi
@@ -251,8 +273,13 @@ def guard(
     ds: DynamicsState,
     ist: InnerState,
     dist: np.ndarray,
+    change: np.ndarray,
+    h: float,
 ) -> bool:
-    """Bound the inner loop's joint accelerations (``ist.qdd``, ``ist.tau``); whether one acted."""
+    """Bound the inner loop's joint accelerations (``ist.qdd``, ``ist.tau``); whether one acted.
+
+    ``change``: the largest torque change per period ``h`` [N·m] (inf: no rate limit).
+    """
     n = dist.size
     q, v = ds.q, ds.v
     watch = False
@@ -262,20 +289,24 @@ def guard(
     if not watch:  # every joint far from its limits and slow
         return False
     actual = gw.actual  # what the arm will do under this torque
+    jerk = gw.jerk  # 2 ρ per joint
     nearest = math.inf
     vmax = 0.0
     amax = 0.0
     vlim_min = math.inf
+    two_jerk = math.inf  # the least over the joints
     for j in range(n):
         actual[j] = ist.qdd[j] + dist[j]
+        jerk[j] = gp.s[2] * change[j] / (h * ds.M[j, j])
         nearest = min(nearest, gp.upper[j] - q[j], q[j] - gp.lower[j])
         vmax = max(vmax, abs(v[j]))
         amax = max(amax, abs(actual[j]))
         vlim_min = min(vlim_min, gp.vlim[j])
+        two_jerk = min(two_jerk, jerk[j])
     two_ab, gain = gp.s[0], gp.s[1]
     if nearest > 0.0:  # no bound can bind: the loosest check first (it is the common case)
-        v_cap = min(math.sqrt(two_ab * nearest), vlim_min)
-        if amax < gain * (v_cap - vmax):
+        room = min(math.sqrt(two_ab * nearest), vlim_min) - vmax
+        if amax < gain * room and (room > 0.0 and amax * amax < two_jerk * room):
             return False
     outside = False
     for j in range(n):
@@ -286,9 +317,14 @@ def guard(
         v_low = min(s_low * math.sqrt(two_ab * abs(d_low)), gp.vlim[j])
         hi = gain * (v_up - v[j])
         lo = -gain * (v_low + v[j])
-        gw.a_hi[j] = max(hi, lo)
+        if hi > 0.0:  # an acceleration the rate limit can take to zero by the bound
+            hi = min(hi, math.sqrt(jerk[j] * (v_up - v[j])))
+        if lo < 0.0:
+            lo = max(lo, -math.sqrt(jerk[j] * (v_low + v[j])))
+        hi = max(hi, lo)
+        gw.a_hi[j] = hi
         gw.a_lo[j] = lo
-        if actual[j] > gw.a_hi[j] or actual[j] < lo:
+        if actual[j] > hi or actual[j] < lo:
             outside = True
     if not outside:
         return False
@@ -354,7 +390,7 @@ class JointLimitGuard:
             readonly(np.where(finite, upper - watch, np.inf)),
             readonly(np.where(finite, lower + watch, -np.inf)),
             readonly(np.where(has_vlim, 0.5 * held, np.inf)),
-            readonly(np.array([2.0 * braking, gain])),
+            readonly(np.array([2.0 * braking, gain, 2.0 * JERK_SHARE])),
             readonly(np.ones(1, np.int64)),
         )
 

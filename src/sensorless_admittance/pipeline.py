@@ -98,6 +98,7 @@ from .supervision import (
     out_of_control,
     supervise,
     supervisor_views,
+    swinging,
 )
 from .tare import (
     NEW_WEIGHT,
@@ -261,10 +262,15 @@ def observe(q: np.ndarray, s: Step, op: Any, os: Any) -> int:
     observer_update(op, os, q_used, ctl.acc, ds.v, est.dist)
     copy(q_used, ds.q)
     # (an arm taken over moving is braked as in the stop itself: not yet under control)
-    if not faulted and not ctl.braking[0] and out_of_control(s.sp, ss, ds.v):
-        ctl.status[0] |= FAULT | OVERSPEED
-        hold_disturbance(s)
-        return STOP
+    if not faulted and not ctl.braking[0]:
+        if out_of_control(s.sp, ss, ds.v):
+            ctl.status[0] |= FAULT | OVERSPEED
+            hold_disturbance(s)
+            return STOP
+        if swinging(s.sp, ss, ds.v, ctl.dt[0]):
+            ctl.status[0] |= FAULT | LIMIT_CYCLE
+            hold_disturbance(s)
+            return STOP
     return STOP if faulted else GO
 
 
@@ -478,7 +484,7 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
         status[0] |= NEAR_SINGULAR
     # the inner loop, the joint limits, the torque limits
     inner(s.ip, s.ist, ds, est.dist, rs.z1, cmd.vel, cmd.acc, ctl.hand)
-    if s.gp.on[0] and guard(s.gp, s.gw, s.dp, ds, s.ist, est.dist):
+    if s.gp.on[0] and guard(s.gp, s.gw, s.dp, ds, s.ist, est.dist, s.lp.change, ctl.dt[0]):
         status[0] |= JOINT_LIMIT
     apply(s.lp, ctl, s.ist, ds, dw, False)
     copy(ctl.tau, out)

@@ -30,7 +30,18 @@ So are as many periods in a row with a joint's velocity estimate beyond
 :data:`OVERSPEED` (110 %) of its velocity limit: the joint guard holds 90 %, so
 an arm that runs past its limits anyway is not under control (an instability
 the other checks catch late: Stribeck friction the model lacks drove the Panda's
-joints at rest to 12 rad/s before anything else called it a fault). Not while an
+joints at rest to 12 rad/s before anything else called it a fault). So is a joint
+that swings (``LIMIT_CYCLE``): its velocity estimate past :data:`SWING_SPEED` (10 %)
+of its limit (and past :data:`SWING_STEPS` encoder steps a period) one way, then the
+other within :data:`SWING_TIME` (0.15 s, a half-cycle faster than a hand moves an
+arm), each swing peaking at 80 % of the one before at least (:data:`SWING_KEEP`: a
+ring dies out faster), :data:`SWINGS` (4) times in a row: an oscillation below the force estimate's
+band, or growing too fast for its steady count. The joint guard holds such an
+oscillation within the velocity limits, where ``OVERSPEED`` does not see it: the
+Panda at rest with static friction two and three times its Coulomb level, which its
+model lacks, swung its elbow at 4 Hz, stopped at 1.385 s and 0.781 s at 52 % and
+42 % of the limits (before the guard counted on the torque-rate limit ``OVERSPEED``
+stopped it at 1.32 s and 0.857 s, the joints at 129 % and 140 %). Neither while an
 arm taken over moving is braked (``reset`` on a moving arm): that braking is the
 controlled stop's, and an arm taken over near its limits passes them before it.
 
@@ -56,14 +67,28 @@ OVERSPEED = 1.1
 """The share of a joint's velocity limit past which its estimate is out of control."""
 
 
+SWING_SPEED = 0.1
+"""The share of a joint's velocity limit past which its reversals count as swings."""
+SWING_TIME = 0.15
+"""The longest half-cycle of a swing [s]: reversals faster than 3.3 Hz, past a hand's pace."""
+SWING_STEPS = 3.0
+"""Encoder steps a period a swing must exceed as well (an estimate swings by them)."""
+SWING_KEEP = 0.8
+"""The least share of the swing before's peak a swing must reach: a ring dies out faster."""
+SWINGS = 4
+"""Swings in a row (two cycles) that make a limit cycle."""
+
+
 class SupervisorParams(NamedTuple):
     """The supervisor's bounds.
 
     Attributes: ``jump``, ``lower``, ``upper`` per joint (n,); ``turn`` per joint, 2π
     for a continuous joint, 0 otherwise (n,); ``still``, the predicted motion in a
     period beyond which a repeated sample is frozen (n,); ``fast``, the speed past
-    which a joint is out of control (n,) (``inf``: none); ``half_h2`` ``[h²/2]``;
-    ``max_rejections`` (1,) (int).
+    which a joint is out of control (n,) (``inf``: none); ``swing_speed``, the speed
+    past which a joint's reversals are swings (n,) (``inf``: none); ``swing``
+    ``[longest half-cycle of a swing [s], swings that make a limit cycle]`` (2,);
+    ``half_h2`` ``[h²/2]``; ``max_rejections`` (1,) (int).
     """
 
     jump: np.ndarray
@@ -72,6 +97,8 @@ class SupervisorParams(NamedTuple):
     turn: np.ndarray
     still: np.ndarray
     fast: np.ndarray
+    swing_speed: np.ndarray
+    swing: np.ndarray
     half_h2: np.ndarray
     max_rejections: np.ndarray
 
@@ -83,7 +110,11 @@ class SupervisorState(NamedTuple):
     ``q_in``, the sample measured, continuous joints within half a turn of the prediction
     (the prediction where it is not finite) (n,); ``q_raw``, the last sample as it came (n,);
     ``quantum``, the smallest change of each joint's samples so far (0: none yet) (n,);
-    ``too_fast``, periods in a row with a joint past its ``fast`` speed (1,) (int).
+    ``too_fast``, periods in a row with a joint past its ``fast`` speed (1,) (int);
+    per joint, ``side``, the sign of its last speed past ``swing_speed`` (0: none yet),
+    ``since``, the time since it came past it [s], ``swings``, its swings in a row
+    (int), ``peak`` and ``last_peak``, the largest speed of this swing and of the one
+    before (n,).
     """
 
     rejections: np.ndarray
@@ -92,6 +123,11 @@ class SupervisorState(NamedTuple):
     q_raw: np.ndarray
     quantum: np.ndarray
     too_fast: np.ndarray
+    side: np.ndarray
+    since: np.ndarray
+    swings: np.ndarray
+    peak: np.ndarray
+    last_peak: np.ndarray
 
 
 @layout
@@ -105,6 +141,8 @@ def supervisor_views(
     turn, ob = take(B, ob, n)
     still, ob = take(B, ob, n)
     fast, ob = take(B, ob, n)
+    swing_speed, ob = take(B, ob, n)
+    swing, ob = take(B, ob, 2)
     half_h2, ob = take(B, ob, 1)
     max_rejections, oi = take(ints, oi, 1)
     rejections, oi = take(ints, oi, 1)
@@ -113,9 +151,28 @@ def supervisor_views(
     q_raw, ob = take(B, ob, n)
     quantum, ob = take(B, ob, n)
     too_fast, oi = take(ints, oi, 1)
+    side, ob = take(B, ob, n)
+    since, ob = take(B, ob, n)
+    swings, oi = take(ints, oi, n)
+    peak, ob = take(B, ob, n)
+    last_peak, ob = take(B, ob, n)
     return (
-        SupervisorParams(jump, lower, upper, turn, still, fast, half_h2, max_rejections),
-        SupervisorState(rejections, q_used, q_in, q_raw, quantum, too_fast),
+        SupervisorParams(
+            jump, lower, upper, turn, still, fast, swing_speed, swing, half_h2, max_rejections
+        ),
+        SupervisorState(
+            rejections,
+            q_used,
+            q_in,
+            q_raw,
+            quantum,
+            too_fast,
+            side,
+            since,
+            swings,
+            peak,
+            last_peak,
+        ),
         ob,
         oi,
     )
@@ -192,6 +249,47 @@ def out_of_control(sp: SupervisorParams, ss: SupervisorState, v: np.ndarray) -> 
     return ss.too_fast[0] >= sp.max_rejections[0]
 
 
+@kernel
+def swinging(sp: SupervisorParams, ss: SupervisorState, v: np.ndarray, h: float) -> bool:
+    """Whether some joint swings back and forth at speed: a limit cycle (``h``: the period).
+
+    A swing: the joint's velocity estimate past its ``swing_speed`` one way, at
+    most ``swing[0]`` seconds after it came past it the other way (half a cycle
+    of a limit cycle faster than ``1 / (2 swing[0])``), the swing it ends
+    peaking at :data:`SWING_KEEP` of the one before at least (a ring dies out);
+    ``swing[1]`` swings in a row, the first excursion included, make a limit cycle.
+    """
+    cycling = False
+    for j in range(v.size):
+        ss.since[j] += h
+        # past the estimate's own swing too: a few encoder steps a period (14-bit encoders
+        # swung the Panda's joint 6 estimate at 22 % of its limit in slow motion)
+        speed = max(sp.swing_speed[j], SWING_STEPS * ss.quantum[j] / h)
+        side = 0.0
+        if v[j] > speed:
+            side = 1.0
+        elif v[j] < -speed:
+            side = -1.0
+        if side == 0.0:
+            continue
+        if side == ss.side[j]:
+            ss.peak[j] = max(ss.peak[j], abs(v[j]))
+            continue
+        # the other way: a swing if soon enough and the last one not dying out
+        keeps_up = ss.peak[j] >= SWING_KEEP * ss.last_peak[j]
+        if ss.side[j] != 0.0 and ss.since[j] <= sp.swing[0] and keeps_up:
+            ss.swings[j] += 1
+        else:
+            ss.swings[j] = 1
+        ss.side[j] = side
+        ss.since[j] = 0.0
+        ss.last_peak[j] = ss.peak[j]
+        ss.peak[j] = abs(v[j])
+        if ss.swings[j] >= sp.swing[1]:
+            cycling = True
+    return cycling
+
+
 class MeasurementSupervisor:
     """Rejects implausible joint-position samples (see the module docstring).
 
@@ -240,12 +338,15 @@ class MeasurementSupervisor:
             readonly(np.where(robot.continuous, 2.0 * np.pi, 0.0)),
             readonly(0.1 * jump),
             readonly(fast),
+            readonly(np.where(rated, SWING_SPEED * np.where(rated, vlim, 1.0), np.inf)),
+            readonly(np.array([SWING_TIME, SWINGS], float)),
             readonly(np.array([0.5 * dt * dt])),
             readonly(np.array([max_rejections], dtype=np.int64)),
         )
         self.state = SupervisorState(
             np.zeros(1, np.int64), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
-            np.zeros(1, np.int64),
+            np.zeros(1, np.int64), np.zeros(n), np.zeros(n), np.zeros(n, np.int64),
+            np.zeros(n), np.zeros(n),
         )  # fmt: skip
 
     @property

@@ -47,8 +47,9 @@ def fault_of(log: sa.simulation.SimulationLog) -> str | None:
     if not fault.size:
         return None
     k = fault[0]
-    why = [s.name for s in (sa.Status.LIMIT_CYCLE, sa.Status.OVERSPEED, sa.Status.SAMPLE_REJECTED)
-           if log.flagged(s)[k]]  # fmt: skip
+    reasons = (sa.Status.LIMIT_CYCLE, sa.Status.OVERSPEED, sa.Status.PERIOD,
+               sa.Status.SAMPLE_FROZEN, sa.Status.SAMPLE_REJECTED)  # fmt: skip
+    why = [s.name for s in reasons if log.flagged(s)[k]]
     return f"FAULT@{log.t[k]:.2f} ({', '.join(why) or 'rejected samples'})"
 
 

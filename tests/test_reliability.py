@@ -415,8 +415,10 @@ def test_a_reference_left_as_it_is_during_a_takeover_is_no_target_given(panda):
 
 
 # ------------------------------------------------------- friction the model lacks, at rest
-def _at_rest_with_stribeck(panda, ratio, seconds, model=None):
-    """The presets hold home with 20-bit encoders; the plant has Stribeck friction."""
+def _at_rest_with_stribeck(panda, ratio, seconds, model=None, swings=None):
+    """The presets hold home with 20-bit encoders; the plant has Stribeck friction.
+
+    ``swings``: a list given the supervisor's count of each joint's swings at the end."""
     coulomb = sa.friction.panda_friction().torque(np.ones(7))  # Gaz et al. at 1 rad/s
     friction = sa.friction.StribeckFriction(
         static=ratio * coulomb, coulomb=coulomb, stribeck_velocity=0.05, velocity_scale=0.01
@@ -426,7 +428,10 @@ def _at_rest_with_stribeck(panda, ratio, seconds, model=None):
         divergence=None,
         encoder_resolution=2 * np.pi / 2**20,
     )  # fmt: skip
-    return sim.run(seconds, Q0)
+    log = sim.run(seconds, Q0)
+    if swings is not None:
+        swings.extend(int(k) for k in sim.controller.supervisor.state.swings)
+    return log
 
 
 def test_a_limit_cycle_at_rest_from_friction_the_model_lacks_is_caught_and_stopped(panda):
@@ -446,9 +451,11 @@ def test_a_limit_cycle_at_rest_from_friction_the_model_lacks_is_caught_and_stopp
     # guard holding them within their velocity limits. OVERSPEED stopped it (1.32 s) before
     # the guard counted on the rate limit, the joints past the limits; with that alone,
     # nothing did: the guard held the oscillation at 60-89 % of them
-    log = _at_rest_with_stribeck(panda, 2.0, 2.0)
+    swings = []
+    log = _at_rest_with_stribeck(panda, 2.0, 2.0, swings=swings)
     fault = np.flatnonzero(log.flagged(sa.Status.FAULT))
     assert fault.size and log.flagged(sa.Status.LIMIT_CYCLE)[fault[0]]
+    assert max(swings) >= sa.supervision.SWINGS  # the joints' count, not the force's
     assert log.t[fault[0]] < 1.6  # [s] (measured: 1.385 s)
     assert (np.abs(log.v) / panda.velocity_limits).max() < 0.7  # (measured: 0.52)
 
@@ -490,9 +497,11 @@ def test_a_limit_cycle_that_grows_fast_is_caught_by_the_joints_swings(panda):
     # cycles, faster than the force estimate's band shows it; first: LIMIT_CYCLE only at
     # 1.02 s, with joints at 12 rad/s (five times their limits); then OVERSPEED at 0.857 s,
     # joints at 135 % of their limits; now the joints' swings stop it within the limits
-    log = _at_rest_with_stribeck(panda, 3.0, 1.5)
+    swings = []
+    log = _at_rest_with_stribeck(panda, 3.0, 1.5, swings=swings)
     fault = np.flatnonzero(log.flagged(sa.Status.FAULT))
     assert fault.size and log.flagged(sa.Status.LIMIT_CYCLE)[fault[0]]
+    assert max(swings) >= sa.supervision.SWINGS  # the joints' count, not the force's
     assert log.t[fault[0]] < 1.0  # [s] (measured: 0.781 s)
     before = np.abs(log.v[: fault[0] + 1]) / panda.velocity_limits
     assert before.max() < 0.7  # (measured: 0.42)
@@ -529,6 +538,17 @@ def test_a_joint_swinging_at_speed_is_a_limit_cycle_and_a_slow_or_small_one_is_n
     # guided without the rate limit, swung from 90 % of its limit to 53 % to 44 %)
     assert run(8.0, 4.0, 2.0, decay=0.6) is None
     assert run(8.0, 4.0, 2.0, decay=0.9) is not None  # (not dying out fast: a limit cycle)
+    # coarse encoders: swings count past 3 steps a period too (14-bit: 1.15 rad/s, 53 % of
+    # joint 2's limit); at twice the swing speed (0.435 rad/s) that is none
+    quantum = 2 * np.pi / 2**14
+    sup.state.quantum[1] = quantum
+    k = 0
+    while k < 4000 and not sa.supervision.swinging(
+        sup.params, sup.state, np.eye(7)[1] * 2.0 * swing[1] * np.sin(2 * np.pi * 4.0 * k * h), h
+    ):
+        k += 1
+    assert k == 4000
+    assert 3 * quantum / h > 2.0 * swing[1]
 
 
 def test_out_of_control_counts_periods_past_the_speed_in_a_row(panda):

@@ -54,9 +54,10 @@ from .status import RATE_LIMITED, TORQUE_SATURATED
 JERK_SHARE = 0.5
 """Share of a joint's torque rate limit the guard counts on to take its acceleration to zero.
 
-Its own rate ``Δτ_j / (h M_jj)`` is what the joint gets when the others' torques
-hold still; half of it leaves the rest to them (their torques move its
-acceleration through ``M⁻¹``'s coupling) and to the task's own changes."""
+``Δτ_j / (h M_jj)`` is the rate the joint's own torque gives it while the other
+joints' accelerations hold still (less than it gets while their torques do:
+``(M⁻¹)_jj ≥ 1 / M_jj``); half of it leaves room for the others' torque changes,
+which move its acceleration through ``M⁻¹``'s coupling, and the task's own."""
 
 
 class GuardParams(NamedTuple):

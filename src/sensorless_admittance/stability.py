@@ -102,7 +102,8 @@ class ContactStability:
         limit_swings: Swings past the threshold at ``max_factor``, the first
             included, each half-cycle within a quarter of the one before and
             within the band, and peaking at least half as high as the first,
-            that make a limit cycle: a fault (``Status.LIMIT_CYCLE``); 0: never.
+            that make a limit cycle: a fault (``Status.LIMIT_CYCLE``); 0: never (the
+            supervisor's count of the joints' swings raises it too, whatever this is).
     """
 
     threshold: float = 1.0

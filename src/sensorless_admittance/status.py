@@ -55,10 +55,11 @@ class Status(enum.IntFlag):
     is, until ``untare``, ``tare``, ``set_payload`` or ``reset``."""
 
     LIMIT_CYCLE = 16384
-    """The force estimate went on oscillating with the admittance damping at its
-    contact-stability maximum (:class:`~sensorless_admittance.ContactStability`'s
-    ``limit_swings``): a limit cycle the damping does not stop (friction the model lacks,
-    a contact too stiff): a fault."""
+    """A limit cycle: the force estimate went on oscillating with the admittance damping
+    at its contact-stability maximum (:class:`~sensorless_admittance.ContactStability`'s
+    ``limit_swings``), or a joint swung back and forth faster than a hand moves it
+    (:func:`~sensorless_admittance.supervision.swinging`, always on): friction the model
+    lacks, a contact too stiff, an unstable loop. A fault."""
 
     OVERSPEED = 32768
     """A joint's velocity estimate stayed past 110 % of its velocity limit for

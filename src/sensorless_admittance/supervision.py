@@ -76,7 +76,7 @@ SWING_STEPS = 3.0
 SWING_KEEP = 0.8
 """The least share of the swing before's peak a swing must reach: a ring dies out faster."""
 SWINGS = 4
-"""Swings in a row (two cycles) that make a limit cycle."""
+"""Swings in a row, the first excursion included, that make a limit cycle (a cycle and a half)."""
 
 
 class SupervisorParams(NamedTuple):

@@ -541,13 +541,8 @@ def test_a_joint_swinging_at_speed_is_a_limit_cycle_and_a_slow_or_small_one_is_n
     # coarse encoders: swings count past 3 steps a period too (14-bit: 1.15 rad/s, 53 % of
     # joint 2's limit); at twice the swing speed (0.435 rad/s) that is none
     quantum = 2 * np.pi / 2**14
-    sup.state.quantum[1] = quantum
-    k = 0
-    while k < 4000 and not sa.supervision.swinging(
-        sup.params, sup.state, np.eye(7)[1] * 2.0 * swing[1] * np.sin(2 * np.pi * 4.0 * k * h), h
-    ):
-        k += 1
-    assert k == 4000
+    sup.state.quantum[1] = quantum  # (run() leaves the learnt step as it is)
+    assert run(2.0, 4.0, 1.0) is None
     assert 3 * quantum / h > 2.0 * swing[1]
 
 

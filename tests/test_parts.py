@@ -7,10 +7,12 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import sensorless_admittance as sa
-from sensorless_admittance import dynamics, limits, reference, stability, supervision
+from sensorless_admittance import admittance, dynamics, limits, reference, stability, supervision
+from sensorless_admittance.app import scenarios
 from sensorless_admittance.backstepping import BacksteppingLoop
 from sensorless_admittance.status import RATE_LIMITED, TORQUE_SATURATED
 from sensorless_admittance.task import TaskSpace
@@ -212,8 +214,10 @@ def guard_case(robot, q, v, qdd, asked):
     """Dynamics at (q, v), the inner loop's q̈, a task asking J · asked, the guard's scratch."""
     dp, _, _, ds, _ = dynamics.records(robot)
     st = dynamics.RobotDynamics(robot).compute(np.array(q, float), np.array(v, float))
-    for name, value in zip(ds._fields[:-2], st[:-1], strict=True):  # q v M ... pos rot
+    names = ("q", "v", "M", "nle", "J", "J_pinv", "jdot_v", "pos", "rot")
+    for name, value in zip(names, st[:-1], strict=True):
         getattr(ds, name)[...] = value
+    ds.F_pinv[...] = st.J_pinv
     ds.sigma[0] = st.sigma_min
     ist = BacksteppingLoop(robot, 100.0, 100.0).state
     ist.qdd[:], ist.qdd0[:], ist.tau[:] = qdd, 0.0, 0.0
@@ -296,6 +300,57 @@ def test_guard_saturates_the_joint_its_rest_puts_out_of_bounds_not_the_one_that_
     close(st.J @ gw.best, ist.rhs, 1e-4)  # the whole task by the six free joints (λ0 = 1e-3 damps)
     free = np.arange(7) != k
     assert np.abs(gw.best[free]).max() < 30.0, gw.best
+
+
+def _dynamics_with_weights(robot, q, weight):
+    """The step's dynamics records at (q, 0) with the force estimate weighted by ``weight``."""
+    dp, fp, task, ds, dw = dynamics.records(robot)
+    dp.wrench_weight[:] = weight
+    data, q = robot.model.createData(), np.array(q, float)
+    zero = np.zeros(robot.nv)
+    pin.rnea(robot.model, data, q, zero, zero)
+    pin.crba(robot.model, data, q, pin.Convention.WORLD)
+    ds.q[:], ds.v[:] = q, zero
+    joint = robot.model.frames[robot.ee_frame_id].parentJoint
+    dynamics.dynamics_update(dp, fp, task, ds, dw, dynamics.pinocchio_views(data, joint))
+    return ds
+
+
+def test_near_a_singularity_the_force_estimate_is_damped_on_the_axes_the_admittance_moves_most():
+    # The Panda hand guided out to its stretched pose (σ_min = 0.022 < 0.05) by 15 N along x,
+    # the admittance at C = 50 N·s/m and 1 N·m·s/rad. Along the direction the hand cannot move
+    # (x, z and the pitch together) the joints cannot tell the force; the evenly damped
+    # estimate takes that away, keeping 6.3 N of the push and making up a 2.3 N·m pitch the
+    # admittance turns at 2.3 rad/s (the wrist flapped, a joint passed 110 % of its velocity
+    # limit). Damped 50 times more on the rotations (their mobility), the estimate keeps the
+    # push where the hand can follow it and the pitch it makes up turns at a third of that.
+    robot = scenarios.panda_robot()
+    q = [0.001, 0.712, -0.001, -0.622, 0.0, 1.377, 0.785]
+    C = np.array([50.0, 50, 50, 1, 1, 1])
+    weight = admittance.AdmittanceFilter(np.full(6, 2.0), C, np.zeros(6), 6).mobility_weight
+    close(weight, [1, 1, 1, 50, 50, 50], ROUND)
+    even, weighted = (_dynamics_with_weights(robot, q, w) for w in (np.ones(6), weight))
+    assert 0.02 < even.sigma[0] < 0.025, even.sigma[0]
+    close(even.F_pinv, even.J_pinv, EXACT)  # even weights: the inner loop's pseudo-inverse
+    close(weighted.J_pinv, even.J_pinv, EXACT)  # (which the weights leave alone)
+    tau = even.J.T @ np.array([15.0, 0, 0, 0, 0, 0])
+    F_even, F_weighted = even.F_pinv.T @ tau, weighted.F_pinv.T @ tau
+    assert F_even[0] < 7.0 and abs(F_even[4]) > 2.0, F_even  # the failure: 6.3 N, -2.3 N·m
+    assert F_weighted[0] > 11.0 and abs(F_weighted[4]) < 0.8, F_weighted
+    # above the threshold nothing changes: at home σ_min = 0.22
+    home = _dynamics_with_weights(robot, scenarios.PANDA_Q0, weight)
+    assert home.sigma[0] > 0.05
+    close(home.F_pinv, home.J_pinv, EXACT)
+
+
+def test_mobility_weight_compares_how_far_a_steady_force_moves_the_hand_in_a_second():
+    # z = C + K · 1 s per axis, w = z_max / z: the Panda presets' translation (179 N·s/m,
+    # 1000 N/m) against their rotation (6.3 N·m·s/rad, 100 N·m/rad)
+    filt = admittance.AdmittanceFilter(scenarios.PANDA_MASS, scenarios.PANDA_DAMPING,
+                               scenarios.PANDA_STIFFNESS, 6)  # fmt: skip
+    z = scenarios.PANDA_DAMPING + scenarios.PANDA_STIFFNESS
+    close(filt.mobility_weight, z.max() / z, ROUND)
+    close(filt.mobility_weight[3], (178.885 + 1000.0) / (6.325 + 100.0), 1e-4)
 
 
 def test_guard_reads_params_only(planar):

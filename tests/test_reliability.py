@@ -314,6 +314,27 @@ def test_hand_guiding_moves_the_hand_at_f_over_c_from_the_start_of_a_push(panda,
     assert not np.any(log.flagged(sa.Status.DAMPING_RAISED))
 
 
+@pytest.mark.parametrize(
+    "wrench", [[-15.0, 0, -5.0, 0, 0, 0], [15.0, 0, 0, 0, 0, 0]], ids=["fold", "stretch"]
+)
+def test_light_hand_guiding_into_the_limits_for_5_s_is_held_by_the_guard_not_a_fault(panda, wrench):
+    """Every axis free (K = 0, C = 50 N·s/m and 1 N·m·s/rad), 20-bit encoders, 1000 N·m/s:
+    folding the arm to its base (15 N), stretching it out to its boundary (15 N). Before:
+    FAULT at 3.57 / 2.34 s, joints at 777 / 350 % of their limits (the stretch still at
+    1.83 s, 115 %, until the force estimate near the stretched pose was damped by the
+    admittance's mobility: evenly damped, it flapped the wrist). (The 2 N·m twist into
+    joint 7's limit is still open: docs/robustness.md.)"""
+    ctrl = _ctrl(panda, stiffness=np.zeros(6), damping=np.array([50.0, 50, 50, 1, 1, 1]),
+                 torque_rate_limit=1000.0)  # fmt: skip
+    sim = sa.simulation.Simulator(ctrl, sa.simulation.StepForce(wrench, 0.1), divergence=None)
+    sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+    log = sim.run(5.0, Q0)
+    assert not np.any(log.flagged(sa.Status.FAULT))
+    assert np.all(np.abs(log.v) <= panda.velocity_limits)  # the issue's bound: 100 %
+    assert np.all((log.q >= panda.lower_limits) & (log.q <= panda.upper_limits))
+    assert np.any(log.flagged(sa.Status.JOINT_LIMIT))  # it got to the limits
+
+
 def _guiding(panda, **kw):
     """Hand guiding on the Panda: translation free (K = 0, C = 50 N·s/m), orientation held."""
     damping = np.r_[50.0, 50.0, 50.0, scenarios.PANDA_DAMPING[3:]]

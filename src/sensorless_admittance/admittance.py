@@ -17,6 +17,10 @@ LEVELS_PER_OCTAVE = 8
 """Damping scales a period can switch between: ``2^(j / 8)``, j ≥ 0."""
 
 
+MOBILITY_TIME = 1.0
+"""[s] Over which :attr:`AdmittanceFilter.mobility_weight` compares how far forces move."""
+
+
 class AdmittanceParams(NamedTuple):
     """The filter per period.
 
@@ -187,6 +191,20 @@ class AdmittanceFilter:
     def stiffness(self) -> np.ndarray:
         """``K_d`` (m x m)."""
         return self._stiffness.copy()
+
+    @property
+    def mobility_weight(self) -> np.ndarray:
+        r"""Per axis, how much farther a force moves the hand than on the least mobile axis.
+
+        ``w_a = z_max / z_a ≥ 1``, ``z_a = C_aa + K_aa T`` with ``T`` =
+        :data:`MOBILITY_TIME`: the inverse of how far a steady force moves the
+        hand along the axis within ``T`` (``F T / C`` where there is no
+        stiffness, about ``F / K`` where it dominates). Near a singularity the
+        force estimate is damped more on the axes that move most
+        (:class:`~sensorless_admittance.dynamics.DynamicsParams`).
+        """
+        z = np.diag(self._damping) + MOBILITY_TIME * np.diag(self._stiffness)
+        return readonly(z.max() / z)
 
     @property
     def damping_scale(self) -> float:

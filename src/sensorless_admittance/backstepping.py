@@ -283,8 +283,8 @@ class BacksteppingLoop:
         Returns the torque and the joint acceleration it commands.
         """
         ds = DynamicsState(
-            state.q, state.v, state.M, state.nle, state.J, state.J_pinv, state.Jdot_v,
-            state.position, state.rotation, np.array([state.sigma_min]), np.zeros(0),
+            state.q, state.v, state.M, state.nle, state.J, state.J_pinv, state.J_pinv,
+            state.Jdot_v, state.position, state.rotation, np.array([state.sigma_min]), np.zeros(0),
         )  # fmt: skip
         f = [np.asarray(x, float) for x in (disturbance, z1, xc_dot, xc_ddot)]
         inner(self.params, self.state, ds, f[0], f[1], f[2], f[3], state.J @ state.v)

@@ -241,6 +241,10 @@ class DynamicsParams(NamedTuple):
         chain: 1 for the joints that carry the frame, 0 for the others (n,).
         lam: ``[λ0, λ0², λ_max, λ_max²]``: the pseudo-inverse's damping (4,).
         sigma_thr: ``[σ_t, σ_t²]``: the singularity threshold (2,).
+        wrench_weight: Per task axis (m,), ``w_a ≥ 1``: below ``σ_t`` the force
+            estimate's damping grows as ``w_a λ²`` on the axes where the
+            admittance moves most for a given force (``F_pinv``); all 1 for a
+            model on its own (then ``F_pinv = J_pinv``).
     """
 
     R_f: np.ndarray
@@ -249,12 +253,16 @@ class DynamicsParams(NamedTuple):
     chain: np.ndarray
     lam: np.ndarray
     sigma_thr: np.ndarray
+    wrench_weight: np.ndarray
 
 
 class DynamicsState(NamedTuple):
     """The robot state at ``(q, x̂2)`` (:class:`RobotState`'s arrays), and a warm start.
 
     Attributes:
+        F_pinv: The force estimate's pseudo-inverse, ``F̂ = F_pinvᵀ τ̂_ext`` (n x m):
+            ``J_pinv`` but below ``σ_t``, where the damping's singular part is
+            weighted per axis (``DynamicsParams.wrench_weight``).
         lowest: ``J Jᵀ``'s lowest eigenvector at the last step (m,).
     """
 
@@ -264,6 +272,7 @@ class DynamicsState(NamedTuple):
     nle: np.ndarray
     J: np.ndarray
     J_pinv: np.ndarray
+    F_pinv: np.ndarray
     jdot_v: np.ndarray
     pos: np.ndarray
     rot: np.ndarray
@@ -352,6 +361,7 @@ def params(robot: RobotModel) -> tuple[DynamicsParams, FrictionParams]:
         chain,
         np.array([lam0, lam0**2, lam_max, lam_max**2]),
         np.array([thr, thr**2]),
+        np.ones(robot.task_dim),
     )
     friction = robot.friction.params() if robot.friction is not None else None
     fp = FrictionParams(np.zeros(1, np.int64), np.zeros((4, n))) if friction is None else friction
@@ -382,6 +392,7 @@ def dynamics_views(
     nle, ob = take(B, ob, n)
     J, ob = take2(B, ob, m, n)
     J_pinv, ob = take2(B, ob, n, m)
+    F_pinv, ob = take2(B, ob, n, m)
     jdot_v, ob = take(B, ob, m)
     pos, ob = take(B, ob, 3)
     rot, ob = take2(B, ob, 3, 3)
@@ -397,13 +408,13 @@ def dynamics_views(
     eig_y, ob = take(B, ob, m)
     R_i, ob = take2(B, ob, 3, 3)
     a6, ob = take(B, ob, 6)
-    ds = DynamicsState(q, v, M, nle, J, J_pinv, jdot_v, pos, rot, sigma, lowest)
+    ds = DynamicsState(q, v, M, nle, J, J_pinv, F_pinv, jdot_v, pos, rot, sigma, lowest)
     dw = DynamicsWork(J6, gram, chol_m, chol_n, tm, eigvec, eig_s, eig_y, R_i, a6)
     return ds, dw, ob
 
 
 @layout
-def dynamics_param_views(B: np.ndarray, ob: int, n: int) -> tuple[DynamicsParams, int]:
+def dynamics_param_views(B: np.ndarray, ob: int, n: int, m: int) -> tuple[DynamicsParams, int]:
     """The settings record in a float buffer."""
     R_f, ob = take2(B, ob, 3, 3)
     p_f, ob = take(B, ob, 3)
@@ -411,7 +422,8 @@ def dynamics_param_views(B: np.ndarray, ob: int, n: int) -> tuple[DynamicsParams
     chain, ob = take(B, ob, n)
     lam, ob = take(B, ob, 4)
     sigma_thr, ob = take(B, ob, 2)
-    return DynamicsParams(R_f, p_f, grav, chain, lam, sigma_thr), ob
+    wrench_weight, ob = take(B, ob, m)
+    return DynamicsParams(R_f, p_f, grav, chain, lam, sigma_thr, wrench_weight), ob
 
 
 @kernel
@@ -430,7 +442,8 @@ def dynamics_update(
     acceleration), from the parent joint's placement, velocity and bias
     acceleration (``a_gf`` less gravity); ``σ_min(J)`` and the damped
     pseudo-inverse ``J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹``, ``λ² = λ0² + (1 − σ²/σ_t²) λ_max²``
-    below the threshold ``σ_t``.
+    below the threshold ``σ_t``; and the force estimate's, ``Jᵀ (J Jᵀ + λ0² I +
+    (1 − σ²/σ_t²) λ_max² W)⁻¹`` with ``W = diag(wrench_weight)`` (``J⁺`` above ``σ_t``).
     """
     n, m = ds.v.size, ds.J.shape[0]
     M, Mt = ds.M, pv.Mt
@@ -501,10 +514,16 @@ def dynamics_update(
         lowest_eigenvalue(gram, ds.lowest, dw.eigvec, dw.eig_s, dw.chol_m, dw.eig_y, m), 0.0
     )
     lam2 = dp.lam[1]
+    singular = 0.0  # the damping's singular part
     if sigma2 < dp.sigma_thr[1]:
-        lam2 += (1.0 - sigma2 / dp.sigma_thr[1]) * dp.lam[3]
+        singular = (1.0 - sigma2 / dp.sigma_thr[1]) * dp.lam[3]
+    weighted = False
+    if singular > 0.0:
+        for a in range(m):
+            if dp.wrench_weight[a] != 1.0:
+                weighted = True
     for a in range(m):
-        gram[a, a] += lam2
+        gram[a, a] += lam2 + singular
     cholesky(gram, dw.chol_m, m)
     for j in range(n):
         for a in range(m):
@@ -512,8 +531,22 @@ def dynamics_update(
         chol_solve(dw.chol_m, dw.tm, m)
         for a in range(m):
             ds.J_pinv[j, a] = dw.tm[a]
+            if not weighted:
+                ds.F_pinv[j, a] = dw.tm[a]
     for a in range(m):  # gram back to J Jᵀ (it is scratch, but keep it meaningful)
-        gram[a, a] -= lam2
+        gram[a, a] -= lam2 + singular
+    if weighted:
+        for a in range(m):
+            gram[a, a] += lam2 + singular * dp.wrench_weight[a]
+        cholesky(gram, dw.chol_m, m)
+        for j in range(n):
+            for a in range(m):
+                dw.tm[a] = J[a, j]
+            chol_solve(dw.chol_m, dw.tm, m)
+            for a in range(m):
+                ds.F_pinv[j, a] = dw.tm[a]
+        for a in range(m):
+            gram[a, a] -= lam2 + singular * dp.wrench_weight[a]
     ds.sigma[0] = math.sqrt(sigma2)
 
 

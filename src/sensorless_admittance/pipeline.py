@@ -190,7 +190,7 @@ def step_views(B: np.ndarray, ints: np.ndarray) -> tuple[Step, int, int]:
     n, nq, m, levels = ints[H_N], ints[H_NQ], ints[H_M], ints[H_LEVELS]
     ob, oi = 0, HEADER
     task, tw, ob, oi = task_views(B, ints, ob, oi, m)
-    dp, ob = dynamics_param_views(B, ob, n)
+    dp, ob = dynamics_param_views(B, ob, n, m)
     fp, ob, oi = friction_views(B, ints, ob, oi, n)
     ds, dw, ob = dynamics_views(B, ob, n, nq, m)
     est, ob = estimate_views(B, ob, n, m)
@@ -394,14 +394,14 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
     estimate(op, os, ds, dw, s.fp, est, ctl.tau, pv)
     hand_velocity(ds, ctl.hand)
     # what the admittance is given: tared, checked for contact, deadbanded
-    tared(s.tp, s.ts, est.torque, est.wrench, ds.J_pinv, ctl.wrench)
+    tared(s.tp, s.ts, est.torque, est.wrench, ds.F_pinv, ctl.wrench)
     if ctl.braking[0]:  # an arm taken over moving: to rest first, no task yet
         status[0] |= TAKEOVER
         brake(s.lp, ctl, s.ist, ds, dw, est.dist, False)
         copy(ctl.tau, out)
         return
     if s.wp.on[0]:
-        weight = watch_weight(s.wp, s.ws, s.ts, est.torque, ctl.wrench, ds.J_pinv)
+        weight = watch_weight(s.wp, s.ws, s.ts, est.torque, ctl.wrench, ds.F_pinv)
         if weight:
             status[0] |= WEIGHT_HELD
         if weight == NEW_WEIGHT and s.stp.on[0]:  # a zero moved, no impact: the filters too

@@ -91,13 +91,17 @@ def estimate(
     tau: np.ndarray,
     pv: PinocchioViews,
 ) -> None:
-    """``τ̂_ext`` (the observer's residual) and ``F̂ = J⁺ᵀ τ̂_ext`` at the new state (eq. 12)."""
+    """``τ̂_ext`` (the observer's residual) and ``F̂ = J⁺ᵀ τ̂_ext`` at the new state (eq. 12).
+
+    (``ds.F_pinv``: ``J⁺`` but near a singularity in a controller, see
+    :class:`~sensorless_admittance.dynamics.DynamicsParams`.)
+    """
     observer_residual(op, os, ds, dw, fp, est, tau, pv)
     n, m = ds.v.size, est.wrench.size
     for a in range(m):
         s = 0.0
         for j in range(n):
-            s += ds.J_pinv[j, a] * est.torque[j]
+            s += ds.F_pinv[j, a] * est.torque[j]
         est.wrench[a] = s
 
 
@@ -416,7 +420,7 @@ class Observer(ABC):
         self._rebased(disturbance - est.disturbance, disturbance)
         self._est.dist[:] = disturbance
         torque_of_disturbance(ds, self._est)
-        self._est.wrench[:] = ds.J_pinv.T @ self._est.torque
+        self._est.wrench[:] = ds.F_pinv.T @ self._est.torque
         return self.estimate
 
     # -------------------------------------------------------- for subclasses

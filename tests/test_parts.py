@@ -277,6 +277,22 @@ def test_guard_bounds_an_acceleration_the_rate_limit_could_not_take_to_zero_by_t
     assert gw.a_lo[1] <= ist.qdd[1] <= gw.a_hi[1]  # joint 1 does what it can of the rest
 
 
+def test_guard_bounds_the_acceleration_towards_the_lower_side_the_same_way(planar):
+    # the mirror case: joint 0 at -8.9 rad/s, speeding up at -5 rad/s² towards -9 rad/s, held
+    # to -√(2 ρ (v̄ + v)) (the velocity curve allows -10)
+    gp = limits.JointLimitGuard(planar, 0.05, 100.0, 100.0, H).params
+    v, qdd = [-8.9, 0.0], [-5.0, 0.0]
+    dp, ds, ist, gw, st = guard_case(planar, [0.3, 1.0], v, qdd, qdd)
+    assert not limits.guard(gp, gw, dp, ds, ist, np.zeros(2), NO_RATE, H)
+    change = np.array([0.01, 0.01])
+    dp, ds, ist, gw, st = guard_case(planar, [0.3, 1.0], v, qdd, qdd)
+    assert limits.guard(gp, gw, dp, ds, ist, np.zeros(2), change, H)
+    rho = limits.JERK_SHARE * 0.01 / (H * st.M[0, 0])
+    bound = -math.sqrt(2.0 * rho * 0.1)
+    close([gw.a_lo[0], ist.qdd[0]], [bound, bound], ROUND)
+    assert gw.a_lo[1] <= ist.qdd[1] <= gw.a_hi[1]
+
+
 def test_guard_saturates_the_joint_its_rest_puts_out_of_bounds_not_the_one_that_limits_the_scale():
     # The Panda at home: a posture term along the null space n puts joint k (where n is largest)
     # 5 rad/s² above its upper bound, and the task's share brings it back only at a scale of
@@ -508,6 +524,26 @@ def test_stabilizer_an_oscillation_that_goes_on_at_max_factor_is_a_limit_cycle(d
         assert not cs.limit_cycle
     else:  # a ring after an impact dies out: damped as ever, never a limit cycle
         assert max(factors) == 2.0 and not any(flagged)
+
+
+def test_stabilizer_half_cycles_shorter_than_the_band_are_no_limit_cycle():
+    # 100 Hz (5 ms half-cycles, shorter than the 60 Hz band's 8.3 ms) as steady and as large
+    # as the 20 Hz one above: the torque's chatter at the rate limit that encoder noise brings
+    # swung the band-passed force at 6 ms half-cycles and faulted the presets at rest
+    def flagged(shortest=None):
+        cs = stabilizer(limit_swings=6)
+        if shortest is not None:  # the floor of the count, params.s[11] (0.5 / 60 Hz)
+            cs.params = cs.params._replace(s=np.r_[cs.params.s[:11], shortest])
+        cs.update(Z3, Z3)
+        t = np.arange(600) * H
+        seen = False
+        for f in 10.0 * np.sin(2 * np.pi * 100.0 * t):
+            cs.update(np.array([f, 0.0, 0.0]), Z3)
+            seen = seen or cs.limit_cycle
+        return seen
+
+    assert not flagged()
+    assert flagged(shortest=0.0)  # (without the floor it counts them)
 
 
 def test_stabilizer_irregular_swings_are_noise_not_a_limit_cycle():

@@ -565,6 +565,14 @@ def test_a_joint_swinging_at_speed_is_a_limit_cycle_and_a_slow_or_small_one_is_n
     sup.state.quantum[1] = quantum  # (run() leaves the learnt step as it is)
     assert run(2.0, 4.0, 1.0) is None
     assert 3 * quantum / h > 2.0 * swing[1]
+    # the count reads its thresholds from the params: keeping 50 % of the swing before is
+    # enough, the 60 % ring is a limit cycle; a step a period, the coarse encoders' swing too
+    sup.state.quantum[1] = 0.0
+    sup.params = sup.params._replace(swing=np.array([0.15, 4.0, 3.0, 0.5]))
+    assert run(8.0, 4.0, 2.0, decay=0.6) is not None
+    sup.state.quantum[1] = quantum
+    sup.params = sup.params._replace(swing=np.array([0.15, 4.0, 1.0, 0.8]))
+    assert run(2.0, 4.0, 1.0) is not None  # (1 step a period: 0.38 rad/s < 0.435 rad/s)
 
 
 def test_out_of_control_counts_periods_past_the_speed_in_a_row(panda):

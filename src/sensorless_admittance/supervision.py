@@ -87,7 +87,8 @@ class SupervisorParams(NamedTuple):
     period beyond which a repeated sample is frozen (n,); ``fast``, the speed past
     which a joint is out of control (n,) (``inf``: none); ``swing_speed``, the speed
     past which a joint's reversals are swings (n,) (``inf``: none); ``swing``
-    ``[longest half-cycle of a swing [s], swings that make a limit cycle]`` (2,);
+    ``[longest half-cycle of a swing [s], swings that make a limit cycle, encoder
+    steps a period a swing exceeds, share of the swing before's peak it keeps]`` (4,);
     ``half_h2`` ``[h²/2]``; ``max_rejections`` (1,) (int).
     """
 
@@ -142,7 +143,7 @@ def supervisor_views(
     still, ob = take(B, ob, n)
     fast, ob = take(B, ob, n)
     swing_speed, ob = take(B, ob, n)
-    swing, ob = take(B, ob, 2)
+    swing, ob = take(B, ob, 4)
     half_h2, ob = take(B, ob, 1)
     max_rejections, oi = take(ints, oi, 1)
     rejections, oi = take(ints, oi, 1)
@@ -256,15 +257,16 @@ def swinging(sp: SupervisorParams, ss: SupervisorState, v: np.ndarray, h: float)
     A swing: the joint's velocity estimate past its ``swing_speed`` one way, at
     most ``swing[0]`` seconds after it came past it the other way (half a cycle
     of a limit cycle faster than ``1 / (2 swing[0])``), the swing it ends
-    peaking at :data:`SWING_KEEP` of the one before at least (a ring dies out);
-    ``swing[1]`` swings in a row, the first excursion included, make a limit cycle.
+    peaking at ``swing[3]`` of the one before at least (a ring dies out), past
+    ``swing[2]`` encoder steps a period as well; ``swing[1]`` swings in a row, the
+    first excursion included, make a limit cycle.
     """
     cycling = False
     for j in range(v.size):
         ss.since[j] += h
         # past the estimate's own swing too: a few encoder steps a period (14-bit encoders
         # swung the Panda's joint 6 estimate at 22 % of its limit in slow motion)
-        speed = max(sp.swing_speed[j], SWING_STEPS * ss.quantum[j] / h)
+        speed = max(sp.swing_speed[j], sp.swing[2] * ss.quantum[j] / h)
         side = 0.0
         if v[j] > speed:
             side = 1.0
@@ -276,7 +278,7 @@ def swinging(sp: SupervisorParams, ss: SupervisorState, v: np.ndarray, h: float)
             ss.peak[j] = max(ss.peak[j], abs(v[j]))
             continue
         # the other way: a swing if soon enough and the last one not dying out
-        keeps_up = ss.peak[j] >= SWING_KEEP * ss.last_peak[j]
+        keeps_up = ss.peak[j] >= sp.swing[3] * ss.last_peak[j]
         if ss.side[j] != 0.0 and ss.since[j] <= sp.swing[0] and keeps_up:
             ss.swings[j] += 1
         else:
@@ -339,7 +341,7 @@ class MeasurementSupervisor:
             readonly(0.1 * jump),
             readonly(fast),
             readonly(np.where(rated, SWING_SPEED * np.where(rated, vlim, 1.0), np.inf)),
-            readonly(np.array([SWING_TIME, SWINGS], float)),
+            readonly(np.array([SWING_TIME, SWINGS, SWING_STEPS, SWING_KEEP], float)),
             readonly(np.array([0.5 * dt * dt])),
             readonly(np.array([max_rejections], dtype=np.int64)),
         )

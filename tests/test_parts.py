@@ -359,6 +359,39 @@ def test_near_a_singularity_the_force_estimate_is_damped_on_the_axes_the_admitta
     close(home.F_pinv, home.J_pinv, EXACT)
 
 
+def test_set_payload_keeps_the_force_estimate_weighted_near_a_singularity():
+    # the observer re-evaluates the new model with a model's own (even) weights: the
+    # controller's estimate right after set_payload was the evenly damped one for a period
+    robot = scenarios.panda_robot()
+    q = [0.001, 0.712, -0.001, -0.622, 0.0, 1.377, 0.785]
+    C = np.array([50.0, 50, 50, 1, 1, 1])
+    ctrl = sa.AdmittanceController(
+        robot, sa.NonlinearObserver(robot, 250.0), dt=H, mass=np.full(6, 2.0), damping=C,
+        stiffness=np.zeros(6), k1=100.0, k2=100.0,
+    )  # fmt: skip
+    push = sa.simulation.StepForce([15.0, 0, 0, 0, 0, 0], 0.0)  # out, along the arm
+    with pytest.warns(sa.exceptions.SingularityWarning):
+        sa.simulation.Simulator(ctrl, push).run(0.03, q)
+    assert np.abs(ctrl.estimate.torque).max() > 1.0
+    model = ctrl.set_payload(0.5)
+    est = ctrl.estimate
+    weight = admittance.AdmittanceFilter(np.full(6, 2.0), C, np.zeros(6), 6).mobility_weight
+    ds = _dynamics_with_weights(model, est.state.q, weight)
+    close(est.wrench, ds.F_pinv.T @ est.torque, 1e-9)
+    assert np.abs(ds.F_pinv - ds.J_pinv).max() > 1e-3  # (the two differ there)
+
+
+def test_a_damping_with_an_axis_of_none_and_no_stiffness_is_refused_though_rounding_hides_it():
+    # C = B Bᵀ with B's third row 0: no damping along z, whose smallest eigenvalue rounds to
+    # +1.8e-16 (it was accepted, and the mobility weight came out infinite)
+    B = np.random.default_rng(0).normal(size=(6, 6))
+    B[2] = 0.0
+    C = B @ B.T
+    assert np.linalg.eigvalsh(C).min() > 0.0  # (what the check saw)
+    with pytest.raises(sa.exceptions.ParameterError, match="damping"):
+        admittance.AdmittanceFilter(np.full(6, 2.0), C, np.zeros(6), 6)
+
+
 def test_mobility_weight_compares_how_far_a_steady_force_moves_the_hand_in_a_second():
     # z = C + K · 1 s per axis, w = z_max / z: the Panda presets' translation (179 N·s/m,
     # 1000 N/m) against their rotation (6.3 N·m·s/rad, 100 N·m/rad)

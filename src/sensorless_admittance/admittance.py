@@ -157,7 +157,9 @@ class AdmittanceFilter:
         self._mass = as_gain_matrix(mass, dim, "mass")
         self._damping = as_gain_matrix(damping, dim, "damping", positive=False)
         self._stiffness = as_gain_matrix(stiffness, dim, "stiffness", positive=False)
-        if float(np.linalg.eigvalsh(self._damping + self._stiffness).min()) <= 0.0:
+        # (relative to its largest: a zero row reads as a rounding's 1e-16, not 0)
+        both = np.linalg.eigvalsh(self._damping + self._stiffness)
+        if float(both.min()) <= 1e-12 * float(np.abs(both).max()):
             raise ParameterError(
                 "damping", damping, "positive on the axes where the stiffness is zero"
             )
@@ -196,14 +198,15 @@ class AdmittanceFilter:
     def mobility_weight(self) -> np.ndarray:
         r"""Per axis, how much farther a force moves the hand than on the least mobile axis.
 
-        ``w_a = z_max / z_a ≥ 1``, ``z_a = C_aa + K_aa T`` with ``T`` =
-        :data:`MOBILITY_TIME`: the inverse of how far a steady force moves the
-        hand along the axis within ``T`` (``F T / C`` where there is no
-        stiffness, about ``F / K`` where it dominates). Near a singularity the
-        force estimate is damped more on the axes that move most
-        (:class:`~sensorless_admittance.dynamics.DynamicsParams`).
+        ``w_a = z_max / z_a ≥ 1``, ``1 / z_a = ((C + K T)⁻¹)_aa`` with ``T`` =
+        :data:`MOBILITY_TIME` (``C_aa + K_aa T`` for diagonal gains): the inverse of
+        about how far a steady force along the axis moves the hand along it within
+        ``T`` (``F T / C`` where there is no stiffness, about ``F / K`` where it
+        dominates). Near a singularity the force estimate is damped more on the
+        axes that move most (:class:`~sensorless_admittance.dynamics.DynamicsParams`).
+        Fixed by the gains given: the damping's contact-stability factor is not in it.
         """
-        z = np.diag(self._damping) + MOBILITY_TIME * np.diag(self._stiffness)
+        z = 1.0 / np.diag(np.linalg.inv(self._damping + MOBILITY_TIME * self._stiffness))
         return readonly(z.max() / z)
 
     @property

@@ -24,8 +24,8 @@ from ._validation import all_finite, as_sample, as_vector, positive_real, readon
 from .admittance import LEVELS_PER_OCTAVE, AdmittanceFilter
 from .backstepping import BacksteppingLoop
 from .detection import CollisionDetector, CollisionThresholds
+from .dynamics import force_pinv, pinocchio_views
 from .dynamics import params as dynamics_params
-from .dynamics import pinocchio_views
 from .exceptions import (
     InvalidArgumentError,
     LimitError,
@@ -1141,6 +1141,9 @@ class AdmittanceController:
         dp, fp = self._dynamics_params(robot)  # the model's numbers are settings of the step
         _copy(dp, s.dp)
         _copy(fp, s.fp)
+        # (the observer evaluated the new model with a model's own, even, weights)
+        force_pinv(s.dp, s.ds, s.dw)
+        s.est.wrench[:] = s.ds.F_pinv.T @ s.est.torque
         # the observer's model term for the coming period, on the new model
         s.ctl.acc[:] = est.state.acceleration(tau)
         change = before - est.torque  # what the estimate gave up to the model

@@ -18,7 +18,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ._jit import kernel, layout, take, take2
-from ._linalg import chol_solve, cholesky, lowest_eigenvalue, matmul3
+from ._linalg import chol_solve, cholesky, copy2, lowest_eigenvalue, matmul3
 from ._validation import as_vector
 from .friction import FrictionParams, add_friction
 from .robot import RobotModel
@@ -242,9 +242,9 @@ class DynamicsParams(NamedTuple):
         lam: ``[λ0, λ0², λ_max, λ_max²]``: the pseudo-inverse's damping (4,).
         sigma_thr: ``[σ_t, σ_t²]``: the singularity threshold (2,).
         wrench_weight: Per task axis (m,), ``w_a ≥ 1``: below ``σ_t`` the force
-            estimate's damping grows as ``w_a λ²`` on the axes where the
-            admittance moves most for a given force (``F_pinv``); all 1 for a
-            model on its own (then ``F_pinv = J_pinv``).
+            estimate's damping is ``λ0² + w_a (1 − σ²/σ_t²) λ_max²`` on each axis,
+            more where the admittance moves most for a given force (``F_pinv``);
+            all 1 for a model on its own (then ``F_pinv = J_pinv``).
     """
 
     R_f: np.ndarray
@@ -514,6 +514,31 @@ def dynamics_update(
         lowest_eigenvalue(gram, ds.lowest, dw.eigvec, dw.eig_s, dw.chol_m, dw.eig_y, m), 0.0
     )
     lam2 = dp.lam[1]
+    if sigma2 < dp.sigma_thr[1]:
+        lam2 += (1.0 - sigma2 / dp.sigma_thr[1]) * dp.lam[3]
+    for a in range(m):
+        gram[a, a] += lam2
+    cholesky(gram, dw.chol_m, m)
+    for j in range(n):
+        for a in range(m):
+            dw.tm[a] = J[a, j]
+        chol_solve(dw.chol_m, dw.tm, m)
+        for a in range(m):
+            ds.J_pinv[j, a] = dw.tm[a]
+    for a in range(m):  # gram back to J Jᵀ (it is scratch, but keep it meaningful)
+        gram[a, a] -= lam2
+    ds.sigma[0] = math.sqrt(sigma2)
+    force_pinv(dp, ds, dw)
+
+
+@kernel
+def force_pinv(dp: DynamicsParams, ds: DynamicsState, dw: DynamicsWork) -> None:
+    """``ds.F_pinv`` from ``J``, ``σ`` and ``J Jᵀ`` (``dw.gram``) as the update leaves them.
+
+    ``J_pinv`` itself where the weights cannot act (``σ ≥ σ_t``, all weights 1).
+    """
+    n, m = ds.v.size, ds.J.shape[0]
+    sigma2 = ds.sigma[0] * ds.sigma[0]
     singular = 0.0  # the damping's singular part
     if sigma2 < dp.sigma_thr[1]:
         singular = (1.0 - sigma2 / dp.sigma_thr[1]) * dp.lam[3]
@@ -522,32 +547,21 @@ def dynamics_update(
         for a in range(m):
             if dp.wrench_weight[a] != 1.0:
                 weighted = True
+    if not weighted:
+        copy2(ds.J_pinv, ds.F_pinv)
+        return
+    J, gram = ds.J, dw.gram
     for a in range(m):
-        gram[a, a] += lam2 + singular
+        gram[a, a] += dp.lam[1] + singular * dp.wrench_weight[a]
     cholesky(gram, dw.chol_m, m)
+    for a in range(m):  # gram back to J Jᵀ (the factor holds the weighted one)
+        gram[a, a] -= dp.lam[1] + singular * dp.wrench_weight[a]
     for j in range(n):
         for a in range(m):
             dw.tm[a] = J[a, j]
         chol_solve(dw.chol_m, dw.tm, m)
         for a in range(m):
-            ds.J_pinv[j, a] = dw.tm[a]
-            if not weighted:
-                ds.F_pinv[j, a] = dw.tm[a]
-    for a in range(m):  # gram back to J Jᵀ (it is scratch, but keep it meaningful)
-        gram[a, a] -= lam2 + singular
-    if weighted:
-        for a in range(m):
-            gram[a, a] += lam2 + singular * dp.wrench_weight[a]
-        cholesky(gram, dw.chol_m, m)
-        for j in range(n):
-            for a in range(m):
-                dw.tm[a] = J[a, j]
-            chol_solve(dw.chol_m, dw.tm, m)
-            for a in range(m):
-                ds.F_pinv[j, a] = dw.tm[a]
-        for a in range(m):
-            gram[a, a] -= lam2 + singular * dp.wrench_weight[a]
-    ds.sigma[0] = math.sqrt(sigma2)
+            ds.F_pinv[j, a] = dw.tm[a]
 
 
 @kernel

@@ -124,7 +124,9 @@ class ObserverEstimate(NamedTuple):
         disturbance: Acceleration disturbance ``d̂ ≈ M⁻¹ Jᵀ F_c`` (n,) [rad/s²].
         torque: External joint torque ``τ̂_ext = M d̂`` (n,) [N·m].
         wrench: Task wrench ``F̂ = (Jᵀ)⁺ τ̂_ext`` for the selected axes, world
-            axes at the end effector, ordered as ``robot.axes`` (m,) [N, N·m].
+            axes at the end effector, ordered as ``robot.axes`` (m,) [N, N·m]
+            (in a controller, near a singularity, ``(Jᵀ)⁺`` is damped by the
+            admittance's mobility: ``state.J_pinv`` is the inner loop's).
         state: The robot state at the measured ``q`` and ``x̂2``.
     """
 

@@ -519,12 +519,7 @@ def dynamics_update(
     for a in range(m):
         gram[a, a] += lam2
     cholesky(gram, dw.chol_m, m)
-    for j in range(n):
-        for a in range(m):
-            dw.tm[a] = J[a, j]
-        chol_solve(dw.chol_m, dw.tm, m)
-        for a in range(m):
-            ds.J_pinv[j, a] = dw.tm[a]
+    pinv_rows(J, dw.chol_m, dw.tm, ds.J_pinv)
     for a in range(m):  # gram back to J Jᵀ (it is scratch, but keep it meaningful)
         gram[a, a] -= lam2
     ds.sigma[0] = math.sqrt(sigma2)
@@ -537,7 +532,7 @@ def force_pinv(dp: DynamicsParams, ds: DynamicsState, dw: DynamicsWork) -> None:
 
     ``J_pinv`` itself where the weights cannot act (``σ ≥ σ_t``, all weights 1).
     """
-    n, m = ds.v.size, ds.J.shape[0]
+    m = ds.J.shape[0]
     sigma2 = ds.sigma[0] * ds.sigma[0]
     singular = 0.0  # the damping's singular part
     if sigma2 < dp.sigma_thr[1]:
@@ -550,18 +545,25 @@ def force_pinv(dp: DynamicsParams, ds: DynamicsState, dw: DynamicsWork) -> None:
     if not weighted:
         copy2(ds.J_pinv, ds.F_pinv)
         return
-    J, gram = ds.J, dw.gram
+    gram = dw.gram
     for a in range(m):
         gram[a, a] += dp.lam[1] + singular * dp.wrench_weight[a]
     cholesky(gram, dw.chol_m, m)
     for a in range(m):  # gram back to J Jᵀ (the factor holds the weighted one)
         gram[a, a] -= dp.lam[1] + singular * dp.wrench_weight[a]
+    pinv_rows(ds.J, dw.chol_m, dw.tm, ds.F_pinv)
+
+
+@kernel
+def pinv_rows(J: np.ndarray, chol: np.ndarray, tm: np.ndarray, out: np.ndarray) -> None:
+    """``out ← Jᵀ (L Lᵀ)⁻¹`` (n x m), row by row, ``L`` the Cholesky factor in ``chol``."""
+    m, n = J.shape[0], J.shape[1]
     for j in range(n):
         for a in range(m):
-            dw.tm[a] = J[a, j]
-        chol_solve(dw.chol_m, dw.tm, m)
+            tm[a] = J[a, j]
+        chol_solve(chol, tm, m)
         for a in range(m):
-            ds.F_pinv[j, a] = dw.tm[a]
+            out[j, a] = tm[a]
 
 
 @kernel

@@ -439,6 +439,47 @@ def test_a_reference_left_as_it_is_during_a_takeover_is_no_target_given(panda):
     assert np.linalg.norm(arm.truth().position - target) < 1e-6
 
 
+# ------------------------------------------------------------ collision levels for the arm at hand
+def _arm(name):
+    """A shipped arm at its start pose, or a UR10 / UR3 of example-robot-data (held out)."""
+    if name in ("ur10", "ur3"):
+        folder = sa.robot_data.robots_dir() / "ur_description" / "urdf"
+        return sa.RobotModel.from_urdf(folder / f"{name}_robot.urdf", "tool0"), scenarios.UR5_Q0
+    if name == "panda":
+        return scenarios.panda_robot(), Q0
+    return sa.RobotModel.from_example_robot_data(name), scenarios.START[name]
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "ur10", "ur3", "kinova", "so100"])
+def test_a_touch_at_20_mm_s_onto_a_stiff_surface_keeps_contact_on_every_arm(name):
+    """The presets bring the hand down at 20 mm/s onto a 10⁵ N/m surface 10 mm below, 20 mm
+    past it. Before: the UR10 faulted at 318 ms with the Panda's collision levels (contact
+    lost for 15 ms, 10.1 N at 3 s); the SO-100 faulted at 570 ms, its model without the
+    rotor inertia of its servos (the wrist roll, 6.5e-5 kg·m², spun by the touch)."""
+    robot, q0 = _arm(name)
+    extra = {"null_damping": scenarios.DEMO[name]["null_damping"]} if name in scenarios.DEMO else {}
+    ctrl = scenarios.default_controller(robot, momentum_gain=scenarios.MOMENTUM_GAIN,
+                                        damping_ratio=scenarios.PANDA_DAMPING_RATIO,
+                                        **extra)  # fmt: skip
+    p0 = robot.compute(q0, np.zeros(robot.nv)).position
+    surface = sa.simulation.SpringDamperPlane(p0 - [0, 0, 0.01], [0, 0, 1.0], 1e5, 300.0)
+    rest = np.zeros(robot.task.dim - 3)
+
+    def reference(t):
+        down = -0.02 if 0.05 < t < 1.55 else 0.0
+        return {"position": p0 - [0.0, 0.0, min(0.02 * max(t - 0.05, 0.0), 0.03)],
+                "velocity": np.r_[0.0, 0.0, down, rest]}  # fmt: skip
+
+    sim = sa.simulation.Simulator(ctrl, surface, divergence=None)
+    sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+    log = sim.run(3.0, q0, reference=reference)
+    force = log.wrench[:, 2]
+    touch = np.flatnonzero(force > 0.5)[0]
+    assert np.all(force[touch:] > 1e-6)  # contact never lost after touch-down
+    assert not np.any(log.flagged(sa.Status.FAULT) | log.flagged(sa.Status.COLLISION))
+    assert force[-1] == pytest.approx(20.0, abs=1.0)  # 20 mm past it at the presets' 1000 N/m
+
+
 # ------------------------------------------------------- friction the model lacks, at rest
 def _at_rest_with_stribeck(panda, ratio, seconds, model=None, swings=None):
     """The presets hold home with 20-bit encoders; the plant has Stribeck friction.

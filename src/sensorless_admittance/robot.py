@@ -253,6 +253,7 @@ class RobotModel:
         *,
         pinv_damping: float = 1e-3,
         frame_type: str | None = None,
+        armature: ArrayLike | None = None,
     ) -> RobotModel:
         """Load a robot shipped by the ``example-robot-data`` package.
 
@@ -267,6 +268,10 @@ class RobotModel:
                 joints where known (the Panda's two fingers, the SO-100's gripper).
             pinv_damping: See the class docstring.
             frame_type: See the class docstring.
+            armature: Rotor inertia per joint [kg·m²] (scalar or one per joint,
+                as :meth:`with_armature`); default the published one where the
+                library knows it (the SO-100's servos: 0.1 kg·m² per joint, from
+                MuJoCo Menagerie's model), else none. ``0``: none.
         """
         desc = robot_data.describe(name)
         if ee_frame is None:
@@ -279,7 +284,7 @@ class RobotModel:
             locked_joints = desc.locked_joints
         if axes is None:
             axes = AXIS_NAMES if desc.axes is None else desc.axes
-        return cls.from_urdf(
+        robot = cls.from_urdf(
             robot_data.robots_dir() / desc.urdf,
             ee_frame,
             axes,
@@ -288,6 +293,8 @@ class RobotModel:
             pinv_damping=pinv_damping,
             frame_type=frame_type,
         )
+        rotor = desc.armature if armature is None else armature
+        return robot if np.all(np.asarray(rotor) == 0.0) else robot.with_armature(rotor)
 
     # -------------------------------------------------------------- description
     @property

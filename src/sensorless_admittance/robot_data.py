@@ -36,12 +36,15 @@ class RobotDescription:
         locked_joints: Joints locked by default (e.g. gripper fingers).
         ee_frame: A sensible end-effector frame.
         axes: The task axes the arm can hold (``None``: all six).
+        armature: Rotor inertia per joint the URDF lacks [kg·m²], from a
+            published model of the arm (``0``: the URDF's own, none).
     """
 
     urdf: str
     locked_joints: tuple[str, ...] = ()
     ee_frame: str | None = None
     axes: str | None = None
+    armature: float = 0.0
 
 
 KNOWN_ROBOTS: dict[str, RobotDescription] = {
@@ -56,8 +59,14 @@ KNOWN_ROBOTS: dict[str, RobotDescription] = {
         "kinova_description/robots/kinova.urdf", (), "j2s6s200_end_effector"
     ),
     # SO-100 (5 joints and a gripper, which is locked): the hand's position only; its
-    # joint and link "gripper" share a name (the link's frame is the one meant)
-    "so100": RobotDescription("so_arm_description/urdf/so100.urdf", ("gripper",), "jaw", "x,y,z"),
+    # joint and link "gripper" share a name (the link's frame is the one meant). Its
+    # STS3215 servos (1:345 gears) add far more inertia than its links' 1e-4 kg·m²: the
+    # rotor inertia of MuJoCo Menagerie's model of the arm (trs_so_arm100, armature 0.1 on
+    # every joint). Without it the model is an arm that does not exist: the hand's mass
+    # on a 10⁶ N/m surface rings above what 1 kHz can follow, and the presets faulted.
+    "so100": RobotDescription(
+        "so_arm_description/urdf/so100.urdf", ("gripper",), "jaw", "x,y,z", armature=0.1
+    ),
     "double_pendulum": RobotDescription(
         "double_pendulum_description/urdf/double_pendulum.urdf", (), None
     ),

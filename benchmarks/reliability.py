@@ -271,15 +271,19 @@ def short_move(offset: list[float]) -> Callable[[], str]:
 def arm(name: str) -> tuple[sa.RobotModel, np.ndarray]:
     """A shipped arm at its start pose, or a UR10 / UR3 of example-robot-data (held out)."""
     if name in ("ur10", "ur3"):
-        folder = sa.robot_data.package_dir() / "example-robot-data" / "robots"
-        urdf = folder / "ur_description" / "urdf" / f"{name}_robot.urdf"
-        return sa.RobotModel.from_urdf(urdf, "tool0"), scenarios.UR5_Q0.copy()
+        urdf = sa.robot_data.robots_dir() / "ur_description" / "urdf" / f"{name}_robot.urdf"
+        return (sa.RobotModel.from_urdf(urdf, "tool0", package_dirs=[sa.robot_data.package_dir()]),
+                scenarios.UR5_Q0.copy())  # fmt: skip
     robot = panda() if name == "panda" else sa.RobotModel.from_example_robot_data(name)
     return robot, scenarios.START[name].copy()
 
 
-def touch(name: str, stiffness: float) -> Callable[[], str]:
-    """The presets bring the hand down at 20 mm/s onto a surface 10 mm below, 20 mm past it."""
+def touch(name: str, stiffness: float, solref: float | None = None) -> Callable[[], str]:
+    """The presets bring the hand down at 20 mm/s onto a surface 10 mm below, 20 mm past it.
+
+    A spring-damper plane of ``stiffness`` [N/m] under the hand, or with ``solref``
+    [s] a MuJoCo table 10 mm below the arm's collision geometry (MuJoCo the plant).
+    """
 
     def case() -> str:
         robot, q0 = arm(name)
@@ -290,8 +294,18 @@ def touch(name: str, stiffness: float) -> Callable[[], str]:
                                             damping_ratio=scenarios.PANDA_DAMPING_RATIO,
                                             **extra)  # fmt: skip
         p0 = robot.compute(q0, np.zeros(robot.nv)).position
-        surface = sa.simulation.SpringDamperPlane(p0 - [0, 0, 0.01], [0, 0, 1.0],
-                                                  stiffness=stiffness, damping=300.0)  # fmt: skip
+        if solref is None:
+            surface = sa.simulation.SpringDamperPlane(
+                p0 - [0, 0, 0.01], [0, 0, 1.0], stiffness=stiffness, damping=300.0
+            )
+            sim = sa.simulation.Simulator(ctrl, surface, divergence=None)
+        else:
+            from sensorless_admittance.simulation.mujoco_plant import MujocoPlant, MujocoTable
+
+            table = MujocoTable(p0[2] - 0.05, (p0[0], p0[1]), (0.1, 0.1), solref=(solref, 1.0))
+            plant = MujocoPlant(robot, table=table)
+            plant.place_surface(0, q0, 0.01)
+            sim = sa.simulation.Simulator(ctrl, engine=plant, divergence=None)
 
         rest = np.zeros(robot.task.dim - 3)
 
@@ -300,7 +314,6 @@ def touch(name: str, stiffness: float) -> Callable[[], str]:
             down = -0.02 if 0.05 < t < 1.55 else 0.0
             return {"position": p0 + [0.0, 0.0, z], "velocity": np.r_[0, 0, down, rest]}
 
-        sim = sa.simulation.Simulator(ctrl, surface, divergence=None)
         sim.encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
         log = sim.run(3.0, q0, reference=reference)
         force = log.wrench[:, 2]
@@ -347,6 +360,12 @@ CASES: dict[str, Callable[[], str]] = {
         f"{name} onto a 1e{int(np.log10(k))} N/m surface at 20 mm/s": touch(name, k)
         for name in ("panda", "ur5", "ur10", "ur3", "kinova", "so100")
         for k in (1e5, 1e6)
+    },
+    # (the Kinova's meshes are COLLADA, which MuJoCo does not read)
+    **{
+        f"{name} onto a MuJoCo table, solref {tc:g} s": touch(name, 0.0, tc)
+        for name in ("panda", "ur5", "ur10", "ur3")
+        for tc in (0.02, 0.01, 0.005)
     },
 }
 

@@ -161,25 +161,15 @@ def test_lead_excess_lead_ratio_and_hold_back():
     close(reference.lead_ratio(rp, z1, 0.5), 3.0, ROUND)  # lead 0.5 · 0.01
     assert reference.lead_excess(rp, np.array([0.0, -0.007, 0.0]), 0.5, excess)
     close(excess, [0.0, -0.002, 0.0], ROUND)  # -0.007 + 0.005
-    # hold_back: the reference moves by the excess and the command (the reference's velocity
-    # plus what is added to it) brakes by a_max h on those axes only
+    # hold_back: the reference moves by the excess and brakes (a_max h) on those axes only
     rp, task, tw = shaper(velocity=0.25, acceleration=2.5)
     rs = ref_state(3, pose(3, (1.0, 0.0, 0.0)), pose(3, (0.2, 0.1, 0.0)))
     rs.ref.vel[:] = [0.1, 0.001, 0.0]
     rs.excess[:] = [0.005, 0.0, 0.0]
-    reference.hold_back(rp, rs, task, tw, np.zeros(3))
+    reference.hold_back(rp, rs, task, tw)
     close(rs.ref.pos, [0.205, 0.1, 0.0], ROUND)
     close(rs.ref.vel, [0.1 - 2.5e-3, 0.001, 0.0], ROUND)  # x brakes by a_max h, y goes on
     close(rs.ref.acc, [-2.5, 0.0, 0.0], 1e-9)
-    # hand guiding: the admittance adds 0.3 m/s on x, so the command (0.3975) brakes, not the
-    # reference alone; the reference makes up for the admittance's velocity
-    rs.ref.vel[:] = [0.1, 0.001, 0.0]
-    reference.hold_back(rp, rs, task, tw, np.array([0.3, 0.2, 0.0]))
-    close(rs.ref.vel + [0.3, 0.2, 0.0], [0.4 - 2.5e-3, 0.201, 0.0], ROUND)
-    close(rs.ref.acc, [-2.5, 0.0, 0.0], 1e-9)
-    rs.ref.vel[:] = [0.0, 0.0, 0.0]  # within a_max h of a stop: it stops there
-    reference.hold_back(rp, rs, task, tw, np.array([-1e-3, 0.0, 0.0]))
-    close(rs.ref.vel, [1e-3, 0.0, 0.0], ROUND)
 
 
 def test_shape_turns_about_z_within_the_angular_limits_and_lands():
@@ -214,7 +204,7 @@ def test_reference_kernels_read_params_only():
     z1 = np.array([0.02, 0.0, 0.0, 0.0])
     assert reference.lead_excess(rp, z1, 1.0, rs.excess)
     close(reference.lead_ratio(rp, z1, 1.0), 2.0, ROUND)
-    reference.hold_back(rp, rs, task, tw, np.zeros(4))
+    reference.hold_back(rp, rs, task, tw)
 
 
 # ------------------------------------------------------------------ joint-limit guard

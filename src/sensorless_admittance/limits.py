@@ -26,8 +26,7 @@ hand guided at 15 N towards its workspace boundary, the Panda's elbow ran on to
 122 % of its velocity limit and faulted; 14 of 17 light hand-guiding pushes in
 ``benchmarks/hand_guiding.py`` ended in a fault, 10 with it, the joints' swings
 counted as one: :mod:`~sensorless_admittance.supervision`; 7 once the force
-estimate near a singularity was damped by the admittance's mobility, 6 once a
-held-back command braked the admittance's velocity too).
+estimate near a singularity was damped by the admittance's mobility).
 
 The bound changes nothing while a joint is far from its limits and slow; near
 them the joint slows down smoothly, the task gives way and the controller

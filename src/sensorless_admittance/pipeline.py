@@ -473,7 +473,7 @@ def control(s: Step, op: Any, os: Any, pv: PinocchioViews, out: np.ndarray) -> N
     else:
         rs.flags[HELD_BACK] = 1 if excess else 0
     if excess:
-        hold_back(s.rp, rs, s.task, s.tw, x[m : 2 * m])
+        hold_back(s.rp, rs, s.task, s.tw)
         displace(s.task, s.tw, cmd.pos, cmd.rot, rs.excess, cmd.pos, cmd.rot)
         for a in range(m):
             cmd.vel[a] = ref.vel[a] + x[m + a]

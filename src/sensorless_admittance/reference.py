@@ -421,21 +421,12 @@ def lead_excess(rp: ReferenceParams, z1: np.ndarray, scale: float, excess: np.nd
 
 
 @kernel
-def hold_back(
-    rp: ReferenceParams, rs: ReferenceState, task: TaskParams, tw: TaskWork, added: np.ndarray
-) -> None:
-    """Move the shaped reference by ``rs.excess``; the command brakes on those axes.
+def hold_back(rp: ReferenceParams, rs: ReferenceState, task: TaskParams, tw: TaskWork) -> None:
+    """Move the shaped reference by ``rs.excess``; it brakes on those axes.
 
-    ``added``: the velocity the command adds to the reference's (the
-    admittance's, per task axis). The command's velocity on an axis with an
-    excess, ``ref.vel + added``, brakes towards zero: the hand is stopped at
-    the boundary, not only the reference (in hand guiding the reference is at
-    rest and the command's velocity is the admittance's: braking the
-    reference alone left it commanded at ``F / C``, a twist of 2 N·m at
-    2 rad/s into joint 7's limit, and the joints left free spun on until one
-    passed its velocity limit). Within the acceleration limit: a velocity
-    step would be a step in the inner loop's damping term ``(k1 + k2) ẋ_c``.
-    The caller stops the reference while it is held back.
+    (Within the acceleration limit: a velocity step would be a step in the
+    inner loop's damping term ``(k1 + k2) ẋ_c``.) The caller stops it while it
+    is held back.
     """
     ref = rs.ref
     displace(task, tw, ref.pos, ref.rot, rs.excess, ref.pos, ref.rot)
@@ -443,8 +434,7 @@ def hold_back(
     for a in range(rs.e.size):
         rv = ref.vel[a]
         if rs.excess[a] != 0.0:
-            c = rv + added[a]
-            v = c - min(max(c, -rp.dv[a]), rp.dv[a]) - added[a]
+            v = rv - min(max(rv, -rp.dv[a]), rp.dv[a])
         else:
             v = rv
         ref.acc[a] = (v - rv) / dt

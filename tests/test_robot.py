@@ -273,19 +273,21 @@ def test_the_so100_is_a_known_robot_with_its_gripper_locked_and_a_position_task(
 
 def test_the_so100_has_its_servos_rotor_inertia_which_its_urdf_lacks():
     so100 = sa.RobotModel.from_example_robot_data("so100")
-    np.testing.assert_array_equal(so100.armature, np.full(5, 0.1))  # Menagerie's model
+    np.testing.assert_array_equal(so100.armature, np.full(5, 0.01))  # a low estimate
     bare = sa.RobotModel.from_example_robot_data("so100", armature=0.0)
     np.testing.assert_array_equal(bare.armature, np.zeros(5))  # the URDF as it is
     q = np.zeros(5)
     M, M0 = so100.compute(q, q).M, bare.compute(q, q).M
-    np.testing.assert_allclose(M - M0, 0.1 * np.eye(5), atol=1e-12)  # M + diag(armature)
-    assert np.diag(M0).max() < 0.01  # the links alone (the elbow: 8.3e-3 kg·m²)
+    np.testing.assert_allclose(M - M0, 0.01 * np.eye(5), atol=1e-12)  # M + diag(armature)
+    assert M0[4, 4] < 1e-4  # the wrist roll's link alone [kg·m²]: the rotor dominates
     given = sa.RobotModel.from_example_robot_data("so100", armature=[0.1, 0.1, 0.05, 0.05, 0.02])
     np.testing.assert_array_equal(given.armature, [0.1, 0.1, 0.05, 0.05, 0.02])
     panda = sa.RobotModel.from_example_robot_data("panda")
     np.testing.assert_array_equal(panda.armature, np.zeros(7))  # none known: the URDF's
     with pytest.raises(sa.exceptions.ParameterError, match="armature"):
         sa.RobotModel.from_example_robot_data("so100", armature=-1.0)
+    with pytest.raises(sa.exceptions.ShapeError):  # zeros are checked too
+        sa.RobotModel.from_example_robot_data("so100", armature=[0.0, 0.0, 0.0])
 
 
 def test_the_so100_collision_geometry_is_reduced_like_the_robot():

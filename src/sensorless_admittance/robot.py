@@ -269,9 +269,10 @@ class RobotModel:
             pinv_damping: See the class docstring.
             frame_type: See the class docstring.
             armature: Rotor inertia per joint [kg·m²] (scalar or one per joint,
-                as :meth:`with_armature`); default the published one where the
-                library knows it (the SO-100's servos: 0.1 kg·m² per joint, from
-                MuJoCo Menagerie's model), else none. ``0``: none.
+                as :meth:`with_armature`); default a low estimate where the library
+                knows the arm's gears (the SO-100's servos: 0.01 kg·m² per joint,
+                see :data:`~sensorless_admittance.robot_data.KNOWN_ROBOTS`), else
+                none (the URDF's). ``0``: none. :meth:`from_urdf` adds none.
         """
         desc = robot_data.describe(name)
         if ee_frame is None:
@@ -293,8 +294,9 @@ class RobotModel:
             pinv_damping=pinv_damping,
             frame_type=frame_type,
         )
-        rotor = desc.armature if armature is None else armature
-        return robot if np.all(np.asarray(rotor) == 0.0) else robot.with_armature(rotor)
+        if armature is None and desc.armature == 0.0:
+            return robot
+        return robot.with_armature(desc.armature if armature is None else armature)
 
     # -------------------------------------------------------------- description
     @property

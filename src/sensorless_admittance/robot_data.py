@@ -36,8 +36,8 @@ class RobotDescription:
         locked_joints: Joints locked by default (e.g. gripper fingers).
         ee_frame: A sensible end-effector frame.
         axes: The task axes the arm can hold (``None``: all six).
-        armature: Rotor inertia per joint the URDF lacks [kg·m²], from a
-            published model of the arm (``0``: the URDF's own, none).
+        armature: Rotor inertia per joint the URDF lacks [kg·m²], a low
+            estimate for the arm (``0``: the URDF's own, none).
     """
 
     urdf: str
@@ -60,12 +60,16 @@ KNOWN_ROBOTS: dict[str, RobotDescription] = {
     ),
     # SO-100 (5 joints and a gripper, which is locked): the hand's position only; its
     # joint and link "gripper" share a name (the link's frame is the one meant). Its
-    # STS3215 servos (1:345 gears) add far more inertia than its links' 1e-4 kg·m²: the
-    # rotor inertia of MuJoCo Menagerie's model of the arm (trs_so_arm100, armature 0.1 on
-    # every joint). Without it the model is an arm that does not exist: the hand's mass
-    # on a 10⁶ N/m surface rings above what 1 kHz can follow, and the presets faulted.
+    # links give 7e-5 (the wrist roll) to 3e-2 kg·m² of joint inertia; its STS3215 servos
+    # (1:345 gears) add their rotors'. Without any the model is an arm that does not
+    # exist: the hand's mass on a 10⁶ N/m surface rings above what 1 kHz can follow, and
+    # the presets faulted. No measured figure is published (MuJoCo Menagerie's model,
+    # trs_so_arm100, sets 0.1 on every joint); 0.01 is a low estimate on purpose: a model
+    # that overestimates it raises the loop's gain (0.1 on an arm with 0.01: a fault at
+    # rest in 36 ms), one that underestimates it only softens it (0.01 held the touch on
+    # arms with none, 0.003 and 0.1).
     "so100": RobotDescription(
-        "so_arm_description/urdf/so100.urdf", ("gripper",), "jaw", "x,y,z", armature=0.1
+        "so_arm_description/urdf/so100.urdf", ("gripper",), "jaw", "x,y,z", armature=0.01
     ),
     "double_pendulum": RobotDescription(
         "double_pendulum_description/urdf/double_pendulum.urdf", (), None

@@ -324,6 +324,27 @@ def test_a_named_robot_runs_the_whole_contact_demo_cleanly(name, push, tmp_path,
                                rtol=0.02)  # fmt: skip
 
 
+def test_armature_sets_the_robots_rotor_inertia(tmp_path, capsys):
+    """The SO-100's touch-down spins its wrist roll (7e-5 kg·m² of link, the jaw 12 mm off
+    its axis): 0.76 rad/s without rotor inertia, 0.03 with the default 0.01 kg·m²."""
+    peaks = {}
+    for given in (None, "0", "0.01,0.01,0.01,0.01,0.01"):
+        out = tmp_path / str(given)
+        extra = [] if given is None else ["--armature", given]
+        args = ["simulate", "--robot", "so100", "--duration", "6", "--out", str(out),
+                "--no-replay", "--no-plots", *extra]  # fmt: skip
+        assert cli.main(args) == 0, capsys.readouterr().err
+        log = sa.simulation.SimulationLog.load(out / "log.npz")
+        contact = log.mask(0.38 * 6, 0.78 * 6)
+        peaks[given] = float(np.abs(log.v[contact, 4]).max())
+    assert peaks["0"] > 10 * peaks[None]  # [rad/s] the wrist's own inertia alone
+    assert peaks["0.01,0.01,0.01,0.01,0.01"] == peaks[None]  # the default, given
+    capsys.readouterr()
+    bad = ["simulate", "--robot", "so100", "--armature", "0,0", "--out", str(tmp_path / "bad")]
+    assert cli.main(bad) == 2
+    assert "armature must have shape (5,)" in capsys.readouterr().err
+
+
 def test_a_second_run_into_a_folder_says_it_replaces_the_first(tmp_path, capsys):
     args = [*PLANAR_ARGS, "--duration", "0.1", "--out", str(tmp_path), "--no-replay", "--no-plots"]
     cli.main(args)

@@ -306,6 +306,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="folder resolving package:// mesh URIs (repeatable; --robot needs none)",
     )
     s.add_argument(
+        "--armature",
+        type=_floats,
+        default=None,
+        help="rotor inertia per joint, one value or comma-separated [kg m^2] (default: the "
+        "--robot's low estimate where its gears are known, 0.01 on the SO-100; else none)",
+    )
+    s.add_argument(
         "--q0",
         type=_floats,
         default=None,
@@ -330,11 +337,14 @@ def _robot_and_start(args: argparse.Namespace) -> tuple[RobotModel, np.ndarray, 
     if args.command == "panda":
         return scenarios.panda_robot(), scenarios.PANDA_Q0.copy(), "Franka Panda"
     locked = None if args.locked_joints is None else [j for j in args.locked_joints.split(",") if j]
+    rotor = args.armature
+    armature = rotor[0] if rotor is not None and len(rotor) == 1 else rotor
     start = None
     if args.robot is not None:
         robot = RobotModel.from_example_robot_data(
-            args.robot, args.ee_frame, args.axes, locked, frame_type=args.frame_type
-        )
+            args.robot, args.ee_frame, args.axes, locked, frame_type=args.frame_type,
+            armature=armature,
+        )  # fmt: skip
         start = scenarios.START.get(args.robot)
         name = args.robot
     else:
@@ -344,6 +354,8 @@ def _robot_and_start(args: argparse.Namespace) -> tuple[RobotModel, np.ndarray, 
             args.urdf, args.ee_frame, args.axes or AXIS_NAMES, locked or [],
             package_dirs=args.package_dir, frame_type=args.frame_type,
         )  # fmt: skip
+        if armature is not None:
+            robot = robot.with_armature(armature)
         name = Path(args.urdf).name
     if args.q0 is not None:
         start = args.q0

@@ -224,7 +224,7 @@ DEMO: dict[str, dict[str, float]] = {"so100": {"push": 2.0, "null_damping": 30.0
 ``null_damping``): the SO-100's wrist roll, light and free in the null space of its
 position task, passed its 1 rad/s limit at touch-down under 10 /s of posture damping
 (1.15 rad/s; 0.76 under 30) while its model had no rotor inertia; with the 0.01 kg·m²
-it has now, 0.18 rad/s under either."""
+it has now, 0.03 rad/s under either."""
 
 
 def panda_robot(axes: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")) -> RobotModel:

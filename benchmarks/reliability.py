@@ -278,12 +278,15 @@ def arm(name: str) -> tuple[sa.RobotModel, np.ndarray]:
     return robot, scenarios.START[name].copy()
 
 
-def touch(name: str, stiffness: float, solref: float | None = None) -> Callable[[], str]:
+def touch(name: str, stiffness: float | None = None,
+          solref: float | None = None) -> Callable[[], str]:  # fmt: skip
     """The presets bring the hand down at 20 mm/s onto a surface 10 mm below, 20 mm past it.
 
     A spring-damper plane of ``stiffness`` [N/m] under the hand, or with ``solref``
-    [s] a MuJoCo table 10 mm below the arm's collision geometry (MuJoCo the plant).
+    [s] instead a MuJoCo table 10 mm below the arm's collision geometry (MuJoCo the plant).
     """
+    if (stiffness is None) == (solref is None):
+        raise ValueError("touch: give a stiffness or a solref, not both")
 
     def case() -> str:
         robot, q0 = arm(name)
@@ -294,7 +297,7 @@ def touch(name: str, stiffness: float, solref: float | None = None) -> Callable[
                                             damping_ratio=scenarios.PANDA_DAMPING_RATIO,
                                             **extra)  # fmt: skip
         p0 = robot.compute(q0, np.zeros(robot.nv)).position
-        if solref is None:
+        if stiffness is not None:
             surface = sa.simulation.SpringDamperPlane(
                 p0 - [0, 0, 0.01], [0, 0, 1.0], stiffness=stiffness, damping=300.0
             )
@@ -363,7 +366,7 @@ CASES: dict[str, Callable[[], str]] = {
     },
     # (the Kinova's meshes are COLLADA, which MuJoCo does not read)
     **{
-        f"{name} onto a MuJoCo table, solref {tc:g} s": touch(name, 0.0, tc)
+        f"{name} onto a MuJoCo table, solref {tc:g} s": touch(name, solref=tc)
         for name in ("panda", "ur5", "ur10", "ur3")
         for tc in (0.02, 0.01, 0.005)
     },

@@ -292,3 +292,27 @@ def test_a_non_finite_reference_is_refused_and_the_target_kept(panda, bad):
     after = ctrl.target
     for field in ("position", "rotation", "velocity", "acceleration"):
         np.testing.assert_array_equal(getattr(after, field), getattr(before, field))
+
+
+@pytest.mark.parametrize("enabled", [True, False], ids=["collector on", "collector off"])
+def test_the_garbage_collector_is_off_while_the_loop_runs_and_as_it_was_after(panda, enabled):
+    """A full collection in a long-lived process takes tens to hundreds of milliseconds
+    (0.7 s for 3 million objects measured here): missed periods at 1 kHz. CI saw one: the
+    simulated Franka's first period after a restart measured 79 ms, a FAULT."""
+    import gc
+
+    seen = []
+    ctrl = scenarios.panda_controller(panda)
+    robot = _Recorder(Plant(panda), 1e-3, scenarios.PANDA_Q0, fail_at=50)
+    was = gc.isenabled()
+    try:
+        (gc.enable if enabled else gc.disable)()
+        log = sa.run(ctrl, SimulatedRobot(Plant(panda), 1e-3, scenarios.PANDA_Q0), 0.02,
+                     callback=lambda *_: seen.append(gc.isenabled()))  # fmt: skip
+        assert len(log.t) == 21 and not any(seen)
+        assert gc.isenabled() == enabled
+        with pytest.raises(RuntimeError, match="network"):  # and on the way out of a failure
+            sa.run(ctrl, robot, 1.0, callback=lambda *_: seen.append(gc.isenabled()))
+        assert gc.isenabled() == enabled and len(seen) == 21 + 50 and not any(seen)
+    finally:
+        (gc.enable if was else gc.disable)()

@@ -9,6 +9,7 @@ an exception or Ctrl-C it stops the robot before it returns or raises.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -69,6 +70,12 @@ def run(
     fault, an exception, Ctrl-C), ``robot.stop()`` has been called when this
     returns or raises.
 
+    Python's garbage collector is off while the loop runs (a collection first, and
+    the collector as it was after): a full collection in a long-lived process takes
+    tens to hundreds of milliseconds (0.7 s for 3 million objects), missed periods at
+    1 kHz, which the controller takes for a stalled loop (a FAULT) and a Franka aborts
+    on. The step allocates nothing that needs it (reference counting frees the rest).
+
     Args:
         controller: The controller (its model is the robot's).
         robot: The robot (:class:`~sensorless_admittance.hardware.RobotInterface`).
@@ -122,6 +129,9 @@ def run(
     end = duration - 0.5 * nominal  # the last step is the first at or past it
     bare = robot.drives is Drives.NOTHING
     k, t, last, truth, fault_at = 0, 0.0, 0.0, None, None
+    collecting = gc.isenabled()
+    gc.collect()
+    gc.disable()
     try:
         reading = robot.start()
         start = last = reading.time
@@ -181,6 +191,9 @@ def run(
             except AttributeError:  # an exception type that takes no attributes
                 pass
         raise
+    finally:
+        if collecting:
+            gc.enable()
     robot.stop()
     if progress is not None:
         progress(1.0)

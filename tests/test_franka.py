@@ -224,3 +224,30 @@ def test_libfranka_errors_become_the_library_s_and_say_what_to_do(raised, expect
         with _translated(pylibfranka, "reading the state"):
             raise error
     assert info.value.__cause__ is error and "reading the state" in str(info.value)
+
+
+def test_an_excitation_runs_through_the_franka_and_identifies_its_friction(server, fr3):
+    """6 s of excitation from where the arm is, through libfranka: tracked, on the robot's
+    1 ms grid, and the friction no URDF has (MuJoCo's 0.25-1.14 N·m, 0.21 N·m·s) found."""
+    server.set_push()
+    arm = Franka(franka_sim.HOST, fr3)
+    with arm:
+        home = arm.start().q.copy()
+    traj = sa.identification.excitation_trajectory(
+        fr3, 6.0, seed=1, q0=home, frequency=0.25, harmonics=3, candidates=2,
+        velocity_fraction=0.3,
+    )  # fmt: skip
+    arm = Franka(franka_sim.HOST, fr3)
+    rec = sa.identification.run_excitation(arm, fr3, traj)
+    assert not arm.connected  # stopped
+    assert np.allclose(np.diff(rec.t), 1e-3) and rec.t[-1] == pytest.approx(6.0, abs=2e-3)
+    qd, _, _ = traj.sample(rec.t)
+    err = np.abs(rec.q - qd).max()
+    result = sa.identification.identify(fr3, rec.t, rec.q, rec.tau, friction="viscous_coulomb")
+    # measured: tracked within 20 mrad; held-out residual 8-17 % of the URDF's; Coulomb
+    # 1.07 1.04 1.12 1.13 0.72 0.40 0.23 N·m (the simulator's 1.137 ... 0.248: within
+    # 0.1 N·m); viscous 0.23-0.47 N·m·s (0.21)
+    rep = result.report
+    assert err < 0.05  # [rad]
+    assert np.all(rep.rms_per_joint < 0.25 * rep.rms_before)
+    np.testing.assert_allclose(result.friction.coulomb, franka_sim.FRICTION, atol=0.15)

@@ -159,3 +159,118 @@ def test_every_bad_identify_call_is_a_library_error_saying_what_to_pass(change, 
         sa.identification.identify(args.pop("robot"), args.pop("t"), args.pop("q"),
                                    args.pop("tau"), **args)  # fmt: skip
     assert names in str(info.value) and "must be" in str(info.value)
+
+
+# ------------------------------------------------ the excitation through a robot interface
+def _short(robot, q0=None, seed=2):
+    return sa.identification.excitation_trajectory(
+        robot, 6.0, seed=seed, q0=q0, frequency=0.25, candidates=2, harmonics=3
+    )
+
+
+def test_the_excitation_runs_through_the_interface_from_where_the_arm_is(panda):
+    """The arm starts 0.3 rad from the trajectory's start: a quintic there at rest, then
+    the excitation, tracked within 50 mrad on a plant with friction and 0.5 kg it lacks
+    (measured 41 mrad);
+    the torques within the limits and the rate limit; drives that add gravity are sent
+    the torque less it, and the joints receive the same."""
+    traj = _short(panda)
+    start = traj.q0 + 0.3 * np.array([1, -1, 1, 1, -1, 1, -1])
+    plant = panda.with_friction(sa.friction.panda_friction()).with_payload(0.5, COM)
+    records = []
+    for drives in (sa.hardware.Drives.NOTHING, sa.hardware.Drives.GRAVITY):
+        arm = sa.simulation.SimulatedRobot(sa.simulation.Plant(plant), 1e-3, start, substeps=4,
+                                           drives=drives)  # fmt: skip
+        records.append(sa.identification.run_excitation(arm, panda, traj))
+        assert arm.stopped
+    rec = records[0]
+    np.testing.assert_allclose(records[1].tau, rec.tau, atol=1e-9)  # what the joints received
+    np.testing.assert_allclose(rec.t, np.arange(6001) * 1e-3, atol=1e-9)
+    qd, _, _ = traj.sample(rec.t)
+    assert np.abs(rec.q - qd).max() < 0.05  # [rad]
+    assert np.all(np.abs(rec.tau) <= panda.effort_limits)
+    assert np.abs(np.diff(rec.tau, axis=0)).max() <= 1.0 + 1e-9  # 1000 N·m/s at 1 ms
+    result = sa.identification.identify(panda, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
+                                        payload_frame=panda.ee_frame)  # fmt: skip
+    assert result.payload.mass == pytest.approx(0.5, rel=0.1)
+
+
+def test_missed_periods_are_filled_on_the_nominal_grid(panda):
+    """2 ms every 50th period (a missed cycle): the record is on the 1 ms grid, the torque
+    held over the gap as the drives held it, and identify takes it."""
+    traj = _short(panda)
+    plant = panda.with_friction(sa.friction.panda_friction())
+    arm = sa.simulation.SimulatedRobot(sa.simulation.Plant(plant), 1e-3, traj.q0, substeps=4,
+                                       period=lambda k: 2e-3 if k % 50 == 49 else 1e-3)  # fmt: skip
+    rec = sa.identification.run_excitation(arm, panda, traj)
+    assert np.allclose(np.diff(rec.t), 1e-3) and rec.t[-1] == pytest.approx(6.0, abs=1.5e-3)
+    held = np.flatnonzero(np.all(np.diff(rec.tau, axis=0) == 0.0, axis=1))
+    assert held.size >= 100  # one held torque per gap (119 gaps in 6 s)
+    result = sa.identification.identify(panda, rec.t, rec.q, rec.tau)  # (measured: 0.3-7 %,
+    assert np.all(result.report.rms_per_joint < 0.1 * result.report.rms_before)  # as unbroken)
+
+
+class _Bad(sa.simulation.Encoder):
+    def __init__(self, after):
+        super().__init__()
+        self.after, self.k = after, 0
+
+    def measure(self, q):
+        self.k += 1
+        return np.full_like(q, np.nan) if self.k > self.after else np.array(q, float)
+
+
+def test_an_excitation_that_goes_wrong_stops_the_robot_and_keeps_its_samples(panda):
+    traj = _short(panda)
+    # a 4 kg load the model lacks, tracked within 5 mrad: too far behind, braked, stopped
+    plant = panda.with_payload(4.0, COM)
+    arm = sa.simulation.SimulatedRobot(sa.simulation.Plant(plant), 1e-3, traj.q0, substeps=4)
+    with pytest.raises(sa.exceptions.ExcitationAborted, match="off the trajectory") as info:
+        sa.identification.run_excitation(arm, panda, traj, tracking_limit=0.005)
+    assert arm.stopped and info.value.record is not None
+    assert np.linalg.norm(arm.truth().v) < 0.05  # braked to rest first [rad/s]
+    rec = info.value.record
+    assert rec.t[-1] == pytest.approx(info.value.time, abs=2e-3)
+    # a reading that is not finite: stopped at once
+    arm = sa.simulation.SimulatedRobot(sa.simulation.Plant(panda), 1e-3, traj.q0, substeps=4,
+                                       encoder=_Bad(after=300))  # fmt: skip
+    with pytest.raises(sa.exceptions.ExcitationAborted, match="not finite") as info:
+        sa.identification.run_excitation(arm, panda, traj)
+    assert arm.stopped and info.value.record.t.size == 300  # the 300 finite readings
+    # an arm beyond its limits is refused, stopped; a trajectory beyond them before starting
+    out = traj.q0.copy()
+    out[3] = panda.upper_limits[3] + 0.02
+    arm = sa.simulation.SimulatedRobot(sa.simulation.Plant(panda), 1e-3, out)
+    with pytest.raises(sa.exceptions.LimitError, match="0.0200 above"):
+        sa.identification.run_excitation(arm, panda, traj)
+    assert arm.stopped
+    narrow = panda.with_limits(lower=traj.q0 - 0.01, upper=traj.q0 + 0.01)
+    arm = sa.simulation.SimulatedRobot(sa.simulation.Plant(panda), 1e-3, traj.q0)
+    with pytest.raises(sa.exceptions.ParameterError, match="beyond the limits"):
+        sa.identification.run_excitation(arm, narrow, traj)
+    assert not arm.stopped  # never started
+    with pytest.raises(sa.exceptions.InvalidArgumentError):
+        sa.identification.run_excitation(object(), panda, traj)
+
+
+def test_the_excitation_runs_on_mujoco_and_identifies_what_it_has(panda):
+    """MuJoCo's Panda with rotor inertia 0.1 kg·m², dry friction 0.5 N·m and viscous
+    0.3 N·m·s the model lacks: tracked, and the viscous-Coulomb fit takes most of it."""
+    from sensorless_admittance.simulation.mujoco_plant import MujocoPlant
+
+    traj = _short(panda)
+    plant = MujocoPlant(panda, timestep=1e-4, armature=0.0, damping=0.3,
+                                      frictionloss=0.5)  # fmt: skip
+    arm = sa.simulation.SimulatedRobot(plant, 1e-3, traj.q0, substeps=10)
+    rec = sa.identification.run_excitation(arm, panda, traj)
+    qd, _, _ = traj.sample(rec.t)
+    assert np.abs(rec.q - qd).max() < 0.05
+    result = sa.identification.identify(panda, rec.t, rec.q, rec.tau, friction="viscous_coulomb")
+    # measured: held-out residual 8-33 % of the one before; the fitted curve within
+    # 0.02-0.044 N·m of 0.5 + 0.3 v over 0.1-1 rad/s on joints 1-6, 0.155 N·m on joint 7
+    # (MuJoCo's dry friction is a soft constraint, not a sign function)
+    rep = result.report
+    assert np.all(rep.rms_per_joint < 0.35 * rep.rms_before)
+    v = np.linspace(0.1, 1.0, 10)[:, None] * np.ones(7)
+    off = np.abs(result.friction.torque(v) - (0.5 + 0.3 * v)).max(axis=0)
+    assert np.all(off[:6] < 0.06) and off[6] < 0.2  # [N·m]

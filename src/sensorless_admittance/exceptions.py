@@ -14,6 +14,7 @@ from collections.abc import Sequence
 __all__ = [
     "AmbiguousFrameError",
     "DivergenceError",
+    "ExcitationAborted",
     "FrameNotFoundError",
     "InvalidArgumentError",
     "InvalidAxisError",
@@ -287,6 +288,23 @@ class RobotReflexError(RobotError):
 
 class RobotCommunicationError(RobotError):
     """The link to the robot failed: the network, or commands that came too late."""
+
+
+class ExcitationAborted(SensorlessAdmittanceError, RuntimeError):
+    """An identification run stopped the robot before its end.
+
+    Attributes:
+        reason: What stopped it (a tracking error, a limit, a bad reading, ...).
+        time: The excitation's time when it stopped [s] (negative: during the approach).
+        record: The samples of the excitation up to then (an ``ExcitationRecord``),
+            or ``None`` if it had not begun.
+    """
+
+    def __init__(self, reason: str, time: float, record: object | None):
+        self.reason = reason
+        self.time = time
+        self.record = record
+        super().__init__(f"the excitation stopped the robot at t = {time:.3f} s: {reason}")
 
 
 class SimulationInterrupted(KeyboardInterrupt):

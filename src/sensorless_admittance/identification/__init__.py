@@ -1,9 +1,10 @@
 """Identification of what the model lacks (joint friction, a payload) from a log.
 
 From joint positions and applied torques only: :func:`excitation_trajectory`
-makes a trajectory that excites every joint, :func:`record_excitation` follows
-it on a simulated arm, :func:`identify` fits the parameters and validates them
-on held-out samples.
+makes a trajectory that excites every joint, :func:`run_excitation` follows it
+on a robot through its interface (:func:`record_excitation` on a simulated
+arm), :func:`identify` fits the parameters and validates them on held-out
+samples.
 """
 
 from .excitation import (
@@ -11,6 +12,7 @@ from .excitation import (
     ExcitationTrajectory,
     excitation_trajectory,
     record_excitation,
+    run_excitation,
 )
 from .fit import IdentificationResult, IdentifiedPayload, ValidationReport, identify
 
@@ -23,4 +25,5 @@ __all__ = [
     "excitation_trajectory",
     "identify",
     "record_excitation",
+    "run_excitation",
 ]

@@ -28,12 +28,19 @@ from numpy.typing import ArrayLike
 
 from .._validation import as_vector, positive_real, readonly
 from ..dynamics import RobotDynamics
-from ..exceptions import LogFileError, ParameterError
+from ..exceptions import ExcitationAborted, InvalidArgumentError, LogFileError, ParameterError
+from ..hardware.interface import Drives, Reading, RobotInterface
 from ..robot import RobotModel
 from ..simulation.plant import Encoder, Plant
 from .fit import _normalised_condition, _regressor
 
-__all__ = ["ExcitationRecord", "ExcitationTrajectory", "excitation_trajectory", "record_excitation"]
+__all__ = [
+    "ExcitationRecord",
+    "ExcitationTrajectory",
+    "excitation_trajectory",
+    "record_excitation",
+    "run_excitation",
+]
 
 
 def _smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -248,6 +255,229 @@ class ExcitationRecord:
             raise LogFileError(str(path), f"not a readable .npz file ({exc})") from exc
 
 
+def _checked_trajectory(model: RobotModel, trajectory: ExcitationTrajectory, dt: float) -> None:
+    """Refuse a trajectory that leaves the model's position or velocity limits."""
+    t = np.arange(int(round(trajectory.duration / dt)) + 1) * dt
+    q, v, _ = trajectory.sample(t)
+    names = model.joint_names_by_coordinate
+    lower, upper, vlim = model.lower_limits, model.upper_limits, model.velocity_limits
+    out = np.flatnonzero(np.any((q < lower) | (q > upper), axis=0))
+    if out.size:
+        raise ParameterError(
+            "trajectory", f"positions beyond the limits of {', '.join(names[j] for j in out)}",
+            "one within the model's limits (excitation_trajectory makes one)",
+        )  # fmt: skip
+    fast = np.flatnonzero(np.any(np.abs(v) > np.where(vlim > 0, vlim, np.inf), axis=0))
+    if fast.size:
+        raise ParameterError(
+            "trajectory", f"velocities beyond the limits of {', '.join(names[j] for j in fast)}",
+            "one within the model's velocity limits (excitation_trajectory makes one)",
+        )  # fmt: skip
+
+
+def _on_grid(t: np.ndarray, q: np.ndarray, tau: np.ndarray, dt: float) -> ExcitationRecord:
+    """The samples on the nominal period's grid: positions interpolated, torques held.
+
+    A missed period (a robot's clock that skips) leaves a gap; the torque sent before
+    it was applied over it. Where every period is nominal this is the record as taken.
+    """
+    grid = np.arange(int(math.floor(t[-1] / dt + 1e-6)) + 1) * dt
+    if grid.size == t.size and np.allclose(grid, t, atol=1e-6 * dt):
+        return ExcitationRecord(grid, q, tau)
+    qg = np.column_stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])])
+    held = np.clip(np.searchsorted(t, grid + 1e-6 * dt, side="right") - 1, 0, t.size - 1)
+    return ExcitationRecord(grid, qg, tau[held])
+
+
+def run_excitation(
+    robot: RobotInterface,
+    model: RobotModel,
+    trajectory: ExcitationTrajectory,
+    *,
+    stiffness: float = 400.0,
+    damping: float = 40.0,
+    inertia_floor: float = 0.05,
+    approach_speed: float = 0.2,
+    tracking_limit: float = 0.1,
+    torque_rate_limit: float | None = 1000.0,
+) -> ExcitationRecord:
+    r"""Follow ``trajectory`` on a robot through its interface and record it for identification.
+
+    The robot is any :class:`~sensorless_admittance.hardware.RobotInterface`: a
+    :class:`~sensorless_admittance.simulation.SimulatedRobot` on the library's
+    plant or on MuJoCo, a :class:`~sensorless_admittance.hardware.Franka`. From
+    where the arm is, a quintic in joint space takes it to the trajectory's
+    start at rest (each joint at most ``approach_speed``); the trajectory then
+    starts and ends at rest (its window). The tracker is a joint-space computed
+    torque on ``model``,
+
+    .. math:: \tau = M (\ddot q_d + K_p e + K_d \dot e) + F (K_p e + K_d \dot e)
+              + C \dot q + G, \qquad e = q_d - q
+
+    with the velocity from filtered differences of the positions read, and
+    ``F = inertia_floor · I``: a model without the rotor inertia and friction of
+    a geared arm's light wrist joints (which it has not been identified for yet)
+    would otherwise give them too little stiffness to follow. Torques are held
+    within the model's effort limits and the rate limit.
+
+    The run stops the robot, brakes it to rest on its measured velocity where
+    the readings allow (0.5 s at most) and raises :class:`ExcitationAborted`
+    with the samples so far when a joint falls more than ``tracking_limit``
+    behind, leaves its position or velocity limits, a reading is not finite, a
+    period lasts more than three nominal ones, or the robot itself fails.
+
+    Returns:
+        The excitation's samples from its start (the approach is not kept), on
+        the robot's nominal period: positions as read, the torque the joints
+        received over each period (what the drives add included). A missed period
+        is filled with positions interpolated and the torque held, as the robot
+        held it.
+
+    Raises:
+        ParameterError: A trajectory beyond the model's limits, or bad gains.
+        LimitError: The arm starts beyond its position limits.
+        ExcitationAborted: The run was stopped (see above).
+    """
+    if not isinstance(robot, RobotInterface):
+        raise InvalidArgumentError("robot", "a RobotInterface", robot)
+    if not isinstance(model, RobotModel):
+        raise InvalidArgumentError("model", "a RobotModel", model)
+    if not isinstance(trajectory, ExcitationTrajectory):
+        raise InvalidArgumentError("trajectory", "an ExcitationTrajectory", trajectory)
+    n = model.nv
+    if trajectory.q0.shape != (n,):
+        raise ParameterError("trajectory", trajectory.q0.shape, f"one for {n} joints")
+    kp, kd = positive_real(stiffness, "stiffness"), positive_real(damping, "damping")
+    floor = positive_real(inertia_floor, "inertia_floor", allow_zero=True)
+    speed = positive_real(approach_speed, "approach_speed")
+    limit = positive_real(tracking_limit, "tracking_limit")
+    dt = robot.dt
+    change = np.inf if torque_rate_limit is None else (
+        positive_real(torque_rate_limit, "torque_rate_limit") * dt
+    )  # fmt: skip
+    _checked_trajectory(model, trajectory, dt)
+    dyn = RobotDynamics(model)
+    effort = model.effort_limits
+    lower, upper = model.lower_limits, model.upper_limits
+    vlim = np.where(model.velocity_limits > 0, model.velocity_limits, np.inf)
+    bare = robot.drives is Drives.NOTHING
+    capacity = int(math.ceil(trajectory.duration / dt)) + 2
+    t_log, q_log, tau_log = np.empty(capacity), np.empty((capacity, n)), np.empty((capacity, n))
+    k = 0  # samples recorded
+    tau = np.zeros(n)
+    v_est = np.zeros(n)
+    s = -math.inf  # the excitation's time
+
+    def record() -> ExcitationRecord | None:
+        return None if k < 3 else _on_grid(t_log[:k], q_log[:k], tau_log[:k], dt)
+
+    def abort(reason: str, reading: Reading | None) -> ExcitationAborted:
+        # brake to rest where the arm is, on what it measures (not on a reading that cannot
+        # be trusted): the tracker's law with that pose held
+        if reading is not None:
+            try:
+                q_prev, last, brake = reading.q, reading.time, tau.copy()
+                hold = reading.q.copy()
+                for i in range(int(0.5 / dt)):
+                    if i > 10 and np.abs(v_est).max() < 0.02:
+                        break
+                    st = dyn.compute(q_prev, v_est.copy())
+                    fb = kp * (hold - q_prev) - kd * v_est
+                    target = st.nle + st.M @ fb + floor * fb
+                    brake += np.clip(target - brake, -change, change)
+                    np.clip(brake, -effort, effort, out=brake)
+                    robot.write(brake if bare else brake - robot.added(reading))
+                    reading = robot.read()
+                    if not np.all(np.isfinite(reading.q)):
+                        break
+                    h = max(reading.time - last, dt)
+                    v_est[:] += 0.3 * ((reading.q - q_prev) / h - v_est)
+                    q_prev, last = reading.q, reading.time
+            except Exception:  # the stop below is what matters now
+                pass
+        robot.stop()
+        return ExcitationAborted(reason, s, record())
+
+    try:
+        reading = robot.start()
+    except BaseException:
+        robot.stop()
+        raise
+    try:
+        q_start = model.check_within_limits(reading.q, name="the arm's joint positions")
+    except BaseException:
+        robot.stop()
+        raise
+    delta = trajectory.q0 - q_start
+    approach = 1.875 * float(np.abs(delta).max()) / speed  # the quintic's peak: 1.875 Δ / T
+    # whole periods: the excitation's samples fall on the robot's clock's grid
+    approach = 0.0 if approach < 10 * dt else math.ceil(approach / dt) * dt
+    t0 = last = reading.time
+    q_prev = reading.q.copy()
+    first = True
+    try:
+        while True:
+            q = reading.q
+            if not np.all(np.isfinite(q)):
+                raise abort("a joint position read is not finite", None)
+            period = reading.time - last
+            if not first:
+                if period > 3.5 * dt or period <= 0.0:
+                    raise abort(f"a period of {1e3 * period:.1f} ms (nominal "
+                                f"{1e3 * dt:g} ms)", reading)  # fmt: skip
+                v_est += 0.3 * ((q - q_prev) / period - v_est)
+            q_prev[:], last = q, reading.time
+            t = reading.time - t0
+            s = t - approach
+            if s < 0.0:  # the approach: a quintic from where the arm was
+                x, xd, xdd = (float(z[0]) for z in _smoothstep(np.array([t / approach])))
+                q_d = q_start + x * delta
+                v_d, a_d = (xd / approach) * delta, (xdd / approach**2) * delta
+            elif s > trajectory.duration + 0.5 * dt:
+                break
+            else:
+                q_d, v_d, a_d = trajectory(min(s, trajectory.duration))
+            names = model.joint_names_by_coordinate
+            err = q_d - q
+            worst = int(np.argmax(np.abs(err)))
+            if abs(err[worst]) > limit:
+                raise abort(f"{names[worst]} is {abs(err[worst]):.3f} rad off the trajectory "
+                            f"(tracking_limit {limit:g})", reading)  # fmt: skip
+            out = np.flatnonzero((q < lower) | (q > upper))
+            if out.size:
+                raise abort(f"{names[out[0]]} at {q[out[0]]:+.4f} is beyond its limits", reading)
+            fast = np.flatnonzero(np.abs(v_est) > vlim)
+            if fast.size:
+                raise abort(f"{names[fast[0]]} at {v_est[fast[0]]:+.3f} rad/s is past its "
+                            "velocity limit", reading)  # fmt: skip
+            st = dyn.compute(q, v_est.copy())  # the state keeps (and freezes) its inputs
+            fb = kp * err + kd * (v_d - v_est)
+            target = st.nle + st.M @ (a_d + fb) + floor * fb
+            if first:
+                tau[:] = np.clip(target, -effort, effort)
+                first = False
+            else:
+                tau += np.clip(target - tau, -change, change)
+                np.clip(tau, -effort, effort, out=tau)
+            robot.write(tau if bare else tau - robot.added(reading))
+            if s >= 0.0 and k < capacity:
+                t_log[k], q_log[k], tau_log[k] = s, q, tau
+                k += 1
+            reading = robot.read()
+    except ExcitationAborted:
+        raise
+    except BaseException as exc:
+        robot.stop()
+        if isinstance(exc, Exception):
+            raise ExcitationAborted(f"the robot failed: {exc}", s, record()) from exc
+        raise
+    robot.stop()
+    rec = record()
+    if rec is None:
+        raise ExcitationAborted("the robot gave no samples of the excitation", s, None)
+    return rec
+
+
 def record_excitation(
     plant: RobotModel,
     model: RobotModel,
@@ -261,9 +491,8 @@ def record_excitation(
 ) -> ExcitationRecord:
     """Follow ``trajectory`` on a simulated arm and record what a real log would hold.
 
-    The tracker is a joint-space computed torque on ``model`` (what the
-    controller knows), ``τ = M (q̈_d + K_p e + K_d ė) + C q̇ + G``, with the joint
-    velocity from backward differences of the encoder readings. ``plant`` is the
+    :func:`run_excitation` on a :class:`~sensorless_admittance.simulation.SimulatedRobot`
+    of ``plant`` started at the trajectory's start (no rate limit). ``plant`` is the
     simulated arm (it may carry friction and a payload ``model`` lacks).
 
     Args:
@@ -276,29 +505,11 @@ def record_excitation(
         damping: ``K_d`` [1/s].
         substeps: RK4 steps per control period.
     """
+    from ..simulation.simulated_robot import SimulatedRobot  # (it imports the plant's module)
+
     dt = positive_real(dt, "dt")
     if plant.nv != model.nv:
         raise ParameterError("plant", plant, f"a model with nv={model.nv}")
-    enc = encoder if encoder is not None else Encoder()
-    sim = Plant(plant)
-    dyn = RobotDynamics(model)
-    steps = int(round(trajectory.duration / dt)) + 1
-    t = np.arange(steps) * dt
-    qd, vd, ad = trajectory.sample(t)
-    q, v = qd[0].copy(), np.zeros(model.nv)
-    n = model.nv
-    q_log, tau_log = np.empty((steps, n)), np.empty((steps, n))
-    q_prev = enc.measure(q)
-    v_est = np.zeros(n)
-    h = dt / substeps
-    for k in range(steps):
-        q_meas = enc.measure(q)
-        if k:  # backward difference, lightly filtered (the encoder quantises it)
-            v_est += 0.3 * ((q_meas - q_prev) / dt - v_est)
-        q_prev = q_meas
-        st = dyn.compute(q_meas, v_est.copy())  # the state keeps (and freezes) its inputs
-        acc = ad[k] + stiffness * (qd[k] - q_meas) + damping * (vd[k] - v_est)
-        tau = st.nle + st.M @ acc
-        q_log[k], tau_log[k] = q_meas, tau
-        q, v = sim.integrate(t[k], q, v, tau, h, substeps)
-    return ExcitationRecord(t, q_log, tau_log)
+    sim = SimulatedRobot(Plant(plant), dt, trajectory.q0, substeps=substeps, encoder=encoder)
+    return run_excitation(sim, model, trajectory, stiffness=stiffness, damping=damping,
+                          torque_rate_limit=None)  # fmt: skip

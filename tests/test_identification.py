@@ -274,3 +274,48 @@ def test_the_excitation_runs_on_mujoco_and_identifies_what_it_has(panda):
     v = np.linspace(0.1, 1.0, 10)[:, None] * np.ones(7)
     off = np.abs(result.friction.torque(v) - (0.5 + 0.3 * v)).max(axis=0)
     assert np.all(off[:6] < 0.06) and off[6] < 0.2  # [N·m]
+
+
+class _Clock:
+    """A simulated arm behind a clock far from 0 (a robot's own), that may stall once."""
+
+    def __init__(self, arm, offset=1000.0, stall_at=None):
+        self.arm, self.offset, self.stall_at, self.reads = arm, offset, stall_at, 0
+        self.dt, self.drives = arm.dt, arm.drives
+
+    def _shift(self, r):
+        late = 0.01 if self.stall_at is not None and self.reads >= self.stall_at else 0.0
+        return r._replace(time=r.time + self.offset + late)
+
+    def start(self):
+        return self._shift(self.arm.start())
+
+    def read(self):
+        self.reads += 1
+        return self._shift(self.arm.read())
+
+    def write(self, tau):
+        self.arm.write(tau)
+
+    def added(self, reading):
+        return self.arm.added(reading)
+
+    def stop(self):
+        self.arm.stop()
+
+    def truth(self):
+        return self.arm.truth()
+
+
+def test_on_a_clock_far_from_zero_every_sample_is_kept_and_a_stall_stops_the_run(panda):
+    """After an approach on a clock at 1000 s the excitation's first sample (s = 0) is kept,
+    not lost to rounding and filled with the next; a 10 ms stall is an abort."""
+    traj = _short(panda)
+    start = traj.q0 + 0.3
+    sim = sa.simulation.SimulatedRobot(sa.simulation.Plant(panda), 1e-3, start, substeps=4)
+    rec = sa.identification.run_excitation(_Clock(sim), panda, traj)
+    assert rec.t.size == 6001 and not np.all(rec.tau[0] == rec.tau[1])
+    sim = sa.simulation.SimulatedRobot(sa.simulation.Plant(panda), 1e-3, traj.q0, substeps=4)
+    with pytest.raises(sa.exceptions.ExcitationAborted, match="a period of 11.0 ms") as info:
+        sa.identification.run_excitation(_Clock(sim, stall_at=2000), panda, traj)
+    assert sim.stopped and info.value.record.t.size == 2000

@@ -383,11 +383,17 @@ def test_set_payload_keeps_the_force_estimate_weighted_near_a_singularity():
 
 def test_a_damping_with_an_axis_of_none_and_no_stiffness_is_refused_though_rounding_hides_it():
     # C = B Bᵀ with B's third row 0: no damping along z, whose smallest eigenvalue rounds to
-    # +1.8e-16 (it was accepted, and the mobility weight came out infinite)
+    # +1.8e-16 on one machine (it was accepted, and the mobility weight came out infinite)
+    # and to -2.6e-16 on another; with 1e-13 of its largest added along z it is positive on
+    # every machine (eigvalsh's rounding is about 1e-14 here), and still none to speak of
     B = np.random.default_rng(0).normal(size=(6, 6))
     B[2] = 0.0
     C = B @ B.T
-    assert np.linalg.eigvalsh(C).min() > 0.0  # (what the check saw)
+    C[2, 2] += 1e-13 * np.linalg.eigvalsh(C).max()
+    assert np.linalg.eigvalsh(C).min() > 0.0  # (what an absolute check sees)
+    with pytest.raises(sa.exceptions.ParameterError, match="damping"):
+        admittance.AdmittanceFilter(np.full(6, 2.0), C, np.zeros(6), 6)
+    C[2, 2] = 0.0  # rounded either way
     with pytest.raises(sa.exceptions.ParameterError, match="damping"):
         admittance.AdmittanceFilter(np.full(6, 2.0), C, np.zeros(6), 6)
 

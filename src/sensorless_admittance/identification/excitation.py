@@ -19,6 +19,7 @@ encoder's joint positions and the applied torques.
 
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -282,7 +283,7 @@ def _on_grid(t: np.ndarray, q: np.ndarray, tau: np.ndarray, dt: float) -> Excita
     it was applied over it. Where every period is nominal this is the record as taken.
     """
     grid = np.arange(int(math.floor(t[-1] / dt + 1e-6)) + 1) * dt
-    if grid.size == t.size and np.allclose(grid, t, atol=1e-6 * dt):
+    if grid.size == t.size and np.allclose(grid, t, rtol=0.0, atol=1e-6 * dt):
         return ExcitationRecord(grid, q, tau)
     qg = np.column_stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])])
     held = np.clip(np.searchsorted(t, grid + 1e-6 * dt, side="right") - 1, 0, t.size - 1)
@@ -357,11 +358,26 @@ def run_excitation(
     )  # fmt: skip
     _checked_trajectory(model, trajectory, dt)
     dyn = RobotDynamics(model)
+    collecting = gc.isenabled()  # off during the loop, as in sa.run (a collection is a stall)
+    gc.collect()
+    gc.disable()
+    try:
+        return _excite(robot, model, trajectory, dyn, kp, kd, floor, speed, limit, change)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _excite(robot: RobotInterface, model: RobotModel, trajectory: ExcitationTrajectory,
+            dyn: RobotDynamics, kp: float, kd: float, floor: float, speed: float, limit: float,
+            change: float) -> ExcitationRecord:  # fmt: skip
+    """:func:`run_excitation`'s loop, its arguments checked."""
+    n, dt = model.nv, robot.dt
     effort = model.effort_limits
     lower, upper = model.lower_limits, model.upper_limits
     vlim = np.where(model.velocity_limits > 0, model.velocity_limits, np.inf)
     bare = robot.drives is Drives.NOTHING
-    capacity = int(math.ceil(trajectory.duration / dt)) + 2
+    capacity = 2 * int(math.ceil(trajectory.duration / dt)) + 4  # periods down to half
     t_log, q_log, tau_log = np.empty(capacity), np.empty((capacity, n)), np.empty((capacity, n))
     k = 0  # samples recorded
     tau = np.zeros(n)
@@ -395,7 +411,10 @@ def run_excitation(
                     q_prev, last = reading.q, reading.time
             except Exception:  # the stop below is what matters now
                 pass
-        robot.stop()
+        try:
+            robot.stop()
+        except Exception as exc:  # said, not lost: the abort's reason comes first
+            reason = f"{reason} (and stopping the robot failed: {exc})"
         return ExcitationAborted(reason, s, record())
 
     try:
@@ -429,6 +448,9 @@ def run_excitation(
             q_prev[:], last = q, reading.time
             t = reading.time - t0
             s = t - approach
+            on = round(s / dt) * dt  # (a clock far from 0 leaves s a rounding off the grid)
+            if abs(s - on) < 1e-6 * dt:
+                s = on
             if s < 0.0:  # the approach: a quintic from where the arm was
                 x, xd, xdd = (float(z[0]) for z in _smoothstep(np.array([t / approach])))
                 q_d = q_start + x * delta
@@ -460,7 +482,10 @@ def run_excitation(
                 tau += np.clip(target - tau, -change, change)
                 np.clip(tau, -effort, effort, out=tau)
             robot.write(tau if bare else tau - robot.added(reading))
-            if s >= 0.0 and k < capacity:
+            if s >= 0.0:
+                if k == capacity:
+                    raise abort("the robot's periods are shorter than half its nominal one",
+                                reading)  # fmt: skip
                 t_log[k], q_log[k], tau_log[k] = s, q, tau
                 k += 1
             reading = robot.read()

@@ -537,6 +537,24 @@ def test_identify_on_a_simulated_panda_then_on_its_log(tmp_path, capsys):
     assert "log file" in capsys.readouterr().err
 
 
+def test_identify_on_mujoco_finds_the_rotor_inertia_no_urdf_has(tmp_path, capsys):
+    """--plant mujoco: the joints have rotor inertia 0.1 kg·m² (and dry friction, damping);
+    --fit-armature finds it (measured 0.098-0.107 in 12 s) with the payload (+0.10 %)."""
+    out = tmp_path / "mj"
+    code = cli.main(["identify", "--plant", "mujoco", "--fit-armature", "--friction",
+                     "viscous_coulomb", "--duration", "12", "--out", str(out),
+                     "--no-plots"])  # fmt: skip
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "on MuJoCo, its joints with rotor inertia 0.1 kg·m²" in text and "rotor inertia" in text
+    params = __import__("json").loads((out / "parameters.json").read_text())
+    np.testing.assert_allclose(params["armature"], 0.1, rtol=0.1)  # [kg·m²]
+    assert params["payload"]["mass"] == pytest.approx(0.5, rel=0.03)  # [kg]
+    with pytest.raises(SystemExit):  # one source of data
+        cli.main(["identify", "--plant", "mujoco", "--log", "x.npz"])
+    assert "not allowed with argument" in capsys.readouterr().err
+
+
 def test_identify_any_arm_by_name_or_urdf(tmp_path, capsys):
     out = tmp_path / "ur5"
     code = cli.main(["identify", "--robot", "ur5", "--duration", "12", "--friction",

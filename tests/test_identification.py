@@ -254,26 +254,35 @@ def test_an_excitation_that_goes_wrong_stops_the_robot_and_keeps_its_samples(pan
 
 
 def test_the_excitation_runs_on_mujoco_and_identifies_what_it_has(panda):
-    """MuJoCo's Panda with rotor inertia 0.1 kg·m², dry friction 0.5 N·m and viscous
-    0.3 N·m·s the model lacks: tracked, and the viscous-Coulomb fit takes most of it."""
+    """MuJoCo's Panda with rotor inertia 0.05-0.2 kg·m², dry friction 0.5 N·m and viscous
+    0.3 N·m·s the model lacks: tracked, and the fit finds all three."""
     from sensorless_admittance.simulation.mujoco_plant import MujocoPlant
 
     traj = _short(panda)
-    plant = MujocoPlant(panda, timestep=1e-4, armature=0.0, damping=0.3,
-                                      frictionloss=0.5)  # fmt: skip
+    rotor = np.array([0.2, 0.15, 0.1, 0.1, 0.05, 0.08, 0.06])
+    plant = MujocoPlant(panda, timestep=1e-4, armature=rotor, damping=0.3, frictionloss=0.5)
     arm = sa.simulation.SimulatedRobot(plant, 1e-3, traj.q0, substeps=10)
     rec = sa.identification.run_excitation(arm, panda, traj)
     qd, _, _ = traj.sample(rec.t)
     assert np.abs(rec.q - qd).max() < 0.05
-    result = sa.identification.identify(panda, rec.t, rec.q, rec.tau, friction="viscous_coulomb")
-    # measured: held-out residual 8-33 % of the one before; the fitted curve within
-    # 0.02-0.044 N·m of 0.5 + 0.3 v over 0.1-1 rad/s on joints 1-6, 0.155 N·m on joint 7
-    # (MuJoCo's dry friction is a soft constraint, not a sign function)
+    fits = [sa.identification.identify(panda, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
+                                       armature=a) for a in (False, True)]  # fmt: skip
+    without, result = fits
+    # measured: rotor inertia 3-8 % high (MuJoCo's dry friction is a soft constraint, not a
+    # sign function; without it, 30 s of excitation find it within 2 %); held-out residual
+    # 7-19 % of before (19-74 % without the rotor inertia); the friction curve within
+    # 0.01-0.044 N·m of 0.5 + 0.3 v over 0.1-1 rad/s
+    np.testing.assert_allclose(result.armature, rotor, rtol=0.1)
     rep = result.report
-    assert np.all(rep.rms_per_joint < 0.35 * rep.rms_before)
+    assert np.all(rep.rms_per_joint < 0.25 * rep.rms_before)
+    assert np.all(rep.rms_per_joint < without.report.rms_per_joint)
     v = np.linspace(0.1, 1.0, 10)[:, None] * np.ones(7)
     off = np.abs(result.friction.torque(v) - (0.5 + 0.3 * v)).max(axis=0)
-    assert np.all(off[:6] < 0.06) and off[6] < 0.2  # [N·m]
+    assert np.all(off < 0.06)  # [N·m]
+    model = result.apply(panda)
+    np.testing.assert_allclose(model.armature, result.armature)
+    with pytest.raises(sa.exceptions.ParameterError, match="armature"):
+        sa.identification.identify(panda, rec.t, rec.q, rec.tau, armature="yes")
 
 
 class _Clock:

@@ -6,7 +6,11 @@ quantise to ``--encoder-bits``; another arm (``--robot NAME`` or ``--urdf
 PATH --ee-frame NAME``) gets viscous and Coulomb friction of 1 % of each
 joint's effort limit (per rad/s, and at speed) instead. With ``--log PATH``
 the procedure fits a recorded ``.npz`` (``t``, ``q``, ``tau``, as
-``ExcitationRecord.save`` writes).
+``ExcitationRecord.save`` writes). ``--plant mujoco`` excites a MuJoCo plant
+instead, which also has rotor inertia, dry friction and damping in its joints (no
+URDF has them); ``--franka HOST`` excites a Franka through libfranka from where it
+stands (give its URDF with its hand, ``--urdf`` and ``--ee-frame``). ``--fit-armature``
+fits a rotor inertia per joint too.
 It writes ``parameters.json`` (friction, payload, validation report),
 ``report.txt``, ``excitation.npz`` (when simulated) and ``identification.png``.
 """
@@ -23,12 +27,14 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from ..friction import ViscousCoulomb, panda_friction
+from ..hardware.interface import RobotInterface
 from ..identification import (
     ExcitationRecord,
     IdentificationResult,
     excitation_trajectory,
     identify,
     record_excitation,
+    run_excitation,
 )
 from ..robot import FRAME_TYPES, RobotModel
 from ..simulation import Encoder
@@ -37,6 +43,10 @@ from . import scenarios
 PAYLOAD_COM = (0.02, -0.01, 0.08)  # the simulated payload's centre of mass, TCP frame [m]
 PAYLOAD_MASS = 0.5  # [kg]
 TWENTY_BITS = 2 * np.pi / 2**20  # encoder resolution [rad]
+# the MuJoCo plant's joints: what a geared arm has and its URDF does not
+MUJOCO_ARMATURE = 0.1  # rotor inertia [kg·m²]
+MUJOCO_FRICTIONLOSS = 0.5  # dry friction [N·m]
+MUJOCO_DAMPING = 0.3  # viscous friction [N·m·s/rad]
 
 
 def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str], int]) -> None:
@@ -56,7 +66,21 @@ def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str],
         choices=sorted(FRAME_TYPES),
         help="which frame --ee-frame and --payload-frame are where names repeat",
     )
-    p.add_argument("--log", type=Path, default=None, help="fit this recorded .npz instead")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--log", type=Path, default=None, help="fit this recorded .npz instead")
+    source.add_argument(
+        "--franka",
+        metavar="HOST",
+        help="excite a Franka at HOST through libfranka, from where it stands",
+    )
+    source.add_argument(
+        "--plant", choices=("library", "mujoco"), default="library",
+        help="the simulated arm: the library's plant (default) or MuJoCo with rotor inertia "
+        f"{MUJOCO_ARMATURE:g} kg·m², dry friction {MUJOCO_FRICTIONLOSS:g} N·m and damping "
+        f"{MUJOCO_DAMPING:g} N·m·s/rad per joint",
+    )  # fmt: skip
+    p.add_argument("--fit-armature", action="store_true",
+                   help="also fit a rotor inertia per joint")  # fmt: skip
     p.add_argument(
         "--duration", type=positive, default=30.0, help="excitation length [s] (default 30)"
     )
@@ -92,7 +116,12 @@ def run(args: argparse.Namespace) -> int:
     frame = None if chosen.lower() == "none" else chosen
     args.out.mkdir(parents=True, exist_ok=True)
     truth = None
-    if args.log is None:
+    if args.franka is not None:
+        from ..hardware.franka import Franka
+
+        record = _on_robot(Franka(args.franka, robot), robot, args, frame)
+        print(f"  recorded {record.t.size} samples: {record.save(args.out / 'excitation.npz')}")
+    elif args.log is None:
         if name == "Panda":
             plant, kind = robot.with_friction(panda_friction()), "Gaz friction"
         else:
@@ -111,13 +140,25 @@ def run(args: argparse.Namespace) -> int:
             f"regressor condition number {traj.condition_number:.1f}"
         )
         enc = Encoder(resolution=2 * np.pi / 2**args.encoder_bits)
-        record = record_excitation(plant, robot, traj, encoder=enc)
+        if args.plant == "mujoco":
+            from ..simulation.mujoco_plant import MujocoPlant
+            from ..simulation.simulated_robot import SimulatedRobot
+
+            print(f"  on MuJoCo, its joints with rotor inertia {MUJOCO_ARMATURE:g} kg·m², dry "
+                  f"friction {MUJOCO_FRICTIONLOSS:g} N·m and damping {MUJOCO_DAMPING:g} "
+                  "N·m·s/rad")  # fmt: skip
+            mj = MujocoPlant(plant, timestep=1e-4, armature=MUJOCO_ARMATURE,
+                             damping=MUJOCO_DAMPING, frictionloss=MUJOCO_FRICTIONLOSS)  # fmt: skip
+            arm = SimulatedRobot(mj, 1e-3, traj.q0, substeps=10, encoder=enc)
+            record = run_excitation(arm, robot, traj)
+        else:
+            record = record_excitation(plant, robot, traj, encoder=enc)
         print(f"  recorded {record.t.size} samples: {record.save(args.out / 'excitation.npz')}")
     else:
         record = ExcitationRecord.load(args.log)
         print(f"fitting {args.log} ({record.t.size} samples)")
     result = identify(robot, record.t, record.q, record.tau, friction=args.friction,
-                      payload_frame=frame)  # fmt: skip
+                      payload_frame=frame, armature=args.fit_armature)  # fmt: skip
     text = report(result, truth, args.plant_payload if truth is not None else None)
     print(text)
     path = args.out / "parameters.json"
@@ -129,8 +170,32 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _on_robot(arm: RobotInterface, robot: RobotModel, args: argparse.Namespace,
+              frame: str | None) -> ExcitationRecord:  # fmt: skip
+    """The excitation on a real robot, from the pose it stands in (read first)."""
+    try:
+        home = arm.start().q.copy()
+    finally:  # stopped on the way out, whatever happens
+        arm.stop()
+    traj = excitation_trajectory(robot, args.duration, seed=args.seed, q0=home,
+                                 payload_frame=frame)  # fmt: skip
+    print(f"exciting the robot for {args.duration:g} s from where it stands, regressor "
+          f"condition number {traj.condition_number:.1f}")  # fmt: skip
+    return run_excitation(arm, robot, traj)
+
+
 def _robot(args: argparse.Namespace) -> tuple[RobotModel, str]:
     """The arm ``identify`` works on, and what to call it."""
+    if args.franka is not None:  # the arm's URDF with its hand, the fingers locked
+        if args.urdf is None or args.ee_frame is None:
+            raise ParameterError(
+                "--franka", args.franka, "--urdf and --ee-frame too: the arm's URDF with its hand"
+            )
+        from .franka_cmd import model_of
+
+        spec = argparse.Namespace(urdf=args.urdf, ee_frame=args.ee_frame, locked_joints=None,
+                                  armature=None, frame_type=args.frame_type)  # fmt: skip
+        return model_of(spec), args.urdf.name
     if args.urdf is not None:
         if args.ee_frame is None:
             raise ParameterError("--ee-frame", None, "the end-effector frame of the --urdf")
@@ -186,6 +251,9 @@ def report(result: IdentificationResult, truth: RobotModel | None, mass: float |
     for key, value in result.friction.to_dict().items():
         if isinstance(value, list):
             lines.append(f"  {key:15s} " + " ".join(f"{v:8.4f}" for v in value))
+    if result.armature is not None:
+        lines.append("  rotor inertia   " + " ".join(f"{v:8.4f}" for v in result.armature)
+                     + "  [kg·m²]")  # fmt: skip
     if result.payload is not None:
         p = result.payload
         line = f"payload on {p.frame}: mass {p.mass:.4f} kg, com {np.round(p.com * 1e3, 2)} mm"

@@ -5,8 +5,9 @@ The arm's torque is the model's rigid-body torque plus what the model lacks:
 .. math:: \tau = \mathrm{RNEA}_{model}(q, \dot q, \ddot q) + Y_p(q, \dot q, \ddot q)\,\pi_p
           + \tau_f(\dot q;\,\theta_f)
 
-with ``π_p`` the payload's ten inertial parameters in its parent joint's frame
-(mass, first moment ``m c``, rotational inertia about the joint origin, as
+(plus ``I_j q̈_j`` per joint with ``armature=True``: the rotor inertia a
+geared arm's URDF lacks) with ``π_p`` the payload's ten inertial parameters in
+its parent joint's frame (mass, first moment ``m c``, rotational inertia about the joint origin, as
 Pinocchio orders them; ``Y_p`` the matching columns of
 ``computeJointTorqueRegressor``) and ``θ_f`` the friction parameters. All ten are
 needed even for a point mass: about the joint, a mass ``m`` at ``c`` has the
@@ -149,17 +150,23 @@ class IdentificationResult:
         friction: The joint friction model.
         payload: The payload, or ``None`` when none was identified.
         report: Validation on held-out samples.
-        parameters: Every fitted parameter, by name.
+        parameters: Every fitted parameter, by name (a rotor inertia: what the fit
+            added to the model's).
+        armature: The rotor inertia per joint [kg·m²], the model's own and what the
+            fit added (never below zero), or ``None`` when it was not fitted.
     """
 
     friction: Friction
     payload: IdentifiedPayload | None
     report: ValidationReport
     parameters: dict[str, float]
+    armature: np.ndarray | None = None
 
     def apply(self, robot: RobotModel) -> RobotModel:
-        """``robot`` with the identified friction and payload."""
+        """``robot`` with the identified friction, payload and rotor inertia."""
         out = robot.with_friction(self.friction)
+        if self.armature is not None:
+            out = out.with_armature(self.armature)
         p = self.payload
         if p is not None and p.mass > 0:
             sym = 0.5 * (p.inertia + p.inertia.T)
@@ -182,6 +189,7 @@ class IdentificationResult:
         return {
             "friction": self.friction.to_dict(),
             "payload": payload,
+            "armature": None if self.armature is None else self.armature.tolist(),
             "report": {
                 "rms_per_joint": rep.rms_per_joint.tolist(),
                 "rms_before": rep.rms_before.tolist(),
@@ -250,6 +258,7 @@ def identify(
     velocity_scale: float = 0.01,
     holdout: float = 0.2,
     trim: float = 0.25,
+    armature: bool = False,
 ) -> IdentificationResult:
     """Fit joint friction (and a payload) to a log of joint positions and applied torques.
 
@@ -266,6 +275,8 @@ def identify(
         velocity_scale: ``v_s`` of the viscous-Coulomb model [rad/s].
         holdout: Share of the samples, at the end, kept for validation.
         trim: Time dropped at both ends (the filter's edges) [s].
+        armature: Also fit a rotor inertia per joint (``τ_j += I_j q̈_j``, what a
+            geared arm's URDF lacks), added to the model's own.
 
     Raises:
         ParameterError: Inconsistent shapes, too few samples, an unknown model.
@@ -275,6 +286,8 @@ def identify(
         raise InvalidArgumentError("robot", "a RobotModel", robot)
     if not isinstance(friction, str) or friction not in _FRICTION_MODELS:
         raise ParameterError("friction", friction, " or ".join(repr(f) for f in _FRICTION_MODELS))
+    if not isinstance(armature, bool):
+        raise ParameterError("armature", armature, "True (fit a rotor inertia per joint) or False")
     if payload_frame is not None and not isinstance(payload_frame, str):
         raise ParameterError("payload_frame", payload_frame, "a frame name or None")
     t_, q_, tau_ = _checked_log(robot, t, q, tau)
@@ -308,7 +321,17 @@ def identify(
     residual = {i: r for i, r in zip(idx, tauf[idx] - rigid, strict=True)}
     frame = payload_frame
     joint, placement = (0, pin.SE3.Identity()) if frame is None else _payload_joint(robot, frame)
-    Yp_all = None if frame is None else _payload_columns(robot, qf[idx], v[idx], acc[idx], joint)
+    # the linear block besides friction: the payload's ten, then a rotor inertia per joint
+    linear = [] if frame is None else [_payload_columns(robot, qf[idx], v[idx], acc[idx], joint)]
+    if armature:
+        rotor = np.zeros((idx.size, n, n))
+        rotor[:, np.arange(n), np.arange(n)] = acc[idx]
+        linear.append(rotor)
+    Yp_all = np.concatenate(linear, axis=2) if linear else None
+    n_pay = 0 if frame is None else 10
+    block_names = _PAYLOAD_NAMES[:n_pay] + (
+        [f"joint{j + 1}_armature" for j in range(n)] if armature else []
+    )
     pos = {i: k for k, i in enumerate(idx)}
 
     def rows(sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -322,7 +345,7 @@ def identify(
     Y = np.concatenate((yp_fit, Yf), axis=2).reshape(-1, n_p + 3 * n)
     y = r_fit.reshape(-1)
     theta, *_ = np.linalg.lstsq(Y, y, rcond=None)
-    names = _PAYLOAD_NAMES[:n_p]
+    names = list(block_names)
     names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("viscous", "coulomb", "offset")]
     dof = max(y.size - theta.size, 1)
     sigma2 = float(np.sum((y - Y @ theta) ** 2)) / dof
@@ -377,7 +400,7 @@ def identify(
         pi_p = x[:n_p]
         p = x[n_p:].reshape(n, 3)
         model_f = SigmoidFriction(p[:, 0], p[:, 1], p[:, 2])
-        names = _PAYLOAD_NAMES[:n_p]
+        names = list(block_names)
         names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("phi1", "phi2", "phi3")]
         Jx = sol.jac
         dof = max(sol.fun.size - x.size, 1)
@@ -385,6 +408,9 @@ def identify(
         params = dict(zip(names, x.tolist(), strict=True))
         errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True))
 
+    rotors = None
+    if armature:  # the model's own and what the fit adds (never below zero)
+        rotors = np.maximum(np.asarray(model.armature, float) + pi_p[n_pay:], 0.0)
     payload = None
     if frame is not None:
         mass = float(pi_p[0])
@@ -392,7 +418,7 @@ def identify(
             payload = IdentifiedPayload(max(mass, 0.0), np.zeros(3), frame, np.zeros((3, 3)))
         else:
             # about the centre of mass, in the payload frame's axes
-            inertia = pin.Inertia.FromDynamicParameters(pi_p)  # in the joint frame
+            inertia = pin.Inertia.FromDynamicParameters(pi_p[:10])  # in the joint frame
             local = placement.actInv(inertia)
             payload = IdentifiedPayload(mass, local.lever.copy(), frame, local.inertia.copy())
 
@@ -409,4 +435,4 @@ def identify(
             "q", "a log that leaves the fit degenerate",
             "a log that moves every joint (see excitation_trajectory)",
         )  # fmt: skip
-    return IdentificationResult(model_f, payload, report, params)
+    return IdentificationResult(model_f, payload, report, params, rotors)

@@ -251,3 +251,64 @@ def test_an_excitation_runs_through_the_franka_and_identifies_its_friction(serve
     assert err < 0.05  # [rad]
     assert np.all(rep.rms_per_joint < 0.25 * rep.rms_before)
     np.testing.assert_allclose(result.friction.coulomb, franka_sim.FRICTION, atol=0.15)
+
+
+def test_identified_through_the_franka_from_its_urdf_a_push_reads_its_size(server):
+    """Issue 20's run: the URDF with its hand and nothing else (no rotor inertia, no
+    friction), 20 s of excitation through libfranka, then rotor inertia, viscous-Coulomb
+    friction and the bodies' base parameters fitted; then hold 2 s, push 10 N along y for
+    2 s, let go. Measured: rotor inertia 1.12 1.03 0.95 0.91 0.69 1.04 1.03 times the
+    simulator's; Coulomb within 0.06 N·m; no FAULT, 9.77 N read over the push's second
+    second, 0.60 N 0.5 s after release (4.45-4.55 s), 0.00 N at rest, the torque quiet
+    (the true rotor inertia and a smooth friction of the right size: 9.78, 0.53, 0.02 N;
+    the URDF alone: 9.10, 2.18, 0.03 N). Without the bodies the rotor inertia came out
+    0.78-1.33 times the truth, taking the gravity the URDF's bodies get wrong at the
+    excitation's 0.1 Hz for inertia, and the torque chattered at the rate limit in 90 %
+    of the steps (a model with 1.3 times the rotor inertia: FAULT, a limit cycle)."""
+    plain = sa.RobotModel.from_urdf(ASSETS / "fr3.urdf", "fr3_hand_tcp", locked_joints=FINGERS)
+    server.set_push()
+    arm = Franka(franka_sim.HOST, plain)
+    with arm:
+        home = arm.start().q.copy()
+    traj = sa.identification.excitation_trajectory(plain, 20.0, seed=0, q0=home, candidates=8)
+    rec = sa.identification.run_excitation(Franka(franka_sim.HOST, plain), plain, traj)
+    result = sa.identification.identify(plain, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
+                                        armature=True, links=True)  # fmt: skip
+    np.testing.assert_allclose(result.armature, franka_sim.ARMATURE, rtol=0.35)
+    np.testing.assert_allclose(result.friction.coulomb, franka_sim.FRICTION, atol=0.1)
+    server.set_push(2.0, 4.0, (0.0, 10.0, 0.0))
+    ctrl, arm, log = _run(result.apply(plain), 6.0)
+    assert not np.any(log.flagged(sa.Status.FAULT))
+    y = log.wrench_est[:, 1]
+    assert abs(y[log.mask(3.0, 4.0)].mean() - 10.0) <= 0.5  # [N]
+    assert np.abs(y[log.mask(4.45, 4.55)]).mean() <= 0.8  # 0.5 s after release
+    assert np.abs(y[log.mask(1.0, 2.0)]).mean() <= 0.2  # at rest
+    assert log.flagged(sa.Status.RATE_LIMITED).mean() < 0.05  # no chatter (measured 0 %)
+
+
+def test_the_identify_command_excites_the_franka_and_the_demo_runs_on_what_it_found(
+    server, tmp_path, capsys
+):
+    from sensorless_admittance.app import cli
+
+    server.set_push()
+    out = tmp_path / "id"
+    code = cli.main(["identify", "--franka", franka_sim.HOST, "--urdf", str(ASSETS / "fr3.urdf"),
+                     "--ee-frame", "fr3_hand_tcp", "--payload-frame", "none", "--fit-armature",
+                     "--fit-links",
+                     "--friction", "viscous_coulomb", "--duration", "12", "--out", str(out),
+                     "--no-plots"])  # fmt: skip
+    captured = capsys.readouterr()
+    text = captured.out
+    assert code == 0, captured.err
+    assert "exciting the robot for 12 s from where it stands" in text and "rotor inertia" in text
+    found = sa.identification.IdentificationResult.load(out / "parameters.json")
+    assert found.armature.shape == (7,) and np.all(found.armature > 0.03)  # none in the URDF
+    assert found.inertial.shape == (7, 10) and "base parameters changed" in text
+    server.set_push(0.3, 3.0, (0.0, 5.0, 0.0))
+    code = cli.main(["franka", "--host", franka_sim.HOST, "--urdf", str(ASSETS / "fr3.urdf"),
+                     "--ee-frame", "fr3_hand_tcp", "--identified", str(out / "parameters.json"),
+                     "--duration", "2", "--out", str(tmp_path / "run"), "--no-plots"])  # fmt: skip
+    assert code == 0, capsys.readouterr().out
+    with pytest.raises(sa.exceptions.LogFileError):
+        sa.identification.IdentificationResult.load(tmp_path / "missing.json")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -328,3 +330,45 @@ def test_on_a_clock_far_from_zero_every_sample_is_kept_and_a_stall_stops_the_run
     with pytest.raises(sa.exceptions.ExcitationAborted, match="a period of 11.0 ms") as info:
         sa.identification.run_excitation(_Clock(sim, stall_at=2000), panda, traj)
     assert sim.stopped and info.value.record.t.size == 2000
+
+
+def test_the_bodies_base_parameters_are_found_on_a_perturbed_panda(panda, tmp_path):
+    """A plant whose links' masses are off by up to 20 % and their centres of mass by up
+    to 2 cm: with links=True the identified model's gravity and inertia are the plant's
+    (measured over 50 configurations: gravity within 0.0086 N·m, where the URDF's is off by
+    2.46 N·m; M within 1.3 % of its largest entry); held-out torque residual 1.5-21 mN·m.
+    Only base parameters are fitted, so some bodies come out unphysical (4 here): reported,
+    the dynamics they give are the plant's."""
+    import pinocchio as pin
+
+    rng = np.random.default_rng(0)
+    bodies = []
+    for p in panda.inertial_parameters:
+        inertia = pin.Inertia.FromDynamicParameters(p)
+        scale = rng.uniform(0.8, 1.2)
+        lever = inertia.lever + rng.uniform(-0.02, 0.02, 3)
+        bodies.append(pin.Inertia(inertia.mass * scale, lever, inertia.inertia * scale)
+                      .toDynamicParameters())  # fmt: skip
+    plant = panda.with_inertial_parameters(np.array(bodies))
+    traj = sa.identification.excitation_trajectory(panda, 16.0, seed=3, candidates=8)
+    encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+    rec = sa.identification.record_excitation(plant, panda, traj, substeps=4, encoder=encoder)
+    result = sa.identification.identify(panda, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
+                                        links=True)  # fmt: skip
+    model = result.apply(panda)
+    data_m, data_p = model.model.createData(), plant.model.createData()
+    for _ in range(50):
+        q = rng.uniform(panda.lower_limits + 0.1, panda.upper_limits - 0.1)
+        np.testing.assert_allclose(model.gravity(q), plant.gravity(q), atol=0.02)  # [N·m]
+        m_fit = np.triu(pin.crba(model.model, data_m, q))
+        m_true = np.triu(pin.crba(plant.model, data_p, q))
+        assert np.abs(m_fit - m_true).max() < 0.03 * np.abs(m_true).max()
+    assert np.all(result.report.rms_per_joint < 0.05)  # [N·m]
+    assert isinstance(result.unphysical, list)
+    path = tmp_path / "parameters.json"
+    path.write_text(json.dumps(result.to_dict()), encoding="utf-8")
+    again = sa.identification.IdentificationResult.load(path)  # what identify writes, read
+    np.testing.assert_allclose(again.inertial, result.inertial)
+    np.testing.assert_allclose(again.apply(panda).gravity(q), model.gravity(q))
+    with pytest.raises(sa.exceptions.ShapeError):
+        panda.with_inertial_parameters(np.zeros((3, 10)))

@@ -39,6 +39,7 @@ from .exceptions import (
     InvalidArgumentError,
     LimitError,
     ModelLoadError,
+    NonFiniteError,
     ParameterError,
     ShapeError,
     UnsupportedJointError,
@@ -662,6 +663,38 @@ class RobotModel:
             raise ParameterError("armature", values, "rotor inertias >= 0 [kg·m²]")
         model = pin.Model(self._model)
         model.armature = rotor
+        return self._rebuilt(model=model)
+
+    @property
+    def inertial_parameters(self) -> np.ndarray:
+        """Each joint's body's ten inertial parameters (njoints x 10), Pinocchio's order.
+
+        ``[m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]`` in the joint's
+        frame, the rotational inertia about the joint's origin (a payload included
+        where one was added): the columns of ``computeJointTorqueRegressor``.
+        """
+        return readonly(np.array([np.asarray(self._model.inertias[i].toDynamicParameters())
+                                  for i in range(1, self._model.njoints)]))  # fmt: skip
+
+    def with_inertial_parameters(self, params: ArrayLike) -> RobotModel:
+        """The same robot with each joint's body's inertial parameters replaced.
+
+        Args:
+            params: (njoints x 10), as :attr:`inertial_parameters` orders them.
+
+        Raises:
+            ShapeError: Not one row of ten per joint.
+            NonFiniteError: A value that is not finite.
+        """
+        values = np.asarray(params, dtype=float)
+        shape = (self._model.njoints - 1, 10)
+        if values.shape != shape:
+            raise ShapeError("params", shape, values.shape)
+        if not np.all(np.isfinite(values)):
+            raise NonFiniteError("params")
+        model = pin.Model(self._model)
+        for i in range(1, model.njoints):
+            model.inertias[i] = pin.Inertia.FromDynamicParameters(values[i - 1])
         return self._rebuilt(model=model)
 
     def geometry_model(self, kind: str = "visual") -> pin.GeometryModel:

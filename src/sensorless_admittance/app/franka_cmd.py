@@ -51,6 +51,11 @@ def add_parser(sub: Any, floats: Callable[[str], list[float]]) -> None:
         help="rotor inertia per joint, comma-separated [kg m^2] (the simulated FR3's: "
         "0.195,0.195,0.195,0.195,0.074,0.074,0.074; default none)",
     )  # fmt: skip
+    p.add_argument(
+        "--identified", type=Path, default=None, metavar="PARAMETERS_JSON",
+        help="the model identify --franka found (its parameters.json: rotor inertia, "
+        "friction, payload), applied to the URDF's",
+    )  # fmt: skip
     p.add_argument("--duration", type=float, default=6.0, help="run length [s] (default 6)")
     p.add_argument("--out", type=Path, default=Path("out/franka"),
                    help="output folder (default out/franka)")  # fmt: skip
@@ -73,7 +78,12 @@ def model_of(args: argparse.Namespace) -> RobotModel:
     robot = RobotModel.from_urdf(
         args.urdf, args.ee_frame, locked_joints=locked, frame_type=args.frame_type
     )
-    return robot if args.armature is None else robot.with_armature(args.armature)
+    robot = robot if args.armature is None else robot.with_armature(args.armature)
+    if getattr(args, "identified", None) is not None:
+        from ..identification import IdentificationResult
+
+        robot = IdentificationResult.load(args.identified).apply(robot)
+    return robot
 
 
 def summary(log: SimulationLog, stiffness: float) -> list[str]:

@@ -10,7 +10,8 @@ the procedure fits a recorded ``.npz`` (``t``, ``q``, ``tau``, as
 instead, which also has rotor inertia, dry friction and damping in its joints (no
 URDF has them); ``--franka HOST`` excites a Franka through libfranka from where it
 stands (give its URDF with its hand, ``--urdf`` and ``--ee-frame``). ``--fit-armature``
-fits a rotor inertia per joint too.
+fits a rotor inertia per joint too, ``--fit-links`` the bodies' base inertial
+parameters.
 It writes ``parameters.json`` (friction, payload, validation report),
 ``report.txt``, ``excitation.npz`` (when simulated) and ``identification.png``.
 """
@@ -81,6 +82,9 @@ def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str],
     )  # fmt: skip
     p.add_argument("--fit-armature", action="store_true",
                    help="also fit a rotor inertia per joint")  # fmt: skip
+    p.add_argument("--fit-links", action="store_true",
+                   help="also fit the bodies' inertial parameters (their base combinations, "
+                   "the URDF as the prior)")  # fmt: skip
     p.add_argument(
         "--duration", type=positive, default=30.0, help="excitation length [s] (default 30)"
     )
@@ -158,7 +162,8 @@ def run(args: argparse.Namespace) -> int:
         record = ExcitationRecord.load(args.log)
         print(f"fitting {args.log} ({record.t.size} samples)")
     result = identify(robot, record.t, record.q, record.tau, friction=args.friction,
-                      payload_frame=frame, armature=args.fit_armature)  # fmt: skip
+                      payload_frame=frame, armature=args.fit_armature,
+                      links=args.fit_links)  # fmt: skip
     text = report(result, truth, args.plant_payload if truth is not None else None)
     print(text)
     path = args.out / "parameters.json"
@@ -254,6 +259,12 @@ def report(result: IdentificationResult, truth: RobotModel | None, mass: float |
     if result.armature is not None:
         lines.append("  rotor inertia   " + " ".join(f"{v:8.4f}" for v in result.armature)
                      + "  [kg·m²]")  # fmt: skip
+    if result.inertial is not None:
+        bodies = sum(1 for name in result.parameters if name.startswith("body_"))
+        line = f"bodies: {bodies} base parameters changed from the URDF's"
+        if result.unphysical:
+            line += f" (as fitted, unphysical alone: {', '.join(result.unphysical)})"
+        lines.append(line)
     if result.payload is not None:
         p = result.payload
         line = f"payload on {p.frame}: mass {p.mass:.4f} kg, com {np.round(p.com * 1e3, 2)} mm"

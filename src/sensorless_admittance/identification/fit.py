@@ -28,8 +28,10 @@ this module whether or not anything is identified.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -37,8 +39,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._validation import positive_real
-from ..exceptions import InvalidArgumentError, ParameterError
-from ..friction import Friction, SigmoidFriction, ViscousCoulomb
+from ..exceptions import InvalidArgumentError, LogFileError, ParameterError
+from ..friction import Friction, SigmoidFriction, ViscousCoulomb, friction_from_dict
 from ..robot import RobotModel, find_frame
 
 __all__ = ["IdentificationResult", "IdentifiedPayload", "ValidationReport", "identify"]
@@ -94,6 +96,24 @@ def _regressor(
     parts.insert(0, _payload_columns(robot, q, v, a, joint))
     Y = np.concatenate(parts, axis=2)
     return Y.reshape(-1, Y.shape[2])
+
+
+def _independent(Y: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """Which columns of ``Y`` (k, n, p) are independent of the ones before them (p,) (bool).
+
+    QR of the column-normalised stacked regressor, in the columns' order: a column
+    whose ``|R_ii|`` is below ``tol`` is (numerically) a combination of earlier ones.
+    """
+    from scipy import linalg  # here, not at the top (see the module's doc)
+
+    flat = Y.reshape(-1, Y.shape[2])
+    norms = np.linalg.norm(flat, axis=0)
+    used = norms > 1e-12 * max(float(norms.max()), 1e-300)
+    out = np.zeros(flat.shape[1], dtype=bool)
+    cols = np.flatnonzero(used)
+    r = linalg.qr(flat[:, cols] / norms[cols], mode="r")[0]
+    out[cols] = np.abs(np.diag(r)) > tol
+    return out
 
 
 def _normalised_condition(Y: np.ndarray) -> float:
@@ -154,6 +174,9 @@ class IdentificationResult:
             added to the model's).
         armature: The rotor inertia per joint [kg·m²], the model's own and what the
             fit added (never below zero), or ``None`` when it was not fitted.
+        inertial: Each joint's body's ten inertial parameters (njoints x 10, as
+            ``RobotModel.inertial_parameters`` orders them): the model's, changed on
+            the base parameters, or ``None`` when not fitted.
     """
 
     friction: Friction
@@ -161,12 +184,36 @@ class IdentificationResult:
     report: ValidationReport
     parameters: dict[str, float]
     armature: np.ndarray | None = None
+    inertial: np.ndarray | None = None
+
+    @property
+    def unphysical(self) -> list[str]:
+        """The bodies whose fitted parameters no physical body has.
+
+        A mass ≤ 0, or an inertia about the centre of mass that is not positive
+        definite or breaks the triangle inequalities; empty when the bodies were
+        not fitted.
+        """
+        if self.inertial is None:
+            return []
+        out = []
+        for i, p in enumerate(self.inertial):
+            if p[0] <= 0.0:
+                out.append(f"body of joint {i + 1}")
+                continue
+            inertia = pin.Inertia.FromDynamicParameters(p).inertia
+            eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+            if eig.min() <= 0.0 or 2.0 * eig.max() > eig.sum() * (1 + 1e-9):
+                out.append(f"body of joint {i + 1}")
+        return out
 
     def apply(self, robot: RobotModel) -> RobotModel:
         """``robot`` with the identified friction, payload and rotor inertia."""
         out = robot.with_friction(self.friction)
         if self.armature is not None:
             out = out.with_armature(self.armature)
+        if self.inertial is not None:
+            out = out.with_inertial_parameters(self.inertial)
         p = self.payload
         if p is not None and p.mass > 0:
             sym = 0.5 * (p.inertia + p.inertia.T)
@@ -174,6 +221,36 @@ class IdentificationResult:
             # a non-physical inertia (noise on a small one) is left out: the point mass stays
             out = out.with_payload(p.mass, p.com, sym if physical else None, frame=p.frame)
         return out
+
+    @classmethod
+    def load(cls, path: str | Path) -> IdentificationResult:
+        """A result :meth:`to_dict` wrote as JSON (``identify``'s ``parameters.json``).
+
+        Raises:
+            LogFileError: Missing, unreadable or not such a file.
+        """
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            pay, rep, rotor = data["payload"], data["report"], data["armature"]
+            payload = None if pay is None else IdentifiedPayload(
+                float(pay["mass"]), np.array(pay["com"], float), str(pay["frame"]),
+                np.array(pay["inertia"], float),
+            )  # fmt: skip
+            report = ValidationReport(
+                np.array(rep["rms_per_joint"], float), np.array(rep["rms_before"], float),
+                dict(rep["standard_errors"]), float(rep["condition_number"]),
+                (int(rep["samples"][0]), int(rep["samples"][1])),
+            )  # fmt: skip
+            bodies = data.get("inertial")
+            return cls(friction_from_dict(data["friction"]), payload, report,
+                       dict(data.get("parameters", {})),
+                       None if rotor is None else np.array(rotor, float),
+                       None if bodies is None else np.array(bodies, float))  # fmt: skip
+        except FileNotFoundError as exc:
+            raise LogFileError(str(path), "no such file") from exc
+        except (OSError, ValueError, KeyError, TypeError, IndexError, ParameterError) as exc:
+            raise LogFileError(str(path), f"not an identification result ({exc!r})") from exc
 
     def to_dict(self) -> dict[str, Any]:
         """Parameters and report as plain data (JSON)."""
@@ -190,6 +267,8 @@ class IdentificationResult:
             "friction": self.friction.to_dict(),
             "payload": payload,
             "armature": None if self.armature is None else self.armature.tolist(),
+            "parameters": self.parameters,
+            "inertial": None if self.inertial is None else self.inertial.tolist(),
             "report": {
                 "rms_per_joint": rep.rms_per_joint.tolist(),
                 "rms_before": rep.rms_before.tolist(),
@@ -259,6 +338,7 @@ def identify(
     holdout: float = 0.2,
     trim: float = 0.25,
     armature: bool = False,
+    links: bool = False,
 ) -> IdentificationResult:
     """Fit joint friction (and a payload) to a log of joint positions and applied torques.
 
@@ -277,6 +357,11 @@ def identify(
         trim: Time dropped at both ends (the filter's edges) [s].
         armature: Also fit a rotor inertia per joint (``τ_j += I_j q̈_j``, what a
             geared arm's URDF lacks), added to the model's own.
+        links: Also fit the bodies' inertial parameters, as changes to the model's
+            (its URDF as the prior): only their base combinations, the columns of
+            the regressor independent of those before them (payload, rotors,
+            bodies in order, by QR); the others keep the model's values. Not
+            constrained to be physical: see ``IdentificationResult.unphysical``.
 
     Raises:
         ParameterError: Inconsistent shapes, too few samples, an unknown model.
@@ -286,6 +371,8 @@ def identify(
         raise InvalidArgumentError("robot", "a RobotModel", robot)
     if not isinstance(friction, str) or friction not in _FRICTION_MODELS:
         raise ParameterError("friction", friction, " or ".join(repr(f) for f in _FRICTION_MODELS))
+    if not isinstance(links, bool):
+        raise ParameterError("links", links, "True (fit the bodies' base parameters) or False")
     if not isinstance(armature, bool):
         raise ParameterError("armature", armature, "True (fit a rotor inertia per joint) or False")
     if payload_frame is not None and not isinstance(payload_frame, str):
@@ -327,11 +414,16 @@ def identify(
         rotor = np.zeros((idx.size, n, n))
         rotor[:, np.arange(n), np.arange(n)] = acc[idx]
         linear.append(rotor)
-    Yp_all = np.concatenate(linear, axis=2) if linear else None
-    n_pay = 0 if frame is None else 10
+    n_pay, n_arm = (0 if frame is None else 10), (n if armature else 0)
     block_names = _PAYLOAD_NAMES[:n_pay] + (
         [f"joint{j + 1}_armature" for j in range(n)] if armature else []
     )
+    if links:  # every body's ten, after the payload's and the rotors' (which keep priority)
+        linear.append(np.stack([pin.computeJointTorqueRegressor(model, data, qf[i], v[i], acc[i])
+                                for i in idx]))  # fmt: skip
+        block_names += [f"body_{model.names[i]}_{p[len('payload_'):]}"
+                        for i in range(1, model.njoints) for p in _PAYLOAD_NAMES]  # fmt: skip
+    Yp_all = np.concatenate(linear, axis=2) if linear else None
     pos = {i: k for k, i in enumerate(idx)}
 
     def rows(sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -340,6 +432,14 @@ def identify(
         return r, v[sel], (np.zeros((sel.size, n, 0)) if yp is None else yp)
 
     r_fit, v_fit, yp_fit = rows(fit_idx)
+    n_all = yp_fit.shape[2]
+    kept = np.ones(n_all, dtype=bool)
+    if links:  # the base parameters: the columns independent of those before them
+        kept = _independent(np.concatenate((yp_fit, _friction_columns(v_fit, vs)), axis=2))[:n_all]
+        assert Yp_all is not None
+        Yp_all = Yp_all[:, :, kept]
+        block_names = [name for name, k in zip(block_names, kept, strict=True) if k]
+        r_fit, v_fit, yp_fit = rows(fit_idx)
     n_p = yp_fit.shape[2]
     Yf = _friction_columns(v_fit, vs)
     Y = np.concatenate((yp_fit, Yf), axis=2).reshape(-1, n_p + 3 * n)
@@ -408,9 +508,15 @@ def identify(
         params = dict(zip(names, x.tolist(), strict=True))
         errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True))
 
+    full = np.zeros(n_all)  # every linear parameter, zero where not a base one
+    full[kept] = pi_p
+    pi_p = full
     rotors = None
     if armature:  # the model's own and what the fit adds (never below zero)
-        rotors = np.maximum(np.asarray(model.armature, float) + pi_p[n_pay:], 0.0)
+        rotors = np.maximum(np.asarray(model.armature, float) + pi_p[n_pay : n_pay + n_arm], 0.0)
+    bodies = None
+    if links:  # the prior (the model's) and the base parameters' changes
+        bodies = robot.inertial_parameters + pi_p[n_pay + n_arm :].reshape(-1, 10)
     payload = None
     if frame is not None:
         mass = float(pi_p[0])
@@ -426,7 +532,7 @@ def identify(
     r_val, v_val, yp_val = rows(val_idx)
     pred = model_f.torque(v_val)
     if n_p:
-        pred = pred + (yp_val.reshape(-1, n_p) @ pi_p).reshape(-1, n)
+        pred = pred + (yp_val.reshape(-1, n_p) @ pi_p[kept]).reshape(-1, n)
     rms_after = np.sqrt(np.mean((r_val - pred) ** 2, axis=0))
     rms_before = np.sqrt(np.mean(r_val**2, axis=0))
     report = ValidationReport(rms_after, rms_before, errors, cond, (fit_idx.size, val_idx.size))
@@ -435,4 +541,4 @@ def identify(
             "q", "a log that leaves the fit degenerate",
             "a log that moves every joint (see excitation_trajectory)",
         )  # fmt: skip
-    return IdentificationResult(model_f, payload, report, params, rotors)
+    return IdentificationResult(model_f, payload, report, params, rotors, bodies)

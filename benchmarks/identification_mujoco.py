@@ -1,0 +1,130 @@
+"""Identification on MuJoCo: a Panda whose bodies, rotors and friction the URDF gets wrong.
+
+The plant is MuJoCo's Panda built from a perturbed model: every body's mass off by
+up to ±20 % and its centre of mass by up to ±2 cm, a rotor inertia of 0.05-0.2
+kg·m², dry friction (MuJoCo's ``frictionloss``) of 0.3-1 N·m and damping of 0.1-0.5
+N·m·s/rad per joint (seeded). Positions are quantised as by 20-bit encoders, the
+logged torques carry 1 % noise. The script excites it through the robot interface
+(``run_excitation``), identifies rotor inertia, viscous-Coulomb friction and the
+bodies' base parameters (``identify(..., armature=True, links=True)``), and prints
+the proposed observer's force-estimate error (Panda presets) in three runs of 3 s,
+as ``benchmarks/identification.py`` does, for the URDF model, the identified one
+and the true one (the perturbed bodies, the rotor inertias, a smooth friction of
+the plant's sizes):
+
+    python benchmarks/identification_mujoco.py [--duration 30] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pinocchio as pin
+
+import sensorless_admittance as sa
+from sensorless_admittance.app import scenarios
+from sensorless_admittance.simulation.mujoco_plant import MujocoPlant
+
+TWENTY_BITS = 2 * np.pi / 2**20
+
+
+def perturbed(robot: sa.RobotModel, rng: np.random.Generator) -> tuple[sa.RobotModel, dict]:
+    """The plant's bodies, and its joints' rotor inertia, dry friction and damping."""
+    bodies = []
+    for p in robot.inertial_parameters:
+        inertia = pin.Inertia.FromDynamicParameters(p)
+        scale = rng.uniform(0.8, 1.2)
+        lever = inertia.lever + rng.uniform(-0.02, 0.02, 3)
+        moved = pin.Inertia(inertia.mass * scale, lever, inertia.inertia * scale)
+        bodies.append(np.asarray(moved.toDynamicParameters()))
+    n = robot.nv
+    joints = {"armature": rng.uniform(0.05, 0.2, n), "frictionloss": rng.uniform(0.3, 1.0, n),
+              "damping": rng.uniform(0.1, 0.5, n)}  # fmt: skip
+    return robot.with_inertial_parameters(np.array(bodies)), joints
+
+
+def arm(body: sa.RobotModel, joints: dict, q0: np.ndarray, environment=None, seed: int = 0):
+    plant = MujocoPlant(body, environment, timestep=1e-4, **joints)
+    encoder = sa.simulation.Encoder(resolution=TWENTY_BITS, seed=seed)
+    return sa.simulation.SimulatedRobot(plant, 1e-3, q0, substeps=10, encoder=encoder)
+
+
+def runs(model: sa.RobotModel, body: sa.RobotModel, joints: dict) -> list[float]:
+    """Free-motion RMS, rest bias and push error [N] for a controller built on ``model``."""
+    q0 = scenarios.PANDA_Q0
+    start = model.compute(q0, np.zeros(7)).position
+    out = []
+    for case in ("free", "rest", "push"):
+        ctrl = scenarios.panda_controller(model)
+
+        def circle(t: float) -> dict[str, np.ndarray]:
+            w, s = 2 * np.pi * 0.5, 1.0 - np.exp(-t / 0.2)
+            return {"position": start + s * 0.05 * np.array([np.sin(w * t), 1 - np.cos(w * t), 0])}
+
+        env = sa.simulation.StepForce([0.0, 0.0, -10.0], time=1.0) if case == "push" else None
+        log = sa.run(ctrl, arm(body, joints, q0, env), 3.0,
+                     reference=circle if case == "free" else None)  # fmt: skip
+        err = log.wrench_est[:, :3] - log.wrench[:, :3]
+        if case == "free":
+            out.append(float(np.sqrt(np.mean(np.sum(err[log.t > 0.5] ** 2, axis=1)))))
+        else:
+            out.append(float(np.linalg.norm(err[log.t > 2.5].mean(axis=0))))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--duration", type=float, default=30.0, help="excitation [s]")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the perturbation")
+    args = parser.parse_args(argv)
+    robot = scenarios.panda_robot()
+    rng = np.random.default_rng(args.seed)
+    body, joints = perturbed(robot, rng)
+    truth = body.with_armature(joints["armature"]).with_friction(
+        sa.friction.ViscousCoulomb(joints["damping"], joints["frictionloss"], velocity_scale=0.01)
+    )
+    t0 = time.perf_counter()
+    traj = sa.identification.excitation_trajectory(robot, args.duration, seed=0)
+    rec = sa.identification.run_excitation(arm(body, joints, traj.q0), robot, traj)
+    tau = rec.tau * (1.0 + 0.01 * rng.standard_normal(rec.tau.shape))  # 1 % torque noise
+    t1 = time.perf_counter()
+    result = sa.identification.identify(robot, rec.t, rec.q, tau, friction="viscous_coulomb",
+                                        armature=True, links=True)  # fmt: skip
+    t2 = time.perf_counter()
+    cond = result.report.condition_number
+    print(f"excitation {args.duration:g} s on MuJoCo (simulated in {t1 - t0:.1f} s), fit in "
+          f"{t2 - t1:.1f} s, regressor condition number {cond:.1f}")  # fmt: skip
+    print("rotor inertia [kg·m²]: true      ", np.round(joints["armature"], 3))
+    print("                       identified", np.round(result.armature, 3))
+    print("dry friction [N·m]:    true      ", np.round(joints["frictionloss"], 3))
+    print("                       identified", np.round(result.friction.coulomb, 3))
+    print("held-out torque RMS per joint [N·m]: before", np.round(result.report.rms_before, 3),
+          "after", np.round(result.report.rms_per_joint, 3))  # fmt: skip
+    identified = result.apply(robot)
+    data_i, data_t = identified.model.createData(), truth.model.createData()
+    g_err, m_err = [], []
+    for _ in range(50):
+        q = rng.uniform(robot.lower_limits + 0.1, robot.upper_limits - 0.1)
+        g_err.append(np.abs(identified.gravity(q) - truth.gravity(q)).max())
+        mi = np.triu(pin.crba(identified.model, data_i, q))
+        mt = np.triu(pin.crba(truth.model, data_t, q))
+        m_err.append(np.abs(mi - mt).max() / np.abs(mt).max())
+    print(f"over 50 configurations: gravity within {max(g_err):.3f} N·m of the plant's, the "
+          f"inertia within {100 * max(m_err):.1f} % of its largest entry; bodies unphysical "
+          f"alone: {len(result.unphysical)}")  # fmt: skip
+    print()
+    cols = ("free RMS [N]", "rest bias [N]", "push err [N]")
+    print(f"{'model':11s} " + " ".join(f"{c:>14s}" for c in cols))
+    for label, model in (("URDF", robot), ("identified", identified), ("true", truth)):
+        try:
+            free, rest, push = runs(model, body, joints)
+            print(f"{label:11s} {free:14.3f} {rest:14.3f} {push:14.3f}")
+        except sa.exceptions.DivergenceError as exc:
+            print(f"{label:11s} diverged at {exc.time:.2f} s ({exc.quantity})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

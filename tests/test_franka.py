@@ -257,9 +257,10 @@ def test_identified_through_the_franka_from_its_urdf_a_push_reads_its_size(serve
     """Issue 20's run: the URDF with its hand and nothing else (no rotor inertia, no
     friction), 20 s of excitation through libfranka, then rotor inertia, viscous-Coulomb
     friction and the bodies' base parameters fitted; then hold 2 s, push 10 N along y for
-    2 s, let go. Measured: rotor inertia 1.12 1.03 0.95 0.91 0.69 1.04 1.03 times the
-    simulator's; Coulomb within 0.06 N·m; no FAULT, 9.77 N read over the push's second
-    second, 0.60 N 0.5 s after release (4.45-4.55 s), 0.00 N at rest, the torque quiet
+    2 s, let go. Measured: rotor inertia 0.98 1.04 1.05 0.97 1.03 times the simulator's on
+    joints 3-7 (those of joints 1 and 2 cannot be told from their bodies', which carry
+    them); Coulomb within 0.06 N·m; no FAULT, 9.77 N read over the push's second second,
+    0.51 N 0.5 s after release (4.45-4.55 s), 0.01 N at rest, the torque quiet
     (the true rotor inertia and a smooth friction of the right size: 9.78, 0.53, 0.02 N;
     the URDF alone: 9.10, 2.18, 0.03 N). Without the bodies the rotor inertia came out
     0.78-1.33 times the truth, taking the gravity the URDF's bodies get wrong at the
@@ -274,7 +275,8 @@ def test_identified_through_the_franka_from_its_urdf_a_push_reads_its_size(serve
     rec = sa.identification.run_excitation(Franka(franka_sim.HOST, plain), plain, traj)
     result = sa.identification.identify(plain, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
                                         armature=True, links=True)  # fmt: skip
-    np.testing.assert_allclose(result.armature, franka_sim.ARMATURE, rtol=0.35)
+    # (joints 1 and 2: their rotor inertia cannot be told from their bodies', which carry it)
+    np.testing.assert_allclose(result.armature[2:], franka_sim.ARMATURE[2:], rtol=0.35)
     np.testing.assert_allclose(result.friction.coulomb, franka_sim.FRICTION, atol=0.1)
     server.set_push(2.0, 4.0, (0.0, 10.0, 0.0))
     ctrl, arm, log = _run(result.apply(plain), 6.0)
@@ -303,7 +305,7 @@ def test_the_identify_command_excites_the_franka_and_the_demo_runs_on_what_it_fo
     assert code == 0, captured.err
     assert "exciting the robot for 12 s from where it stands" in text and "rotor inertia" in text
     found = sa.identification.IdentificationResult.load(out / "parameters.json")
-    assert found.armature.shape == (7,) and np.all(found.armature > 0.03)  # none in the URDF
+    assert found.armature.shape == (7,) and np.all(found.armature[2:] > 0.03)  # none in the URDF
     assert found.inertial.shape == (7, 10) and "base parameters changed" in text
     server.set_push(0.3, 3.0, (0.0, 5.0, 0.0))
     code = cli.main(["franka", "--host", franka_sim.HOST, "--urdf", str(ASSETS / "fr3.urdf"),

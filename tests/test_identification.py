@@ -372,3 +372,35 @@ def test_the_bodies_base_parameters_are_found_on_a_perturbed_panda(panda, tmp_pa
     np.testing.assert_allclose(again.apply(panda).gravity(q), model.gravity(q))
     with pytest.raises(sa.exceptions.ShapeError):
         panda.with_inertial_parameters(np.zeros((3, 10)))
+
+
+def test_with_the_bodies_the_payload_and_the_first_rotor_are_applied_once(excited):
+    """The payload's columns are its body's, and joint 1's rotor inertia is its body's
+    inertia about the axis: with links=True each is in its body's parameters, and apply()
+    gives the plant's dynamics (review: a payload fitted at -0.54 kg was dropped by apply()
+    and the gravity came out 4.6 N·m off; a negative rotor inertia was clipped, M[0, 0] 7 %
+    off). Measured here: gravity within 0.058 N·m, M within 1.1 % (without links 0.003 N·m
+    and 0.03 %: on a plant whose bodies are the URDF's, fitting them adds variance)."""
+    import pinocchio as pin
+
+    robot, _, record = excited
+    result = sa.identification.identify(robot, record.t, record.q, record.tau, links=True,
+                                        armature=True, payload_frame=robot.ee_frame)  # fmt: skip
+    assert "joint1_armature" not in result.parameters  # its body's
+    assert result.payload.mass == pytest.approx(0.5, rel=0.3)  # reported, for information
+    model = result.apply(robot)
+    plant = robot.with_payload(0.5, COM)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        q = rng.uniform(robot.lower_limits + 0.1, robot.upper_limits - 0.1)
+        np.testing.assert_allclose(model.gravity(q), plant.gravity(q), atol=0.1)  # [N·m]
+        m_fit = pin.crba(model.model, model.model.createData(), q)
+        m_true = pin.crba(plant.model, plant.model.createData(), q)
+        assert np.abs(np.triu(m_fit - m_true)).max() < 0.025 * np.abs(np.triu(m_true)).max()
+    # a body without mass (a URDF link without <inertial>) is rebuilt without NaN
+    bodies = robot.inertial_parameters.copy()
+    bodies[0, :4] = 0.0
+    assert np.all(np.isfinite(robot.with_inertial_parameters(bodies).gravity(q)))
+    bodies[0, 1] = 0.1  # a first moment without a mass: no body has that
+    with pytest.raises(sa.exceptions.ParameterError, match="first moment"):
+        robot.with_inertial_parameters(bodies)

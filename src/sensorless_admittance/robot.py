@@ -694,7 +694,19 @@ class RobotModel:
             raise NonFiniteError("params")
         model = pin.Model(self._model)
         for i in range(1, model.njoints):
-            model.inertias[i] = pin.Inertia.FromDynamicParameters(values[i - 1])
+            p = values[i - 1]
+            if abs(p[0]) > 1e-12:
+                model.inertias[i] = pin.Inertia.FromDynamicParameters(p)
+                continue
+            # no mass (a URDF body without <inertial>): no centre of mass to divide by
+            if np.abs(p[1:4]).max() > 1e-12:
+                raise ParameterError(
+                    "params", p.tolist(),
+                    f"a first moment of zero where the mass is zero ({model.names[i]}'s body)",
+                )  # fmt: skip
+            xx, xy, yy, xz, yz, zz = p[4:]
+            rotational = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+            model.inertias[i] = pin.Inertia(0.0, np.zeros(3), rotational)
         return self._rebuilt(model=model)
 
     def geometry_model(self, kind: str = "visual") -> pin.GeometryModel:

@@ -54,7 +54,7 @@ def add_parser(sub: Any, floats: Callable[[str], list[float]]) -> None:
     p.add_argument(
         "--identified", type=Path, default=None, metavar="PARAMETERS_JSON",
         help="the model identify --franka found (its parameters.json: rotor inertia, "
-        "friction, payload), applied to the URDF's",
+        "friction, bodies, payload), applied to the URDF's",
     )  # fmt: skip
     p.add_argument("--duration", type=float, default=6.0, help="run length [s] (default 6)")
     p.add_argument("--out", type=Path, default=Path("out/franka"),

@@ -208,12 +208,16 @@ class IdentificationResult:
         return out
 
     def apply(self, robot: RobotModel) -> RobotModel:
-        """``robot`` with the identified friction, payload and rotor inertia."""
+        """``robot`` with the identified friction, rotor inertia, bodies and payload.
+
+        With the bodies fitted the payload is in its body's parameters already
+        (:attr:`inertial`): it is not added again.
+        """
         out = robot.with_friction(self.friction)
         if self.armature is not None:
             out = out.with_armature(self.armature)
         if self.inertial is not None:
-            out = out.with_inertial_parameters(self.inertial)
+            return out.with_inertial_parameters(self.inertial)
         p = self.payload
         if p is not None and p.mass > 0:
             sym = 0.5 * (p.inertia + p.inertia.T)
@@ -232,7 +236,7 @@ class IdentificationResult:
         path = Path(path)
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
-            pay, rep, rotor = data["payload"], data["report"], data["armature"]
+            pay, rep, rotor = data["payload"], data["report"], data.get("armature")
             payload = None if pay is None else IdentifiedPayload(
                 float(pay["mass"]), np.array(pay["com"], float), str(pay["frame"]),
                 np.array(pay["inertia"], float),
@@ -359,9 +363,11 @@ def identify(
             geared arm's URDF lacks), added to the model's own.
         links: Also fit the bodies' inertial parameters, as changes to the model's
             (its URDF as the prior): only their base combinations, the columns of
-            the regressor independent of those before them (payload, rotors,
-            bodies in order, by QR); the others keep the model's values. Not
-            constrained to be physical: see ``IdentificationResult.unphysical``.
+            the regressor independent of those before them (payload, bodies, rotors
+            in order, by QR); the others keep the model's values. A payload is then
+            also in its body's parameters; a rotor inertia that cannot be told from
+            its body's (the first joint's, about its axis) is left to the body.
+            Not constrained to be physical: see ``IdentificationResult.unphysical``.
 
     Raises:
         ParameterError: Inconsistent shapes, too few samples, an unknown model.
@@ -409,20 +415,23 @@ def identify(
     frame = payload_frame
     joint, placement = (0, pin.SE3.Identity()) if frame is None else _payload_joint(robot, frame)
     # the linear block besides friction: the payload's ten, then a rotor inertia per joint
+    # in this order, each kept where independent of the ones before (links=True): the
+    # payload's ten, every body's ten (its parent body's are the payload's: left out), a
+    # rotor inertia per joint (joint 1's is its body's inertia about the axis: left out)
     linear = [] if frame is None else [_payload_columns(robot, qf[idx], v[idx], acc[idx], joint)]
-    if armature:
-        rotor = np.zeros((idx.size, n, n))
-        rotor[:, np.arange(n), np.arange(n)] = acc[idx]
-        linear.append(rotor)
-    n_pay, n_arm = (0 if frame is None else 10), (n if armature else 0)
-    block_names = _PAYLOAD_NAMES[:n_pay] + (
-        [f"joint{j + 1}_armature" for j in range(n)] if armature else []
-    )
-    if links:  # every body's ten, after the payload's and the rotors' (which keep priority)
+    n_pay = 0 if frame is None else 10
+    block_names = _PAYLOAD_NAMES[:n_pay]
+    n_bod = 10 * (model.njoints - 1) if links else 0
+    if links:
         linear.append(np.stack([pin.computeJointTorqueRegressor(model, data, qf[i], v[i], acc[i])
                                 for i in idx]))  # fmt: skip
         block_names += [f"body_{model.names[i]}_{p[len('payload_'):]}"
                         for i in range(1, model.njoints) for p in _PAYLOAD_NAMES]  # fmt: skip
+    if armature:
+        rotor = np.zeros((idx.size, n, n))
+        rotor[:, np.arange(n), np.arange(n)] = acc[idx]
+        linear.append(rotor)
+        block_names += [f"joint{j + 1}_armature" for j in range(n)]
     Yp_all = np.concatenate(linear, axis=2) if linear else None
     pos = {i: k for k, i in enumerate(idx)}
 
@@ -513,10 +522,12 @@ def identify(
     pi_p = full
     rotors = None
     if armature:  # the model's own and what the fit adds (never below zero)
-        rotors = np.maximum(np.asarray(model.armature, float) + pi_p[n_pay : n_pay + n_arm], 0.0)
+        rotors = np.maximum(np.asarray(model.armature, float) + pi_p[n_pay + n_bod :], 0.0)
     bodies = None
-    if links:  # the prior (the model's) and the base parameters' changes
-        bodies = robot.inertial_parameters + pi_p[n_pay + n_arm :].reshape(-1, 10)
+    if links:  # the prior (the model's) and the base parameters' changes, the payload's in
+        bodies = robot.inertial_parameters + pi_p[n_pay : n_pay + n_bod].reshape(-1, 10)
+        if n_pay:
+            bodies[joint - 1] += pi_p[:n_pay]
     payload = None
     if frame is not None:
         mass = float(pi_p[0])

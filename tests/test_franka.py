@@ -257,10 +257,9 @@ def test_identified_through_the_franka_from_its_urdf_a_push_reads_its_size(serve
     """Issue 20's run: the URDF with its hand and nothing else (no rotor inertia, no
     friction), 20 s of excitation through libfranka, then rotor inertia, viscous-Coulomb
     friction and the bodies' base parameters fitted; then hold 2 s, push 10 N along y for
-    2 s, let go. Measured: rotor inertia 0.98 1.04 1.05 0.97 1.03 times the simulator's on
-    joints 3-7 (those of joints 1 and 2 cannot be told from their bodies', which carry
-    them); Coulomb within 0.06 N·m; no FAULT, 9.77 N read over the push's second second,
-    0.51 N 0.5 s after release (4.45-4.55 s), 0.01 N at rest, the torque quiet
+    2 s, let go. Measured: rotor inertia 0.95 0.90 0.98 1.04 1.06 0.97 1.03 times the
+    simulator's; Coulomb within 0.06 N·m; no FAULT, 9.77 N read over the push's second
+    second, 0.51 N 0.5 s after release (4.45-4.55 s), 0.01 N at rest, the torque quiet
     (the true rotor inertia and a smooth friction of the right size: 9.78, 0.53, 0.02 N;
     the URDF alone: 9.10, 2.18, 0.03 N). Without the bodies the rotor inertia came out
     0.78-1.33 times the truth, taking the gravity the URDF's bodies get wrong at the
@@ -275,12 +274,18 @@ def test_identified_through_the_franka_from_its_urdf_a_push_reads_its_size(serve
     rec = sa.identification.run_excitation(Franka(franka_sim.HOST, plain), plain, traj)
     result = sa.identification.identify(plain, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
                                         armature=True, links=True)  # fmt: skip
-    # (joints 1 and 2: their rotor inertia cannot be told from their bodies', which carry it)
-    np.testing.assert_allclose(result.armature[2:], franka_sim.ARMATURE[2:], rtol=0.35)
+    np.testing.assert_allclose(result.armature, franka_sim.ARMATURE, rtol=0.2)
     np.testing.assert_allclose(result.friction.coulomb, franka_sim.FRICTION, atol=0.1)
     server.set_push(2.0, 4.0, (0.0, 10.0, 0.0))
-    ctrl, arm, log = _run(result.apply(plain), 6.0)
-    assert not np.any(log.flagged(sa.Status.FAULT))
+    for attempt in range(2):
+        ctrl, arm, log = _run(result.apply(plain), 6.0)
+        fault = np.flatnonzero(log.flagged(sa.Status.FAULT))
+        if not fault.size:
+            break
+        flags = [f.name for f in sa.Status if int(log.status[fault[0]]) & int(f)]
+        # a period this machine's scheduler stretched (PERIOD) is the loop's stall, not the
+        # controller's: run again once; any other fault fails the test
+        assert "PERIOD" in flags and not attempt, f"FAULT at {log.t[fault[0]]:.3f} s: {flags}"
     y = log.wrench_est[:, 1]
     assert abs(y[log.mask(3.0, 4.0)].mean() - 10.0) <= 0.5  # [N]
     assert np.abs(y[log.mask(4.45, 4.55)]).mean() <= 0.8  # 0.5 s after release

@@ -337,8 +337,8 @@ def test_the_bodies_base_parameters_are_found_on_a_perturbed_panda(panda, tmp_pa
     to 2 cm: with links=True the identified model's gravity and inertia are the plant's
     (measured over 50 configurations: gravity within 0.0086 N·m, where the URDF's is off by
     2.46 N·m; M within 1.3 % of its largest entry); held-out torque residual 1.5-21 mN·m.
-    Only base parameters are fitted, so some bodies come out unphysical (4 here): reported,
-    the dynamics they give are the plant's."""
+    The data fix the base combinations, the prior the rest, unconstrained: some bodies
+    come out unphysical alone (4 here), reported; the dynamics they give are the plant's."""
     import pinocchio as pin
 
     rng = np.random.default_rng(0)
@@ -376,17 +376,18 @@ def test_the_bodies_base_parameters_are_found_on_a_perturbed_panda(panda, tmp_pa
 
 def test_with_the_bodies_the_payload_and_the_first_rotor_are_applied_once(excited):
     """The payload's columns are its body's, and joint 1's rotor inertia is its body's
-    inertia about the axis: with links=True each is in its body's parameters, and apply()
-    gives the plant's dynamics (review: a payload fitted at -0.54 kg was dropped by apply()
-    and the gravity came out 4.6 N·m off; a negative rotor inertia was clipped, M[0, 0] 7 %
-    off). Measured here: gravity within 0.058 N·m, M within 1.1 % (without links 0.003 N·m
-    and 0.03 %: on a plant whose bodies are the URDF's, fitting them adds variance)."""
+    inertia about the axis: with links=True the payload is folded into its body, the
+    rotor fitted against the body's prior, and apply() gives the plant's dynamics
+    (review: a payload fitted at -0.54 kg was dropped by apply() and the gravity came out
+    4.6 N·m off; a negative rotor inertia was clipped, M[0, 0] 7 % off). Measured here:
+    gravity within 0.057 N·m, M within 0.8 % (without links 0.003 N·m and 0.03 %: on a
+    plant whose bodies are the URDF's, fitting them adds variance)."""
     import pinocchio as pin
 
     robot, _, record = excited
     result = sa.identification.identify(robot, record.t, record.q, record.tau, links=True,
                                         armature=True, payload_frame=robot.ee_frame)  # fmt: skip
-    assert "joint1_armature" not in result.parameters  # its body's
+    assert result.armature[0] < 0.02  # the plant has none (the prior holds body 1's)
     assert result.payload.mass == pytest.approx(0.5, rel=0.3)  # reported, for information
     model = result.apply(robot)
     plant = robot.with_payload(0.5, COM)

@@ -98,6 +98,27 @@ def _regressor(
     return Y.reshape(-1, Y.shape[2])
 
 
+PRIOR_SHARE = 0.2
+"""The bodies' prior standard deviation, as a share of each URDF value (``links=True``)."""
+
+PRIOR_OFFSET = 0.02
+"""[m] And the centre-of-mass offset whose effect on the first moment and the
+inertia is added to it."""
+
+
+def _prior_std(params: np.ndarray) -> np.ndarray:
+    """Prior standard deviations of the bodies' ten parameters (njoints x 10)."""
+    mass = np.abs(params[:, :1])
+    com = np.linalg.norm(params[:, 1:4], axis=1, keepdims=True) / np.maximum(mass, 1e-9)
+    d = PRIOR_OFFSET
+    floor = np.hstack((
+        np.full_like(mass, 0.01),  # [kg]
+        np.repeat(mass * d + 1e-3, 3, axis=1),  # [kg·m]
+        np.repeat(mass * d * (2.0 * com + d) + 1e-4, 6, axis=1),  # [kg·m²]
+    ))  # fmt: skip
+    return PRIOR_SHARE * np.abs(params) + floor
+
+
 def _independent(Y: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     """Which columns of ``Y`` (k, n, p) are independent of the ones before them (p,) (bool).
 
@@ -151,7 +172,8 @@ class ValidationReport:
         rms_before: The same for the model before identification (n,) [N·m].
         standard_errors: Standard error of each fitted parameter, by name.
         condition_number: Condition number of the column-normalised linear
-            regressor (scale-free; the regressor itself mixes units).
+            regressor (scale-free; the regressor itself mixes units); with the bodies,
+            of its base columns (what the data determine).
         samples: Samples fitted on and held out.
     """
 
@@ -362,12 +384,15 @@ def identify(
         armature: Also fit a rotor inertia per joint (``τ_j += I_j q̈_j``, what a
             geared arm's URDF lacks), added to the model's own.
         links: Also fit the bodies' inertial parameters, as changes to the model's
-            (its URDF as the prior): only their base combinations, the columns of
-            the regressor independent of those before them (payload, bodies, rotors
-            in order, by QR); the others keep the model's values. A payload is then
-            also in its body's parameters; a rotor inertia that cannot be told from
-            its body's (the first joint's, about its axis) is left to the body.
-            Not constrained to be physical: see ``IdentificationResult.unphysical``.
+            with the URDF as a Gaussian prior (a maximum a posteriori fit: each change
+            weighed by the noise of a fit on the base parameters over its prior
+            standard deviation, :data:`PRIOR_SHARE` of the URDF's value and what a
+            centre of mass :data:`PRIOR_OFFSET` off makes). The data decide the
+            combinations they determine, the prior the rest: a rotor inertia that
+            the data cannot tell from its body's (joint 1's, about its axis) goes to
+            the rotor, whose inertia has no prior. A payload is also folded into its
+            body's parameters. Not constrained to be physical: see
+            ``IdentificationResult.unphysical``.
 
     Raises:
         ParameterError: Inconsistent shapes, too few samples, an unknown model.
@@ -415,9 +440,8 @@ def identify(
     frame = payload_frame
     joint, placement = (0, pin.SE3.Identity()) if frame is None else _payload_joint(robot, frame)
     # the linear block besides friction: the payload's ten, then a rotor inertia per joint
-    # in this order, each kept where independent of the ones before (links=True): the
-    # payload's ten, every body's ten (its parent body's are the payload's: left out), a
-    # rotor inertia per joint (joint 1's is its body's inertia about the axis: left out)
+    # the payload's ten, every body's ten (links=True; its parent body's are the payload's:
+    # the prior holds them), a rotor inertia per joint
     linear = [] if frame is None else [_payload_columns(robot, qf[idx], v[idx], acc[idx], joint)]
     n_pay = 0 if frame is None else 10
     block_names = _PAYLOAD_NAMES[:n_pay]
@@ -443,23 +467,32 @@ def identify(
     r_fit, v_fit, yp_fit = rows(fit_idx)
     n_all = yp_fit.shape[2]
     kept = np.ones(n_all, dtype=bool)
-    if links:  # the base parameters: the columns independent of those before them
-        kept = _independent(np.concatenate((yp_fit, _friction_columns(v_fit, vs)), axis=2))[:n_all]
-        assert Yp_all is not None
-        Yp_all = Yp_all[:, :, kept]
-        block_names = [name for name, k in zip(block_names, kept, strict=True) if k]
-        r_fit, v_fit, yp_fit = rows(fit_idx)
     n_p = yp_fit.shape[2]
     Yf = _friction_columns(v_fit, vs)
     Y = np.concatenate((yp_fit, Yf), axis=2).reshape(-1, n_p + 3 * n)
     y = r_fit.reshape(-1)
-    theta, *_ = np.linalg.lstsq(Y, y, rcond=None)
+    weight = np.zeros(n_p + 3 * n)  # σ / prior std on the bodies' changes (MAP), else 0
+    base = np.ones(n_p + 3 * n, dtype=bool)
+    if links:
+        # the noise from a fit on the base parameters alone, then the bodies' changes
+        # weighed against their prior (the URDF's values, PRIOR_SHARE of each and what
+        # a centre of mass PRIOR_OFFSET off makes)
+        base = _independent(Y.reshape(-1, n, n_p + 3 * n))
+        first, *_ = np.linalg.lstsq(Y[:, base], y, rcond=None)
+        sigma = math.sqrt(
+            float(np.sum((y - Y[:, base] @ first) ** 2)) / max(y.size - base.sum(), 1)
+        )
+        weight[n_pay : n_pay + n_bod] = sigma / _prior_std(robot.inertial_parameters).ravel()
+    rows_prior = np.flatnonzero(weight)
+    Y_aug = np.vstack((Y, np.diag(weight)[rows_prior])) if rows_prior.size else Y
+    y_aug = np.concatenate((y, np.zeros(rows_prior.size)))
+    theta, *_ = np.linalg.lstsq(Y_aug, y_aug, rcond=None)
     names = list(block_names)
     names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("viscous", "coulomb", "offset")]
     dof = max(y.size - theta.size, 1)
     sigma2 = float(np.sum((y - Y @ theta) ** 2)) / dof
-    cov = sigma2 * np.linalg.pinv(Y.T @ Y)
-    cond = _normalised_condition(Y)
+    cov = sigma2 * np.linalg.pinv(Y_aug.T @ Y_aug)
+    cond = _normalised_condition(Y[:, base] if links else Y)  # (of what the data determine)
     pi_p = theta[:n_p]
     fric_lin = theta[n_p:].reshape(n, 3)
     model_f: Friction = ViscousCoulomb(
@@ -485,10 +518,12 @@ def identify(
             s0 = 1.0 / (1.0 + np.exp(-p[:, 1] * p[:, 2]))
             return p, s, s0
 
+        w_lin = weight[:n_p][rows_prior]  # the prior's rows (bodies), as in the linear fit
+
         def res(x: np.ndarray) -> np.ndarray:
             p, s, s0 = sig(x)
             pred = (yp_flat @ x[:n_p]).reshape(-1, n) + p[:, 0] * (s - s0)
-            return (pred - r_fit).reshape(-1)
+            return np.concatenate(((pred - r_fit).reshape(-1), w_lin * x[rows_prior]))
 
         def jac(x: np.ndarray) -> np.ndarray:
             p, s, s0 = sig(x)
@@ -501,7 +536,9 @@ def identify(
                 s * (1 - s) * (v_fit + p[:, 2]) - s0 * (1 - s0) * p[:, 2]
             )
             J[:, jj, n_p + 3 * jj + 2] = p[:, 0] * p[:, 1] * (s * (1 - s) - s0 * (1 - s0))
-            return J.reshape(-1, n_p + 3 * n)
+            prior = np.zeros((rows_prior.size, n_p + 3 * n))
+            prior[np.arange(rows_prior.size), rows_prior] = w_lin
+            return np.vstack((J.reshape(-1, n_p + 3 * n), prior))
 
         sol = least_squares(res, np.clip(x0, lower, upper), jac=jac, bounds=(lower, upper),
                             x_scale="jac", max_nfev=200)  # fmt: skip
@@ -524,7 +561,7 @@ def identify(
     if armature:  # the model's own and what the fit adds (never below zero)
         rotors = np.maximum(np.asarray(model.armature, float) + pi_p[n_pay + n_bod :], 0.0)
     bodies = None
-    if links:  # the prior (the model's) and the base parameters' changes, the payload's in
+    if links:  # the prior (the model's) and the fitted changes, the payload's in
         bodies = robot.inertial_parameters + pi_p[n_pay : n_pay + n_bod].reshape(-1, 10)
         if n_pay:
             bodies[joint - 1] += pi_p[:n_pay]

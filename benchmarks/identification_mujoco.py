@@ -6,7 +6,7 @@ kg·m², dry friction (MuJoCo's ``frictionloss``) of 0.3-1 N·m and damping of 0
 N·m·s/rad per joint (seeded). Positions are quantised as by 20-bit encoders, the
 logged torques carry 1 % noise. The script excites it through the robot interface
 (``run_excitation``), identifies rotor inertia, viscous-Coulomb friction and the
-bodies' base parameters (``identify(..., armature=True, links=True)``), and prints
+bodies' parameters (``identify(..., armature=True, links=True)``), and prints
 the proposed observer's force-estimate error (Panda presets) in three runs of 3 s,
 as ``benchmarks/identification.py`` does, for the URDF model, the identified one
 and the true one (the perturbed bodies, the rotor inertias, a smooth friction of

@@ -311,7 +311,7 @@ def test_the_identify_command_excites_the_franka_and_the_demo_runs_on_what_it_fo
     assert "exciting the robot for 12 s from where it stands" in text and "rotor inertia" in text
     found = sa.identification.IdentificationResult.load(out / "parameters.json")
     assert found.armature.shape == (7,) and np.all(found.armature[2:] > 0.03)  # none in the URDF
-    assert found.inertial.shape == (7, 10) and "base parameters changed" in text
+    assert found.inertial.shape == (7, 10) and "bodies: fitted" in text
     server.set_push(0.3, 3.0, (0.0, 5.0, 0.0))
     code = cli.main(["franka", "--host", franka_sim.HOST, "--urdf", str(ASSETS / "fr3.urdf"),
                      "--ee-frame", "fr3_hand_tcp", "--identified", str(out / "parameters.json"),

@@ -332,7 +332,7 @@ def test_on_a_clock_far_from_zero_every_sample_is_kept_and_a_stall_stops_the_run
     assert sim.stopped and info.value.record.t.size == 2000
 
 
-def test_the_bodies_base_parameters_are_found_on_a_perturbed_panda(panda, tmp_path):
+def test_the_bodies_parameters_are_found_on_a_perturbed_panda(panda, tmp_path):
     """A plant whose links' masses are off by up to 20 % and their centres of mass by up
     to 2 cm: with links=True the identified model's gravity and inertia are the plant's
     (measured over 50 configurations: gravity within 0.0086 N·m, where the URDF's is off by
@@ -405,3 +405,30 @@ def test_with_the_bodies_the_payload_and_the_first_rotor_are_applied_once(excite
     bodies[0, 1] = 0.1  # a first moment without a mass: no body has that
     with pytest.raises(sa.exceptions.ParameterError, match="first moment"):
         robot.with_inertial_parameters(bodies)
+
+
+def test_a_rotor_inertia_below_zero_is_its_body_s_inertia_about_the_axis():
+    """Review: on the 2-DOF arm with body 1 lighter than the URDF's (0.7 times), no rotor,
+    joint 1's rotor came out at -0.0011 kg·m² (its column is body 1's inertia about the
+    axis, which has a prior, and the rotor none); clipped at 0, M[0, 0] was 1.6 % off.
+    The part below zero goes to the body: 0.59 %, as where no rotor is fitted."""
+    import pinocchio as pin
+
+    robot = scenarios.planar_robot()
+    bodies = robot.inertial_parameters.copy()
+    bodies[0] *= 0.7
+    plant = robot.with_inertial_parameters(bodies)
+    traj = sa.identification.excitation_trajectory(robot, 6.0, seed=2, frequency=0.25,
+                                                   candidates=2, harmonics=3)  # fmt: skip
+    encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
+    rec = sa.identification.record_excitation(plant, robot, traj, substeps=4, encoder=encoder)
+    result = sa.identification.identify(robot, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
+                                        links=True, armature=True)  # fmt: skip
+    assert result.parameters["joint1_armature"] < 0.0 and result.armature[0] == 0.0
+    model = result.apply(robot)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        q = rng.uniform(robot.lower_limits + 0.1, robot.upper_limits - 0.1)
+        m_true = pin.crba(plant.model, plant.model.createData(), q)[0, 0]
+        m_fit = pin.crba(model.model, model.model.createData(), q)[0, 0]
+        assert abs(m_fit - m_true) < 0.01 * m_true

@@ -10,8 +10,8 @@ the procedure fits a recorded ``.npz`` (``t``, ``q``, ``tau``, as
 instead, which also has rotor inertia, dry friction and damping in its joints (no
 URDF has them); ``--franka HOST`` excites a Franka through libfranka from where it
 stands (give its URDF with its hand, ``--urdf`` and ``--ee-frame``). ``--fit-armature``
-fits a rotor inertia per joint too, ``--fit-links`` the bodies' base inertial
-parameters.
+fits a rotor inertia per joint too, ``--fit-links`` the bodies' inertial
+parameters (the URDF's as the prior).
 It writes ``parameters.json`` (friction, payload, validation report),
 ``report.txt``, ``excitation.npz`` (when simulated) and ``identification.png``.
 """
@@ -82,9 +82,10 @@ def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str],
     )  # fmt: skip
     p.add_argument("--fit-armature", action="store_true",
                    help="also fit a rotor inertia per joint")  # fmt: skip
-    p.add_argument("--fit-links", action="store_true",
-                   help="also fit the bodies' inertial parameters (their base combinations, "
-                   "the URDF as the prior)")  # fmt: skip
+    p.add_argument(
+        "--fit-links", action="store_true",
+        help="also fit the bodies' inertial parameters (the URDF's as the prior)",
+    )  # fmt: skip
     p.add_argument(
         "--duration", type=positive, default=30.0, help="excitation length [s] (default 30)"
     )
@@ -260,8 +261,7 @@ def report(result: IdentificationResult, truth: RobotModel | None, mass: float |
         lines.append("  rotor inertia   " + " ".join(f"{v:8.4f}" for v in result.armature)
                      + "  [kg·m²]")  # fmt: skip
     if result.inertial is not None:
-        bodies = sum(1 for name in result.parameters if name.startswith("body_"))
-        line = f"bodies: {bodies} base parameters changed from the URDF's"
+        line = "bodies: fitted, the URDF's as the prior"
         if result.unphysical:
             line += f" (as fitted, unphysical alone: {', '.join(result.unphysical)})"
         lines.append(line)

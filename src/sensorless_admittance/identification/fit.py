@@ -119,6 +119,19 @@ def _prior_std(params: np.ndarray) -> np.ndarray:
     return PRIOR_SHARE * np.abs(params) + floor
 
 
+def _revolute_axis(model: pin.Model, j: int) -> np.ndarray | None:
+    """Velocity coordinate ``j``'s axis in its joint's frame if it is a one-axis revolute."""
+    joint = model.joints[j + 1]
+    if joint.nv != 1 or model.joints[j + 1].idx_v != j:
+        return None
+    data = joint.createData()
+    joint.calc(data, pin.neutral(model)[joint.idx_q : joint.idx_q + joint.nq])
+    s = np.asarray(data.S).reshape(6, -1)[:, 0]
+    if np.linalg.norm(s[:3]) > 1e-12 or np.linalg.norm(s[3:]) < 1e-12:
+        return None  # prismatic, or not a pure rotation
+    return s[3:] / np.linalg.norm(s[3:])
+
+
 def _independent(Y: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     """Which columns of ``Y`` (k, n, p) are independent of the ones before them (p,) (bool).
 
@@ -195,10 +208,12 @@ class IdentificationResult:
         parameters: Every fitted parameter, by name (a rotor inertia: what the fit
             added to the model's).
         armature: The rotor inertia per joint [kg·m²], the model's own and what the
-            fit added (never below zero), or ``None`` when it was not fitted.
+            fit added (never below zero: with the bodies fitted, what a revolute
+            joint's rotor would have below zero is its body's inertia about the axis),
+            or ``None`` when it was not fitted.
         inertial: Each joint's body's ten inertial parameters (njoints x 10, as
-            ``RobotModel.inertial_parameters`` orders them): the model's, changed on
-            the base parameters, or ``None`` when not fitted.
+            ``RobotModel.inertial_parameters`` orders them): the model's and the
+            fitted changes, or ``None`` when not fitted.
     """
 
     friction: Friction
@@ -403,7 +418,7 @@ def identify(
     if not isinstance(friction, str) or friction not in _FRICTION_MODELS:
         raise ParameterError("friction", friction, " or ".join(repr(f) for f in _FRICTION_MODELS))
     if not isinstance(links, bool):
-        raise ParameterError("links", links, "True (fit the bodies' base parameters) or False")
+        raise ParameterError("links", links, "True (fit the bodies' parameters) or False")
     if not isinstance(armature, bool):
         raise ParameterError("armature", armature, "True (fit a rotor inertia per joint) or False")
     if payload_frame is not None and not isinstance(payload_frame, str):
@@ -465,8 +480,6 @@ def identify(
         return r, v[sel], (np.zeros((sel.size, n, 0)) if yp is None else yp)
 
     r_fit, v_fit, yp_fit = rows(fit_idx)
-    n_all = yp_fit.shape[2]
-    kept = np.ones(n_all, dtype=bool)
     n_p = yp_fit.shape[2]
     Yf = _friction_columns(v_fit, vs)
     Y = np.concatenate((yp_fit, Yf), axis=2).reshape(-1, n_p + 3 * n)
@@ -549,22 +562,28 @@ def identify(
         names = list(block_names)
         names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("phi1", "phi2", "phi3")]
         Jx = sol.jac
-        dof = max(sol.fun.size - x.size, 1)
-        cov = float(np.sum(sol.fun**2)) / dof * np.linalg.pinv(Jx.T @ Jx)
+        data_rows = sol.fun[: sol.fun.size - rows_prior.size]  # (the noise: not the prior's)
+        dof = max(data_rows.size - x.size, 1)
+        cov = float(np.sum(data_rows**2)) / dof * np.linalg.pinv(Jx.T @ Jx)
         params = dict(zip(names, x.tolist(), strict=True))
         errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True))
 
-    full = np.zeros(n_all)  # every linear parameter, zero where not a base one
-    full[kept] = pi_p
-    pi_p = full
     rotors = None
-    if armature:  # the model's own and what the fit adds (never below zero)
-        rotors = np.maximum(np.asarray(model.armature, float) + pi_p[n_pay + n_bod :], 0.0)
+    if armature:  # the model's own and what the fit adds
+        rotors = np.asarray(model.armature, float) + pi_p[n_pay + n_bod :]
     bodies = None
     if links:  # the prior (the model's) and the fitted changes, the payload's in
         bodies = robot.inertial_parameters + pi_p[n_pay : n_pay + n_bod].reshape(-1, 10)
         if n_pay:
             bodies[joint - 1] += pi_p[:n_pay]
+        if rotors is not None:  # below zero: the rest is the body's inertia about the axis
+            for j in np.flatnonzero(rotors < 0.0):
+                axis = _revolute_axis(model, int(j))
+                if axis is not None:
+                    outer = rotors[j] * np.outer(axis, axis)
+                    bodies[j, 4:] += outer[[0, 0, 1, 0, 1, 2], [0, 1, 1, 2, 2, 2]]
+    if rotors is not None:
+        rotors = np.maximum(rotors, 0.0)
     payload = None
     if frame is not None:
         mass = float(pi_p[0])
@@ -580,7 +599,7 @@ def identify(
     r_val, v_val, yp_val = rows(val_idx)
     pred = model_f.torque(v_val)
     if n_p:
-        pred = pred + (yp_val.reshape(-1, n_p) @ pi_p[kept]).reshape(-1, n)
+        pred = pred + (yp_val.reshape(-1, n_p) @ pi_p).reshape(-1, n)
     rms_after = np.sqrt(np.mean((r_val - pred) ** 2, axis=0))
     rms_before = np.sqrt(np.mean(r_val**2, axis=0))
     report = ValidationReport(rms_after, rms_before, errors, cond, (fit_idx.size, val_idx.size))

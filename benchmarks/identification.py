@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import Any
 
 import numpy as np
 
@@ -30,25 +31,37 @@ PAYLOAD_MASS = 0.5  # [kg]
 PAYLOAD_COM = np.array([0.02, -0.01, 0.08])  # in the TCP frame [m]
 
 
+CASES = ("free", "rest", "push")
+
+
+def case_inputs(model: sa.RobotModel, case: str) -> tuple[Any, Any]:
+    """The environment and the reference of a case (``None`` where it has none)."""
+    start = model.compute(scenarios.PANDA_Q0, np.zeros(7)).position
+
+    def circle(t: float) -> dict[str, np.ndarray]:
+        w, s = 2 * np.pi * 0.5, 1.0 - np.exp(-t / 0.2)
+        return {"position": start + s * 0.05 * np.array([np.sin(w * t), 1 - np.cos(w * t), 0])}
+
+    env = sa.simulation.StepForce([0.0, 0.0, -10.0], time=1.0) if case == "push" else None
+    return env, (circle if case == "free" else None)
+
+
+def case_error(log: sa.simulation.SimulationLog, case: str) -> float:
+    """Free motion: RMS of the force-estimate error after 0.5 s; else |its mean| after 2.5 s."""
+    err = log.wrench_est[:, :3] - log.wrench[:, :3]
+    if case == "free":
+        return float(np.sqrt(np.mean(np.sum(err[log.t > 0.5] ** 2, axis=1))))
+    return float(np.linalg.norm(err[log.t > 2.5].mean(axis=0)))
+
+
 def runs(model: sa.RobotModel, plant: sa.RobotModel, observer: str, omega: float) -> list[float]:
     """Free-motion RMS, rest bias and push error [N] for a controller built on ``model``."""
-    start = model.compute(scenarios.PANDA_Q0, np.zeros(7)).position
     out = []
-    for case in ("free", "rest", "push"):
+    for case in CASES:
         ctrl = scenarios.panda_controller(model, observer, omega=omega)
-
-        def circle(t: float) -> dict[str, np.ndarray]:
-            w, s = 2 * np.pi * 0.5, 1.0 - np.exp(-t / 0.2)
-            return {"position": start + s * 0.05 * np.array([np.sin(w * t), 1 - np.cos(w * t), 0])}
-
-        env = sa.simulation.StepForce([0.0, 0.0, -10.0], time=1.0) if case == "push" else None
+        env, reference = case_inputs(model, case)
         sim = sa.simulation.Simulator(ctrl, env, plant=plant, encoder_resolution=TWENTY_BITS)
-        log = sim.run(3.0, scenarios.PANDA_Q0, reference=circle if case == "free" else None)
-        err = log.wrench_est[:, :3] - log.wrench[:, :3]
-        if case == "free":
-            out.append(float(np.sqrt(np.mean(np.sum(err[log.t > 0.5] ** 2, axis=1)))))
-        else:
-            out.append(float(np.linalg.norm(err[log.t > 2.5].mean(axis=0))))
+        out.append(case_error(sim.run(3.0, scenarios.PANDA_Q0, reference=reference), case))
     return out
 
 

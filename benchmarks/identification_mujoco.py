@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 import pinocchio as pin
+from identification import CASES, case_error, case_inputs  # (this folder's benchmark)
 
 import sensorless_admittance as sa
 from sensorless_admittance.app import scenarios
@@ -52,25 +53,16 @@ def arm(body: sa.RobotModel, joints: dict, q0: np.ndarray, environment=None, see
 
 
 def runs(model: sa.RobotModel, body: sa.RobotModel, joints: dict) -> list[float]:
-    """Free-motion RMS, rest bias and push error [N] for a controller built on ``model``."""
-    q0 = scenarios.PANDA_Q0
-    start = model.compute(q0, np.zeros(7)).position
+    """Free-motion RMS, rest bias and push error [N] for a controller built on ``model``.
+
+    The cases of ``benchmarks/identification.py``, on MuJoCo.
+    """
     out = []
-    for case in ("free", "rest", "push"):
-        ctrl = scenarios.panda_controller(model)
-
-        def circle(t: float) -> dict[str, np.ndarray]:
-            w, s = 2 * np.pi * 0.5, 1.0 - np.exp(-t / 0.2)
-            return {"position": start + s * 0.05 * np.array([np.sin(w * t), 1 - np.cos(w * t), 0])}
-
-        env = sa.simulation.StepForce([0.0, 0.0, -10.0], time=1.0) if case == "push" else None
-        log = sa.run(ctrl, arm(body, joints, q0, env), 3.0,
-                     reference=circle if case == "free" else None)  # fmt: skip
-        err = log.wrench_est[:, :3] - log.wrench[:, :3]
-        if case == "free":
-            out.append(float(np.sqrt(np.mean(np.sum(err[log.t > 0.5] ** 2, axis=1)))))
-        else:
-            out.append(float(np.linalg.norm(err[log.t > 2.5].mean(axis=0))))
+    for case in CASES:
+        env, reference = case_inputs(model, case)
+        robot = arm(body, joints, scenarios.PANDA_Q0, env)
+        log = sa.run(scenarios.panda_controller(model), robot, 3.0, reference=reference)
+        out.append(case_error(log, case))
     return out
 
 

@@ -23,6 +23,7 @@ import gc
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -384,6 +385,17 @@ def _excite(robot: RobotInterface, model: RobotModel, trajectory: ExcitationTraj
     v_est = np.zeros(n)
     s = -math.inf  # the excitation's time
 
+    def law(out: np.ndarray, q: np.ndarray, q_d: Any, v_d: Any, a_d: Any, first: bool) -> None:
+        """The tracker's torque into ``out``, in the limits (the rate limit after the first)."""
+        st = dyn.compute(q, v_est.copy())  # the state keeps (and freezes) its inputs
+        fb = kp * (q_d - q) + kd * (v_d - v_est)
+        target = st.nle + st.M @ (a_d + fb) + floor * fb
+        if first:
+            out[:] = target
+        else:
+            out += np.clip(target - out, -change, change)
+        np.clip(out, -effort, effort, out=out)
+
     def record() -> ExcitationRecord | None:
         return None if k < 3 else _on_grid(t_log[:k], q_log[:k], tau_log[:k], dt)
 
@@ -397,11 +409,7 @@ def _excite(robot: RobotInterface, model: RobotModel, trajectory: ExcitationTraj
                 for i in range(int(0.5 / dt)):
                     if i > 10 and np.abs(v_est).max() < 0.02:
                         break
-                    st = dyn.compute(q_prev, v_est.copy())
-                    fb = kp * (hold - q_prev) - kd * v_est
-                    target = st.nle + st.M @ fb + floor * fb
-                    brake += np.clip(target - brake, -change, change)
-                    np.clip(brake, -effort, effort, out=brake)
+                    law(brake, q_prev, hold, 0.0, 0.0, False)
                     robot.write(brake if bare else brake - robot.added(reading))
                     reading = robot.read()
                     if not np.all(np.isfinite(reading.q)):
@@ -472,15 +480,8 @@ def _excite(robot: RobotInterface, model: RobotModel, trajectory: ExcitationTraj
             if fast.size:
                 raise abort(f"{names[fast[0]]} at {v_est[fast[0]]:+.3f} rad/s is past its "
                             "velocity limit", reading)  # fmt: skip
-            st = dyn.compute(q, v_est.copy())  # the state keeps (and freezes) its inputs
-            fb = kp * err + kd * (v_d - v_est)
-            target = st.nle + st.M @ (a_d + fb) + floor * fb
-            if first:
-                tau[:] = np.clip(target, -effort, effort)
-                first = False
-            else:
-                tau += np.clip(target - tau, -change, change)
-                np.clip(tau, -effort, effort, out=tau)
+            law(tau, q, q_d, v_d, a_d, first)
+            first = False
             robot.write(tau if bare else tau - robot.added(reading))
             if s >= 0.0:
                 if k == capacity:

@@ -103,9 +103,19 @@ def main(argv: list[str] | None = None) -> int:
         mi = np.triu(pin.crba(identified.model, data_i, q))
         mt = np.triu(pin.crba(truth.model, data_t, q))
         m_err.append(np.abs(mi - mt).max() / np.abs(mt).max())
+
+    # a body the constraint holds: its pseudo-inertia's smallest eigenvalue at the fit's
+    # floor (a millionth of the trace of the URDF body's)
+    def pseudo(p: np.ndarray) -> np.ndarray:
+        return pin.PseudoInertia.FromDynamicParameters(p).toMatrix()
+
+    lowest = [np.linalg.eigvalsh(pseudo(p))[0] for p in result.inertial]
+    floors = [1e-6 * np.trace(pseudo(p)) for p in robot.inertial_parameters]
+    held = sum(e < 2.0 * f for e, f in zip(lowest, floors, strict=True))
     print(f"over 50 configurations: gravity within {max(g_err):.3f} N·m of the plant's, the "
-          f"inertia within {100 * max(m_err):.1f} % of its largest entry; bodies unphysical "
-          f"alone: {len(result.unphysical)}")  # fmt: skip
+          f"inertia within {100 * max(m_err):.1f} % of its largest entry; bodies unphysical: "
+          f"{len(result.unphysical)}, held on the boundary by the constraint: {held} of "
+          f"{len(lowest)}")  # fmt: skip
     print()
     cols = ("free RMS [N]", "rest bias [N]", "push err [N]")
     print(f"{'model':11s} " + " ".join(f"{c:>14s}" for c in cols))
@@ -115,6 +125,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{label:11s} {free:14.3f} {rest:14.3f} {push:14.3f}")
         except sa.exceptions.DivergenceError as exc:
             print(f"{label:11s} diverged at {exc.time:.2f} s ({exc.quantity})")
+    # at rest each joint's dry friction holds any torque within ±frictionloss unseen: per
+    # task axis the largest force it can hide is Σ_j |(J⁺ᵀ)_ij| frictionloss_j
+    st = truth.compute(scenarios.PANDA_Q0, np.zeros(robot.nv))
+    bound = np.abs(st.J_pinv.T) @ joints["frictionloss"]
+    print("at rest at the push's pose the dry friction can hide, per axis x, y, z [N]:",
+          np.round(bound[:3], 2))  # fmt: skip
     return 0
 
 

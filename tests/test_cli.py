@@ -533,6 +533,17 @@ def test_identify_on_a_simulated_panda_then_on_its_log(tmp_path, capsys):
     assert cli.main([*args, "--no-plots"]) == 0
     refit = __import__("json").loads((again / "parameters.json").read_text())
     assert refit["friction"]["model"] == "viscous_coulomb"
+    # the same log read as sampled torques, half a period early: a worse fit (measured
+    # here with the sigmoid, 12 s: 0.2-4.5 mN·m held, 2.8-35 mN·m sampled)
+    early = tmp_path / "early"
+    sampled_args = ["identify", "--log", log, "--sampled-torque", "--out", str(early)]
+    assert cli.main([*sampled_args, "--no-plots"]) == 0
+    sampled = __import__("json").loads((early / "parameters.json").read_text())
+    assert max(sampled["report"]["rms_per_joint"]) > 2 * max(params["report"]["rms_per_joint"])
+    assert cli.main(["identify", "--sampled-torque", "--out", str(early)]) == 2
+    assert "--sampled-torque" in capsys.readouterr().err
+    assert cli.main([*sampled_args, "--min-speed", "50", "--no-plots"]) == 2
+    assert "min_speed" in capsys.readouterr().err  # (no joint moves that fast)
     assert cli.main(["identify", "--log", str(tmp_path / "missing.npz"), "--out", str(again)]) == 2
     assert "log file" in capsys.readouterr().err
 

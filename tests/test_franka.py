@@ -10,7 +10,9 @@ import re
 from pathlib import Path
 
 import franky_sim
+import mujoco
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import sensorless_admittance as sa
@@ -256,10 +258,11 @@ def test_an_excitation_runs_through_the_franka_and_identifies_its_friction(serve
 def test_identified_through_the_franka_from_its_urdf_a_push_reads_its_size(server):
     """Issue 20's run: the URDF with its hand and nothing else (no rotor inertia, no
     friction), 20 s of excitation through libfranka, then rotor inertia, viscous-Coulomb
-    friction and the bodies' base parameters fitted; then hold 2 s, push 10 N along y for
-    2 s, let go. Measured: rotor inertia 0.95 0.90 0.98 1.04 1.06 0.97 1.03 times the
-    simulator's; Coulomb within 0.06 N·m; no FAULT, 9.77 N read over the push's second
-    second, 0.51 N 0.5 s after release (4.45-4.55 s), 0.01 N at rest, the torque quiet
+    friction and the bodies fitted within physical bodies; then hold 2 s, push 10 N along y
+    for 2 s, let go. Measured: rotor inertia 0.79 0.87 0.99 1.04 1.06 0.97 1.02 times the
+    simulator's (joint 1's is shared with its body: M is checked); Coulomb within 0.06 N·m;
+    no FAULT, 9.76 N read over the push's second second, 0.51 N 0.5 s after release
+    (4.45-4.55 s), 0.008 N at rest, the torque quiet
     (the true rotor inertia and a smooth friction of the right size: 9.78, 0.53, 0.02 N;
     the URDF alone: 9.10, 2.18, 0.03 N). Without the bodies the rotor inertia came out
     0.78-1.33 times the truth, taking the gravity the URDF's bodies get wrong at the
@@ -274,8 +277,25 @@ def test_identified_through_the_franka_from_its_urdf_a_push_reads_its_size(serve
     rec = sa.identification.run_excitation(Franka(franka_sim.HOST, plain), plain, traj)
     result = sa.identification.identify(plain, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
                                         armature=True, links=True)  # fmt: skip
-    np.testing.assert_allclose(result.armature, franka_sim.ARMATURE, rtol=0.2)
-    np.testing.assert_allclose(result.friction.coulomb, franka_sim.FRICTION, atol=0.1)
+    # joint 1's rotor and its body's inertia about the axis have one column: the sum is
+    # what the data fix, checked as M against the simulator's own MuJoCo model (measured
+    # along the excitation: within 1.2 % of its largest entry, the URDF's 11.8 %)
+    np.testing.assert_allclose(result.armature[1:], franka_sim.ARMATURE[1:], rtol=0.1)
+    xml = (ASSETS / "fr3.xml").read_text(encoding="utf-8")
+    mj_model = mujoco.MjModel.from_xml_string(
+        xml.replace('meshdir="assets"', f'meshdir="{ASSETS / "meshes"}"')
+    )
+    mj_data, identified = mujoco.MjData(mj_model), result.apply(plain)
+    full = np.zeros((mj_model.nv, mj_model.nv))
+    for q in rec.q[:: rec.t.size // 40]:
+        mj_data.qpos[:] = 0.0
+        mj_data.qpos[:7] = q
+        mujoco.mj_forward(mj_model, mj_data)
+        mujoco.mj_fullM(mj_model, mj_data, full)
+        mass = pin.crba(identified.model, identified.model.createData(), q)
+        truth = full[:7, :7]
+        assert np.abs(np.triu(mass) - np.triu(truth)).max() < 0.03 * np.abs(truth).max()
+    np.testing.assert_allclose(result.friction.coulomb, franka_sim.FRICTION, atol=0.03)
     server.set_push(2.0, 4.0, (0.0, 10.0, 0.0))
     for attempt in range(2):
         ctrl, arm, log = _run(result.apply(plain), 6.0)

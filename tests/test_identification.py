@@ -54,15 +54,17 @@ def test_identification_recovers_the_payload_and_the_friction(excited):
     robot, _, record = excited
     result = sa.identification.identify(robot, record.t, record.q, record.tau, friction="sigmoid",
                          payload_frame=robot.ee_frame)  # fmt: skip
-    # measured: 0.50007 kg, 0.6 mm, torque residual 0.001-0.012 N·m, friction within
-    # 0.029 N·m of the truth over ±1 rad/s (16 s of excitation, 20-bit encoders)
-    assert result.payload.mass == pytest.approx(0.5, rel=0.03)  # [kg]
-    assert np.linalg.norm(result.payload.com - COM) < 0.005  # [m]
+    # measured: 0.5000 kg, 0.005 mm, torque residual 0.2-0.9 mN·m, friction within
+    # 0.3 mN·m of the truth over ±1 rad/s (16 s of excitation, 20-bit encoders); with the
+    # torque taken as sampled, half a period early (held=False): 0.50005 kg, 0.82 mm,
+    # 1.5-13 mN·m, 29 mN·m
+    assert result.payload.mass == pytest.approx(0.5, rel=0.003)  # [kg]
+    assert np.linalg.norm(result.payload.com - COM) < 0.0005  # [m]
     v = np.linspace(-1.0, 1.0, 201)[:, None] * np.ones(7)
     truth = sa.friction.panda_friction().torque(v)
-    assert np.abs(result.friction.torque(v) - truth).max() < 0.05  # [N·m] over ±1 rad/s
+    assert np.abs(result.friction.torque(v) - truth).max() < 0.005  # [N·m] over ±1 rad/s
     rep = result.report
-    assert np.all(rep.rms_per_joint < 0.05) and np.all(rep.rms_per_joint < 0.1 * rep.rms_before)
+    assert np.all(rep.rms_per_joint < 0.005) and np.all(rep.rms_per_joint < 0.1 * rep.rms_before)
     assert rep.condition_number < 50.0
     assert rep.standard_errors["payload_m"] < 0.005  # [kg]
     model = result.apply(robot)
@@ -75,14 +77,27 @@ def test_viscous_coulomb_fit_and_errors(excited):
     robot, _, record = excited
     result = sa.identification.identify(
         robot, record.t, record.q, record.tau, friction="viscous_coulomb",
-        payload_frame=robot.ee_frame,
+        payload_frame=robot.ee_frame, min_speed=0.0,
     )  # fmt: skip
     assert isinstance(result.friction, sa.friction.ViscousCoulomb)
     assert result.payload.mass == pytest.approx(0.5, rel=0.03)
-    # a sigmoid seen as Coulomb + viscous + offset: close, not exact (measured: residual
-    # 0.03-0.09 N·m, 2-22 % of the error before; 0.49 kg; the sigmoid fit: 0.001-0.012 N·m)
+    # a sigmoid seen as Coulomb + viscous + offset, every sample fitted: close, not exact
+    # (measured: residual 0.03-0.09 N·m, 2-22 % of the error before; 0.49 kg; the sigmoid
+    # fit: 0.2-0.9 mN·m)
     rep = result.report
     assert np.all(rep.rms_per_joint < 0.1) and np.all(rep.rms_per_joint < 0.25 * rep.rms_before)
+    # by default the samples below 0.2 rad/s are left out of the fit (dry friction may
+    # stick there), not out of the validation: where this plant's sigmoid is steepest the
+    # straight line is not fitted (measured: residual 0.03-0.13 N·m)
+    moving = sa.identification.identify(
+        robot,
+        record.t,
+        record.q,
+        record.tau,
+        friction="viscous_coulomb",
+        payload_frame=robot.ee_frame,
+    )
+    assert moving.report.rms_per_joint.max() > rep.rms_per_joint.max()
     none = sa.identification.identify(
         robot, record.t, record.q, record.tau, friction="viscous_coulomb"
     )
@@ -145,6 +160,11 @@ def _log(n=2, k=3000, dt=1e-3):
         ({"velocity_scale": 0.0}, "velocity_scale"),
         ({"payload_frame": 3}, "payload_frame"),
         ({"q": "constant"}, "q"),
+        ({"held": "yes"}, "held"),
+        ({"min_speed": -1.0}, "min_speed"),
+        ({"min_speed": 50.0}, "min_speed"),
+        ({"links": 1}, "links"),
+        ({"armature": "no"}, "armature"),
     ],
 )
 def test_every_bad_identify_call_is_a_library_error_saying_what_to_pass(change, names):
@@ -332,39 +352,63 @@ def test_on_a_clock_far_from_zero_every_sample_is_kept_and_a_stall_stops_the_run
     assert sim.stopped and info.value.record.t.size == 2000
 
 
-def test_the_bodies_parameters_are_found_on_a_perturbed_panda(panda, tmp_path):
-    """A plant whose links' masses are off by up to 20 % and their centres of mass by up
-    to 2 cm: with links=True the identified model's gravity and inertia are the plant's
-    (measured over 50 configurations: gravity within 0.0086 N·m, where the URDF's is off by
-    2.46 N·m; M within 1.3 % of its largest entry); held-out torque residual 1.5-21 mN·m.
-    The data fix the base combinations, the prior the rest, unconstrained: some bodies
-    come out unphysical alone (4 here), reported; the dynamics they give are the plant's."""
+def _perturbed(robot, rng):
+    """``robot``'s bodies, each mass (and inertia) off by up to 20 %, its centre of mass by
+    up to 2 cm: physical bodies all."""
     import pinocchio as pin
 
-    rng = np.random.default_rng(0)
     bodies = []
-    for p in panda.inertial_parameters:
+    for p in robot.inertial_parameters:
         inertia = pin.Inertia.FromDynamicParameters(p)
         scale = rng.uniform(0.8, 1.2)
         lever = inertia.lever + rng.uniform(-0.02, 0.02, 3)
         bodies.append(pin.Inertia(inertia.mass * scale, lever, inertia.inertia * scale)
                       .toDynamicParameters())  # fmt: skip
-    plant = panda.with_inertial_parameters(np.array(bodies))
+    return robot.with_inertial_parameters(np.array(bodies))
+
+
+def _physical(bodies):
+    """The smallest eigenvalue of each body's pseudo-inertia (> 0: a physical body)."""
+    import pinocchio as pin
+
+    return np.array([np.linalg.eigvalsh(pin.PseudoInertia.FromDynamicParameters(p).toMatrix())
+                     .min() for p in bodies])  # fmt: skip
+
+
+def test_the_bodies_parameters_are_found_on_a_perturbed_panda(panda, tmp_path):
+    """A plant whose links' masses are off by up to 20 % and their centres of mass by up
+    to 2 cm: with links=True the identified model's gravity and inertia are the plant's
+    (measured over 50 configurations: gravity within 0.0007 N·m, where the URDF's is off by
+    2.46 N·m; M within 0.01 % of its largest entry), every body a physical one (a convex fit
+    keeping each pseudo-inertia positive definite; the unconstrained fit this replaced
+    left 4 bodies unphysical). The torque record_excitation logs is held over the period
+    after its sample: taken as sampled there (held=False), half a period early, the same
+    fit's gravity was 0.090 N·m off (the unconstrained fit's 0.0086 N·m)."""
+    import pinocchio as pin
+
+    rng = np.random.default_rng(0)
+    plant = _perturbed(panda, rng)
     traj = sa.identification.excitation_trajectory(panda, 16.0, seed=3, candidates=8)
     encoder = sa.simulation.Encoder(resolution=TWENTY_BITS)
     rec = sa.identification.record_excitation(plant, panda, traj, substeps=4, encoder=encoder)
-    result = sa.identification.identify(panda, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
-                                        links=True)  # fmt: skip
-    model = result.apply(panda)
+    fits = {held: sa.identification.identify(panda, rec.t, rec.q, rec.tau, held=held,
+                                             friction="viscous_coulomb", links=True)
+            for held in (True, False)}  # fmt: skip
+    result = fits[True]
+    model, early = result.apply(panda), fits[False].apply(panda)
     data_m, data_p = model.model.createData(), plant.model.createData()
+    worst_early = 0.0
     for _ in range(50):
         q = rng.uniform(panda.lower_limits + 0.1, panda.upper_limits - 0.1)
-        np.testing.assert_allclose(model.gravity(q), plant.gravity(q), atol=0.02)  # [N·m]
+        np.testing.assert_allclose(model.gravity(q), plant.gravity(q), atol=0.002)  # [N·m]
+        worst_early = max(worst_early, np.abs(early.gravity(q) - plant.gravity(q)).max())
         m_fit = np.triu(pin.crba(model.model, data_m, q))
         m_true = np.triu(pin.crba(plant.model, data_p, q))
-        assert np.abs(m_fit - m_true).max() < 0.03 * np.abs(m_true).max()
-    assert np.all(result.report.rms_per_joint < 0.05)  # [N·m]
-    assert isinstance(result.unphysical, list)
+        assert np.abs(m_fit - m_true).max() < 0.001 * np.abs(m_true).max()
+    assert worst_early > 0.02  # [N·m] the torque half a period early
+    for fit in fits.values():
+        assert fit.unphysical == [] and np.all(_physical(fit.inertial) > 0.0)
+    assert np.all(result.report.rms_per_joint < 0.005)  # [N·m] (measured 0.1-1 mN·m)
     path = tmp_path / "parameters.json"
     path.write_text(json.dumps(result.to_dict()), encoding="utf-8")
     again = sa.identification.IdentificationResult.load(path)  # what identify writes, read
@@ -376,28 +420,29 @@ def test_the_bodies_parameters_are_found_on_a_perturbed_panda(panda, tmp_path):
 
 def test_with_the_bodies_the_payload_and_the_first_rotor_are_applied_once(excited):
     """The payload's columns are its body's, and joint 1's rotor inertia is its body's
-    inertia about the axis: with links=True the payload is folded into its body, the
-    rotor fitted against the body's prior, and apply() gives the plant's dynamics
-    (review: a payload fitted at -0.54 kg was dropped by apply() and the gravity came out
-    4.6 N·m off; a negative rotor inertia was clipped, M[0, 0] 7 % off). Measured here:
-    gravity within 0.057 N·m, M within 0.8 % (without links 0.003 N·m and 0.03 %: on a
-    plant whose bodies are the URDF's, fitting them adds variance)."""
+    inertia about the axis: with links=True the payload is fitted as its body's parameters,
+    the rotor against the body's prior, and apply() gives the plant's dynamics (review: a
+    payload fitted at -0.54 kg was dropped by apply() and the gravity came out 4.6 N·m off;
+    a negative rotor inertia was clipped, M[0, 0] 7 % off). Measured here: gravity within
+    0.0008 N·m, M within 0.013 %, the payload 0.496 kg (before the torque was aligned with
+    the accelerations it caused, 0.057 N·m and 0.8 %)."""
     import pinocchio as pin
 
     robot, _, record = excited
     result = sa.identification.identify(robot, record.t, record.q, record.tau, links=True,
                                         armature=True, payload_frame=robot.ee_frame)  # fmt: skip
-    assert result.armature[0] < 0.02  # the plant has none (the prior holds body 1's)
-    assert result.payload.mass == pytest.approx(0.5, rel=0.3)  # reported, for information
+    assert result.armature[0] < 0.002  # the plant has none (the prior holds body 1's)
+    assert result.payload.mass == pytest.approx(0.5, rel=0.01)
+    assert result.unphysical == [] and np.all(_physical(result.inertial) > 0.0)
     model = result.apply(robot)
     plant = robot.with_payload(0.5, COM)
     rng = np.random.default_rng(1)
     for _ in range(30):
         q = rng.uniform(robot.lower_limits + 0.1, robot.upper_limits - 0.1)
-        np.testing.assert_allclose(model.gravity(q), plant.gravity(q), atol=0.1)  # [N·m]
+        np.testing.assert_allclose(model.gravity(q), plant.gravity(q), atol=0.005)  # [N·m]
         m_fit = pin.crba(model.model, model.model.createData(), q)
         m_true = pin.crba(plant.model, plant.model.createData(), q)
-        assert np.abs(np.triu(m_fit - m_true)).max() < 0.025 * np.abs(np.triu(m_true)).max()
+        assert np.abs(np.triu(m_fit - m_true)).max() < 0.001 * np.abs(np.triu(m_true)).max()
     # a body without mass (a URDF link without <inertial>) is rebuilt without NaN
     bodies = robot.inertial_parameters.copy()
     bodies[0, :4] = 0.0
@@ -407,11 +452,11 @@ def test_with_the_bodies_the_payload_and_the_first_rotor_are_applied_once(excite
         robot.with_inertial_parameters(bodies)
 
 
-def test_a_rotor_inertia_below_zero_is_its_body_s_inertia_about_the_axis():
+def test_a_rotor_inertia_never_comes_out_below_zero_its_body_takes_the_rest():
     """Review: on the 2-DOF arm with body 1 lighter than the URDF's (0.7 times), no rotor,
     joint 1's rotor came out at -0.0011 kg·m² (its column is body 1's inertia about the
     axis, which has a prior, and the rotor none); clipped at 0, M[0, 0] was 1.6 % off.
-    The part below zero goes to the body: 0.59 %, as where no rotor is fitted."""
+    The fit now holds every rotor inertia at or above zero, and the body takes the rest."""
     import pinocchio as pin
 
     robot = scenarios.planar_robot()
@@ -424,7 +469,8 @@ def test_a_rotor_inertia_below_zero_is_its_body_s_inertia_about_the_axis():
     rec = sa.identification.record_excitation(plant, robot, traj, substeps=4, encoder=encoder)
     result = sa.identification.identify(robot, rec.t, rec.q, rec.tau, friction="viscous_coulomb",
                                         links=True, armature=True)  # fmt: skip
-    assert result.parameters["joint1_armature"] < 0.0 and result.armature[0] == 0.0
+    assert result.armature[0] == pytest.approx(0.0, abs=1e-9)
+    assert result.parameters["joint1_armature"] >= 0.0
     model = result.apply(robot)
     rng = np.random.default_rng(1)
     for _ in range(30):
@@ -432,3 +478,50 @@ def test_a_rotor_inertia_below_zero_is_its_body_s_inertia_about_the_axis():
         m_true = pin.crba(plant.model, plant.model.createData(), q)[0, 0]
         m_fit = pin.crba(model.model, model.model.createData(), q)[0, 0]
         assert abs(m_fit - m_true) < 0.01 * m_true
+
+
+def test_the_physical_fit_is_the_constrained_minimum_an_independent_method_finds():
+    """The bodies' fit within physical bodies is a convex program solved by ADMM. Checked on
+    two bodies whose unconstrained minimum is unphysical (a negative mass, an inertia
+    breaking the triangle inequality) and two bounded entries, against a minimisation
+    over log-Cholesky parameters (Rucker and Wensing 2022: every value a physical body)
+    from 8 starts: the same minimum within 1e-5 of its value, every body physical."""
+    import pinocchio as pin
+    from scipy.optimize import minimize
+
+    from sensorless_admittance.identification.fit import _physical_fit
+
+    rng = np.random.default_rng(4)
+    bodies = np.array([pin.Inertia.Random().toDynamicParameters() for _ in range(2)])
+    A = rng.standard_normal((40, 22))
+    H = A.T @ A
+    target = np.concatenate(([-1.5], rng.normal(0, 0.1, 9), [0.0] * 4, [5.0, 0.0, -3.0],
+                             [0.0] * 3, [-0.2, 0.3]))  # fmt: skip
+    g = H @ target  # the unconstrained minimum is `target`
+    lower = np.full(22, -np.inf)
+    lower[20] = 0.0  # its -0.2 is held at 0
+    x = _physical_fit(H, g, bodies, lower, tol=1e-9)
+
+    def cost(v):
+        return 0.5 * v @ H @ v - g @ v
+
+    assert np.all(_physical(bodies + x[:20].reshape(2, 10)) > 0.0) and x[20] >= 0.0
+    assert np.all(_physical(bodies + target[:20].reshape(2, 10)) <= 0.0)  # both unphysical
+
+    def from_log_cholesky(z):
+        v = np.empty(22)
+        for i in range(2):
+            v[10 * i : 10 * i + 10] = (pin.LogCholeskyParameters(z[10 * i : 10 * i + 10])
+                                       .toDynamicParameters() - bodies[i])  # fmt: skip
+        v[20], v[21] = z[20] ** 2, z[21]  # x[20] >= 0 as a square
+        return v
+
+    best = np.inf
+    for _ in range(8):
+        z0 = np.concatenate((rng.normal(0, 0.5, 20), rng.normal(0, 0.5, 2)))
+        sol = minimize(lambda z: cost(from_log_cholesky(z)), z0, method="BFGS",
+                       options={"gtol": 1e-10, "maxiter": 20000})  # fmt: skip
+        best = min(best, sol.fun)
+    # measured: -665.51022 against -665.51064 (the floor keeps each body a hair inside;
+    # unconstrained -790.56)
+    assert abs(cost(x) - best) <= 1e-5 * abs(best)

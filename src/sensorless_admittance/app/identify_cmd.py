@@ -87,6 +87,16 @@ def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str],
         help="also fit the bodies' inertial parameters (the URDF's as the prior)",
     )  # fmt: skip
     p.add_argument(
+        "--sampled-torque", action="store_true",
+        help="with --log: its torques were sampled at each time (a torque sensor's), not "
+        "commands held over the period after it (what the library records)",
+    )  # fmt: skip
+    p.add_argument(
+        "--min-speed", type=float, default=0.2,
+        help="a joint's samples slower than this are left out of the fit, where dry friction "
+        "may stick [rad/s] (default 0.2; 0 keeps every sample)",
+    )  # fmt: skip
+    p.add_argument(
         "--duration", type=positive, default=30.0, help="excitation length [s] (default 30)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the excitation (default 0)")
@@ -116,6 +126,11 @@ def add_parser(sub: Any, positive: Callable[[str], float], bits: Callable[[str],
 
 def run(args: argparse.Namespace) -> int:
     """Run the identification for parsed arguments; print the report."""
+    if args.sampled_torque and args.log is None:
+        raise ParameterError(
+            "--sampled-torque", "without --log",
+            "--log FILE: the torques this command records itself are held commands",
+        )  # fmt: skip
     robot, name = _robot(args)
     chosen = args.payload_frame or robot.ee_frame
     frame = None if chosen.lower() == "none" else chosen
@@ -164,7 +179,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"fitting {args.log} ({record.t.size} samples)")
     result = identify(robot, record.t, record.q, record.tau, friction=args.friction,
                       payload_frame=frame, armature=args.fit_armature,
-                      links=args.fit_links)  # fmt: skip
+                      links=args.fit_links, held=not args.sampled_torque,
+                      min_speed=args.min_speed)  # fmt: skip
     text = report(result, truth, args.plant_payload if truth is not None else None)
     print(text)
     path = args.out / "parameters.json"

@@ -15,11 +15,14 @@ inertia ``m [c]ₓᵀ[c]ₓ``, and leaving it out biased the centre of mass by 1
 ``q̇`` and ``q̈`` come from the encoder readings by zero-phase low-pass filtering
 (a Butterworth filter run forwards and backwards, ``scipy.signal.filtfilt``) and
 central differences; the torques go through the same filter, so both sides keep
-the same phase. Viscous + Coulomb friction is linear in its parameters: one
-least-squares solve. The sigmoid model (Gaz et al. 2019) is not: a bounded
-nonlinear least-squares fit (``scipy.optimize.least_squares``) starting from the
-linear one. The last ``holdout`` share of the samples is kept out of the fit and
-used to validate it.
+the same phase. A torque held from one sample to the next (a command) is first
+taken at the sample as the mean of the two commands around it: the accelerations
+the central differences give there are the ones those two caused. Viscous +
+Coulomb friction is linear in its parameters: one least-squares solve. The
+sigmoid model (Gaz et al. 2019) is not: a bounded nonlinear least-squares fit
+(``scipy.optimize.least_squares``) starting from the linear one. With the
+bodies, a convex program keeps them physical (``links``). The last ``holdout``
+share of the samples is kept out of the fit and used to validate it.
 
 scipy is imported by the functions that use it, not with this module: importing
 ``scipy.signal`` takes about 1.5 s, and ``import sensorless_admittance`` loads
@@ -30,6 +33,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -54,6 +58,10 @@ _PAYLOAD_NAMES = [
 def _payload_joint(robot: RobotModel, frame: str) -> tuple[int, pin.SE3]:
     model = robot.model
     f = model.frames[find_frame(model, frame)]
+    if f.parentJoint == 0:
+        raise ParameterError(
+            "payload_frame", frame, "a frame on a moving body (this one is on the fixed base)"
+        )
     return int(f.parentJoint), pin.SE3(f.placement)
 
 
@@ -105,6 +113,11 @@ PRIOR_OFFSET = 0.02
 """[m] And the centre-of-mass offset whose effect on the first moment and the
 inertia is added to it."""
 
+PAYLOAD_PRIOR = 10.0
+"""How much wider the prior of the body carrying a fitted payload is (``links=True``):
+the data fix what they see of the two, this the rest (without it a payload on a body
+whose parameters the data see only in part came out at 14 kg where there was none)."""
+
 
 def _prior_std(params: np.ndarray) -> np.ndarray:
     """Prior standard deviations of the bodies' ten parameters (njoints x 10)."""
@@ -119,28 +132,105 @@ def _prior_std(params: np.ndarray) -> np.ndarray:
     return PRIOR_SHARE * np.abs(params) + floor
 
 
-def _revolute_axis(model: pin.Model, j: int) -> np.ndarray | None:
-    """Velocity coordinate ``j``'s axis in its joint's frame if it is a one-axis revolute."""
-    joint = model.joints[j + 1]
-    if joint.nv != 1 or model.joints[j + 1].idx_v != j:
-        return None
-    data = joint.createData()
-    joint.calc(data, pin.neutral(model)[joint.idx_q : joint.idx_q + joint.nq])
-    s = np.asarray(data.S).reshape(6, -1)[:, 0]
-    if np.linalg.norm(s[:3]) > 1e-12 or np.linalg.norm(s[3:]) < 1e-12:
-        return None  # prismatic, or not a pure rotation
-    return s[3:] / np.linalg.norm(s[3:])
+def _logistic(x: np.ndarray) -> np.ndarray:
+    """``1 / (1 + exp(−x))`` without overflow for large ``|x|``."""
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
 
 
-def _independent(Y: np.ndarray, tol: float = 1e-6) -> np.ndarray:
-    """Which columns of ``Y`` (k, n, p) are independent of the ones before them (p,) (bool).
+_PSEUDO = np.array([pin.PseudoInertia.FromDynamicParameters(e).toMatrix().ravel()
+                    for e in np.eye(10)]).T  # fmt: skip
+"""The pseudo-inertia ``[[½ tr(I) 𝟙 − I, m c], [m cᵀ, m]]`` (row-major, 16) as a linear map
+of a body's ten parameters (``I`` about the frame's origin)."""
+
+
+_ADMM_ITERATIONS = 50000  # (0.75 s took 16 000 on the Panda's; 2.2 s for all)
+
+
+def _physical_fit(
+    H: np.ndarray, g: np.ndarray, bodies: np.ndarray, lower: np.ndarray, tol: float = 1e-6
+) -> np.ndarray:
+    r"""``argmin ½ xᵀ H x − gᵀ x`` over physical bodies and ``x ≥ lower``.
+
+    The first ``10 b`` entries of ``x`` are changes to ``bodies`` (b x 10). A body is
+    physical exactly when its pseudo-inertia is positive definite (Wensing, Kim and
+    Slotine 2017): each is held at or above a millionth of its URDF's trace (a
+    linear matrix inequality), so the problem is convex and its minimum is the one.
+    Solved by ADMM (Boyd et al. 2011, with their residual balancing of the penalty):
+    the pseudo-inertias' and the bounded entries' copies are projected (eigenvalues
+    raised to the floor, values clipped), the rest is one factorised linear solve.
+    The answer is the projected copy's: physical, whatever the tolerance.
+    """
+    from scipy import linalg  # here, not at the top (see the module's doc)
+
+    nb, n = bodies.shape[0], H.shape[0]
+    boxed = np.flatnonzero(np.isfinite(lower))
+    G = np.zeros((16 * nb + boxed.size, n))
+    for i in range(nb):
+        G[16 * i : 16 * i + 16, 10 * i : 10 * i + 10] = _PSEUDO
+    G[16 * nb + np.arange(boxed.size), boxed] = 1.0
+    J0 = (bodies @ _PSEUDO.T).reshape(nb, 4, 4)
+    floor = 1e-6 * np.maximum(np.trace(J0, axis1=1, axis2=2), 1e-3)
+
+    def project(v: np.ndarray) -> np.ndarray:
+        out = np.empty_like(v)
+        M = J0 + v[: 16 * nb].reshape(nb, 4, 4)
+        w, V = np.linalg.eigh(0.5 * (M + M.transpose(0, 2, 1)))
+        P = (V * np.maximum(w, floor[:, None])[:, None, :]) @ V.transpose(0, 2, 1)
+        out[: 16 * nb] = (P - J0).ravel()
+        out[16 * nb :] = np.maximum(v[16 * nb :], lower[boxed])
+        return out
+
+    GtG = G.T @ G
+    x = linalg.lstsq(H, g)[0]  # (H may be singular: what neither data nor prior see)
+    z = project(G @ x)
+    u = np.zeros_like(z)
+    rho = float(np.trace(H) / np.trace(GtG))
+    factor = linalg.cho_factor(H + rho * GtG)
+    primal = dual = math.inf
+    for it in range(_ADMM_ITERATIONS):
+        x = linalg.cho_solve(factor, g + rho * (G.T @ (z - u)))
+        Gx, z_before = G @ x, z
+        z = project(Gx + u)
+        u += Gx - z
+        primal = np.linalg.norm(Gx - z) / max(np.linalg.norm(Gx), np.linalg.norm(z), 1e-300)
+        dual = np.linalg.norm(G.T @ (z - z_before)) / max(np.linalg.norm(G.T @ u), 1e-300)
+        if primal < tol and dual < tol:
+            break
+        if it % 10 == 9 and max(primal, dual) > 10.0 * min(primal, dual):
+            k = 2.0 if primal > dual else 0.5
+            rho, u = rho * k, u / k
+            factor = linalg.cho_factor(H + rho * GtG)
+    else:
+        warnings.warn(
+            f"the fit within physical bodies stopped after {_ADMM_ITERATIONS} iterations "
+            f"short of its tolerance {tol:g} (primal {primal:.1e}, dual {dual:.1e}): its "
+            "bodies are physical, its minimum approximate",
+            RuntimeWarning, stacklevel=3,
+        )  # fmt: skip
+    out = x.copy()  # the bodies and the bounded entries from the projected copy
+    for i in range(nb):
+        pseudo = J0[i] + z[16 * i : 16 * i + 16].reshape(4, 4)
+        out[10 * i : 10 * i + 10] = _from_pseudo(pseudo) - bodies[i]
+    out[boxed] = z[16 * nb :]
+    return out
+
+
+def _from_pseudo(J: np.ndarray) -> np.ndarray:
+    """A body's ten parameters from its pseudo-inertia (4 x 4)."""
+    sigma = J[:3, :3]
+    inertia = np.trace(sigma) * np.eye(3) - sigma
+    return np.array([J[3, 3], *J[:3, 3], inertia[0, 0], inertia[0, 1], inertia[1, 1],
+                     inertia[0, 2], inertia[1, 2], inertia[2, 2]])  # fmt: skip
+
+
+def _independent(flat: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """Which columns of ``flat`` (rows, p) are independent of the ones before them (p,) (bool).
 
     QR of the column-normalised stacked regressor, in the columns' order: a column
     whose ``|R_ii|`` is below ``tol`` is (numerically) a combination of earlier ones.
     """
     from scipy import linalg  # here, not at the top (see the module's doc)
 
-    flat = Y.reshape(-1, Y.shape[2])
     norms = np.linalg.norm(flat, axis=0)
     used = norms > 1e-12 * max(float(norms.max()), 1e-300)
     out = np.zeros(flat.shape[1], dtype=bool)
@@ -225,23 +315,29 @@ class IdentificationResult:
 
     @property
     def unphysical(self) -> list[str]:
-        """The bodies whose fitted parameters no physical body has.
+        """The bodies (their joints' names) whose parameters no physical body has.
 
         A mass ≤ 0, or an inertia about the centre of mass that is not positive
-        definite or breaks the triangle inequalities; empty when the bodies were
-        not fitted.
+        definite or breaks the triangle inequalities. :func:`identify` fits within
+        physical bodies, so it is empty for what it returns; a file written by an
+        older version (before the fit was constrained) may list some. Empty when the
+        bodies were not fitted.
         """
         if self.inertial is None:
             return []
+        names = [k[len("body_") : -len("_m")] for k in self.parameters
+                 if k.startswith("body_") and k.endswith("_m")]  # fmt: skip
+        if len(names) != len(self.inertial):
+            names = [f"joint {i + 1}" for i in range(len(self.inertial))]
         out = []
-        for i, p in enumerate(self.inertial):
+        for name, p in zip(names, self.inertial, strict=True):
             if p[0] <= 0.0:
-                out.append(f"body of joint {i + 1}")
+                out.append(name)
                 continue
             inertia = pin.Inertia.FromDynamicParameters(p).inertia
             eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
             if eig.min() <= 0.0 or 2.0 * eig.max() > eig.sum() * (1 + 1e-9):
-                out.append(f"body of joint {i + 1}")
+                out.append(name)
         return out
 
     def apply(self, robot: RobotModel) -> RobotModel:
@@ -378,8 +474,10 @@ def identify(
     velocity_scale: float = 0.01,
     holdout: float = 0.2,
     trim: float = 0.25,
+    min_speed: float = 0.2,
     armature: bool = False,
     links: bool = False,
+    held: bool = True,
 ) -> IdentificationResult:
     """Fit joint friction (and a payload) to a log of joint positions and applied torques.
 
@@ -396,21 +494,42 @@ def identify(
         velocity_scale: ``v_s`` of the viscous-Coulomb model [rad/s].
         holdout: Share of the samples, at the end, kept for validation.
         trim: Time dropped at both ends (the filter's edges) [s].
+        min_speed: A joint's samples where it moves slower than this are left out
+            of the fit (not of the validation) [rad/s]: there dry friction may hold it
+            with any torque up to its static level, which no function of the velocity
+            predicts. On franky-sim's FR3 (20 s) it took the rotor inertias from
+            0.79-1.06 times the truth to 0.98-1.01, and on the MuJoCo benchmark's Panda
+            the gravity from 0.17 to 0.03 N·m of the plant's; on a plant whose
+            friction is smooth it only costs samples. 0 keeps every sample.
         armature: Also fit a rotor inertia per joint (``τ_j += I_j q̈_j``, what a
             geared arm's URDF lacks), added to the model's own.
         links: Also fit the bodies' inertial parameters, as changes to the model's
-            with the URDF as a Gaussian prior (a maximum a posteriori fit: each change
-            weighed by the noise of a fit on the base parameters over its prior
-            standard deviation, :data:`PRIOR_SHARE` of the URDF's value and what a
-            centre of mass :data:`PRIOR_OFFSET` off makes). The data decide the
-            combinations they determine, the prior the rest: a rotor inertia that
-            the data cannot tell from its body's (joint 1's, about its axis) goes to
-            the rotor, whose inertia has no prior. A payload is also folded into its
-            body's parameters. Not constrained to be physical: see
-            ``IdentificationResult.unphysical``.
+            with the URDF as a Gaussian prior, within the parameters physical bodies
+            have: the maximum a posteriori fit under each body's pseudo-inertia kept
+            positive definite (mass > 0, inertia positive definite, triangle
+            inequalities; Wensing, Kim and Slotine 2017), rotor inertias ≥ 0 and the
+            viscous and Coulomb friction ≥ 0, a convex program (``_physical_fit``).
+            Each change is weighed by the noise of a fit on the base parameters over
+            its prior standard deviation, :data:`PRIOR_SHARE` of the URDF's value and
+            what a centre of mass :data:`PRIOR_OFFSET` off makes. The data decide the
+            combinations they determine, the prior the rest: a rotor inertia that the
+            data cannot tell from its body's (joint 1's, about its axis) goes to the
+            rotor, whose inertia has no prior. A payload is fitted as its body's
+            parameters (no prior on that body); ``payload`` reports what that body has
+            beyond the model's. With ``friction="sigmoid"`` the sigmoid is fitted first
+            (bodies unconstrained), then the bodies within physical ones with it held.
+            The standard errors are the fit's without the constraints.
+        held: ``tau[k]`` is the torque applied from ``t[k]`` to ``t[k + 1]`` (a command
+            held for a period, as :func:`run_excitation` records it): the fit takes
+            ``(tau[k − 1] + tau[k]) / 2`` as the torque at ``t[k]``. ``False`` for
+            torques sampled at ``t[k]`` (a joint torque sensor's). On a 16 s log of the
+            library's plant, a held torque taken as sampled half a period early left
+            the bodies' gravity 0.09 N·m off (0.0007 N·m aligned).
 
     Raises:
-        ParameterError: Inconsistent shapes, too few samples, an unknown model.
+        ParameterError: Inconsistent shapes, too few samples, an unknown model, a
+            ``min_speed`` some joint exceeds in fewer than 10 % of the samples, a
+            ``payload_frame`` on the fixed base.
         FrameNotFoundError: ``payload_frame`` is not in the model.
     """
     if not isinstance(robot, RobotModel):
@@ -423,12 +542,17 @@ def identify(
         raise ParameterError("armature", armature, "True (fit a rotor inertia per joint) or False")
     if payload_frame is not None and not isinstance(payload_frame, str):
         raise ParameterError("payload_frame", payload_frame, "a frame name or None")
+    if not isinstance(held, bool):
+        raise ParameterError("held", held, "True (tau[k] held from t[k] to t[k+1]) or False")
     t_, q_, tau_ = _checked_log(robot, t, q, tau)
+    if held:  # the torque at t[k], as the accelerations there see it
+        tau_ = np.concatenate((tau_[:1], 0.5 * (tau_[1:] + tau_[:-1])))
     n = robot.nv
     vs = positive_real(velocity_scale, "velocity_scale")
     if not 0.0 < positive_real(holdout, "holdout") < 0.9:
         raise ParameterError("holdout", holdout, "in (0, 0.9): the share kept for validation")
     trim = positive_real(trim, "trim", allow_zero=True)
+    ms = positive_real(min_speed, "min_speed", allow_zero=True)
     qf, v, acc, tauf = _derivatives(t_, q_, tau_, positive_real(cutoff, "cutoff"))
     keep = (t_ >= t_[0] + trim) & (t_ <= t_[-1] - trim)
     idx = np.flatnonzero(keep)
@@ -448,15 +572,23 @@ def identify(
         )  # fmt: skip
     split = idx[int((1.0 - holdout) * idx.size)]
     fit_idx, val_idx = idx[idx < split], idx[idx >= split]
+    share = np.mean(np.abs(v[fit_idx]) >= ms, axis=0)
+    if np.any(share < 0.1):
+        names_ = robot.joint_names_by_coordinate
+        worst = int(np.argmin(share))
+        raise ParameterError(
+            "min_speed", ms, f"a speed each joint exceeds in 10 % of the samples at least "
+            f"({names_[worst]} does in {100 * share[worst]:.0f} %): a lower min_speed or a "
+            "faster excitation",
+        )  # fmt: skip
 
     model, data = robot.model, robot.model.createData()
     rigid = np.array([pin.rnea(model, data, qf[i], v[i], acc[i]) for i in idx])
     residual = {i: r for i, r in zip(idx, tauf[idx] - rigid, strict=True)}
     frame = payload_frame
     joint, placement = (0, pin.SE3.Identity()) if frame is None else _payload_joint(robot, frame)
-    # the linear block besides friction: the payload's ten, then a rotor inertia per joint
-    # the payload's ten, every body's ten (links=True; its parent body's are the payload's:
-    # the prior holds them), a rotor inertia per joint
+    # the linear block besides friction: the payload's ten, every body's ten (links=True;
+    # its parent body's columns are the payload's), a rotor inertia per joint
     linear = [] if frame is None else [_payload_columns(robot, qf[idx], v[idx], acc[idx], joint)]
     n_pay = 0 if frame is None else 10
     block_names = _PAYLOAD_NAMES[:n_pay]
@@ -482,15 +614,19 @@ def identify(
     r_fit, v_fit, yp_fit = rows(fit_idx)
     n_p = yp_fit.shape[2]
     Yf = _friction_columns(v_fit, vs)
-    Y = np.concatenate((yp_fit, Yf), axis=2).reshape(-1, n_p + 3 * n)
-    y = r_fit.reshape(-1)
+    # a joint's rows where it moves slower than min_speed are left out: dry friction may
+    # hold it there with any torque up to its static level, which no model of the
+    # friction in motion predicts
+    moving = (np.abs(v_fit) >= ms).reshape(-1)
+    Y = np.concatenate((yp_fit, Yf), axis=2).reshape(-1, n_p + 3 * n)[moving]
+    y = r_fit.reshape(-1)[moving]
     weight = np.zeros(n_p + 3 * n)  # σ / prior std on the bodies' changes (MAP), else 0
     base = np.ones(n_p + 3 * n, dtype=bool)
     if links:
         # the noise from a fit on the base parameters alone, then the bodies' changes
         # weighed against their prior (the URDF's values, PRIOR_SHARE of each and what
         # a centre of mass PRIOR_OFFSET off makes)
-        base = _independent(Y.reshape(-1, n, n_p + 3 * n))
+        base = _independent(Y)
         first, *_ = np.linalg.lstsq(Y[:, base], y, rcond=None)
         sigma = math.sqrt(
             float(np.sum((y - Y[:, base] @ first) ** 2)) / max(y.size - base.sum(), 1)
@@ -506,37 +642,39 @@ def identify(
     sigma2 = float(np.sum((y - Y @ theta) ** 2)) / dof
     cov = sigma2 * np.linalg.pinv(Y_aug.T @ Y_aug)
     cond = _normalised_condition(Y[:, base] if links else Y)  # (of what the data determine)
-    pi_p = theta[:n_p]
     fric_lin = theta[n_p:].reshape(n, 3)
+    values, variances = theta, np.diag(cov)
     model_f: Friction = ViscousCoulomb(
         np.maximum(fric_lin[:, 0], 0.0), np.maximum(fric_lin[:, 1], 0.0), fric_lin[:, 2],
         velocity_scale=vs,
     )  # fmt: skip
-    params = dict(zip(names, theta.tolist(), strict=True))
-    errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True))
+    rotor0 = np.asarray(model.armature, float) if armature else None
+    n_rot = n if armature else 0
 
     if friction == "sigmoid":
         from scipy.optimize import least_squares  # here, not at the top (see the module's doc)
 
-        # unknowns: payload, then per joint φ1, φ2, φ3 (zero at rest by construction)
+        # unknowns: the linear block's values (the prior's rows on the bodies' as in the
+        # linear fit), then per joint φ1, φ2, φ3 (zero at rest by construction)
         phi1 = np.maximum(2.0 * fric_lin[:, 1], 1e-3)
-        x0 = np.concatenate((pi_p, np.column_stack((phi1, np.full(n, 10.0), np.zeros(n))).ravel()))
+        x0 = np.concatenate(
+            (theta[:n_p], np.column_stack((phi1, np.full(n, 10.0), np.zeros(n))).ravel())
+        )
         lower = np.concatenate((np.full(n_p, -np.inf), np.tile([0.0, 0.1, -1.0], n)))
         upper = np.concatenate((np.full(n_p, np.inf), np.tile([np.inf, 1e3, 1.0], n)))
         yp_flat = yp_fit.reshape(v_fit.size, n_p)
+        w_lin = weight[:n_p][rows_prior]  # the prior's rows (bodies), as in the linear fit
 
         def sig(x: np.ndarray) -> tuple[np.ndarray, ...]:
             p = x[n_p:].reshape(n, 3)
-            s = 1.0 / (1.0 + np.exp(-p[:, 1] * (v_fit + p[:, 2])))
-            s0 = 1.0 / (1.0 + np.exp(-p[:, 1] * p[:, 2]))
+            s = _logistic(p[:, 1] * (v_fit + p[:, 2]))
+            s0 = _logistic(p[:, 1] * p[:, 2])
             return p, s, s0
-
-        w_lin = weight[:n_p][rows_prior]  # the prior's rows (bodies), as in the linear fit
 
         def res(x: np.ndarray) -> np.ndarray:
             p, s, s0 = sig(x)
             pred = (yp_flat @ x[:n_p]).reshape(-1, n) + p[:, 0] * (s - s0)
-            return np.concatenate(((pred - r_fit).reshape(-1), w_lin * x[rows_prior]))
+            return np.concatenate(((pred - r_fit).reshape(-1)[moving], w_lin * x[rows_prior]))
 
         def jac(x: np.ndarray) -> np.ndarray:
             p, s, s0 = sig(x)
@@ -551,39 +689,72 @@ def identify(
             J[:, jj, n_p + 3 * jj + 2] = p[:, 0] * p[:, 1] * (s * (1 - s) - s0 * (1 - s0))
             prior = np.zeros((rows_prior.size, n_p + 3 * n))
             prior[np.arange(rows_prior.size), rows_prior] = w_lin
-            return np.vstack((J.reshape(-1, n_p + 3 * n), prior))
+            return np.vstack((J.reshape(-1, n_p + 3 * n)[moving], prior))
 
         sol = least_squares(res, np.clip(x0, lower, upper), jac=jac, bounds=(lower, upper),
                             x_scale="jac", max_nfev=200)  # fmt: skip
-        x = sol.x
-        pi_p = x[:n_p]
-        p = x[n_p:].reshape(n, 3)
+        values = sol.x
+        p, s_v, s_0 = sig(values)
+        sigmoid_torque = p[:, 0] * (s_v - s_0)  # (k, n), as the fit evaluated it
         model_f = SigmoidFriction(p[:, 0], p[:, 1], p[:, 2])
         names = list(block_names)
         names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("phi1", "phi2", "phi3")]
         Jx = sol.jac
         data_rows = sol.fun[: sol.fun.size - rows_prior.size]  # (the noise: not the prior's)
-        dof = max(data_rows.size - x.size, 1)
-        cov = float(np.sum(data_rows**2)) / dof * np.linalg.pinv(Jx.T @ Jx)
-        params = dict(zip(names, x.tolist(), strict=True))
-        errors = dict(zip(names, np.sqrt(np.maximum(np.diag(cov), 0.0)).tolist(), strict=True))
+        dof = max(data_rows.size - values.size, 1)
+        variances = np.diag(float(np.sum(data_rows**2)) / dof * np.linalg.pinv(Jx.T @ Jx))
+
+    if links:
+        # the same fit within physical bodies (the payload's in its body's, whose prior is
+        # PAYLOAD_PRIOR times wider), rotor inertias ≥ 0 and viscous-Coulomb friction's
+        # parts ≥ 0, or the sigmoid's torque as fitted above subtracted: a convex quadratic
+        # program over the data's rows compressed to R of the QR of [Y y]
+        w = weight[n_pay:n_p].copy()
+        if n_pay:
+            w[10 * (joint - 1) : 10 * joint] /= PAYLOAD_PRIOR
+        cols = np.arange(n_pay, n_p)
+        n_f = 3 * n if friction == "viscous_coulomb" else 0
+        target = y if n_f else y - sigmoid_torque.reshape(-1)[moving]
+        stacked = np.column_stack((Y[:, cols], Y[:, n_p : n_p + n_f], target))
+        Rc: np.ndarray = np.asarray(np.linalg.qr(stacked, mode="r"))
+        R, c, rest_ss = Rc[:-1, :-1], Rc[:-1, -1], float(Rc[-1, -1] ** 2)
+        w = np.concatenate((w, np.zeros(n_f)))
+        H = R.T @ R + np.diag(w**2)
+        lower = np.full(H.shape[0], -np.inf)
+        if rotor0 is not None:
+            lower[n_bod : n_bod + n] = -rotor0
+        lower[n_bod + n_rot :: 3] = 0.0  # viscous
+        lower[n_bod + n_rot + 1 :: 3] = 0.0  # Coulomb
+        x = _physical_fit(H, R.T @ c, robot.inertial_parameters, lower)
+        data_ss = float(np.sum((R @ x - c) ** 2)) + rest_ss
+        var = np.diag(data_ss / max(y.size - x.size, 1) * np.linalg.pinv(H))
+        lin, lin_var = np.zeros(n_p), np.zeros(n_p)
+        lin[cols], lin_var[cols] = x[: cols.size], var[: cols.size]
+        if n_pay:  # reported as the payload's (one set of columns: the same errors)
+            body = slice(n_pay + 10 * (joint - 1), n_pay + 10 * joint)
+            lin[:n_pay], lin[body] = lin[body], 0.0
+            lin_var[:n_pay] = lin_var[body]
+        if n_f:
+            fric_lin = x[cols.size :].reshape(n, 3)
+            model_f = ViscousCoulomb(fric_lin[:, 0], fric_lin[:, 1], fric_lin[:, 2],
+                                     velocity_scale=vs)  # fmt: skip
+            values = np.concatenate((lin, x[cols.size :]))
+            variances = np.concatenate((lin_var, var[cols.size :]))
+        else:
+            values = np.concatenate((lin, values[n_p:]))
+            variances = np.concatenate((lin_var, variances[n_p:]))
+    pi_p = values[:n_p]
+    params = dict(zip(names, values.tolist(), strict=True))
+    errors = dict(zip(names, np.sqrt(np.maximum(variances, 0.0)).tolist(), strict=True))
 
     rotors = None
-    if armature:  # the model's own and what the fit adds
-        rotors = np.asarray(model.armature, float) + pi_p[n_pay + n_bod :]
+    if armature:  # the model's own and what the fit adds (never below zero)
+        rotors = np.maximum(np.asarray(model.armature, float) + pi_p[n_pay + n_bod :], 0.0)
     bodies = None
-    if links:  # the prior (the model's) and the fitted changes, the payload's in
+    if links:  # the model's and the fitted changes, the payload's in
         bodies = robot.inertial_parameters + pi_p[n_pay : n_pay + n_bod].reshape(-1, 10)
         if n_pay:
             bodies[joint - 1] += pi_p[:n_pay]
-        if rotors is not None:  # below zero: the rest is the body's inertia about the axis
-            for j in np.flatnonzero(rotors < 0.0):
-                axis = _revolute_axis(model, int(j))
-                if axis is not None:
-                    outer = rotors[j] * np.outer(axis, axis)
-                    bodies[j, 4:] += outer[[0, 0, 1, 0, 1, 2], [0, 1, 1, 2, 2, 2]]
-    if rotors is not None:
-        rotors = np.maximum(rotors, 0.0)
     payload = None
     if frame is not None:
         mass = float(pi_p[0])

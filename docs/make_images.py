@@ -1,16 +1,22 @@
 """Regenerate the small images under docs/images (needs chromium and meshcat).
 
-    python docs/make_images.py
+    python docs/make_images.py [--franka]
 
 Runs the Panda demo and the paper study, takes a headless-Chromium screenshot
 of the replay page at the middle of the side push, and writes compact PNGs.
+``--franka`` instead identifies franky-sim's FR3 through libfranka (20 s of
+excitation) and plots a hold-push-release run on the URDF and on the identified
+model (``fr3_identified.png``, about 3 minutes).
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import shutil
 import subprocess
+import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -53,9 +59,71 @@ def compact(png: Path) -> None:
     img.save(png, optimize=True)
 
 
+def franka_identified(png: Path) -> None:
+    """The FR3 of franky-sim, identified through libfranka; the push on both models."""
+    import franky_sim
+    import numpy as np
+
+    import sensorless_admittance as sa
+    from sensorless_admittance.hardware import Franka, RealtimeWarning, franka_sim
+
+    warnings.simplefilter("ignore", RealtimeWarning)  # (no real-time kernel here)
+    assets = Path(franky_sim.__file__).parent / "assets"
+    ctx = mp.get_context("spawn")
+    push, ready, stop = ctx.Array("d", [0.0] * 5), ctx.Event(), ctx.Event()
+    server = ctx.Process(target=franka_sim.serve, args=(push,), daemon=True,
+                         kwargs={"realtime": 2.0, "lifetime": 900.0, "ready": ready,
+                                 "stop": stop})  # fmt: skip
+    server.start()
+    try:
+        if not ready.wait(120):
+            raise SystemExit("the simulated Franka did not start")
+        fingers = ["fr3_finger_joint1", "fr3_finger_joint2"]
+        urdf = sa.RobotModel.from_urdf(assets / "fr3.urdf", "fr3_hand_tcp", locked_joints=fingers)
+        with Franka(franka_sim.HOST, urdf) as arm:
+            home = arm.start().q.copy()
+        traj = sa.identification.excitation_trajectory(urdf, 20.0, seed=0, q0=home, candidates=8)
+        rec = sa.identification.run_excitation(Franka(franka_sim.HOST, urdf), urdf, traj)
+        result = sa.identification.identify(urdf, rec.t, rec.q, rec.tau,
+                                            friction="viscous_coulomb", armature=True,
+                                            links=True)  # fmt: skip
+        push[:] = [2.0, 4.0, 0.0, 10.0, 0.0]
+        logs = {}
+        for label, model in (("URDF", urdf), ("identified", result.apply(urdf))):
+            with Franka(franka_sim.HOST, model) as arm:
+                logs[label] = sa.run(scenarios.panda_controller(model), arm, 6.0)
+    finally:
+        stop.set()
+        server.join(30)
+        if server.is_alive():
+            server.terminate()
+    fig, ax = plt.subplots(figsize=(7, 3))
+    t = logs["URDF"].t
+    ax.plot(t, np.where((t >= 2.0) & (t < 4.0), 10.0, 0.0), "k--", lw=2, label="push")
+    for label, log in logs.items():
+        ax.plot(log.t, log.wrench_est[:, 1], lw=1.2, label=f"estimated, {label} model")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("F_y [N]")
+    ax.set_title("franky-sim's FR3 through libfranka: hold, push 10 N, let go", fontsize=9,
+                 loc="left")  # fmt: skip
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png, dpi=90)
+    compact(png)
+    for label, log in logs.items():
+        y = log.wrench_est[:, 1]
+        print(f"{label}: push {y[log.mask(3.0, 4.0)].mean():.2f} N, 0.5 s after release "
+              f"{np.abs(y[log.mask(4.45, 4.55)]).mean():.2f} N, at rest "
+              f"{np.abs(y[log.mask(1.0, 2.0)]).mean():.3f} N")  # fmt: skip
+
+
 def main() -> None:
     """Write docs/images/*.png."""
     OUT.mkdir(exist_ok=True)
+    if "--franka" in sys.argv[1:]:
+        franka_identified(OUT / "fr3_identified.png")
+        return
     robot = scenarios.panda_robot()
     scenario = scenarios.contact_demo(scenarios.panda_controller(robot), scenarios.PANDA_Q0)
     log = scenario.run()

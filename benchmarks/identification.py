@@ -115,10 +115,9 @@ def dry_friction(robot: sa.RobotModel) -> None:
     """At rest, dry friction hides whatever torque it can hold: the least error there is."""
     dry = sa.friction.DryFriction(0.3, nv=robot.nv)
     plant = robot.with_friction(dry)
-    st = robot.compute(scenarios.PANDA_Q0, np.zeros(robot.nv))
     # any joint torque within ±0.3 N·m is held without motion, so it cannot be seen:
     # per task axis the largest force it can hide is 0.3 Σ_j |(J⁺ᵀ)_ij|
-    bound = 0.3 * np.abs(st.J_pinv.T).sum(axis=1)
+    bound = sa.identification.hidden_force(robot, scenarios.PANDA_Q0, 0.3)
     print()
     print("dry friction 0.3 N·m per joint (holds at rest), 10 N push down from 1 s, at rest:")
     print("  the force it can hide, per axis x, y, z [N]:", np.round(bound[:3], 2))

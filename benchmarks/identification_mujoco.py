@@ -52,6 +52,28 @@ def arm(body: sa.RobotModel, joints: dict, q0: np.ndarray, environment=None, see
     return sa.simulation.SimulatedRobot(plant, 1e-3, q0, substeps=10, encoder=encoder)
 
 
+def base_map(robot: sa.RobotModel, rng: np.random.Generator, states: int = 400) -> np.ndarray:
+    """``P`` with ``β = P θ`` the base parameters of ``θ`` (bodies' ten each, then rotors).
+
+    The combinations the joint torques determine, from a QR with column pivoting of
+    the regressor at random states (Gautier and Khalil).
+    """
+    from scipy import linalg
+
+    model, data, n = robot.model, robot.model.createData(), robot.nv
+    rows = []
+    for _ in range(states):
+        q = rng.uniform(robot.lower_limits, robot.upper_limits)
+        v, a = rng.uniform(-1.0, 1.0, n), rng.uniform(-3.0, 3.0, n)
+        rows.append(np.hstack((pin.computeJointTorqueRegressor(model, data, q, v, a), np.diag(a))))
+    _, R, piv = linalg.qr(np.vstack(rows), mode="economic", pivoting=True)
+    r = int(np.sum(np.abs(np.diag(R)) > 1e-8 * abs(R[0, 0])))
+    P = np.zeros((r, R.shape[1]))
+    P[:, piv[:r]] = np.eye(r)
+    P[:, piv[r:]] = linalg.solve_triangular(R[:r, :r], R[:r, r:])
+    return P
+
+
 def runs(model: sa.RobotModel, body: sa.RobotModel, joints: dict) -> list[float]:
     """Free-motion RMS, rest bias and push error [N] for a controller built on ``model``.
 
@@ -94,6 +116,20 @@ def main(argv: list[str] | None = None) -> int:
     print("                       identified", np.round(result.friction.coulomb, 3))
     print("held-out torque RMS per joint [N·m]: before", np.round(result.report.rms_before, 3),
           "after", np.round(result.report.rms_per_joint, 3))  # fmt: skip
+    P = base_map(robot, rng)
+    beta_true = P @ np.concatenate((body.inertial_parameters.ravel(), joints["armature"]))
+    beta = P @ np.concatenate((result.inertial.ravel(), result.armature))
+    # their standard deviations from the fit's covariance (bodies' then rotors' entries)
+    cov = result.report.covariance[: P.shape[1], : P.shape[1]]
+    sigma = np.sqrt(np.diag(P @ cov @ P.T))
+    err = np.abs(beta - beta_true)
+    rel = err / np.abs(beta_true)
+    ok = (rel <= 0.05) | (err <= 2.0 * sigma)
+    worst = np.argsort(np.minimum(rel / 0.05, err / (2.0 * sigma)))[::-1][:3]
+    print(f"base parameters (bodies and rotors): {beta.size}; within 5 % of the plant's: "
+          f"{int(np.sum(rel <= 0.05))}, within 5 % or 2 σ: {int(np.sum(ok))}; the worst: "
+          + ", ".join(f"{beta[i]:.4g} for {beta_true[i]:.4g} (σ {sigma[i]:.2g})"
+                      for i in worst))  # fmt: skip
     identified = result.apply(robot)
     data_i, data_t = identified.model.createData(), truth.model.createData()
     g_err, m_err = [], []
@@ -127,8 +163,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{label:11s} diverged at {exc.time:.2f} s ({exc.quantity})")
     # at rest each joint's dry friction holds any torque within ±frictionloss unseen: per
     # task axis the largest force it can hide is Σ_j |(J⁺ᵀ)_ij| frictionloss_j
-    st = truth.compute(scenarios.PANDA_Q0, np.zeros(robot.nv))
-    bound = np.abs(st.J_pinv.T) @ joints["frictionloss"]
+    bound = sa.identification.hidden_force(truth, scenarios.PANDA_Q0, joints["frictionloss"])
     print("at rest at the push's pose the dry friction can hide, per axis x, y, z [N]:",
           np.round(bound[:3], 2))  # fmt: skip
     return 0

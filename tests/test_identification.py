@@ -65,6 +65,10 @@ def test_identification_recovers_the_payload_and_the_friction(excited):
     assert np.abs(result.friction.torque(v) - truth).max() < 0.005  # [N·m] over ±1 rad/s
     rep = result.report
     assert np.all(rep.rms_per_joint < 0.005) and np.all(rep.rms_per_joint < 0.1 * rep.rms_before)
+    # the held-out series the RMS is of (the CLI plots them)
+    assert rep.times.size == rep.samples[1] == rep.measured.shape[0] == rep.predicted.shape[0]
+    np.testing.assert_allclose(np.sqrt(np.mean((rep.measured - rep.predicted) ** 2, axis=0)),
+                               rep.rms_per_joint, rtol=1e-9)  # fmt: skip
     assert rep.condition_number < 50.0
     assert rep.standard_errors["payload_m"] < 0.005  # [kg]
     model = result.apply(robot)
@@ -413,6 +417,7 @@ def test_the_bodies_parameters_are_found_on_a_perturbed_panda(panda, tmp_path):
     path.write_text(json.dumps(result.to_dict()), encoding="utf-8")
     again = sa.identification.IdentificationResult.load(path)  # what identify writes, read
     np.testing.assert_allclose(again.inertial, result.inertial)
+    assert again.report.times is None  # (the held-out series are not written)
     np.testing.assert_allclose(again.apply(panda).gravity(q), model.gravity(q))
     with pytest.raises(sa.exceptions.ShapeError):
         panda.with_inertial_parameters(np.zeros((3, 10)))
@@ -519,9 +524,32 @@ def test_the_physical_fit_is_the_constrained_minimum_an_independent_method_finds
     best = np.inf
     for _ in range(8):
         z0 = np.concatenate((rng.normal(0, 0.5, 20), rng.normal(0, 0.5, 2)))
-        sol = minimize(lambda z: cost(from_log_cholesky(z)), z0, method="BFGS",
-                       options={"gtol": 1e-10, "maxiter": 20000})  # fmt: skip
+        with np.errstate(over="ignore", invalid="ignore"):  # (BFGS's trial steps overflow exp)
+            sol = minimize(lambda z: cost(from_log_cholesky(z)), z0, method="BFGS",
+                           options={"gtol": 1e-10, "maxiter": 20000})  # fmt: skip
         best = min(best, sol.fun)
     # measured: -665.51022 against -665.51064 (the floor keeps each body a hair inside;
     # unconstrained -790.56)
     assert abs(cost(x) - best) <= 1e-5 * abs(best)
+
+
+def test_the_force_static_friction_hides_is_the_largest_estimate_its_torques_make(panda):
+    """At rest each joint holds any torque within ±its static friction unseen: over that
+    box the force estimate J⁺ᵀ τ reaches hidden_force on each axis, at the box's vertex
+    of J⁺ᵀ's signs, and never more (docs/identification.md quotes 1.89, 1.61, 1.79 N in
+    x, y, z for 0.3 N·m per joint at the demo pose)."""
+    q = scenarios.PANDA_Q0
+    static = np.array([0.5, 0.6, 0.9, 0.9, 0.5, 0.7, 0.5])
+    bound = sa.identification.hidden_force(panda, q, static)
+    pinv_t = panda.compute(q, np.zeros(7)).J_pinv.T
+    rng = np.random.default_rng(0)
+    inside = rng.uniform(-1.0, 1.0, (5000, 7)) * static
+    assert np.all(np.abs(inside @ pinv_t.T) <= bound * (1 + 1e-12))
+    for i in range(bound.size):
+        np.testing.assert_allclose(pinv_t[i] @ (static * np.sign(pinv_t[i])), bound[i])
+    np.testing.assert_allclose(sa.identification.hidden_force(panda, q, 0.3)[:3],
+                               [1.89, 1.61, 1.79], atol=0.005)  # fmt: skip
+    with pytest.raises(sa.exceptions.ShapeError):
+        sa.identification.hidden_force(panda, q, [0.3, 0.3])
+    with pytest.raises(sa.exceptions.ParameterError, match="static"):
+        sa.identification.hidden_force(panda, q, -0.1)

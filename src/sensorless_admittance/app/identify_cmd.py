@@ -297,14 +297,18 @@ def report(result: IdentificationResult, truth: RobotModel | None, mass: float |
 
 def plot(result: IdentificationResult, robot: RobotModel, truth: RobotModel | None,
          path: Path) -> Path:  # fmt: skip
-    """Friction curves per joint (identified, and the truth when simulated), RMS bars."""
+    """Friction curves, held-out RMS bars, and measured against predicted torque.
+
+    The friction per joint (identified, and the plant's when simulated); the torque of
+    the joint the URDF got most wrong, on the held-out samples.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     n = robot.nv
-    fig, axes = plt.subplots(2, 1, figsize=(9, 7), constrained_layout=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 10), constrained_layout=True)
     v = np.linspace(-1.0, 1.0, 401)
     vv = v[:, None] * np.ones(n)
     fitted = result.friction.torque(vv)
@@ -327,6 +331,15 @@ def plot(result: IdentificationResult, robot: RobotModel, truth: RobotModel | No
     axes[1].set_ylabel("held-out torque RMS error [N·m]")
     axes[1].legend()
     axes[1].grid(True, axis="y", alpha=0.3)
+    if rep.times is not None and rep.measured is not None and rep.predicted is not None:
+        j = int(np.argmax(rep.rms_before))
+        axes[2].plot(rep.times, rep.measured[:, j], "k", lw=2.0, label="measured (filtered)")
+        axes[2].plot(rep.times, rep.predicted[:, j], "--", lw=1.2, label="identified model")
+        axes[2].set_xlabel("t [s]")
+        axes[2].set_ylabel(f"{robot.joint_names[j]} torque [N·m]")
+        axes[2].set_title(f"held-out samples, {robot.joint_names[j]} (the URDF's worst joint)")
+        axes[2].legend(fontsize=8)
+        axes[2].grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

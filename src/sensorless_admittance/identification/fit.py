@@ -278,6 +278,13 @@ class ValidationReport:
             regressor (scale-free; the regressor itself mixes units); with the bodies,
             of its base columns (what the data determine).
         samples: Samples fitted on and held out.
+        times: The held-out samples' times (k,) [s], or ``None`` (a loaded result:
+            the series are not written to files).
+        measured: The torques they received, filtered as fitted (k, n) [N·m].
+        predicted: What the identified model predicts there (k, n) [N·m].
+        covariance: The fitted parameters' covariance, in ``parameters``' order (that
+            of the fit without the physical constraints; the prior's share in it with
+            the bodies), or ``None`` (a loaded result).
     """
 
     rms_per_joint: np.ndarray
@@ -285,6 +292,10 @@ class ValidationReport:
     standard_errors: dict[str, float]
     condition_number: float
     samples: tuple[int, int]
+    times: np.ndarray | None = None
+    measured: np.ndarray | None = None
+    predicted: np.ndarray | None = None
+    covariance: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -643,7 +654,7 @@ def identify(
     cov = sigma2 * np.linalg.pinv(Y_aug.T @ Y_aug)
     cond = _normalised_condition(Y[:, base] if links else Y)  # (of what the data determine)
     fric_lin = theta[n_p:].reshape(n, 3)
-    values, variances = theta, np.diag(cov)
+    values, covariance = theta, cov
     model_f: Friction = ViscousCoulomb(
         np.maximum(fric_lin[:, 0], 0.0), np.maximum(fric_lin[:, 1], 0.0), fric_lin[:, 2],
         velocity_scale=vs,
@@ -702,7 +713,7 @@ def identify(
         Jx = sol.jac
         data_rows = sol.fun[: sol.fun.size - rows_prior.size]  # (the noise: not the prior's)
         dof = max(data_rows.size - values.size, 1)
-        variances = np.diag(float(np.sum(data_rows**2)) / dof * np.linalg.pinv(Jx.T @ Jx))
+        covariance = float(np.sum(data_rows**2)) / dof * np.linalg.pinv(Jx.T @ Jx)
 
     if links:
         # the same fit within physical bodies (the payload's in its body's, whose prior is
@@ -727,25 +738,31 @@ def identify(
         lower[n_bod + n_rot + 1 :: 3] = 0.0  # Coulomb
         x = _physical_fit(H, R.T @ c, robot.inertial_parameters, lower)
         data_ss = float(np.sum((R @ x - c) ** 2)) + rest_ss
-        var = np.diag(data_ss / max(y.size - x.size, 1) * np.linalg.pinv(H))
-        lin, lin_var = np.zeros(n_p), np.zeros(n_p)
-        lin[cols], lin_var[cols] = x[: cols.size], var[: cols.size]
-        if n_pay:  # reported as the payload's (one set of columns: the same errors)
-            body = slice(n_pay + 10 * (joint - 1), n_pay + 10 * joint)
-            lin[:n_pay], lin[body] = lin[body], 0.0
-            lin_var[:n_pay] = lin_var[body]
+        cov_x = data_ss / max(y.size - x.size, 1) * np.linalg.pinv(H)
+        # x's entries in the result's order (the payload's body reported as the payload)
+        at = np.concatenate((cols, np.arange(n_p, n_p + n_f)))
+        if n_pay:
+            body = slice(10 * (joint - 1), 10 * joint)
+            at[body] = np.arange(n_pay)
+        new = np.zeros_like(values)
+        new[at] = x
         if n_f:
             fric_lin = x[cols.size :].reshape(n, 3)
             model_f = ViscousCoulomb(fric_lin[:, 0], fric_lin[:, 1], fric_lin[:, 2],
                                      velocity_scale=vs)  # fmt: skip
-            values = np.concatenate((lin, x[cols.size :]))
-            variances = np.concatenate((lin_var, var[cols.size :]))
-        else:
-            values = np.concatenate((lin, values[n_p:]))
-            variances = np.concatenate((lin_var, variances[n_p:]))
+        else:  # the sigmoid's, as fitted above
+            new[n_p:] = values[n_p:]
+        cov_new = np.zeros_like(covariance)
+        cov_new[np.ix_(at, at)] = cov_x
+        if not n_f:
+            cov_new[n_p:, n_p:] = covariance[n_p:, n_p:]
+        values, covariance = new, cov_new
     pi_p = values[:n_p]
     params = dict(zip(names, values.tolist(), strict=True))
-    errors = dict(zip(names, np.sqrt(np.maximum(variances, 0.0)).tolist(), strict=True))
+    variances = np.maximum(np.diag(covariance), 0.0)
+    if links and n_pay:  # the payload's body is the payload's columns: the same errors
+        variances[n_pay + 10 * (joint - 1) : n_pay + 10 * joint] = variances[:n_pay]
+    errors = dict(zip(names, np.sqrt(variances).tolist(), strict=True))
 
     rotors = None
     if armature:  # the model's own and what the fit adds (never below zero)
@@ -773,7 +790,9 @@ def identify(
         pred = pred + (yp_val.reshape(-1, n_p) @ pi_p).reshape(-1, n)
     rms_after = np.sqrt(np.mean((r_val - pred) ** 2, axis=0))
     rms_before = np.sqrt(np.mean(r_val**2, axis=0))
-    report = ValidationReport(rms_after, rms_before, errors, cond, (fit_idx.size, val_idx.size))
+    report = ValidationReport(rms_after, rms_before, errors, cond, (fit_idx.size, val_idx.size),
+                              t_[val_idx], tauf[val_idx], tauf[val_idx] - r_val + pred,
+                              covariance)  # fmt: skip
     if not math.isfinite(cond):
         raise ParameterError(
             "q", "a log that leaves the fit degenerate",

@@ -273,7 +273,9 @@ class ValidationReport:
         rms_per_joint: Torque-prediction RMS error per joint on the held-out
             samples, identified model (n,) [N·m].
         rms_before: The same for the model before identification (n,) [N·m].
-        standard_errors: Standard error of each fitted parameter, by name.
+        standard_errors: Standard error of each fitted parameter, by name (the
+            filtered samples taken as independent: over noise seeds the estimates
+            scattered 2-5 times as much; a lower bound).
         condition_number: Condition number of the column-normalised linear
             regressor (scale-free; the regressor itself mixes units); with the bodies,
             of its base columns (what the data determine).

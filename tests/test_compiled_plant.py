@@ -333,7 +333,9 @@ def test_a_friction_model_whose_torque_was_changed_is_not_compiled(panda):
     robot = panda.with_friction(Stronger(viscous=1.0, coulomb=0.5, nv=7))
     plant = sa.simulation.Plant(robot)
     assert not plant.compiled and "Stronger" in plant.unsupported()
-    assert not scenarios.panda_controller(robot).compiled  # nor the controller's step
+    # nor can any control step evaluate it as a model term: refused (it was left out)
+    with pytest.raises(sa.exceptions.ParameterError, match="Stronger"):
+        scenarios.panda_controller(robot)
     q, v = scenarios.PANDA_Q0, np.full(7, 0.5)
     ref = sa.simulation.Plant(
         panda.with_friction(sa.friction.ViscousCoulomb(viscous=10.0, coulomb=5.0, nv=7))

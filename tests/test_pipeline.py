@@ -65,7 +65,13 @@ def test_both_speeds_step_alike():
         assert plain.status == fast.status
 
 
-def test_a_part_without_a_kernel_keeps_the_python_step():
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_a_friction_no_step_evaluates_is_refused_not_left_out(compiled):
+    """Both steps evaluate the model's friction through its compiled form: the numpy step
+    silently left one without it out (a StribeckFriction model read a circle's friction
+    as 3.2 N, as the URDF did; a ViscousCoulomb one 0.05 N). Now the controller and the
+    observers refuse it; a plant still carries it."""
+
     class Odd(sa.friction.Friction):  # a friction model of no compiled form
         nv = 2
 
@@ -79,9 +85,13 @@ def test_a_part_without_a_kernel_keeps_the_python_step():
             return {"model": "odd"}
 
     robot = scenarios.planar_robot().with_friction(Odd())
-    with pytest.raises(sa.exceptions.ParameterError, match="cannot evaluate Odd"):
-        sa.AdmittanceController(robot, sa.NonlinearObserver(robot, 100.0), dt=1e-3,
-                                compiled=True, **scenarios.PAPER_GAINS)  # fmt: skip
+    with pytest.raises(sa.exceptions.ParameterError, match="robot.friction must be .*Odd"):
+        scenarios.default_controller(robot, compiled=compiled)
+    for kind in (sa.observers.NonlinearObserver, sa.observers.MomentumObserver):
+        with pytest.raises(sa.exceptions.ParameterError, match="robot.friction"):
+            kind(robot, 100.0)
+    plant = sa.simulation.Plant(robot)  # a plant carries it, in Python
+    assert plant.robot.friction is robot.friction
 
 
 @pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])

@@ -38,6 +38,7 @@ from .exceptions import (
     ShapeError,
     SingularityWarning,
 )
+from .friction import require_model_term
 from .limits import JointLimitGuard, limiter_params, rate_of, torque_limits_of
 from .observers.base import Observer, ObserverEstimate
 from .reference import (
@@ -1037,6 +1038,7 @@ class AdmittanceController:
         Damping the estimate more on the axes the admittance moves most (here
         the rotations, 50 times) leaves the push where the hand can follow it.
         """
+        require_model_term(robot.friction)
         dp, fp = dynamics_params(robot)
         return dp._replace(wrench_weight=self._admittance.mobility_weight), fp
 
@@ -1239,7 +1241,4 @@ def unsupported(controller: AdmittanceController) -> str | None:
     """Why ``controller`` cannot step compiled, or ``None`` if it can."""
     if not numba_available():
         return "numba is not installed"
-    robot = controller.robot
-    if robot.friction is not None and robot.friction.compiled_form() is None:
-        return f"the compiled step cannot evaluate {type(robot.friction).__name__}"
-    return None
+    return None  # (a friction without a compiled form is refused when the model is set)

@@ -128,6 +128,26 @@ def add_friction(fp: FrictionParams, v: np.ndarray, out: np.ndarray) -> None:
         out[j] += friction_of(form, f[0, j], f[1, j], f[2, j], f[3, j], v[j])
 
 
+def require_model_term(friction: Friction | None) -> None:
+    """Refuse a friction the control step cannot evaluate as a model term.
+
+    Both steps (compiled and numpy) evaluate the model's friction through its
+    compiled form; one without would be left out of every observer's model term
+    and the feed-forward without a word (a StribeckFriction model read a 10 N
+    circle's friction as 3.2 N, as the URDF did). A plant may carry any.
+
+    Raises:
+        ParameterError: ``friction`` has no compiled form.
+    """
+    if friction is not None and friction.params() is None:
+        raise ParameterError(
+            "robot.friction", type(friction).__name__,
+            "a friction the control step evaluates as a model term (ViscousCoulomb, "
+            "SigmoidFriction, DryFriction, or one whose compiled_form gives their forms): "
+            "this one's torque would be left out; a plant may carry it",
+        )  # fmt: skip
+
+
 def _form_torque(form: tuple[int, np.ndarray], v: ArrayLike) -> np.ndarray:
     """``τ_f(v)`` of a form, for velocities of any shape ending in the joints (or a scalar)."""
     c = form[1]
@@ -160,13 +180,14 @@ class Friction(ABC):
         return None if form is None else FrictionParams(np.array([form[0]]), form[1])
 
     def compiled_form(self) -> tuple[int, np.ndarray] | None:
-        """The form the compiled control step evaluates, or ``None`` if it has none.
+        """The form the control steps evaluate, or ``None`` if it has none.
 
         ``(1, [b, c, 1/v_s, o])`` for ``b q̇ + c tanh(q̇ / v_s) + o`` and
         ``(2, [φ1, φ2, φ3, r])`` for ``φ1 / (1 + exp(−φ2 (q̇ + φ3))) − r``, each
-        row per joint (4 x n). A model of another form keeps a controller on
-        the numpy step (and a plant in Python); so does a subclass that
-        overrides ``torque`` (the form would not be its torque).
+        row per joint (4 x n). A model of another form, or a subclass that
+        overrides ``torque`` (the form would not be its torque), is refused as a
+        controller's or an observer's model term (:func:`require_model_term`) and
+        keeps a plant in Python.
         """
         return None
 
@@ -458,8 +479,8 @@ class StribeckFriction(Friction):
     ``τ_s`` within ``v_s`` of rest, down towards ``τ_c`` past ``v_st`` (a negative
     slope in between, where a joint slowed by it is pulled on), then viscous.
     Smooth, so the plant integrates it as any (in Python: it has no compiled
-    form); as a controller's model term it stands for friction the model
-    knows, rarely the case.
+    form). For plants only: without a compiled form no control step can
+    evaluate it, so a controller or an observer refuses it as a model term.
 
     Args:
         static: ``τ_s`` [N·m], per joint or scalar (with ``nv``).

@@ -45,7 +45,7 @@ from ..exceptions import (
     OwnershipError,
     ParameterWarning,
 )
-from ..friction import FrictionParams
+from ..friction import FrictionParams, require_model_term
 from ..robot import RobotModel
 
 observer_update = dispatch("observer_update")
@@ -202,6 +202,7 @@ class Observer(ABC):
     def _own_model(self) -> None:
         """Pinocchio data and dynamics records of the observer's own (reset, update)."""
         robot = self._robot
+        require_model_term(robot.friction)
         self._data = robot.model.createData()
         self._joint = robot.model.frames[robot.ee_frame_id].parentJoint
         self._pv = pinocchio_views(self._data, self._joint)

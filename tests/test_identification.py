@@ -533,22 +533,28 @@ def test_the_physical_fit_is_the_constrained_minimum_an_independent_method_finds
     assert abs(cost(x) - best) <= 1e-5 * abs(best)
 
 
-def test_the_force_static_friction_hides_is_the_largest_estimate_its_torques_make(panda):
-    """At rest each joint holds any torque within ±its static friction unseen: over that
-    box the force estimate J⁺ᵀ τ reaches hidden_force on each axis, at the box's vertex
-    of J⁺ᵀ's signs, and never more (docs/identification.md quotes 1.89, 1.61, 1.79 N in
-    x, y, z for 0.3 N·m per joint at the demo pose)."""
+def test_the_force_static_friction_hides_is_the_largest_one_its_torques_hold(panda):
+    """At rest each joint holds any torque within ±its static friction: a force whose joint
+    torques Jᵀ F all stay within it moves nothing. hidden_force is the largest such force
+    per axis: no feasible force exceeds it, and it is at most the J⁺ᵀ estimate's worst
+    error over the box of held torques, equal to it on a square arm (review: the box value
+    alone overstated it on the Panda: 1.61 N against 1.526 N along y at 0.3 N·m)."""
     q = scenarios.PANDA_Q0
     static = np.array([0.5, 0.6, 0.9, 0.9, 0.5, 0.7, 0.5])
     bound = sa.identification.hidden_force(panda, q, static)
-    pinv_t = panda.compute(q, np.zeros(7)).J_pinv.T
+    st = panda.compute(q, np.zeros(7))
     rng = np.random.default_rng(0)
-    inside = rng.uniform(-1.0, 1.0, (5000, 7)) * static
-    assert np.all(np.abs(inside @ pinv_t.T) <= bound * (1 + 1e-12))
-    for i in range(bound.size):
-        np.testing.assert_allclose(pinv_t[i] @ (static * np.sign(pinv_t[i])), bound[i])
+    forces = rng.standard_normal((5000, 6))
+    forces /= np.max(np.abs(forces @ st.J) / static, axis=1, keepdims=True)  # held, just
+    assert np.all(np.abs(forces) <= bound * (1 + 1e-9))
+    box = np.abs(np.linalg.pinv(st.J).T) @ static  # (undamped: F = J⁺ᵀ Jᵀ F exactly)
+    assert np.all(bound <= box * (1 + 1e-9)) and np.any(bound < 0.97 * box)
     np.testing.assert_allclose(sa.identification.hidden_force(panda, q, 0.3)[:3],
-                               [1.89, 1.61, 1.79], atol=0.005)  # fmt: skip
+                               [1.891, 1.526, 1.794], atol=0.0005)  # fmt: skip
+    planar = scenarios.planar_robot()
+    q2 = np.array([0.95, -1.27])
+    box = np.abs(np.linalg.inv(planar.compute(q2, np.zeros(2)).J).T) @ np.full(2, 0.3)
+    np.testing.assert_allclose(sa.identification.hidden_force(planar, q2, 0.3), box, rtol=1e-9)
     with pytest.raises(sa.exceptions.ShapeError):
         sa.identification.hidden_force(panda, q, [0.3, 0.3])
     with pytest.raises(sa.exceptions.ParameterError, match="static"):

@@ -84,7 +84,8 @@ def test_a_friction_no_step_evaluates_is_refused_not_left_out(compiled):
         def to_dict(self):
             return {"model": "odd"}
 
-    robot = scenarios.planar_robot().with_friction(Odd())
+    plain_model = scenarios.planar_robot()
+    robot = plain_model.with_friction(Odd())
     with pytest.raises(sa.exceptions.ParameterError, match="robot.friction must be .*Odd"):
         scenarios.default_controller(robot, compiled=compiled)
     for kind in (sa.observers.NonlinearObserver, sa.observers.MomentumObserver):
@@ -92,6 +93,17 @@ def test_a_friction_no_step_evaluates_is_refused_not_left_out(compiled):
             kind(robot, 100.0)
     plant = sa.simulation.Plant(robot)  # a plant carries it, in Python
     assert plant.robot.friction is robot.friction
+    # and its dynamics have it (review: compute's nle, which run_excitation's feed-forward
+    # uses, left it out)
+    q, v = np.array([0.3, -0.5]), np.array([0.8, -0.6])
+    np.testing.assert_allclose(robot.compute(q, v).nle, robot.dynamics().nonlinear_effects(q, v))
+    assert np.abs(robot.compute(q, v).nle - plain_model.compute(q, v).nle).max() > 0.01
+    # an observer refuses it on rebase too, changing nothing (review: it took the model first)
+    observer = sa.observers.NonlinearObserver(plain_model, 100.0)
+    observer.reset(q)
+    with pytest.raises(sa.exceptions.ParameterError, match="robot.friction"):
+        observer.rebase(robot, np.zeros(2))
+    assert observer.robot is plain_model
 
 
 @pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])

@@ -190,10 +190,11 @@ class AdmittanceController:
             same numbers, tens of times faster), compiled here, never inside
             a step; ``False`` runs the very same functions as Python (slow,
             for reading and debugging); ``None`` (default) compiled where
-            numba is installed and the controller's parts have kernels
-            (every observer and friction model of the library), Python
-            otherwise, or as the environment variable
-            ``SENSORLESS_ADMITTANCE_STEP`` says (``python`` or ``compiled``).
+            numba is installed, Python otherwise, or as the environment
+            variable ``SENSORLESS_ADMITTANCE_STEP`` says (``python`` or
+            ``compiled``). Both evaluate the model's friction through its
+            compiled form: a model whose friction has none is refused
+            (``ParameterError``, :func:`~sensorless_admittance.friction.require_model_term`).
 
     Whatever the limits change, the observer is told the torque actually
     applied, so its estimates stay consistent. :attr:`status` says after each

@@ -124,11 +124,14 @@ class RobotDynamics:
         pin.crba(self._model, self._data, q, _WORLD)
         ds.q[:], ds.v[:] = q, v
         dynamics_update(dp, fp, task, ds, dw, pinocchio_views(self._data, self._joint))
+        nle = ds.nle.copy()
+        if self._friction is not None and fp.form[0] == 0:  # a friction the kernel cannot
+            nle += self._friction.torque(v)  # evaluate (a plant's): here, in Python
         state = RobotState(
             q,
             v,
             ds.M.copy(),
-            ds.nle.copy(),
+            nle,
             ds.J.copy(),
             ds.J_pinv.copy(),
             ds.jdot_v.copy(),

@@ -48,6 +48,7 @@ __all__ = [
     "ViscousCoulomb",
     "friction_from_dict",
     "panda_friction",
+    "require_model_term",
 ]
 
 

@@ -285,8 +285,11 @@ class ValidationReport:
         measured: The torques they received, filtered as fitted (k, n) [N·m].
         predicted: What the identified model predicts there (k, n) [N·m].
         covariance: The fitted parameters' covariance, in ``parameters``' order (that
-            of the fit without the physical constraints; the prior's share in it with
-            the bodies), or ``None`` (a loaded result).
+            of the fit without the physical constraints, the prior's share in it with
+            the bodies), or ``None`` (a loaded result). With the bodies and a payload,
+            the payload's body's rows are zero (its columns are the payload's); with
+            the bodies and the sigmoid, the sigmoid's block is its own fit's, with no
+            terms across.
     """
 
     rms_per_joint: np.ndarray

@@ -408,6 +408,7 @@ class Observer(ABC):
                 "rebase needs a model of the same arm: same joints and task axes"
             )
         tau_ = as_vector(tau, self._n, "tau")
+        require_model_term(robot.friction)  # (before anything changes)
         st = est.state
         total = est.disturbance + st.acceleration(tau_)  # what the old model predicts
         ds, dw = self._ds, self._dw

@@ -47,6 +47,11 @@ def test_compiled_is_chosen_by_default_and_by_the_environment(monkeypatch):
     monkeypatch.setenv("SENSORLESS_ADMITTANCE_STEP", "fast")
     with pytest.raises(sa.exceptions.ParameterError, match="SENSORLESS_ADMITTANCE_STEP"):
         scenarios.default_controller(robot)
+    # asked for where it cannot be: said so, as compiled=True does (review: it was not)
+    monkeypatch.setenv("SENSORLESS_ADMITTANCE_STEP", "compiled")
+    monkeypatch.setattr("sensorless_admittance.controller.numba_available", lambda: False)
+    with pytest.raises(sa.exceptions.ParameterError, match="STEP.*numba is not installed"):
+        scenarios.default_controller(robot)
 
 
 def test_both_speeds_step_alike():

@@ -311,7 +311,12 @@ class AdmittanceController:
                 raise ParameterError(
                     "SENSORLESS_ADMITTANCE_STEP", chosen, '"python", "compiled" or unset'
                 )
-            compiled = chosen == "compiled" or (chosen == "" and unsupported(self) is None)
+            reason = unsupported(self)
+            if chosen == "compiled" and reason is not None:
+                raise ParameterError(
+                    "SENSORLESS_ADMITTANCE_STEP", chosen, f'"python" or unset here: {reason}'
+                )
+            compiled = chosen == "compiled" or (chosen == "" and reason is None)
         elif compiled:
             reason = unsupported(self)
             if reason is not None:

@@ -313,7 +313,7 @@ def plot(result: IdentificationResult, robot: RobotModel, truth: RobotModel | No
     vv = v[:, None] * np.ones(n)
     fitted = result.friction.torque(vv)
     for j in range(n):
-        (line,) = axes[0].plot(v, fitted[:, j], label=robot.joint_names[j])
+        (line,) = axes[0].plot(v, fitted[:, j], label=robot.joint_names_by_coordinate[j])
         if truth is not None and truth.friction is not None:
             axes[0].plot(v, truth.friction.torque(vv)[:, j], ":", color=line.get_color())
     axes[0].set_xlabel("joint velocity [rad/s]")
@@ -327,7 +327,7 @@ def plot(result: IdentificationResult, robot: RobotModel, truth: RobotModel | No
     axes[1].bar(x - 0.2, rep.rms_before, 0.4, label="URDF model")
     axes[1].bar(x + 0.2, rep.rms_per_joint, 0.4, label="identified")
     axes[1].set_yscale("log")
-    axes[1].set_xticks(x, robot.joint_names, fontsize=7)
+    axes[1].set_xticks(x, robot.joint_names_by_coordinate, fontsize=7)
     axes[1].set_ylabel("held-out torque RMS error [N·m]")
     axes[1].legend()
     axes[1].grid(True, axis="y", alpha=0.3)
@@ -336,8 +336,9 @@ def plot(result: IdentificationResult, robot: RobotModel, truth: RobotModel | No
         axes[2].plot(rep.times, rep.measured[:, j], "k", lw=2.0, label="measured (filtered)")
         axes[2].plot(rep.times, rep.predicted[:, j], "--", lw=1.2, label="identified model")
         axes[2].set_xlabel("t [s]")
-        axes[2].set_ylabel(f"{robot.joint_names[j]} torque [N·m]")
-        axes[2].set_title(f"held-out samples, {robot.joint_names[j]} (the URDF's worst joint)")
+        name = robot.joint_names_by_coordinate[j]
+        axes[2].set_ylabel(f"{name} torque [N·m]")
+        axes[2].set_title(f"held-out samples, {name} (the URDF's worst joint)")
         axes[2].legend(fontsize=8)
         axes[2].grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)

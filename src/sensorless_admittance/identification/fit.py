@@ -314,9 +314,8 @@ class IdentificationResult:
         parameters: Every fitted parameter, by name (a rotor inertia: what the fit
             added to the model's).
         armature: The rotor inertia per joint [kg·m²], the model's own and what the
-            fit added (never below zero: with the bodies fitted, what a revolute
-            joint's rotor would have below zero is its body's inertia about the axis),
-            or ``None`` when it was not fitted.
+            fit added (never below zero: with the bodies fitted the fit holds it there
+            and the body takes the rest), or ``None`` when it was not fitted.
         inertial: Each joint's body's ten inertial parameters (njoints x 10, as
             ``RobotModel.inertial_parameters`` orders them): the model's and the
             fitted changes, or ``None`` when not fitted.
@@ -531,9 +530,10 @@ def identify(
             combinations they determine, the prior the rest: a rotor inertia that the
             data cannot tell from its body's (joint 1's, about its axis) goes to the
             rotor, whose inertia has no prior. A payload is fitted as its body's
-            parameters (no prior on that body); ``payload`` reports what that body has
-            beyond the model's. With ``friction="sigmoid"`` the sigmoid is fitted first
-            (bodies unconstrained), then the bodies within physical ones with it held.
+            parameters (that body's prior :data:`PAYLOAD_PRIOR` times wider);
+            ``payload`` reports what that body has beyond the model's. With
+            ``friction="sigmoid"`` the sigmoid is fitted first (bodies unconstrained),
+            then the bodies within physical ones with it held.
             The standard errors are the fit's without the constraints.
         held: ``tau[k]`` is the torque applied from ``t[k]`` to ``t[k + 1]`` (a command
             held for a period, as :func:`run_excitation` records it): the fit takes
@@ -771,7 +771,7 @@ def identify(
 
     rotors = None
     if armature:  # the model's own and what the fit adds (never below zero)
-        rotors = np.maximum(np.asarray(model.armature, float) + pi_p[n_pay + n_bod :], 0.0)
+        rotors = np.maximum(rotor0 + pi_p[n_pay + n_bod :], 0.0)
     bodies = None
     if links:  # the model's and the fitted changes, the payload's in
         bodies = robot.inertial_parameters + pi_p[n_pay : n_pay + n_bod].reshape(-1, 10)

@@ -490,14 +490,26 @@ def test_the_physical_fit_is_the_constrained_minimum_an_independent_method_finds
     two bodies whose unconstrained minimum is unphysical (a negative mass, an inertia
     breaking the triangle inequality) and two bounded entries, against a minimisation
     over log-Cholesky parameters (Rucker and Wensing 2022: every value a physical body)
-    from 8 starts: the same minimum within 1e-5 of its value, every body physical."""
+    from 8 starts: every body physical, and no lower cost than the best physical point that
+    method finds (+1e-5 of its value). Feasibility bounds it from below, so the two together
+    say the minimum; BFGS reaches a minimum on the boundary only asymptotically (on one of 6
+    seeds it stopped 3e-4 above ADMM's), so it gives an upper bound, not an equality.
+    The bodies are drawn from numpy's generator: pin.Inertia.Random draws from the process's
+    std::rand, whose state depends on what ran before (a full run drew other bodies)."""
     import pinocchio as pin
     from scipy.optimize import minimize
 
     from sensorless_admittance.identification.fit import _physical_fit
 
-    rng = np.random.default_rng(4)
-    bodies = np.array([pin.Inertia.Random().toDynamicParameters() for _ in range(2)])
+    rng = np.random.default_rng(0)
+
+    def body():  # a physical body: m > 0, principal moments of a real shape, turned at random
+        mass, lever = rng.uniform(0.5, 3.0), rng.uniform(-0.1, 0.1, 3)
+        turn = pin.exp3(rng.normal(0.0, 1.0, 3))
+        inertia = turn @ np.diag(rng.uniform(0.01, 0.05, 3)) @ turn.T
+        return pin.Inertia(mass, lever, inertia).toDynamicParameters()
+
+    bodies = np.array([body() for _ in range(2)])
     A = rng.standard_normal((40, 22))
     H = A.T @ A
     target = np.concatenate(([-1.5], rng.normal(0, 0.1, 9), [0.0] * 4, [5.0, 0.0, -3.0],
@@ -528,9 +540,9 @@ def test_the_physical_fit_is_the_constrained_minimum_an_independent_method_finds
             sol = minimize(lambda z: cost(from_log_cholesky(z)), z0, method="BFGS",
                            options={"gtol": 1e-10, "maxiter": 20000})  # fmt: skip
         best = min(best, sol.fun)
-    # measured: -665.51022 against -665.51064 (the floor keeps each body a hair inside;
-    # unconstrained -790.56)
-    assert abs(cost(x) - best) <= 1e-5 * abs(best)
+    # measured: -458.03925 against -458.03975 (the floor keeps each body a hair inside;
+    # unconstrained -624.61)
+    assert cost(x) <= best + 1e-5 * abs(best)
 
 
 def test_the_force_static_friction_hides_is_the_largest_one_its_torques_hold(panda):

@@ -77,6 +77,40 @@ def test_identification_recovers_the_payload_and_the_friction(excited):
     np.testing.assert_allclose(model.gravity(q), truth_model.gravity(q), atol=0.02)  # [N·m]
 
 
+def test_the_standard_errors_are_the_scatter_over_noise_draws(excited):
+    """The same excitation with 1 % torque noise drawn 8 times: each parameter's standard
+    error is what its estimates scatter by. The filtered residual is correlated over about
+    1/cutoff, so errors that took its samples as independent were 7-16 times too small
+    (measured: pooled 8.78, each 0.97-18.1); over 8 draws a calibrated error gives a
+    ratio whose 98 % band is 0.42-1.62 (sqrt of χ²₇ / 7), and pooled over the 31
+    parameters a tight one. Measured: pooled 1.13, each 0.58-2.05."""
+    robot, _, record = excited
+    est, errors = [], []
+    for seed in range(8):
+        noise = np.random.default_rng(seed).standard_normal(record.tau.shape)
+        tau = record.tau * (1.0 + 0.01 * noise)
+        result = sa.identification.identify(
+            robot, record.t, record.q, tau, payload_frame=robot.ee_frame, min_speed=0.0
+        )
+        est.append(list(result.parameters.values()))
+        errors.append(list(result.report.standard_errors.values()))
+    ratio = np.std(est, axis=0, ddof=1) / np.mean(errors, axis=0)
+    assert 0.8 < np.sqrt(np.mean(ratio**2)) < 1.4
+    assert np.all((0.4 < ratio) & (ratio < 2.5))
+
+
+def test_the_long_run_covariance_is_the_bartlett_weighted_sum_of_lagged_products():
+    from sensorless_admittance.identification.fit import _long_run_covariance
+
+    s = np.random.default_rng(2).standard_normal((50, 3))
+    lag = 4
+    direct = s.T @ s
+    for lag_ in range(1, lag + 1):
+        gamma = s[lag_:].T @ s[:-lag_]
+        direct += (1.0 - lag_ / (lag + 1)) * (gamma + gamma.T)
+    np.testing.assert_allclose(_long_run_covariance(s, lag), direct, rtol=1e-12, atol=1e-12)
+
+
 def test_viscous_coulomb_fit_and_errors(excited):
     robot, _, record = excited
     result = sa.identification.identify(

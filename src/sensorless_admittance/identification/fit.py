@@ -240,6 +240,33 @@ def _independent(flat: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     return out
 
 
+def _sample_scores(
+    rows: np.ndarray, residual: np.ndarray, sample: np.ndarray, k: int
+) -> np.ndarray:
+    """Each sample's score, the sum of ``rows[i] · residual[i]`` over its rows (k, p).
+
+    ``sample`` gives each row's sample, in increasing order (rows of one sample adjacent).
+    """
+    out = np.zeros((k, rows.shape[1]))
+    if sample.size:
+        starts = np.flatnonzero(np.r_[True, sample[1:] != sample[:-1]])
+        out[sample[starts]] = np.add.reduceat(rows * residual[:, None], starts, axis=0)
+    return out
+
+
+def _long_run_covariance(scores: np.ndarray, lag: int) -> np.ndarray:
+    """The covariance of the scores' sum when neighbouring samples are correlated (p x p).
+
+    ``Σ_l (1 − |l|/(lag + 1)) Σ_t s_t s_{t−l}ᵀ`` over ``|l| ≤ lag`` (Newey and West 1987,
+    Bartlett weights), from the sums over every window of ``lag + 1`` samples.
+    """
+    p = scores.shape[1]
+    padded = np.vstack((np.zeros((lag + 1, p)), scores, np.zeros((lag, p))))
+    total = np.cumsum(padded, axis=0)
+    windows = total[lag + 1 :] - total[: -(lag + 1)]
+    return windows.T @ windows / (lag + 1)
+
+
 def _normalised_condition(Y: np.ndarray) -> float:
     norms = np.linalg.norm(Y, axis=0)
     used = norms > 0
@@ -273,9 +300,10 @@ class ValidationReport:
         rms_per_joint: Torque-prediction RMS error per joint on the held-out
             samples, identified model (n,) [N·m].
         rms_before: The same for the model before identification (n,) [N·m].
-        standard_errors: Standard error of each fitted parameter, by name (the
-            filtered samples taken as independent: over noise seeds the estimates
-            scattered 2-5 times as much; a lower bound).
+        standard_errors: Standard error of each fitted parameter, by name: the
+            residual counted as noise correlated over 2/cutoff (Newey-West), so
+            over noise draws the estimates scatter by about as much (a bias the
+            residual does not show, such as a torque-constant scale, is not in it).
         condition_number: Condition number of the column-normalised linear
             regressor (scale-free; the regressor itself mixes units); with the bodies,
             of its base columns (what the data determine).
@@ -534,7 +562,8 @@ def identify(
             ``payload`` reports what that body has beyond the model's. With
             ``friction="sigmoid"`` the sigmoid is fitted first (bodies unconstrained),
             then the bodies within physical ones with it held.
-            The standard errors are the fit's without the constraints.
+            The standard errors are the fit's without the constraints (see
+            ``ValidationReport.standard_errors``).
         held: ``tau[k]`` is the torque applied from ``t[k]`` to ``t[k + 1]`` (a command
             held for a period, as :func:`run_excitation` records it): the fit takes
             ``(tau[k − 1] + tau[k]) / 2`` as the torque at ``t[k]``. ``False`` for
@@ -654,9 +683,21 @@ def identify(
     theta, *_ = np.linalg.lstsq(Y_aug, y_aug, rcond=None)
     names = list(block_names)
     names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("viscous", "coulomb", "offset")]
-    dof = max(y.size - theta.size, 1)
-    sigma2 = float(np.sum((y - Y @ theta) ** 2)) / dof
-    cov = sigma2 * np.linalg.pinv(Y_aug.T @ Y_aug)
+    # covariances: the filtered residual is correlated over about 1/cutoff, so the
+    # samples' scores are summed over windows of 2/cutoff (Newey-West) rather than
+    # taken as independent; a prior's rows count as observations of noise σ (σ/std each)
+    lag = max(int(math.ceil(2.0 / (cutoff * float(np.median(np.diff(t_)))))), 1)
+    row_sample = np.repeat(np.arange(fit_idx.size), n)[moving]
+
+    def sandwich(
+        bread: np.ndarray, data: np.ndarray, e: np.ndarray, prior: np.ndarray
+    ) -> np.ndarray:
+        inv = np.linalg.pinv(bread)
+        meat = _long_run_covariance(_sample_scores(data, e, row_sample, fit_idx.size), lag)
+        return inv @ (meat + np.diag(prior)) @ inv
+
+    prior_noise = (weight * sigma) ** 2 if links else np.zeros_like(weight)
+    cov = sandwich(Y_aug.T @ Y_aug, Y, y - Y @ theta, prior_noise)
     cond = _normalised_condition(Y[:, base] if links else Y)  # (of what the data determine)
     fric_lin = theta[n_p:].reshape(n, 3)
     values, covariance = theta, cov
@@ -716,9 +757,10 @@ def identify(
         names = list(block_names)
         names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("phi1", "phi2", "phi3")]
         Jx = sol.jac
-        data_rows = sol.fun[: sol.fun.size - rows_prior.size]  # (the noise: not the prior's)
-        dof = max(data_rows.size - values.size, 1)
-        covariance = float(np.sum(data_rows**2)) / dof * np.linalg.pinv(Jx.T @ Jx)
+        m_data = sol.fun.size - rows_prior.size  # (the noise: not the prior's rows)
+        noise_x = np.zeros(values.size)
+        noise_x[rows_prior] = prior_noise[rows_prior]
+        covariance = sandwich(Jx.T @ Jx, Jx[:m_data], -sol.fun[:m_data], noise_x)
 
     if links:
         # the same fit within physical bodies (the payload's in its body's, whose prior is
@@ -733,7 +775,7 @@ def identify(
         target = y if n_f else y - sigmoid_torque.reshape(-1)[moving]
         stacked = np.column_stack((Y[:, cols], Y[:, n_p : n_p + n_f], target))
         Rc: np.ndarray = np.asarray(np.linalg.qr(stacked, mode="r"))
-        R, c, rest_ss = Rc[:-1, :-1], Rc[:-1, -1], float(Rc[-1, -1] ** 2)
+        R, c = Rc[:-1, :-1], Rc[:-1, -1]
         w = np.concatenate((w, np.zeros(n_f)))
         H = R.T @ R + np.diag(w**2)
         lower = np.full(H.shape[0], -np.inf)
@@ -742,8 +784,8 @@ def identify(
         lower[n_bod + n_rot :: 3] = 0.0  # viscous
         lower[n_bod + n_rot + 1 :: 3] = 0.0  # Coulomb
         x = _physical_fit(H, R.T @ c, robot.inertial_parameters, lower)
-        data_ss = float(np.sum((R @ x - c) ** 2)) + rest_ss
-        cov_x = data_ss / max(y.size - x.size, 1) * np.linalg.pinv(H)
+        A = stacked[:, :-1]
+        cov_x = sandwich(H, A, target - A @ x, w**2 * sigma**2)
         # x's entries in the result's order (the payload's body reported as the payload)
         at = np.concatenate((cols, np.arange(n_p, n_p + n_f)))
         if n_pay:

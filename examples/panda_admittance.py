@@ -56,7 +56,11 @@ def main(argv: list[str] | None = None) -> int:
 
     # The robot model, an observer that sees joint positions only, and the controller.
     robot = sa.RobotModel.from_example_robot_data("panda")  # six axes at panda_hand_tcp
-    params = {"gain": 100.0} if args.observer == "momentum" else {"omega": 250.0}
+    # (the momentum observer has a gain, not a bandwidth; the Kalman observer's 300 rad/s
+    # rises faster than the proposed observer's 250 with half its encoder noise)
+    params = {"momentum": {"gain": 100.0}, "kalman": {"omega": 300.0}}.get(
+        args.observer, {"omega": 250.0}
+    )
     observer = sa.make_observer(args.observer, robot, **params)
     K = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])  # stiffness [N/m, N·m/rad]
     M = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])  # mass [kg, kg·m²]

@@ -227,7 +227,7 @@ def test_scaled_masses_scale_gravity_and_inertia(panda):
         panda.with_scaled_masses(0.0)
 
 
-@pytest.mark.parametrize("observer", ["proposed", "eso", "esmo", "momentum"])
+@pytest.mark.parametrize("observer", sa.available_observers())
 def test_set_payload_takes_the_weight_off_the_estimate_without_a_torque_bump(panda, observer):
     com = [0.0, 0.0, 0.1]
     plant = sa.simulation.Plant(panda.with_payload(0.5, com))

@@ -102,7 +102,7 @@ def test_cli_runs_the_demo_on_mujoco(tmp_path, capsys):
     assert (out / "log.npz").is_file()
 
 
-OBSERVERS = ["proposed", "eso", "esmo", "momentum"]
+OBSERVERS = list(sa.available_observers())
 
 
 @pytest.mark.parametrize("arm", ["panda", "planar"])

@@ -22,6 +22,8 @@ def make(name, robot, omega):
         "eso": lambda: sa.observers.ExtendedStateObserver(robot, omega),
         "esmo": lambda: sa.observers.ExtendedSlidingModeObserver(robot, omega, eta=2.0, eps=0.01),
         "momentum": lambda: sa.observers.MomentumObserver(robot, omega),
+        "kalman": lambda: sa.observers.KalmanObserver(robot, omega),
+        "kalman-integrated": lambda: sa.observers.KalmanObserver(robot, omega, "integrated"),
     }[name]()
 
 
@@ -54,7 +56,9 @@ def drive(robot, observer, dt, duration=1.5, force=FORCE, t_force=0.3):
     return t, *(np.array([r[i] for r in rows]) for i in range(1, 5))
 
 
-@pytest.mark.parametrize("name", ["proposed", "eso", "esmo", "momentum"])
+@pytest.mark.parametrize(
+    "name", ["proposed", "eso", "esmo", "momentum", "kalman", "kalman-integrated"]
+)
 @pytest.mark.parametrize("omega_dt", [0.05, 0.1, 0.2, 0.3])
 def test_force_and_velocity_converge_over_omega_dt(planar, name, omega_dt):
     omega = 100.0

@@ -59,7 +59,7 @@ def test_orientation_holds_and_limits_respected(run):
     assert np.all(log.q >= lo) and np.all(log.q <= hi)
 
 
-@pytest.mark.parametrize("observer", ["eso", "esmo", "momentum"])
+@pytest.mark.parametrize("observer", ["eso", "esmo", "momentum", "kalman"])
 def test_every_observer_holds_the_panda(observer):
     sc = scenarios.panda_push(observer, force=(0.0, PUSH, 0.0), t_step=T_STEP)
     log = sc.run(1.5)

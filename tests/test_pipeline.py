@@ -13,7 +13,9 @@ import pytest
 
 import sensorless_admittance as sa
 from sensorless_admittance import _jit, _linalg
+from sensorless_admittance._jit import is_layout, kernel
 from sensorless_admittance.app import scenarios
+from sensorless_admittance.observers.linear import linear_views
 
 
 def test_log3_and_exp3_are_pinocchios():
@@ -54,10 +56,12 @@ def test_compiled_is_chosen_by_default_and_by_the_environment(monkeypatch):
         scenarios.default_controller(robot)
 
 
-def test_both_speeds_step_alike():
+@pytest.mark.parametrize("observer", sa.available_observers())
+def test_both_speeds_step_alike(observer):
     # one controller each, the same samples: the same torques to rounding, every status
     robot = scenarios.panda_robot(sa.AXIS_NAMES)
-    plain, fast = (scenarios.default_controller(robot, compiled=c) for c in (False, True))
+    plain, fast = (scenarios.default_controller(robot, observer, compiled=c)
+                   for c in (False, True))  # fmt: skip
     q0 = np.array(scenarios.PANDA_Q0, float)
     rng = np.random.default_rng(0)
     for ctrl in (plain, fast):
@@ -68,6 +72,29 @@ def test_both_speeds_step_alike():
         a, b = plain.step(q), fast.step(q)
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * max(1.0, np.abs(a).max()))
         assert plain.status == fast.status
+
+
+@kernel
+def _views_not_marked_layout(B, ints, ob, oi, n, order):
+    return linear_views(B, ints, ob, oi, n, order)
+
+
+def test_an_observer_whose_views_are_no_layout_is_refused_before_numba_fails():
+    """A layout kernel returns views, which numba compiles only with its runtime: an
+    observer whose views are a plain ``@kernel`` failed deep in numba's type inference
+    (the architecture page's own sketch did). Refused by name, at once; every shipped
+    observer's views are layouts."""
+    for cls in sa.observers.OBSERVERS.values():
+        assert is_layout(cls.views), cls
+
+    class Unmarked(sa.NonlinearObserver):
+        views = staticmethod(_views_not_marked_layout)
+
+    robot = scenarios.panda_robot(sa.AXIS_NAMES)
+    with pytest.raises(sa.exceptions.ParameterError, match="@layout"):
+        scenarios.default_controller(robot, Unmarked(robot, 250.0), compiled=True)
+    # the plain step has no such need
+    scenarios.default_controller(robot, Unmarked(robot, 250.0), compiled=False)
 
 
 @pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])

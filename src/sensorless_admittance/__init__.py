@@ -38,6 +38,7 @@ from . import pipeline as pipeline
 from . import simulation as simulation
 from . import stability as stability
 from . import task as task
+from . import tuning as tuning
 from .controller import AdmittanceController
 from .detection import CollisionThresholds
 from .exceptions import SensorlessAdmittanceError
@@ -49,6 +50,7 @@ from .robot_data import planar_2dof_urdf
 from .stability import ContactStability
 from .status import Status
 from .task import AXIS_NAMES
+from .tuning import ObserverTuning, tune_observer
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -61,6 +63,7 @@ __all__ = [
     "ContactStability",
     "NonlinearObserver",
     "ObserverEstimate",
+    "ObserverTuning",
     "ReferenceLimits",
     "RobotModel",
     "SensorlessAdmittanceError",
@@ -70,4 +73,5 @@ __all__ = [
     "make_observer",
     "planar_2dof_urdf",
     "run",
+    "tune_observer",
 ]

@@ -75,6 +75,11 @@ def layout(fn: _F) -> _F:
     return kernel(fn)
 
 
+def is_layout(fn: Callable[..., Any]) -> bool:
+    """Whether ``fn`` is marked :func:`layout` (a compiled step can cut records with it)."""
+    return fn in _LAYOUTS
+
+
 class Dispatch:
     """One operation of a family of records: the function registered for the record's type.
 

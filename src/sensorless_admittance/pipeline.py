@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._jit import compile_entry, entry_point, kernel, layout, take
+from ._jit import compile_entry, entry_point, is_layout, kernel, layout, take
 from ._linalg import copy, copy2
 from .admittance import (
     AdmittanceParams,
@@ -46,6 +46,7 @@ from .dynamics import (
     hand_velocity,
     solve_mass,
 )
+from .exceptions import ParameterError
 from .friction import FrictionParams, friction_views
 from .limits import (
     GuardParams,
@@ -585,7 +586,18 @@ def compile_step(observer_views: Callable[..., Any]) -> CompiledStep:
 
     The first build on a machine takes tens of seconds; numba caches the
     machine code (see :func:`~sensorless_admittance._jit.compile_entry`).
+
+    Raises:
+        ParameterError: ``observer_views`` is not marked ``@layout``: numba would
+            fail on it deep in the build (a function that returns views needs its
+            runtime, which only layouts are compiled with).
     """
+    if not is_layout(observer_views):
+        raise ParameterError(
+            "observer", getattr(observer_views, "__qualname__", observer_views),
+            "an observer whose views function is marked @layout "
+            "(sensorless_admittance._jit.layout; see docs/architecture.md)",
+        )  # fmt: skip
     source = _TEMPLATE.format(module=observer_views.__module__, views=observer_views.__name__)
     module = compile_entry(source, "step")
     return CompiledStep(entry_point(module.observe), entry_point(module.control))

@@ -113,6 +113,14 @@ def _common(p: argparse.ArgumentParser, out: str, out_note: str = "") -> None:
         f"(default {scenarios.PANDA_OMEGA:g})",
     )
     p.add_argument(
+        "--kalman-omega",
+        type=_positive,
+        default=scenarios.KALMAN_OMEGA,
+        help="bandwidth of the Kalman observer (its poles' radius) [rad/s] "
+        f"(default {scenarios.KALMAN_OMEGA:g}: faster than the proposed observer at "
+        f"{scenarios.PANDA_OMEGA:g}, with half its encoder noise)",
+    )
+    p.add_argument(
         "--momentum-gain",
         type=_positive,
         default=scenarios.MOMENTUM_GAIN,
@@ -416,6 +424,7 @@ def _controller(args: argparse.Namespace, robot: RobotModel) -> AdmittanceContro
         stiffness=args.stiffness,
         rot_stiffness=args.rot_stiffness,
         momentum_gain=args.momentum_gain,
+        kalman_omega=args.kalman_omega,
         torque_limits=None if args.no_torque_limits else "urdf",
         torque_rate_limit=args.torque_rate_limit or None,
         damping_ratio=args.damping_ratio,
@@ -471,11 +480,10 @@ def run(args: argparse.Namespace) -> int:
         ctrl = _controller(args, identified)
         name += " (realistic plant, identified model)"
     scenario = scenarios.contact_demo(ctrl, q0, **demo)
-    gain = (
-        f"K {args.momentum_gain:g} 1/s"
-        if args.observer == "momentum"
-        else f"omega {args.omega:g} rad/s"
-    )
+    gain = {
+        "momentum": f"K {args.momentum_gain:g} 1/s",
+        "kalman": f"omega {args.kalman_omega:g} rad/s",
+    }.get(args.observer, f"omega {args.omega:g} rad/s")
     print(
         f"{name}: {robot.nv} joints, axes {','.join(robot.axes)} at {robot.ee_frame}, "
         f"observer {args.observer} ({gain}), {args.duration:g} s"

@@ -75,6 +75,10 @@ PANDA_DAMPING = np.where(np.arange(6) < 3, 2.0 * PANDA_DAMPING_RATIO, 2.0) * np.
     PANDA_STIFFNESS * PANDA_MASS
 )  # [N·s/m, N·m·s/rad]: ratio 2 on translation, critical on rotation
 PANDA_OMEGA = 250.0  # [rad/s]
+# [rad/s], the Kalman observer's poles (its own, as the momentum observer has its gain):
+# its estimate rises in 7.7 ms where the proposed observer's at PANDA_OMEGA does in
+# 13.7, with half its encoder noise (0.049 against 0.098 rad/s² per joint, 20-bit)
+KALMAN_OMEGA = 300.0
 PANDA_K = 100.0  # k1 = k2 [1/s]; 150 and more limit-cycle against the 1000 N·m/s rate limit
 
 CONTACT_PHASES = {
@@ -154,23 +158,35 @@ class Scenario:
 
 
 # --------------------------------------------------------------------- observers
-def observer_params(name: str, omega: float, momentum_gain: float = MOMENTUM_GAIN) -> dict:
+def observer_params(
+    name: str, omega: float, momentum_gain: float = MOMENTUM_GAIN,
+    kalman_omega: float = KALMAN_OMEGA,
+) -> dict:  # fmt: skip
     """Constructor arguments for observer ``name`` from the scenario's bandwidths.
 
     ``omega`` is the bandwidth of the proposed observer, the ESO and the ESMO
-    (the ESMO keeps the paper's η = 2, ε = 0.01). The momentum observer takes
+    (the ESMO keeps the paper's η = 2, ε = 0.01). The Kalman observer takes its own,
+    ``kalman_omega`` (its poles' radius: at the same ω its estimate rises faster than
+    the proposed observer's, 9.2 against 13.7 ms at 250 rad/s;
+    :func:`~sensorless_admittance.tune_observer` matches them). The momentum observer takes
     its own residual gain ``momentum_gain`` [1/s]: with the finite-difference
     velocity it needs, K = 250 1/s made the Panda demo (k1 = k2 = 300) diverge
     when the arm started to move, K = 100 1/s did not.
     """
-    return {"gain": momentum_gain} if name == "momentum" else {"omega": omega}
+    if name == "momentum":
+        return {"gain": momentum_gain}
+    return {"omega": kalman_omega if name == "kalman" else omega}
 
 
 def scenario_observer(
-    name: str, robot: RobotModel, omega: float, momentum_gain: float = MOMENTUM_GAIN
-) -> Observer:
-    """The observer ``name`` with :func:`observer_params`."""
-    return make_observer(name, robot, **observer_params(name, omega, momentum_gain))
+    name: str | Observer, robot: RobotModel, omega: float, momentum_gain: float = MOMENTUM_GAIN,
+    kalman_omega: float = KALMAN_OMEGA,
+) -> Observer:  # fmt: skip
+    """The observer ``name`` with :func:`observer_params` (an observer itself is kept)."""
+    if isinstance(name, Observer):
+        return name
+    params = observer_params(name, omega, momentum_gain, kalman_omega)
+    return make_observer(name, robot, **params)
 
 
 # ----------------------------------------------------------------------- robots
@@ -235,7 +251,7 @@ def panda_robot(axes: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")) -> Ro
 # ------------------------------------------------------------------- controllers
 def default_controller(
     robot: RobotModel,
-    observer: str = "proposed",
+    observer: str | Observer = "proposed",
     dt: float = 1e-3,
     omega: float = PANDA_OMEGA,
     *,
@@ -245,6 +261,7 @@ def default_controller(
     mass: float = PANDA_MASS[0],
     rot_mass: float = PANDA_MASS[3],
     momentum_gain: float = MOMENTUM_GAIN,
+    kalman_omega: float = KALMAN_OMEGA,
     torque_limits: ArrayLike | str | None = "urdf",
     torque_rate_limit: ArrayLike | None = 1000.0,
     damping_ratio: float = 1.0,
@@ -256,7 +273,8 @@ def default_controller(
 
     Args:
         robot: Robot model (its axes select the gains).
-        observer: Observer name (see :func:`~sensorless_admittance.available_observers`).
+        observer: Observer name (see :func:`~sensorless_admittance.available_observers`),
+            or an observer (``omega`` and ``momentum_gain`` are then not used).
         dt: Control period [s].
         omega: Observer bandwidth [rad/s].
         k: Inner-loop gains ``k1 = k2`` [1/s].
@@ -265,6 +283,7 @@ def default_controller(
         mass: Translational ``M_d`` [kg].
         rot_mass: Rotational ``M_d`` [kg·m²].
         momentum_gain: Residual gain of the momentum observer [1/s].
+        kalman_omega: Bandwidth of the Kalman observer [rad/s].
         torque_limits: See :class:`~sensorless_admittance.AdmittanceController`.
         torque_rate_limit: See :class:`~sensorless_admittance.AdmittanceController` [N·m/s].
         damping_ratio: Damping ratio of the translational axes (rotational ones
@@ -280,7 +299,7 @@ def default_controller(
     zeta = np.where(lin, damping_ratio, 1.0)
     return AdmittanceController(
         robot,
-        scenario_observer(observer, robot, omega, momentum_gain),
+        scenario_observer(observer, robot, omega, momentum_gain, kalman_omega),
         mass=M,
         damping=2.0 * zeta * np.sqrt(K * M),
         stiffness=K,
@@ -297,7 +316,7 @@ def default_controller(
 
 def paper_controller(
     robot: RobotModel,
-    observer: str = "proposed",
+    observer: str | Observer = "proposed",
     dt: float = 1e-3,
     omega: float = PAPER_OMEGA,
     *,
@@ -324,7 +343,7 @@ def paper_controller(
 
 def panda_controller(
     robot: RobotModel,
-    observer: str = "proposed",
+    observer: str | Observer = "proposed",
     dt: float = 1e-3,
     omega: float = PANDA_OMEGA,
     momentum_gain: float = MOMENTUM_GAIN,
@@ -333,7 +352,8 @@ def panda_controller(
 ) -> AdmittanceController:
     """A Panda admittance controller with the library's tuned Panda gains.
 
-    ``compiled``: see :class:`~sensorless_admittance.AdmittanceController`.
+    ``observer``: a name or an observer (see :func:`default_controller`); ``compiled``:
+    see :class:`~sensorless_admittance.AdmittanceController`.
     """
     return default_controller(
         robot,

@@ -13,6 +13,7 @@ state it computed them at.
 from .base import Observer, ObserverEstimate
 from .esmo import ExtendedSlidingModeObserver
 from .eso import ExtendedStateObserver
+from .kalman import KalmanObserver
 from .linear import LinearObserver
 from .momentum import MomentumObserver
 from .nonlinear import NonlinearObserver
@@ -22,6 +23,7 @@ __all__ = [
     "OBSERVERS",
     "ExtendedSlidingModeObserver",
     "ExtendedStateObserver",
+    "KalmanObserver",
     "LinearObserver",
     "MomentumObserver",
     "NonlinearObserver",

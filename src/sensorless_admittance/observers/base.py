@@ -43,6 +43,7 @@ from ..exceptions import (
     ModelMismatchError,
     NotResetError,
     OwnershipError,
+    ParameterError,
     ParameterWarning,
 )
 from ..friction import FrictionParams, require_model_term
@@ -55,6 +56,14 @@ observer_residual = dispatch("observer_residual")
 """``(op, os, ds, dw, fp, est, tau, pv)``: the external torque at the new robot state."""
 
 _WORLD = pin.Convention.WORLD
+
+
+def joint_samples(q: ArrayLike) -> np.ndarray:
+    """``q`` as a new vector of one joint's samples, or a :class:`ParameterError`."""
+    out = np.array(q, dtype=float)
+    if out.ndim != 1 or out.size == 0 or not np.all(np.isfinite(out)):
+        raise ParameterError("q", f"shape {out.shape}", "a finite vector of samples (k,)")
+    return out
 
 
 class EstimateState(NamedTuple):
@@ -327,6 +336,46 @@ class Observer(ABC):
 
     #: Whether :func:`observer_residual` reads ``C`` and ``G`` (computed for it each step).
     needs_coriolis = False
+
+    #: Whether ``d̂`` is linear in the samples (its noise is its impulse response's energy).
+    linear_in_q = True
+
+    def disturbance_response(self, q: ArrayLike, dt: float) -> np.ndarray:
+        """``d̂`` of one joint fed the samples ``q`` from rest, the model's acceleration 0.
+
+        The per-joint filter alone, as :func:`~sensorless_admittance.tune_observer`
+        measures it: ``q = ½ d t²`` gives the response to a step ``d`` in the
+        disturbance, a unit sample the impulse response its noise is made of. Runs
+        on records of its own: the observer's state (a controller's) is untouched.
+
+        Args:
+            q: The joint's samples from rest at 0 (k,) [rad], one per period.
+            dt: The period [s].
+
+        Returns:
+            The estimate after each sample (k,) [rad/s²].
+        """
+        q_ = joint_samples(q)
+        h = positive_real(dt, "dt")
+        kept = self._op, self._os, self._dt
+        fresh = tuple(np.zeros_like(b) for b in self._buffers)
+        op, self._os = self._cut(*fresh)[:2]
+        for mine, copy_ in zip(self._op, op, strict=True):  # its parameters, then the period's
+            copy_[...] = mine
+        self._op = op
+        try:
+            self._set_period(h)
+            zero = np.zeros(self._n)
+            self._reset(zero, zero)
+            qk, acc, v, dist = (np.zeros(self._n) for _ in range(4))
+            out = np.empty(q_.size)
+            for k in range(q_.size):
+                qk[0] = q_[k]
+                observer_update(self._op, self._os, qk, acc, v, dist)
+                out[k] = dist[0]
+            return out
+        finally:
+            self._op, self._os, self._dt = kept
 
     def set_period(self, dt: float) -> None:
         """Prepare the discretisation for period ``dt`` [s] (done on demand by updates).

@@ -175,6 +175,8 @@ class ExtendedSlidingModeObserver(Observer):
         """``"elementwise"`` or ``"norm"``."""
         return self._mode
 
+    linear_in_q = False  # (its switching)
+
     def _rebased(self, shift: np.ndarray, disturbance: np.ndarray) -> None:
         self._os.x[2] += shift  # d̂ is a state of its own
 

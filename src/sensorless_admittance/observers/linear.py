@@ -132,9 +132,8 @@ class LinearObserver(Observer):
         """``ω`` [rad/s]."""
         return self._omega
 
-    @staticmethod
     @abstractmethod
-    def _continuous(omega: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _continuous(self, omega: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Return ``L (k x k), b_x (k), b_a (k), H (2 x (k+1))``."""
 
     @abstractmethod

@@ -6,13 +6,20 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._jit import kernel, layout, take, take2
 from .._validation import positive_real
 from ..dynamics import DynamicsState, DynamicsWork, PinocchioViews, solve_mass
 from ..friction import FrictionParams, add_friction
 from ..robot import RobotModel
-from .base import EstimateState, Observer, observer_residual, observer_update
+from .base import (
+    EstimateState,
+    Observer,
+    joint_samples,
+    observer_residual,
+    observer_update,
+)
 
 
 class MomentumParams(NamedTuple):
@@ -147,6 +154,27 @@ class MomentumObserver(Observer):
     def velocity_cutoff(self) -> float:
         """Velocity filter cut-off ω_v [rad/s]."""
         return self._cutoff
+
+    def disturbance_response(self, q: ArrayLike, dt: float) -> np.ndarray:
+        """``d̂`` of one joint of unit inertia fed ``q`` from rest (see :class:`Observer`).
+
+        The residual ``r`` with ``p = v``, ``a = 0``: the disturbance seen through the
+        motion it causes, through the velocity filter's lag. Where a controller holds
+        the arm against the force the residual sees it in the applied torque instead,
+        without that lag (a faster response: the Panda's push rose in 12.1 ms for
+        13.7 ms here).
+        """
+        q_ = joint_samples(q)
+        h = positive_real(dt, "dt")
+        beta, lag = math.exp(-self._cutoff * h), math.exp(-self._gain * h)
+        v = r = q_prev = 0.0
+        out = np.empty(q_.size)
+        for k in range(q_.size):
+            v_new = beta * v + (1.0 - beta) * (q_[k] - q_prev) / h
+            r = lag * r + (1.0 - lag) * (v_new - v) / h
+            v, q_prev = v_new, q_[k]
+            out[k] = r
+        return out
 
     def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
         x = self._os.x

@@ -11,6 +11,7 @@ from ..robot import RobotModel
 from .base import Observer
 from .esmo import ExtendedSlidingModeObserver
 from .eso import ExtendedStateObserver
+from .kalman import KalmanObserver
 from .momentum import MomentumObserver
 from .nonlinear import NonlinearObserver
 
@@ -20,10 +21,11 @@ OBSERVERS: Mapping[str, type[Observer]] = MappingProxyType(
         "eso": ExtendedStateObserver,
         "esmo": ExtendedSlidingModeObserver,
         "momentum": MomentumObserver,
+        "kalman": KalmanObserver,
     }
 )
 """Observer classes by name: the paper's proposed observer (eq. 5), its two
-baselines, and the generalized momentum observer."""
+baselines, the generalized momentum observer and the Kalman disturbance observer."""
 
 
 def available_observers() -> tuple[str, ...]:
@@ -38,8 +40,8 @@ def make_observer(name: str, robot: RobotModel, **params: Any) -> Observer:
         name: One of :func:`available_observers`.
         robot: The robot model.
         **params: Constructor arguments of that class (``omega=`` for the
-            proposed observer, the ESO and the ESMO; ``gain=`` for the
-            momentum observer).
+            proposed observer, the ESO, the ESMO and the Kalman observer;
+            ``gain=`` for the momentum observer).
 
     Raises:
         ParameterError: Unknown name; the message lists the valid ones.

@@ -81,6 +81,7 @@ def hold(robot, observer, encoder, duration, force=FORCE):
     return tuple(np.array([r[i] for r in rows]) for i in range(3))
 
 
+@pytest.mark.filterwarnings("ignore:ExtendedStateObserver. bandwidth x dt = 0.31")  # (its ω)
 @pytest.mark.parametrize("name", sa.available_observers())
 def test_the_rise_time_promised_is_the_one_a_push_shows_in_closed_loop(panda, name):
     """tune_observer measures one joint alone with ``a = 0``; the Panda presets under a

@@ -56,9 +56,9 @@ def main(argv: list[str] | None = None) -> int:
 
     # The robot model, an observer that sees joint positions only, and the controller.
     robot = sa.RobotModel.from_example_robot_data("panda")  # six axes at panda_hand_tcp
-    # (the momentum observer has a gain, not a bandwidth; the Kalman observer's 300 rad/s
-    # rises faster than the proposed observer's 250 with half its encoder noise)
-    params = {"momentum": {"gain": 100.0}, "kalman": {"omega": 300.0}}.get(
+    # (the momentum observer has a gain, not a bandwidth; the Kalman observer's 290 rad/s
+    # rises faster than the proposed observer's 250 with under half its encoder noise)
+    params = {"momentum": {"gain": 100.0}, "kalman": {"omega": 290.0}}.get(
         args.observer, {"omega": 250.0}
     )
     observer = sa.make_observer(args.observer, robot, **params)

@@ -80,8 +80,8 @@ def test_identification_recovers_the_payload_and_the_friction(excited):
 def test_the_standard_errors_are_the_scatter_over_noise_draws(excited):
     """The same excitation with 1 % torque noise drawn 8 times: each parameter's standard
     error is what its estimates scatter by. The filtered residual is correlated over about
-    1/cutoff, so errors that took its samples as independent were 7-16 times too small
-    (measured: pooled 8.78, each 0.97-18.1); over 8 draws a calibrated error gives a
+    1/cutoff, so errors that took its samples as independent were too small (measured:
+    the scatter was 0.97-18.1 times them, 8.78 pooled); over 8 draws a calibrated error gives a
     ratio whose 98 % band is 0.42-1.62 (sqrt of χ²₇ / 7), and pooled over the 31
     parameters a tight one. Measured: pooled 1.13, each 0.58-2.05."""
     robot, _, record = excited
@@ -97,6 +97,34 @@ def test_the_standard_errors_are_the_scatter_over_noise_draws(excited):
     ratio = np.std(est, axis=0, ddof=1) / np.mean(errors, axis=0)
     assert 0.8 < np.sqrt(np.mean(ratio**2)) < 1.4
     assert np.all((0.4 < ratio) & (ratio < 2.5))
+
+
+def test_a_log_too_short_for_its_errors_says_so(excited):
+    """The long-run covariance is biased low when its window is a large share of the
+    samples (review: 1.7 times too small at 16 %); below 10 windows identify warns."""
+    import warnings
+
+    robot, _, record = excited
+    with pytest.warns(RuntimeWarning, match="standard errors are too small"):
+        sa.identification.identify(robot, record.t[:3000], record.q[:3000], record.tau[:3000],
+                                   friction="viscous_coulomb", min_speed=0.0)  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        sa.identification.identify(robot, record.t, record.q, record.tau,
+                                   friction="viscous_coulomb", min_speed=0.0)  # fmt: skip
+
+
+def test_each_samples_score_sums_its_rows_and_a_sample_without_rows_scores_zero():
+    from sensorless_admittance.identification.fit import _sample_scores
+
+    rng = np.random.default_rng(5)
+    sample = np.array([1, 1, 2, 4, 4, 4])  # samples 0, 3 and 5 have no rows (too slow)
+    rows, e = rng.standard_normal((6, 3)), rng.standard_normal(6)
+    want = np.zeros((6, 3))
+    for i, k in enumerate(sample):
+        want[k] += rows[i] * e[i]
+    np.testing.assert_allclose(_sample_scores(rows, e, sample, 6), want, rtol=1e-14)
+    assert not _sample_scores(rows[:0], e[:0], sample[:0], 4).any()
 
 
 def test_the_long_run_covariance_is_the_bartlett_weighted_sum_of_lagged_products():
@@ -447,6 +475,15 @@ def test_the_bodies_parameters_are_found_on_a_perturbed_panda(panda, tmp_path):
     for fit in fits.values():
         assert fit.unphysical == [] and np.all(_physical(fit.inertial) > 0.0)
     assert np.all(result.report.rms_per_joint < 0.005)  # [N·m] (measured 0.1-1 mN·m)
+    # what no torque determines is the prior's: joint 1 turns about z, so its body's Ixx
+    # is known as well as the URDF's value is, whatever the noise (review: it was the prior
+    # shrunk by the noise's ratio of two fits)
+    from sensorless_admittance.identification.fit import _prior_std
+
+    prior = _prior_std(panda.inertial_parameters)
+    names = [n for n in result.parameters if n.startswith("body_")]
+    error = result.report.standard_errors["body_panda_joint1_Ixx"]
+    assert error == pytest.approx(prior.ravel()[names.index("body_panda_joint1_Ixx")], rel=0.01)
     path = tmp_path / "parameters.json"
     path.write_text(json.dumps(result.to_dict()), encoding="utf-8")
     again = sa.identification.IdentificationResult.load(path)  # what identify writes, read

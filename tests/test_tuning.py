@@ -27,7 +27,7 @@ def test_the_kalman_gain_is_the_covariance_recursions_fixed_point(order):
     taylor = [[h ** (j - i) / math.factorial(j - i) if j >= i else 0.0 for j in range(k)]
               for i in range(k)]  # fmt: skip
     np.testing.assert_allclose(phi, np.array(taylor), rtol=1e-12)
-    np.testing.assert_allclose(gamma[:2], [h * h / 2, h], rtol=1e-12)
+    np.testing.assert_allclose(gamma, [h * h / 2, h] + [0.0] * (k - 2), rtol=1e-12, atol=0)
     # the process noise of an order-fold integrator driven on its last state, exactly
     idx = np.arange(k)
     e = (k - 1 - idx[:, None]) + (k - 1 - idx[None, :]) + 1
@@ -40,10 +40,36 @@ def test_the_kalman_gain_is_the_covariance_recursions_fixed_point(order):
         prior = phi_s @ p @ phi_s.T + noise_s
         kk = prior[:, 0] / (prior[0, 0] + 1.0)
         p_new = prior - np.outer(kk, prior[0])
-        if np.abs(p_new - p).max() <= 1e-15 * np.abs(p).max():
-            break
+        converged = np.abs(p_new - p).max() <= 1e-15 * np.abs(p).max()
         p = p_new
+        if converged:
+            break
+    assert converged
     np.testing.assert_allclose(gain, kk / s, rtol=1e-7)
+
+
+def test_the_kalman_observer_steps_as_the_textbook_filter_does(planar):
+    """The gains written into the linear observers' record, stepped by their kernel,
+    against ``x_k = (I − K C)(Φ x_{k−1} + Γ a_{k−1}) + K q_k`` written out, with a held
+    acceleration and a sample that both change every period (a sample taken a period
+    late, Γ without (I − K C), a gain 10 % off: each differed by more than 1e-3)."""
+    for disturbance, k in (("random_walk", 3), ("integrated", 4)):
+        obs = sa.observers.KalmanObserver(planar, 150.0, disturbance)
+        phi, gamma, gain = kalman_gain(k, 150.0, H)
+        rng = np.random.default_rng(1)
+        q, a = np.cumsum(rng.normal(0, 1e-4, (300, 2)), axis=0), rng.normal(0, 3.0, (300, 2))
+        obs.reset(np.zeros(2))
+        obs.set_period(H)
+        x = np.zeros((k, 2))
+        c = np.eye(k)[0]
+        for i in range(300):
+            x = (np.eye(k) - np.outer(gain, c)) @ (phi @ x + np.outer(gamma, a[i]))
+            x += np.outer(gain, q[i])
+            v, dist = np.zeros(2), np.zeros(2)
+            op, os_ = obs.records[:2]
+            sa.observers.base.observer_update(op, os_, q[i], a[i], v, dist)
+            np.testing.assert_allclose(v, x[1], rtol=1e-9, atol=1e-9 * np.abs(x[1]).max())
+            np.testing.assert_allclose(dist, x[2], rtol=1e-9, atol=1e-9 * np.abs(x[2]).max())
 
 
 def test_the_kalman_filters_poles_are_butterworths_at_omega():
@@ -81,7 +107,6 @@ def hold(robot, observer, encoder, duration, force=FORCE):
     return tuple(np.array([r[i] for r in rows]) for i in range(3))
 
 
-@pytest.mark.filterwarnings("ignore:ExtendedStateObserver. bandwidth x dt = 0.31")  # (its ω)
 @pytest.mark.parametrize("name", sa.available_observers())
 def test_the_rise_time_promised_is_the_one_a_push_shows_in_closed_loop(panda, name):
     """tune_observer measures one joint alone with ``a = 0``; the Panda presets under a
@@ -95,7 +120,11 @@ def test_the_rise_time_promised_is_the_one_a_push_shows_in_closed_loop(panda, na
     tuning = sa.tune_observer(panda, name, rise_time=0.0137)
     assert tuning.rise_time == pytest.approx(0.0137, rel=0.01)
     assert tuning.force_bandwidth == pytest.approx(0.35 / tuning.rise_time)
-    ctrl = scenarios.panda_controller(panda, tuning.make())
+    if name == "eso":  # its ω x dt of 0.31 is past the range the accuracy tests cover
+        with pytest.warns(sa.exceptions.ParameterWarning, match="0.31"):
+            ctrl = scenarios.panda_controller(panda, tuning.make())
+    else:
+        ctrl = scenarios.panda_controller(panda, tuning.make())
     sim = sa.simulation.Simulator(ctrl, StepForce([0.0, 0.0, -10.0], time=0.2))
     log = sim.run(0.4, scenarios.PANDA_Q0)
     down, after = -log.wrench_est[:, 2] / 10.0, log.t >= 0.2
@@ -141,5 +170,13 @@ def test_tuning_refuses_what_it_cannot_choose(planar):
         sa.tune_observer(planar, "proposed", rise_time=1e-4)  # faster than 1 kHz allows
     with pytest.raises(sa.exceptions.InvalidArgumentError):
         sa.tune_observer("panda", "kalman", rise_time=0.02)
+    with pytest.raises(sa.exceptions.ParameterError, match="at most 1 s"):
+        sa.tune_observer(planar, "kalman", rise_time=5.0)
     with pytest.raises(sa.exceptions.ParameterError, match="disturbance"):
         sa.observers.KalmanObserver(planar, 100.0, disturbance="brownian")
+    with pytest.raises(sa.exceptions.ParameterError, match="Riccati"):
+        sa.observers.KalmanObserver(planar, 1e-9).set_period(1e-3)
+    with pytest.raises(sa.exceptions.ParameterError, match="finite"):
+        sa.NonlinearObserver(planar, 100.0).disturbance_response([0.0, np.nan], 1e-3)
+    with pytest.raises(sa.exceptions.ParameterError, match="finite"):
+        sa.NonlinearObserver(planar, 100.0).disturbance_response("abc", 1e-3)

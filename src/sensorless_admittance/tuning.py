@@ -5,8 +5,10 @@ quantisation (``Δ²/12`` for a step ``Δ``) and its noise, differentiated twice
 observer. A faster estimate passes more of it. :func:`tune_observer` takes the speed
 a user needs, as the 10–90 % rise time of the estimate after a step in the external
 force (or as the bandwidth of the first-order lag with that rise time,
-``0.35 / rise_time``), and returns the gains of observer ``name`` that meet it with
-the least noise, with the noise the encoder then leaves.
+``0.35 / rise_time``), and returns the gains of observer ``name`` that meet it, with
+the noise the encoder then leaves. Each observer is tuned by its one bandwidth (the
+momentum observer by its gain, its velocity cut-off at the default 10 K); what else
+it has (the ESMO's η and ε, the Kalman observer's disturbance model) is given and kept.
 
 Both are computed on one joint of the observer as it runs (its own kernels, at the
 period): the per-joint filter sees ``q̈ = a + d`` with ``a`` the model's acceleration,
@@ -19,8 +21,8 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +38,9 @@ TWENTY_BITS = 2.0 * math.pi / 2**20
 #: The step in the per-joint disturbance the rise time is measured on [rad/s²] (the
 #: ESMO's response depends on it; a 10 N push at a Panda's hand is 2-10 rad/s²).
 STEP = 5.0
+
+#: The slowest an estimate is tuned to rise [s].
+MAX_RISE_TIME = 1.0
 
 #: The fastest the observers are tuned: ``bandwidth · dt`` at most this (beyond 0.3,
 #: the range the accuracy tests cover, the observers warn when they are set up).
@@ -56,7 +61,7 @@ class ObserverTuning:
     """
 
     name: str
-    params: dict[str, float]
+    params: dict[str, Any]
     rise_time: float
     noise: float
     dt: float
@@ -135,12 +140,13 @@ def _rise_and_noise(observer: Observer, h: float, noise_var: float) -> tuple[flo
         impulse[0] = 1.0
         noise = math.sqrt(noise_var * float(np.sum(observer.disturbance_response(impulse, h) ** 2)))
     else:  # (the ESMO's switching): simulated
-        draws = np.random.default_rng(0).standard_normal(10 * samples) * math.sqrt(noise_var)
+        draws = np.random.default_rng(0).standard_normal(max(10 * samples, 20_000))
+        draws *= math.sqrt(noise_var)
         noise = float(np.std(observer.disturbance_response(draws, h)[samples:]))
     return rise, noise
 
 
-def _rise_only(name: str, robot: RobotModel, params: dict[str, float], h: float) -> float:
+def _rise_only(name: str, robot: RobotModel, params: dict[str, Any], h: float) -> float:
     """The rise time, or infinity where the estimate does not settle (too fast for ``h``)."""
     try:
         return rise_time_of(_step_response(_built(name, robot, params), h), h, STEP)
@@ -148,31 +154,20 @@ def _rise_only(name: str, robot: RobotModel, params: dict[str, float], h: float)
         return math.inf
 
 
-def _built(name: str, robot: RobotModel, params: dict[str, float]) -> Observer:
+def _built(name: str, robot: RobotModel, params: dict[str, Any]) -> Observer:
     with warnings.catch_warnings():  # bandwidth x dt past 0.3: tuned all the same
         warnings.simplefilter("ignore", ParameterWarning)
         return make_observer(name, robot, **params)
 
 
-def _momentum_family(ratio: float) -> Callable[[float], dict[str, float]]:
-    def gains(w: float) -> dict[str, float]:
-        return {"gain": w, "velocity_cutoff": ratio * w}
+def _params(name: str, w: float, fixed: dict[str, Any]) -> dict[str, Any]:
+    """The observer's gains for one bandwidth-like number ``w``, and ``fixed``.
 
-    return gains
-
-
-def _omega(w: float) -> dict[str, float]:
-    return {"omega": w}
-
-
-def _parametrisations(name: str) -> list[Callable[[float], dict[str, float]]]:
-    """Families of the observer's gains, each by one bandwidth-like number ``ω``.
-
-    The momentum observer's: its velocity cut-off at 2-20 times its gain.
+    The momentum observer's ``w`` is its gain, its velocity cut-off kept at its default
+    10 K: narrower ones pass less noise but lag (review: K = 117 with a 234 rad/s
+    cut-off rang for 0.3 s on the paper's arm, k1 = k2 = 200).
     """
-    if name == "momentum":
-        return [_momentum_family(ratio) for ratio in (2.0, 3.0, 5.0, 10.0, 20.0)]
-    return [_omega]
+    return {("gain" if name == "momentum" else "omega"): w, **fixed}
 
 
 def tune_observer(
@@ -184,8 +179,9 @@ def tune_observer(
     encoder_noise: float = 0.0,
     force_bandwidth: float | None = None,
     rise_time: float | None = None,
+    **fixed: Any,
 ) -> ObserverTuning:
-    """The gains of observer ``name`` for a force bandwidth, with the least encoder noise.
+    """The gains of observer ``name`` for a force bandwidth, and the encoder noise left.
 
     Args:
         robot: The robot model (the observer is built on it).
@@ -196,7 +192,10 @@ def tune_observer(
         encoder_noise: Standard deviation of the encoder's noise besides [rad] (a noise
             uniform within ``±b`` has ``b/√3``).
         force_bandwidth: The bandwidth wanted [Hz], as a rise time ``0.35 / f``.
-        rise_time: Or the 10–90 % rise time itself [s] (give one of the two).
+        rise_time: Or the 10–90 % rise time itself [s] (give one of the two), at most
+            :data:`MAX_RISE_TIME`.
+        **fixed: The observer's other constructor arguments, kept as given (the ESMO's
+            ``eta``, ``eps``; the Kalman observer's ``disturbance``).
 
     Returns:
         The tuning: ``params`` for :func:`~sensorless_admittance.make_observer`, the
@@ -204,8 +203,10 @@ def tune_observer(
 
     Raises:
         ParameterError: An unknown observer, no noise at all (every bandwidth is
-            free), neither or both of ``force_bandwidth`` and ``rise_time``, or a rise
-            time faster than the observer reaches at ``bandwidth · dt = 1``.
+            free), neither or both of ``force_bandwidth`` and ``rise_time``, a rise
+            time slower than :data:`MAX_RISE_TIME`, faster than the observer reaches
+            with a settled estimate at ``bandwidth · dt ≤ 1``, or one it cannot meet
+            within 1 % (the ESMO's switching rings where its bandwidth is low).
     """
     if not isinstance(robot, RobotModel):
         raise InvalidArgumentError("robot", "a RobotModel", robot)
@@ -229,36 +230,43 @@ def tune_observer(
         if force_bandwidth is not None
         else positive_real(rise_time, "rise_time")
     )
-    best: tuple[float, dict[str, float], float] | None = None
-    fastest = math.inf
-    for family in _parametrisations(name):
-        top = MAX_OMEGA_DT / h
-        if name == "momentum":
-            top /= max(family(1.0)["velocity_cutoff"], 1.0)  # the faster of its two
-        lo, hi = min(0.1 / target, top), top  # (at 0.1 / rise time every one is slower)
-        rise_hi = _rise_only(name, robot, family(hi), h)
-        while math.isinf(rise_hi) and hi > 2.0 * lo:  # the fastest that settles at h
-            hi /= 2.0
-            rise_hi = _rise_only(name, robot, family(hi), h)
-        fastest = min(fastest, rise_hi)
-        if rise_hi > target:
-            continue  # this family cannot be that fast
-        for _ in range(60):  # bisection on log ω: the rise time falls as ω grows
-            mid = math.sqrt(lo * hi)
-            if _rise_only(name, robot, family(mid), h) > target:
-                lo = mid
-            else:
-                hi = mid
-            if hi / lo < 1.0 + 1e-4:
-                break
-        params = family(hi)
-        rise, noise = _rise_and_noise(_built(name, robot, params), h, noise_var)
-        if best is None or noise < best[0]:
-            best = (noise, params, rise)
-    if best is None:
+    if target > MAX_RISE_TIME:
         raise ParameterError(
-            "rise_time", target, f"at least {fastest:.4g} s: {name} reaches no faster at "
-            f"dt={h:g} s with bandwidth x dt <= {MAX_OMEGA_DT:g}",
+            "rise_time", target, f"at most {MAX_RISE_TIME:g} s (a force bandwidth of "
+            f"{0.35 / MAX_RISE_TIME:g} Hz or more): a slower estimate is no force estimate",
         )  # fmt: skip
-    noise, params, rise = best
+    top = MAX_OMEGA_DT / h
+
+    def rise_at(w: float) -> float:
+        return _rise_only(name, robot, _params(name, w, fixed), h)
+
+    fast = rise_at(top)
+    if math.isinf(fast):  # the fastest whose estimate settles at h: halve, then bisect
+        bad, good = top, top / 2.0
+        while math.isinf(rise_at(good)):
+            bad, good = good, good / 2.0
+            if good < 1e-3 / h:
+                raise ParameterError("observer", name, f"an observer that settles at dt={h:g} s")
+        for _ in range(12):
+            mid = math.sqrt(bad * good)
+            bad, good = (mid, good) if math.isinf(rise_at(mid)) else (bad, mid)
+        top, fast = good, rise_at(good)
+    if fast > target:
+        raise ParameterError(
+            "rise_time", target, f"at least {fast:.4g} s: {name} reaches no faster at "
+            f"dt={h:g} s (bandwidth x dt <= {top * h:.3g})",
+        )  # fmt: skip
+    lo, hi = min(0.1 / target, top), top  # (at 0.1 / rise time every one is slower)
+    for _ in range(60):  # bisection on log ω: the rise time falls as ω grows
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if rise_at(mid) > target else (lo, mid)
+        if hi / lo < 1.0 + 1e-4:
+            break
+    params = _params(name, hi, fixed)
+    rise, noise = _rise_and_noise(_built(name, robot, params), h, noise_var)
+    if abs(rise / target - 1.0) > 0.01:  # (no settled estimate there: too slow for it)
+        raise ParameterError(
+            "rise_time", target, f"one {name} reaches: at {rise:.4g} s its estimate no "
+            "longer settles (a switching observer's limit cycle, or a bandwidth too low)",
+        )  # fmt: skip
     return ObserverTuning(name, params, rise, noise, h, robot)

@@ -118,7 +118,7 @@ def _common(p: argparse.ArgumentParser, out: str, out_note: str = "") -> None:
         default=scenarios.KALMAN_OMEGA,
         help="bandwidth of the Kalman observer (its poles' radius) [rad/s] "
         f"(default {scenarios.KALMAN_OMEGA:g}: faster than the proposed observer at "
-        f"{scenarios.PANDA_OMEGA:g}, with half its encoder noise)",
+        f"{scenarios.PANDA_OMEGA:g}, with under half its encoder noise)",
     )
     p.add_argument(
         "--momentum-gain",

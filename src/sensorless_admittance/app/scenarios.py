@@ -76,9 +76,9 @@ PANDA_DAMPING = np.where(np.arange(6) < 3, 2.0 * PANDA_DAMPING_RATIO, 2.0) * np.
 )  # [N·s/m, N·m·s/rad]: ratio 2 on translation, critical on rotation
 PANDA_OMEGA = 250.0  # [rad/s]
 # [rad/s], the Kalman observer's poles (its own, as the momentum observer has its gain):
-# its estimate rises in 7.7 ms where the proposed observer's at PANDA_OMEGA does in
-# 13.7, with half its encoder noise (0.049 against 0.098 rad/s² per joint, 20-bit)
-KALMAN_OMEGA = 300.0
+# its estimate rises in 7.9 ms where the proposed observer's at PANDA_OMEGA does in
+# 13.7, with under half its encoder noise (0.045 against 0.098 rad/s² per joint, 20-bit)
+KALMAN_OMEGA = 290.0
 PANDA_K = 100.0  # k1 = k2 [1/s]; 150 and more limit-cycle against the 1000 N·m/s rate limit
 
 CONTACT_PHASES = {
@@ -283,7 +283,8 @@ def default_controller(
         mass: Translational ``M_d`` [kg].
         rot_mass: Rotational ``M_d`` [kg·m²].
         momentum_gain: Residual gain of the momentum observer [1/s].
-        kalman_omega: Bandwidth of the Kalman observer [rad/s].
+        kalman_omega: Bandwidth of the Kalman observer [rad/s] (``omega`` is not its:
+            see :func:`observer_params`). Neither is used for an observer given.
         torque_limits: See :class:`~sensorless_admittance.AdmittanceController`.
         torque_rate_limit: See :class:`~sensorless_admittance.AdmittanceController` [N·m/s].
         damping_ratio: Damping ratio of the translational axes (rotational ones

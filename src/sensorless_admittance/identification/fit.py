@@ -301,9 +301,14 @@ class ValidationReport:
             samples, identified model (n,) [N·m].
         rms_before: The same for the model before identification (n,) [N·m].
         standard_errors: Standard error of each fitted parameter, by name: the
-            residual counted as noise correlated over 2/cutoff (Newey-West), so
-            over noise draws the estimates scatter by about as much (a bias the
-            residual does not show, such as a torque-constant scale, is not in it).
+            residual counted as noise correlated over 2/cutoff (Newey-West). Where
+            the residual is the noise, the estimates scatter over noise draws by
+            about as much. Where it is mostly a misfit the model lacks (a viscous-Coulomb
+            fit of a smooth friction), that counts as noise too and they scatter less
+            (0.42 of it). With the bodies, what the data do not determine keeps its
+            prior's deviation (and does not scatter). A bias the residual does not
+            show, such as a torque-constant scale, is not in it; on a log shorter than
+            10 times 2/cutoff it is too small (``identify`` warns).
         condition_number: Condition number of the column-normalised linear
             regressor (scale-free; the regressor itself mixes units); with the bodies,
             of its base columns (what the data determine).
@@ -686,8 +691,18 @@ def identify(
     # covariances: the filtered residual is correlated over about 1/cutoff, so the
     # samples' scores are summed over windows of 2/cutoff (Newey-West) rather than
     # taken as independent; a prior's rows count as observations of noise σ (σ/std each)
-    lag = max(int(math.ceil(2.0 / (cutoff * float(np.median(np.diff(t_)))))), 1)
+    lag = int(math.ceil(2.0 / (cutoff * float(np.median(np.diff(t_))))))
     row_sample = np.repeat(np.arange(fit_idx.size), n)[moving]
+    if lag > 0.1 * fit_idx.size:
+        # (review: filtered white noise over 16 draws scattered 1.06x the errors at a lag
+        # of 3 % of the samples, 1.2x at 8 %, 1.7x at 16 %, 3.6x at 100 %)
+        warnings.warn(
+            f"identify: {fit_idx.size} samples fitted, fewer than 10 times the residual's "
+            f"correlation ({lag} samples, 2/cutoff): the standard errors are too small "
+            "(1.7 times at 16 %, 3.6 times at 100 %); a longer log, or a higher cutoff",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
     def sandwich(
         bread: np.ndarray, data: np.ndarray, e: np.ndarray, prior: np.ndarray

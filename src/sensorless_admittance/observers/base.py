@@ -60,9 +60,14 @@ _WORLD = pin.Convention.WORLD
 
 def joint_samples(q: ArrayLike) -> np.ndarray:
     """``q`` as a new vector of one joint's samples, or a :class:`ParameterError`."""
-    out = np.array(q, dtype=float)
-    if out.ndim != 1 or out.size == 0 or not np.all(np.isfinite(out)):
+    try:
+        out = np.array(q, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError("q", repr(q)[:40], "a finite vector of samples (k,)") from None
+    if out.ndim != 1 or out.size == 0:
         raise ParameterError("q", f"shape {out.shape}", "a finite vector of samples (k,)")
+    if not np.all(np.isfinite(out)):
+        raise ParameterError("q", "a sample not finite", "a finite vector of samples (k,)")
     return out
 
 
@@ -367,7 +372,8 @@ class Observer(ABC):
             self._set_period(h)
             zero = np.zeros(self._n)
             self._reset(zero, zero)
-            qk, acc, v, dist = (np.zeros(self._n) for _ in range(4))
+            # the update kernels run over the joints of the vectors they are given: one
+            qk, acc, v, dist = (np.zeros(1) for _ in range(4))
             out = np.empty(q_.size)
             for k in range(q_.size):
                 qk[0] = q_[k]

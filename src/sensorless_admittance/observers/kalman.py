@@ -44,8 +44,17 @@ def kalman_gain(order: int, omega: float, h: float) -> tuple[np.ndarray, np.ndar
     noise_z = noise * np.outer(scale, scale) * h * omega ** (2 * k)  # per unit r
     c = np.zeros((1, k))
     c[0, 0] = 1.0
-    p = linalg.solve_discrete_are(phi_z.T, c.T, noise_z, np.ones((1, 1)))
+    try:
+        p = linalg.solve_discrete_are(phi_z.T, c.T, noise_z, np.ones((1, 1)))
+    except (linalg.LinAlgError, ValueError):
+        p = np.full((k, k), np.nan)
     gain = (p[:, 0] / (p[0, 0] + 1.0)) / scale
+    closed = (np.eye(k) - np.outer(gain, c[0])) @ phi
+    if not (np.all(np.isfinite(gain)) and np.all(np.abs(np.linalg.eigvals(closed)) < 1.0)):
+        raise ParameterError(
+            "omega", omega, f"a bandwidth the Riccati equation solves at dt={h:g} s "
+            f"(omega x dt between about 1e-4 and 1; got {omega * h:.3g})",
+        )  # fmt: skip
     return phi, gamma, gain
 
 
@@ -74,16 +83,18 @@ class KalmanObserver(LinearObserver):
 
     Only the ratio of the process noise to ``r`` sets the gains; it is given as the
     radius ``ω`` of the continuous filter's poles (``w / r_c = ω^{2k}`` with ``r_c = r h``
-    the measurement's spectral density, ``k`` the order): the Butterworth pattern, whose
-    step response is faster and whose noise is lower than a triple pole's at the same
-    ``ω`` (see :func:`~sensorless_admittance.tune_observer` for ``ω`` from a rise time).
+    the measurement's spectral density, ``k`` the order): the Butterworth pattern. At the
+    same ``ω`` its estimate rises faster than a triple pole's (the ESO's: 9.2 against
+    17.0 ms at 250 rad/s) and passes more noise; at the same rise time it passes less
+    (0.011 against 0.033 rad/s² at 13.7 ms, 20-bit): see
+    :func:`~sensorless_admittance.tune_observer` for ``ω`` from a rise time.
 
     Args:
         robot: The robot model.
         omega: The filter's bandwidth ω [rad/s] (its poles' radius).
         disturbance: ``"random_walk"`` (state ``[q, v, d]``; a step's estimate overshoots
             by 8 %) or ``"integrated"`` (``ḋ`` a random walk: ``[q, v, d, ḋ]``, no lag on a
-            ramp, but a step's estimate overshoots by 64 %).
+            ramp, but a step's estimate overshoots by about 60 %, 61 % at 290 rad/s).
     """
 
     def __init__(self, robot: RobotModel, omega: float, disturbance: str = "random_walk"):

@@ -170,6 +170,13 @@ def test_tuning_refuses_what_it_cannot_choose(planar):
         sa.tune_observer(planar, "proposed", rise_time=1e-4)  # faster than 1 kHz allows
     with pytest.raises(sa.exceptions.InvalidArgumentError):
         sa.tune_observer("panda", "kalman", rise_time=0.02)
+    with pytest.raises(sa.exceptions.ParameterError, match="tuned by"):
+        sa.tune_observer(planar, "kalman", rise_time=0.02, omega=100.0)  # what it tunes
+    with pytest.raises(sa.exceptions.ParameterError, match="arguments esmo takes"):
+        sa.tune_observer(planar, "esmo", rise_time=0.02, disturbance="integrated")
+    integrated = sa.tune_observer(planar, "kalman", rise_time=0.02, disturbance="integrated")
+    assert integrated.make().disturbance == "integrated"
+    assert integrated.rise_time == pytest.approx(0.02, rel=0.01)
     with pytest.raises(sa.exceptions.ParameterError, match="at most 1 s"):
         sa.tune_observer(planar, "kalman", rise_time=5.0)
     with pytest.raises(sa.exceptions.ParameterError, match="disturbance"):

@@ -206,7 +206,8 @@ def tune_observer(
             free), neither or both of ``force_bandwidth`` and ``rise_time``, a rise
             time slower than :data:`MAX_RISE_TIME`, faster than the observer reaches
             with a settled estimate at ``bandwidth · dt ≤ 1``, or one it cannot meet
-            within 1 % (the ESMO's switching rings where its bandwidth is low).
+            within 1 % (the ESMO's switching rings where its bandwidth is low); in
+            ``fixed``, the argument it is tuned by or one the observer does not take.
     """
     if not isinstance(robot, RobotModel):
         raise InvalidArgumentError("robot", "a RobotModel", robot)
@@ -221,6 +222,13 @@ def tune_observer(
             "encoder_resolution", res, "a step or a noise above 0: without either, any "
             "bandwidth is free of noise and nothing chooses the gains",
         )  # fmt: skip
+    tuned = "gain" if name == "momentum" else "omega"
+    if tuned in fixed:
+        raise ParameterError(tuned, fixed[tuned], f"not given: it is what {name} is tuned by")
+    try:
+        _built(name, robot, _params(name, 100.0, fixed))
+    except TypeError as exc:  # an argument the observer does not take
+        raise ParameterError("fixed", sorted(fixed), f"arguments {name} takes ({exc})") from None
     if (force_bandwidth is None) == (rise_time is None):
         raise ParameterError(
             "force_bandwidth", force_bandwidth, "one of force_bandwidth [Hz] or rise_time [s]"

@@ -29,6 +29,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from identification import case_error, case_inputs  # (this folder's benchmark)
 
 import sensorless_admittance as sa
 from sensorless_admittance.app import scenarios
@@ -43,28 +44,23 @@ PUSH = 10.0  # [N], down from 1 s
 RISE_TIMES = (0.006, 0.008, 0.010, 0.0137, 0.020, 0.030, 0.045)  # [s], the --trade sweep
 
 
-def reference_rise(robot: sa.RobotModel, dt: float = 1e-3) -> float:
-    """The per-joint rise time of the proposed observer at ω = 250 [s]."""
-    proposed = sa.NonlinearObserver(robot, scenarios.PANDA_OMEGA)
-    return observer_response(proposed, dt=dt)[0]
+def proposed(robot: sa.RobotModel) -> sa.tuning.ObserverTuning:
+    """The proposed observer at the Panda presets' ω, as the table's reference."""
+    rise, noise = observer_response(sa.NonlinearObserver(robot, scenarios.PANDA_OMEGA))
+    return sa.tuning.ObserverTuning("proposed", {"omega": scenarios.PANDA_OMEGA}, rise, noise,
+                                    1e-3, robot)  # fmt: skip
 
 
 def run(robot: sa.RobotModel, tuning: sa.tuning.ObserverTuning, case: str,
         encoder: tuple[float, float]) -> sa.simulation.SimulationLog:  # fmt: skip
-    """One 3 s run of the Panda presets with the tuned observer."""
-    start = robot.compute(scenarios.PANDA_Q0, np.zeros(7)).position
-
-    def circle(t: float) -> dict[str, np.ndarray]:
-        w, s = 2 * np.pi * 0.5, 1.0 - np.exp(-t / 0.2)
-        return {"position": start + s * 0.05 * np.array([np.sin(w * t), 1 - np.cos(w * t), 0])}
-
-    env = sa.simulation.StepForce([0.0, 0.0, -PUSH], time=1.0) if case == "push" else None
+    """One 3 s run of the Panda presets with the tuned observer (``case_inputs``' cases)."""
+    env, reference = case_inputs(robot, case)
     with warnings.catch_warnings():  # bandwidth x dt above 0.3 (the ESO): measured all the same
         warnings.simplefilter("ignore", sa.exceptions.ParameterWarning)
         ctrl = scenarios.panda_controller(robot, tuning.make())
     resolution, noise = encoder
     sim = sa.simulation.Simulator(ctrl, env, encoder_resolution=resolution, encoder_noise=noise)
-    return sim.run(3.0, scenarios.PANDA_Q0, reference=circle if case == "free" else None)
+    return sim.run(3.0, scenarios.PANDA_Q0, reference=reference)
 
 
 def fault_time(log: sa.simulation.SimulationLog) -> float | None:
@@ -90,13 +86,11 @@ def measure(robot: sa.RobotModel, tuning: sa.tuning.ObserverTuning,
         if fault is not None:
             out[case] = out[f"{case} rms"] = f"FAULT {fault:.2f} s"
             continue
-        err = log.wrench_est[:, :3] - log.wrench[:, :3]
-        if case == "free":
-            out["free"] = float(np.sqrt(np.mean(np.sum(err[log.t > 0.5] ** 2, axis=1))))
-            continue
-        tail = log.t > 2.5
-        out[case] = float(np.linalg.norm(err[tail].mean(axis=0)))
-        out[f"{case} rms"] = float(np.sqrt(np.mean(np.sum(err[tail] ** 2, axis=1))))
+        out[case] = case_error(log, case)
+        if case != "free":  # and the scatter about it, over the same last 0.5 s
+            tail = log.t > 2.5
+            err = (log.wrench_est[:, :3] - log.wrench[:, :3])[tail]
+            out[f"{case} rms"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
     return out
 
 
@@ -125,9 +119,8 @@ def matched(robot: sa.RobotModel, name: str, target: float, per_joint: float,
 
 def table(robot: sa.RobotModel, names: list[str]) -> None:
     cols = ("rise [ms]", "free RMS [N]", "rest bias [N]", "rest RMS [N]", "push err [N]")
-    per_joint = reference_rise(robot)
-    reference = sa.tuning.ObserverTuning("proposed", {"omega": scenarios.PANDA_OMEGA},
-                                         per_joint, 0.0, 1e-3, robot)  # fmt: skip
+    reference = proposed(robot)
+    per_joint = reference.rise_time
     target = rise_time(robot, reference)
     print(f"the proposed observer at ω = {scenarios.PANDA_OMEGA:g} rad/s: rise time "
           f"{1e3 * per_joint:.3f} ms per joint, {1e3 * target:.3f} ms in the push; every "
@@ -177,8 +170,7 @@ def trade(robot: sa.RobotModel, names: list[str], plot: Path | None) -> None:
             if points:
                 r, e = np.array(points).T
                 ax.loglog(1e3 * r, e, "o-", label=name)
-        reference = sa.tuning.ObserverTuning("proposed", {"omega": scenarios.PANDA_OMEGA},
-                                             0.0, 0.0, 1e-3, robot)  # fmt: skip
+        reference = proposed(robot)
         ax.axvline(1e3 * rise_time(robot, reference), color="0.6", ls="--", lw=1)
         ax.text(1e3 * rise_time(robot, reference), ax.get_ylim()[1], " proposed at ω = 250",
                 va="top", color="0.4", fontsize=8)  # fmt: skip

@@ -773,9 +773,7 @@ def identify(
         names += [f"joint{j + 1}_{s}" for j in range(n) for s in ("phi1", "phi2", "phi3")]
         Jx = sol.jac
         m_data = sol.fun.size - rows_prior.size  # (the noise: not the prior's rows)
-        noise_x = np.zeros(values.size)
-        noise_x[rows_prior] = prior_noise[rows_prior]
-        covariance = sandwich(Jx.T @ Jx, Jx[:m_data], -sol.fun[:m_data], noise_x)
+        covariance = sandwich(Jx.T @ Jx, Jx[:m_data], -sol.fun[:m_data], prior_noise)
 
     if links:
         # the same fit within physical bodies (the payload's in its body's, whose prior is
